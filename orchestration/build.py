@@ -26,6 +26,8 @@ import zipfile
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
+from . import native_loader
+
 #: The ``fmus`` package folder (FMU scripts and ``biplane_fmu_support``).
 FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"
 #: The ``components`` package folder bundled by default.
@@ -36,7 +38,7 @@ DEFAULT_OUT = FMUS_DIR / "build"
 STAMP_ARCNAME = "resources/build_stamp.json"
 #: Stamp keys that decide whether an FMU is up to date.
 _IDENTITY_KEYS = ("components_version", "components_digest", "support_digest", "script_digest",
-                  "pythonfmu_version")
+                  "pythonfmu_version", "loader_digest")
 
 
 class BuildError(RuntimeError):
@@ -106,7 +108,8 @@ def current_stamp(model_name: str, components_dir: Path | str | None = None) -> 
             "components_digest": digest, "support_digest": tree_digest(SUPPORT_DIR),
             "script": script_path(model_name).name,
             "script_digest": _file_digest(script_path(model_name)),
-            "pythonfmu_version": pythonfmu.__version__}
+            "pythonfmu_version": pythonfmu.__version__,
+            "loader_digest": native_loader.source_digest()}
 
 
 def read_stamp(path: Path | str) -> dict[str, Any]:
@@ -194,7 +197,7 @@ def _copy_package(src: Path, dest: Path) -> Path:
     return dest
 
 
-def _build_one(name: str, out_dir: Path, components_dir: Path, support: Any) -> Path:
+def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | None) -> Path:
     from pythonfmu.builder import FmuBuilder
     from components.catalog import block_class
     from biplane_fmu_support.documentation import write_documentation
@@ -209,6 +212,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, support: Any) -> 
     stamp = current_stamp(name, components_dir)
     stamp["build_time"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
+    stamp["native_loader"] = loader is not None
     with tempfile.TemporaryDirectory(prefix=f"biplane_build_{name}_") as tmp:
         stage = Path(tmp)
         project = [_copy_package(components_dir, stage / "project" / "components"),
@@ -224,6 +228,8 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, support: Any) -> 
         if built.name != f"{name}.fmu":
             raise BuildError(f"{script.name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
+        if loader is not None:
+            native_loader.install(built, loader)
         target = fmu_path(name, out_dir)
         tmp_target = target.with_suffix(".fmu.tmp")
         shutil.copy2(built, tmp_target)
@@ -256,9 +262,15 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
     out.mkdir(parents=True, exist_ok=True)
     cdir = Path(components_dir or COMPONENTS_DIR).resolve()
     paths = []
-    with _build_context() as support:
+    with tempfile.TemporaryDirectory(prefix="biplane_loader_") as tmp, _build_context():
+        try:
+            loader: Path | None = native_loader.compile_loader(Path(tmp))
+        except native_loader.LoaderUnavailable as e:
+            loader = None
+            print(f"warning: the FMUs keep pythonfmu's own Linux library, so a non-Python host "
+                  f"needs libpython preloaded (LD_PRELOAD): {e}", file=sys.stderr)
         for name in names:
-            paths.append(_build_one(name, out, cdir, support))
+            paths.append(_build_one(name, out, cdir, loader))
     return paths
 
 

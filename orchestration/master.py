@@ -37,6 +37,7 @@ from __future__ import annotations
 import datetime
 import math
 import platform
+import re
 import shutil
 import tempfile
 import time
@@ -316,8 +317,9 @@ class Master:
         unzipped: dict[Path, Path] = {}
         for name, inst in self.sc.instances.items():
             if inst.path not in unzipped:
+                safe = re.sub(r"[^A-Za-z0-9_.-]", "_", inst.path.stem)   # any FMU file name
                 unzipped[inst.path] = Path(extract(str(inst.path),
-                                                   unzipdir=tmp / f"{len(unzipped)}_{inst.path.stem}"))
+                                                   unzipdir=tmp / f"{len(unzipped)}_{safe}"))
             try:
                 units[name] = FmuUnit(name, inst.interface, unzipped[inst.path])
             except Exception as e:  # fmpy raises plain Exceptions when a library does not load

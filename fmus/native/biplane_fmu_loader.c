@@ -1,0 +1,568 @@
+/*
+ * biplane_fmu_loader.c - the Linux binary of every biplane FMU (binaries/linux64/<id>.so).
+ *
+ * pythonfmu's own binary (shipped beside this one as pythonfmu-export.so) does the real work:
+ * it calls the Python slave in resources/. On its own it is fragile outside a Python host
+ * (docs/fmu-loader.md has the measurements); this loader sits between the host and it and
+ * forwards every fmi2 function, after fixing what the host cannot:
+ *
+ *  1. libpython. pythonfmu's binary is not linked to libpython. If no libpython is loaded in
+ *     the process (a C, C++ or Java host), the loader loads one globally: the one recorded at
+ *     build time in biplane_loader.cfg, or $BIPLANE_FMU_LIBPYTHON. It then initialises the
+ *     interpreter itself (no signal handlers, GIL released), so pythonfmu never owns it and never
+ *     finalises it inside the host's exit. A Python host's own interpreter is used as it is.
+ *  2. The exit-time double release. pythonfmu keeps a global std::shared_ptr; at exit() its C++
+ *     destructor frees it and then the library's ELF destructor resets it again. The loader
+ *     registers pythonfmu's exported finalizePythonInterpreter() with __cxa_atexit after that
+ *     library is loaded: exit handlers run last-in first-out, so the pointer is reset (and the
+ *     block freed once) before the C++ destructor and the ELF destructor see it, both then no-ops.
+ *  3. Reload. The first pythonfmu library in a process is never unloaded (it has
+ *     STB_GNU_UNIQUE symbols), so a host that extracts the FMU again into the same folder would
+ *     overwrite a mapped file. The loader maps a content-addressed copy in a cache folder instead
+ *     (one per process and pythonfmu build, shared by all biplane FMUs), and stays unloadable
+ *     itself.
+ *  4. Paths. pythonfmu decodes only %20 of the resource URI. The loader decodes the URI fully
+ *     and gives pythonfmu a plain path (an alias in the cache folder when the path holds text
+ *     pythonfmu would still rewrite).
+ *  5. Errors. pythonfmu forwards log messages only when the host asked for logging, and its
+ *     Python slave cannot make a call return fmi2Error. The loader always has pythonfmu log,
+ *     passes messages of status Warning and above to the host in any case (the rest only when
+ *     logging is on, with '%' escaped since the message is a format string), and asks the
+ *     slave for its error state through fmi2GetInteger of the undeclared value reference
+ *     BIPLANE_STATUS_VR after initialisation and after a failed step. After fmi2Fatal the
+ *     pythonfmu instance is gone: nothing is forwarded any more (not even fmi2FreeInstance).
+ *
+ * Built by orchestration/build.py with the system's C compiler:
+ *     cc -std=c11 -O2 -fPIC -shared -fvisibility=hidden -o <id>.so biplane_fmu_loader.c -ldl -lpthread
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/* ---- FMI 2.0 types (as the standard's fmi2TypesPlatform.h and fmi2FunctionTypes.h) ---- */
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime,
+               fmi2Terminated } fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status,
+                                   fmi2String, fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+#define fmi2True 1
+
+#define EXPORT __attribute__((visibility("default")))
+
+/* Value reference of the private status channel (fmus/biplane_fmu_support/slave.py STATUS_VR):
+ * fmi2GetInteger of it returns the slave's worst status (0 OK, 3 Error). Not in the model
+ * description; only this loader asks for it. */
+#define BIPLANE_STATUS_VR 2147483647u
+
+/* ---- the forwarded functions: name, parameters, arguments (c -> the pythonfmu instance) ---- */
+#define VR const fmi2ValueReference vr[], size_t nvr
+#define PLAIN_FUNCTIONS(X) \
+    X(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, \
+      fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop), \
+      (i->real, tolDefined, tol, start, stopDefined, stop)) \
+    X(fmi2Terminate, (fmi2Component c), (i->real)) \
+    X(fmi2Reset, (fmi2Component c), (i->real)) \
+    X(fmi2GetReal, (fmi2Component c, VR, fmi2Real v[]), (i->real, vr, nvr, v)) \
+    X(fmi2GetInteger, (fmi2Component c, VR, fmi2Integer v[]), (i->real, vr, nvr, v)) \
+    X(fmi2GetBoolean, (fmi2Component c, VR, fmi2Boolean v[]), (i->real, vr, nvr, v)) \
+    X(fmi2GetString, (fmi2Component c, VR, fmi2String v[]), (i->real, vr, nvr, v)) \
+    X(fmi2SetInteger, (fmi2Component c, VR, const fmi2Integer v[]), (i->real, vr, nvr, v)) \
+    X(fmi2SetBoolean, (fmi2Component c, VR, const fmi2Boolean v[]), (i->real, vr, nvr, v)) \
+    X(fmi2SetString, (fmi2Component c, VR, const fmi2String v[]), (i->real, vr, nvr, v)) \
+    X(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (i->real, s)) \
+    X(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (i->real, s)) \
+    X(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (i->real, s)) \
+    X(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *n), (i->real, s, n)) \
+    X(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), \
+      (i->real, s, b, n)) \
+    X(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), \
+      (i->real, b, n, s)) \
+    X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, \
+      const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), \
+      (i->real, u, nu, k, nk, dk, du)) \
+    X(fmi2SetRealInputDerivatives, (fmi2Component c, VR, const fmi2Integer order[], \
+      const fmi2Real v[]), (i->real, vr, nvr, order, v)) \
+    X(fmi2GetRealOutputDerivatives, (fmi2Component c, VR, const fmi2Integer order[], \
+      fmi2Real v[]), (i->real, vr, nvr, order, v)) \
+    X(fmi2CancelStep, (fmi2Component c), (i->real)) \
+    X(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (i->real, k, v)) \
+    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (i->real, k, v)) \
+    X(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), \
+      (i->real, k, v)) \
+    X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), \
+      (i->real, k, v)) \
+    X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), \
+      (i->real, k, v))
+
+/* ... and those this file wraps by hand. */
+#define WRAPPED_FUNCTIONS(X) \
+    X(fmi2Instantiate, fmi2Component, (fmi2String, fmi2Type, fmi2String, fmi2String, \
+      const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean)) \
+    X(fmi2FreeInstance, void, (fmi2Component)) \
+    X(fmi2EnterInitializationMode, fmi2Status, (fmi2Component)) \
+    X(fmi2ExitInitializationMode, fmi2Status, (fmi2Component)) \
+    X(fmi2SetReal, fmi2Status, (fmi2Component, VR, const fmi2Real[])) \
+    X(fmi2DoStep, fmi2Status, (fmi2Component, fmi2Real, fmi2Real, fmi2Boolean))
+
+/* pythonfmu's functions, resolved once per loading of this file. */
+static struct {
+#define POINTER(name, params, args) fmi2Status (*name) params;
+    PLAIN_FUNCTIONS(POINTER)
+#define WPOINTER(name, ret, params) ret (*name) params;
+    WRAPPED_FUNCTIONS(WPOINTER)
+    int ready;
+} pf;
+
+/* One instance as the host sees it. pythonfmu gets `callbacks`, whose logger is ours. */
+typedef struct {
+    fmi2Component real;
+    fmi2CallbackFunctions callbacks;
+    const fmi2CallbackFunctions *host;
+    int host_logging;   /* the host's loggingOn */
+    int dead;           /* pythonfmu returned fmi2Fatal: its instance is gone */
+} Instance;
+
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+static char load_error[2048];
+
+#define ERROR(...) snprintf(load_error, sizeof load_error, __VA_ARGS__)
+
+/* ---- small helpers ---- */
+
+/* The folder of this library (.../binaries/linux64), without the trailing slash. */
+static int own_dir(char *out, size_t size)
+{
+    Dl_info info;
+    char real[PATH_MAX];
+    if (!dladdr((void *)own_dir, &info) || !info.dli_fname || !realpath(info.dli_fname, real))
+        return -1;
+    char *slash = strrchr(real, '/');
+    if (!slash) return -1;
+    *slash = '\0';
+    return snprintf(out, size, "%s", real) < (int)size ? 0 : -1;
+}
+
+/* Value of `key` in the build-time config "key=value" lines; "" if absent. */
+static void config_value(const char *cfg, const char *key, char *out, size_t size)
+{
+    out[0] = '\0';
+    size_t n = strlen(key);
+    for (const char *line = cfg; line && *line; line = strchr(line, '\n'), line += !!line) {
+        if (strncmp(line, key, n) == 0 && line[n] == '=') {
+            const char *v = line + n + 1, *end = strchr(v, '\n');
+            size_t len = end ? (size_t)(end - v) : strlen(v);
+            if (len >= size) len = size - 1;
+            memcpy(out, v, len);
+            out[len] = '\0';
+            return;
+        }
+    }
+}
+
+static int read_file(const char *path, char *out, size_t size)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return -1;
+    size_t n = fread(out, 1, size - 1, f);
+    out[n] = '\0';
+    fclose(f);
+    return 0;
+}
+
+static int mkdirs(const char *path)
+{
+    char tmp[PATH_MAX];
+    snprintf(tmp, sizeof tmp, "%s", path);
+    for (char *p = tmp + 1; *p; p++) {
+        if (*p != '/') continue;
+        *p = '\0';
+        if (mkdir(tmp, 0700) != 0 && errno != EEXIST) return -1;
+        *p = '/';
+    }
+    return (mkdir(tmp, 0700) == 0 || errno == EEXIST) ? 0 : -1;
+}
+
+/* The cache folder: $BIPLANE_FMU_CACHE, $XDG_CACHE_HOME/biplane-cosim, ~/.cache/biplane-cosim,
+ * else /tmp/biplane-cosim-<uid>; created if needed. */
+static int cache_dir(char *out, size_t size)
+{
+    const char *env;
+    if ((env = getenv("BIPLANE_FMU_CACHE")) && *env)
+        snprintf(out, size, "%s", env);
+    else if ((env = getenv("XDG_CACHE_HOME")) && *env)
+        snprintf(out, size, "%s/biplane-cosim", env);
+    else if ((env = getenv("HOME")) && *env)
+        snprintf(out, size, "%s/.cache/biplane-cosim", env);
+    else
+        snprintf(out, size, "/tmp/biplane-cosim-%u", (unsigned)getuid());
+    if (mkdirs(out) == 0 && access(out, W_OK) == 0) return 0;
+    snprintf(out, size, "/tmp/biplane-cosim-%u", (unsigned)getuid());
+    return mkdirs(out) == 0 && access(out, W_OK) == 0 ? 0 : -1;
+}
+
+/* Copy `src` to `dst` through a temporary file and rename (a reader never sees half a file). */
+static int copy_atomically(const char *src, const char *dst)
+{
+    char tmp[PATH_MAX + 16];
+    snprintf(tmp, sizeof tmp, "%s.XXXXXX", dst);
+    int out = mkstemp(tmp), in = open(src, O_RDONLY);
+    int ok = out >= 0 && in >= 0;
+    char buf[65536];
+    ssize_t n;
+    while (ok && (n = read(in, buf, sizeof buf)) > 0)
+        ok = write(out, buf, (size_t)n) == n;
+    if (in >= 0) close(in);
+    if (out >= 0) ok = (fchmod(out, 0755) == 0) & (close(out) == 0) & ok;
+    if (ok && rename(tmp, dst) == 0) return 0;
+    if (out >= 0) unlink(tmp);
+    return -1;
+}
+
+/* ---- loading: libpython, the interpreter, pythonfmu's library ---- */
+
+/* The install prefix of a libpython path: the part before its last "/lib" folder. */
+static void prefix_of(const char *lib, char *out, size_t size)
+{
+    snprintf(out, size, "%s", lib);
+    char *cut = NULL;
+    for (char *p = strstr(out, "/lib"); p; p = strstr(p + 1, "/lib"))
+        if (p[4] == '/' || p[4] == '\0' || strncmp(p + 4, "64/", 3) == 0) cut = p;
+    if (cut) *cut = '\0';
+}
+
+static int ensure_python(const char *cfg)
+{
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
+        char lib[PATH_MAX], home[PATH_MAX];
+        const char *env = getenv("BIPLANE_FMU_LIBPYTHON");
+        if (env && *env) {
+            snprintf(lib, sizeof lib, "%s", env);
+            prefix_of(lib, home, sizeof home);
+        } else {
+            config_value(cfg, "libpython", lib, sizeof lib);
+            config_value(cfg, "python_home", home, sizeof home);
+        }
+        if (!lib[0]) {
+            ERROR("no libpython is loaded and none is recorded; set BIPLANE_FMU_LIBPYTHON to a "
+                  "libpython3.X.so (CPython 3.10 or newer)");
+            return -1;
+        }
+        if (!dlopen(lib, RTLD_NOW | RTLD_GLOBAL)) {
+            ERROR("cannot load libpython '%s' (%s)%s; set BIPLANE_FMU_LIBPYTHON to a "
+                  "libpython3.X.so of CPython 3.10 or newer", lib, dlerror(),
+                  env && *env ? " named by BIPLANE_FMU_LIBPYTHON" : " recorded at build time");
+            return -1;
+        }
+        int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+        const char *(*get_version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT,
+                                                                      "Py_GetVersion");
+        void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+        void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+        if (!is_initialized || !get_version || !initialize || !save_thread) {
+            ERROR("'%s' is not a libpython (no Py_InitializeEx)", lib);
+            return -1;
+        }
+        if (!is_initialized()) {
+            int major = 0, minor = 0;
+            sscanf(get_version(), "%d.%d", &major, &minor);
+            if (major != 3 || minor < 10) {
+                ERROR("'%s' is Python %d.%d; the FMU needs CPython 3.10 or newer", lib, major,
+                      minor);
+                return -1;
+            }
+            /* Python aborts the process when it cannot find its standard library: check
+             * first (a PYTHONHOME set by the user is trusted as it is) */
+            const char *old_home = getenv("PYTHONHOME");
+            int set_home = !old_home || !*old_home;
+            char os_py[PATH_MAX + 64];
+            snprintf(os_py, sizeof os_py, "%s/lib/python%d.%d/os.py", home, major, minor);
+            if (set_home && access(os_py, R_OK) != 0) {
+                ERROR("the standard library of '%s' is not at '%s' (set PYTHONHOME to that "
+                      "Python's prefix)", lib, os_py);
+                return -1;
+            }
+            if (set_home) setenv("PYTHONHOME", home, 1);
+            initialize(0);            /* 0: leave the host's signal handlers alone */
+            if (set_home) unsetenv("PYTHONHOME");
+            save_thread();            /* release the GIL: pythonfmu takes it per call */
+        }
+    }
+    return 0;
+}
+
+static int ensure_loaded(void)
+{
+    if (pf.ready) return 0;
+    char dir[PATH_MAX], path[PATH_MAX + 64], cfg[8192] = "", name[256], digest[128];
+    if (own_dir(dir, sizeof dir) != 0) {
+        ERROR("cannot find the folder of the FMU's binary");
+        return -1;
+    }
+    snprintf(path, sizeof path, "%s/biplane_loader.cfg", dir);
+    if (read_file(path, cfg, sizeof cfg) != 0) {
+        ERROR("cannot read '%s' (%s); rebuild the FMU", path, strerror(errno));
+        return -1;
+    }
+    if (ensure_python(cfg) != 0) return -1;
+
+    config_value(cfg, "pythonfmu", name, sizeof name);
+    config_value(cfg, "pythonfmu_digest", digest, sizeof digest);
+    char shipped[PATH_MAX + 300], cached[PATH_MAX + 300], cache[PATH_MAX];
+    snprintf(shipped, sizeof shipped, "%s/%s", dir, name);
+    const char *load = shipped;
+    if (digest[0] && cache_dir(cache, sizeof cache) == 0) {
+        snprintf(cached, sizeof cached, "%s/pythonfmu-export-%s.so", cache, digest);
+        struct stat a, b;
+        int have = stat(cached, &a) == 0 && stat(shipped, &b) == 0 && a.st_size == b.st_size;
+        if (have || copy_atomically(shipped, cached) == 0) load = cached;
+    }
+    /* One pythonfmu library per process and build: the first loading registers the exit hook. */
+    void *lib = dlopen(load, RTLD_NOW | RTLD_NOLOAD);
+    int first = lib == NULL;
+    if (first) lib = dlopen(load, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    if (!lib) {
+        ERROR("cannot load pythonfmu's library '%s': %s", load, dlerror());
+        return -1;
+    }
+    void (*finalize)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+#define RESOLVE(name, params, args) pf.name = dlsym(lib, #name); if (!pf.name) goto missing;
+    PLAIN_FUNCTIONS(RESOLVE)
+#define WRESOLVE(name, ret, params) pf.name = dlsym(lib, #name); if (!pf.name) goto missing;
+    WRAPPED_FUNCTIONS(WRESOLVE)
+    if (first && finalize) {
+        extern int __cxa_atexit(void (*)(void *), void *, void *);
+        /* no DSO handle: runs at exit only, never when this loader is unloaded */
+        __cxa_atexit((void (*)(void *))finalize, NULL, NULL);
+    }
+    pf.ready = 1;
+    return 0;
+missing:
+    ERROR("'%s' is not pythonfmu's FMI 2.0 library (a function is missing)", load);
+    return -1;
+}
+
+/* ---- logging ---- */
+
+static void forward_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...)
+{
+    Instance *i = env;
+    if (!i || !i->host || !i->host->logger) return;
+    if (status < fmi2Warning && !i->host_logging) return;
+    size_t n = strlen(message ? message : ""), k = 0;
+    char *text = malloc(2 * n + 1);
+    if (!text) return;
+    for (const char *p = message ? message : ""; *p; p++) {   /* a format string: % -> %% */
+        if (*p == '%') text[k++] = '%';
+        text[k++] = *p;
+    }
+    text[k] = '\0';
+    i->host->logger(i->host->componentEnvironment, name, status, category ? category : "",
+                    text);
+    free(text);
+}
+
+static void report(const fmi2CallbackFunctions *f, fmi2String name, fmi2Status status,
+                   const char *message)
+{
+    fprintf(stderr, "[biplane FMU loader] %s: %s\n", name ? name : "?", message);
+    if (f && f->logger)
+        f->logger(f->componentEnvironment, name, status, "", "%s", message);
+}
+
+/* ---- resource location ---- */
+
+static int hex(char c)
+{
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10
+         : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+}
+
+/* A plain path from the host's resource location (file:///p, file:/p, file://localhost/p, or a
+ * path), fully percent-decoded; else the resources folder beside this binary. */
+static void resources_path(fmi2String location, char *out, size_t size)
+{
+    const char *p = location ? location : "";
+    if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+        if (strncmp(p, "//localhost/", 12) == 0) p += 11;
+        else if (strncmp(p, "///", 3) == 0) p += 2;
+        else if (strncmp(p, "//", 2) == 0) p = "";     /* another host: not a local file */
+    }
+    size_t k = 0;
+    for (; *p && k + 1 < size; p++) {
+        if (*p == '%' && hex(p[1]) >= 0 && hex(p[2]) >= 0) {
+            out[k++] = (char)(hex(p[1]) * 16 + hex(p[2]));
+            p += 2;
+        } else {
+            out[k++] = *p;
+        }
+    }
+    while (k > 1 && out[k - 1] == '/') k--;
+    out[k] = '\0';
+    struct stat st;
+    if (out[0] == '/' && stat(out, &st) == 0 && S_ISDIR(st.st_mode)) return;
+    char dir[PATH_MAX];
+    if (own_dir(dir, sizeof dir) == 0) snprintf(out, size, "%s/../../resources", dir);
+}
+
+/* pythonfmu rewrites "%20" to a space and drops "file://" in what it is given: a path holding
+ * either is replaced by a symbolic link in the cache folder, named by a hash of the path. */
+static void pythonfmu_safe(char *path, size_t size)
+{
+    if (!strstr(path, "%20") && !strstr(path, "file://")) return;
+    char cache[PATH_MAX], link[PATH_MAX + 64], tmp[PATH_MAX + 80];
+    if (cache_dir(cache, sizeof cache) != 0) return;
+    unsigned long long h = 1469598103934665603ull;        /* FNV-1a */
+    for (const char *p = path; *p; p++) h = (h ^ (unsigned char)*p) * 1099511628211ull;
+    snprintf(link, sizeof link, "%s/resources-%016llx", cache, h);
+    snprintf(tmp, sizeof tmp, "%s.%d", link, (int)getpid());
+    unlink(tmp);
+    if (symlink(path, tmp) == 0 && rename(tmp, link) == 0 && !strstr(link, "%20"))
+        snprintf(path, size, "%s", link);
+}
+
+/* ---- the FMI functions ---- */
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String location, const fmi2CallbackFunctions *functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    if (type != fmi2CoSimulation) {
+        report(functions, name, fmi2Error, "this FMU supports co-simulation only");
+        return NULL;
+    }
+    pthread_mutex_lock(&load_lock);
+    int loaded = ensure_loaded();
+    pthread_mutex_unlock(&load_lock);
+    if (loaded != 0) {
+        report(functions, name, fmi2Fatal, load_error);
+        return NULL;
+    }
+    Instance *i = calloc(1, sizeof *i);
+    if (!i) return NULL;
+    i->host = functions;
+    i->host_logging = loggingOn;
+    if (functions) i->callbacks = *functions;
+    i->callbacks.logger = forward_log;
+    i->callbacks.componentEnvironment = i;
+    char resources[PATH_MAX];
+    resources_path(location, resources, sizeof resources);
+    pythonfmu_safe(resources, sizeof resources);
+    i->real = pf.fmi2Instantiate(name, type, guid, resources, &i->callbacks, visible, fmi2True);
+    if (!i->real) {
+        free(i);
+        return NULL;
+    }
+    return i;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *i = c;
+    if (!i) return;
+    if (!i->dead) pf.fmi2FreeInstance(i->real);
+    free(i);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+                                      const fmi2String categories[])
+{
+    (void)n; (void)categories;      /* the FMUs declare no log categories */
+    Instance *i = c;
+    if (!i) return fmi2Error;
+    i->host_logging = on;
+    return fmi2OK;
+}
+
+static fmi2Status track(Instance *i, fmi2Status s)
+{
+    if (s == fmi2Fatal) i->dead = 1;
+    return s;
+}
+
+static fmi2Status refused(Instance *i, const char *function)
+{
+    char text[160];
+    snprintf(text, sizeof text, "%s refused: the instance returned fmi2Fatal before", function);
+    if (i) report(i->host, "", fmi2Error, text);
+    return fmi2Error;
+}
+
+/* The slave's own status (0 OK .. 3 Error) when it is worse than `s`. */
+static fmi2Status with_slave_status(Instance *i, fmi2Status s)
+{
+    if (s >= fmi2Error) return track(i, s);
+    fmi2ValueReference vr = BIPLANE_STATUS_VR;
+    fmi2Integer status = 0;
+    if (pf.fmi2GetInteger(i->real, &vr, 1, &status) == fmi2OK && status > (int)s
+        && status <= fmi2Error)
+        return (fmi2Status)status;
+    return s;
+}
+
+#define GUARD(i) do { if (!(i) || (i)->dead) return refused(i, __func__); } while (0)
+
+#define FORWARD(name, params, args) \
+    EXPORT fmi2Status name params { Instance *i = c; GUARD(i); return track(i, pf.name args); }
+PLAIN_FUNCTIONS(FORWARD)
+
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    Instance *i = c;
+    GUARD(i);
+    return with_slave_status(i, pf.fmi2EnterInitializationMode(i->real));
+}
+
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Instance *i = c;
+    GUARD(i);
+    return with_slave_status(i, pf.fmi2ExitInitializationMode(i->real));
+}
+
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, VR, const fmi2Real v[])
+{
+    Instance *i = c;
+    GUARD(i);
+    fmi2Status s = track(i, pf.fmi2SetReal(i->real, vr, nvr, v));
+    return s == fmi2OK ? s : with_slave_status(i, s);
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
+{
+    Instance *i = c;
+    GUARD(i);
+    fmi2Status s = track(i, pf.fmi2DoStep(i->real, t, h, noPrior));
+    return s == fmi2OK ? s : with_slave_status(i, s);
+}
