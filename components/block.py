@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
 
-from .parameters import validate
+from .parameters import range_problem, range_text, validate
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,12 @@ class Signal:
     ``size`` 1 is a scalar (FMI name ``name``); larger sizes become ``name[1]`` .. ``name[size]``.
     ``labels`` name the elements (e.g. ``("phi", "theta", "psi", "z", "x", "y")``) and ``units``
     gives one unit per element when they differ (else ``unit`` applies to all).
+
+    ``gt``, ``ge``, ``lt``, ``le`` give the allowed range of every element of an input, with the
+    meaning and wording of :func:`components.parameters.param` (strictly greater than, greater or
+    equal, ...; None: unbounded). One declaration serves everyone: the FMU declares it as
+    ``min``/``max``, checks the inputs against it at initialisation and before each step, and the
+    scenario loader checks bound values and time tables against it.
     """
 
     name: str
@@ -35,6 +41,31 @@ class Signal:
     start: float | tuple[float, ...] = 0.0
     labels: tuple[str, ...] = ()
     units: tuple[str, ...] = ()
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+
+    def bounds(self) -> dict[str, float | None]:
+        """The range as a mapping ``gt``, ``ge``, ``lt``, ``le`` (the form of a parameter's
+        metadata)."""
+        return {"gt": self.gt, "ge": self.ge, "lt": self.lt, "le": self.le}
+
+    def bounded(self) -> bool:
+        """Does the signal declare a range?"""
+        return any(v is not None for v in self.bounds().values())
+
+    def range_text(self) -> str:
+        """The allowed range as text, ``(0.0, inf)`` ("" for an unbounded signal)."""
+        return range_text(self.bounds()) if self.bounded() else ""
+
+    def check(self, owner: str, i: int, value: float) -> str | None:
+        """The message for element ``i`` (0-based) = ``value`` outside the range (naming
+        ``owner``, the element's FMI name, the value and the range), or None."""
+        if not self.bounded():
+            return None
+        return range_problem(owner, "input", self.element_names()[i], value, self.bounds(),
+                             self.element_unit(i))
 
     def starts(self) -> list[float]:
         """Start value of every element."""

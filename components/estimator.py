@@ -132,7 +132,7 @@ class Estimator(Block):
                start=(117.6, 0.0, 0.0, 0.0), labels=("T", "L", "M", "N"),
                units=("N", "N.m", "N.m", "N.m")),
         Signal("inv_mass", 1, "1/kg", "inverse mass lambda = 1/m (lambda-hat of the adaptive "
-               "controllers)", start=1.0 / 12.0),
+               "controllers)", start=1.0 / 12.0, gt=0.0),
     )
     outputs = (
         Signal("zeta1", 6, "", "ESO estimate of phi, theta, psi (rad), z, x, y (m); psi unwrapped",

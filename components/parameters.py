@@ -52,7 +52,10 @@ class ParamInfo:
     size: int  # 0 for a scalar, n for an n-vector
 
 
-def _range_text(m: Mapping[str, Any]) -> str:
+def range_text(m: Mapping[str, Any]) -> str:
+    """The allowed range of ``m`` (a field's metadata, or any mapping with the keys ``gt``,
+    ``ge``, ``lt``, ``le`` and optionally ``choices``) as text: ``(0.0, inf)``, ``[0.0, 1.0]``,
+    ``one of 'a', 'b'``."""
     if m.get("choices"):
         return "one of " + ", ".join(repr(c) for c in m["choices"])
     lo = "(" + repr(m["gt"]) if m.get("gt") is not None else ("[" + repr(m["ge"]) if m.get("ge") is not None else "(-inf")
@@ -70,7 +73,7 @@ def describe(params_cls: type) -> list[ParamInfo]:
         else:
             kind, size = type(default), 0
         out.append(ParamInfo(f.name, default, f.metadata.get("unit", ""), f.metadata.get("doc", ""),
-                             _range_text(f.metadata), kind, size))
+                             range_text(f.metadata), kind, size))
     return out
 
 
@@ -78,20 +81,32 @@ def _check_one(owner: str, name: str, value: Any, m: Mapping[str, Any], unit: st
     if m.get("choices"):
         if value not in m["choices"]:
             return (f"{owner}: parameter '{name}' = {value!r} is not allowed; expected "
-                    f"{_range_text(m)}")
+                    f"{range_text(m)}")
         return None
     if isinstance(value, bool) or isinstance(value, str):
         return None
+    return range_problem(owner, "parameter", name, value, m, unit)
+
+
+def in_range(value: float, m: Mapping[str, Any]) -> bool:
+    """Is ``value`` finite and inside the bounds ``gt``, ``ge``, ``lt``, ``le`` of ``m``?"""
     v = float(value)
-    bad = (not math.isfinite(v)
-           or (m.get("gt") is not None and not v > m["gt"])
-           or (m.get("ge") is not None and not v >= m["ge"])
-           or (m.get("lt") is not None and not v < m["lt"])
-           or (m.get("le") is not None and not v <= m["le"]))
-    if bad:
-        return (f"{owner}: parameter '{name}' = {value!r} {unit} is out of range; expected a finite "
-                f"value in {_range_text(m)}")
-    return None
+    return not (not math.isfinite(v)
+                or (m.get("gt") is not None and not v > m["gt"])
+                or (m.get("ge") is not None and not v >= m["ge"])
+                or (m.get("lt") is not None and not v < m["lt"])
+                or (m.get("le") is not None and not v <= m["le"]))
+
+
+def range_problem(owner: str, what: str, name: str, value: Any, m: Mapping[str, Any],
+                  unit: str) -> str | None:
+    """The message for a number ``value`` of ``what`` (``"parameter"``, ``"input"``) ``name``
+    outside the bounds of ``m``, or None if it is inside. Parameters and inputs (signal ranges,
+    :class:`components.block.Signal`) share this rule and this wording."""
+    if in_range(value, m):
+        return None
+    return (f"{owner}: {what} '{name}' = {value!r} {unit} is out of range; expected a finite "
+            f"value in {range_text(m)}")
 
 
 def validate(params: Any, owner: str) -> None:

@@ -56,7 +56,7 @@ class Plant(HeldNoise, Block):
         Signal("force", 3, "N", "external (wind) force, world NED frame", labels=("x", "y", "z")),
         Signal("moment", 3, "N.m", "external (wind) moment, body frame", labels=("x", "y", "z")),
         Signal("mass", 1, "kg", "vehicle mass m (the in-flight mass change enters here)",
-               start=12.0),
+               start=12.0, gt=0.0),
     )
     outputs = (
         Signal("meas", 6, "", "measured phi, theta, psi (rad), z, x, y (m), with sensor noise",
