@@ -3,7 +3,10 @@
 :func:`load` turns the TOML text into a :class:`~orchestration.scenario.Scenario`. It resolves
 each instance's FMU and reads its model description (nothing is instantiated), then checks the
 simulation settings, parameter bindings, connections, time tables, recording and Gauss-Seidel
-order against the FMUs' variables. Problems are collected, not raised one by one: the
+order against the FMUs' variables. Values given to inputs (bound in ``parameters`` or by a time
+table) are checked against the input's range: for this project's models the range declared on
+the block's :class:`~components.block.Signal` (the one the FMU declares as min/max and checks),
+for other FMUs the model description's min/max. Problems are collected, not raised one by one: the
 :class:`~orchestration.scenario.ScenarioError` lists them all, each naming the file, the instance
 and the variable, with the nearest known names when a name is unknown. Inputs left unconnected
 are warnings (they keep their start values).
@@ -293,9 +296,14 @@ class _Loader:
                     self.problem(f"instance '{name}': parameter '{var.name}' is {var.type}; "
                                  f"{v!r} is not a {var.type} value")
                     continue
-                # this project's models: checked below by the block's own rules
-                if not own_rules and (var.min is not None and typed < var.min
-                                      or var.max is not None and typed > var.max):
+                if var.causality == "input" and var.type == "Real":
+                    problem = self.input_range_problem(name, iface, var, typed)
+                    if problem:
+                        self.problem(problem)
+                        continue
+                # this project's models: parameters checked below by the block's own rules
+                elif not own_rules and (var.min is not None and typed < var.min
+                                        or var.max is not None and typed > var.max):
                     lo = "-inf" if var.min is None else var.min
                     hi = "inf" if var.max is None else var.max
                     self.problem(f"instance '{name}': parameter '{var.name}' = {typed!r} is "
@@ -304,6 +312,27 @@ class _Loader:
                 out[var.name] = typed
         self.block_parameters(name, iface, out)
         return out
+
+    def input_range_problem(self, name: str, iface: Interface, var: Variable,
+                            value: float) -> str | None:
+        """The problem text if ``value`` is outside the range of input ``var`` of instance
+        ``name``: the block's declared range for this project's models (the same rule and
+        wording as the FMU's), else the model description's min/max. None if inside."""
+        from components.catalog import MODELS, block_class
+
+        if iface.model_name in MODELS:
+            for sig in block_class(iface.model_name).inputs:
+                names = sig.element_names()
+                if var.name in names:
+                    return sig.check(f"instance '{name}' ({iface.model_name})",
+                                     names.index(var.name), value)
+            return None
+        if var.min is not None and value < var.min or var.max is not None and value > var.max:
+            lo = "-inf" if var.min is None else var.min
+            hi = "inf" if var.max is None else var.max
+            return (f"instance '{name}': input '{var.name}' = {value!r} is outside [{lo}, {hi}] "
+                    f"(its min and max in the model)")
+        return None
 
     def block_parameters(self, name: str, iface: Interface, values: dict[str, Any]) -> None:
         """For this project's models: the values checked by the block's own parameter rules
@@ -476,6 +505,13 @@ class _Loader:
                 self.problem(f"{where}: '{inst}.{v.name}' is a {v.type} {v.causality}; a time "
                              f"table drives a Real input")
                 continue
+            if good:
+                iface = instances[inst].interface
+                for t, x in zip(times, values):
+                    problem = self.input_range_problem(inst, iface, v, float(x))
+                    if problem:
+                        self.problem(f"{where}: value at t = {t!r} s: {problem}")
+                        good = False
             if good and self.drive(driven, inst, v.name, where):
                 out.append(TimeTable(inst, v.name, tuple(float(t) for t in times),
                                      tuple(float(x) for x in values), interp))

@@ -322,3 +322,46 @@ def test_in_process_backend_validates_against_the_block_classes(write_scenario):
     assert inst.path is None and inst.model_name == "BiplanePlant"
     assert inst.parameters["initial_position[3]"] == -2.0 and inst.parameters["noise_seed"] == 3
     assert any("input 'force' is not connected" in w for w in sc.warnings)
+
+
+def test_values_given_to_inputs_are_checked_against_the_blocks_input_ranges(write_scenario):
+    """Bound inputs and time tables: the range declared on the block's input signal, the one
+    the FMU declares as min/max and checks, with the wording of the parameter errors."""
+    path = write_scenario("""
+        [simulation]
+        stop = 1.0
+        base_step = 0.01
+        [instances.plant]
+        fmu = "BiplanePlant"
+        parameters = { mass = -2.0 }
+        [instances.estimator]
+        fmu = "BiplaneEstimator"
+        [[timetable]]
+        target = "estimator.inv_mass"
+        times = [0.0, 0.5, 0.7]
+        values = [0.1, 0.0, 0.05]
+        """)
+    problems = problems_of(path, backend="inprocess")
+    assert len(problems) == 2, problems
+    assert any(p.endswith("instance 'plant' (BiplanePlant): input 'mass' = -2.0 kg is out of "
+                          "range; expected a finite value in (0.0, inf)") for p in problems)
+    assert any("time table of 'estimator.inv_mass': value at t = 0.5 s: instance 'estimator' "
+               "(BiplaneEstimator): input 'inv_mass' = 0.0 1/kg is out of range; expected a "
+               "finite value in (0.0, inf)" in p for p in problems)
+
+
+def test_input_values_inside_the_range_load(write_scenario):
+    path = write_scenario("""
+        [simulation]
+        stop = 1.0
+        base_step = 0.01
+        [instances.plant]
+        fmu = "BiplanePlant"
+        parameters = { mass = 1e-3 }
+        [[timetable]]
+        target = "plant.cmd[1]"
+        times = [0.0, 0.5]
+        values = [-1.0, 300.0]
+        """)
+    sc = load_scenario(path, backend="inprocess")
+    assert sc.instances["plant"].parameters["mass"] == 1e-3

@@ -118,11 +118,13 @@ def test_a_failing_block_in_process_is_reported_like_an_fmu(write_scenario, tmp_
         base_step = 0.01
         [instances.plant]
         fmu = "BiplanePlant"
-        parameters = { mass = 0.0, force = [0.0, 0.0, 0.0], moment = [0.0, 0.0, 0.0] }
+        parameters = { mass = 12.0, force = [0.0, 0.0, 0.0], moment = [0.0, 0.0, 0.0] }
         [recording]
         signals = ["plant.state[7]"]
         """)
     sc = load_scenario(path, backend="inprocess")
+    # the loader rejects mass = 0 (its input range, test_loader.py); one that gets past it
+    sc.instances["plant"].parameters["mass"] = 0.0
     with pytest.raises(SimulationError) as info:
         Master(sc, tmp_path / "ip").run()
     msg = str(info.value)
