@@ -2,7 +2,11 @@
 
 ``documentation/index.html`` (FMI 2.0's entry point) and ``documentation/README.md`` list every
 variable (name, causality, type, unit, default, range, description) from the same
-:func:`.variables.variable_specs` the slave registers, and quote the block's ``equations``.
+:func:`.variables.variable_specs` the slave registers, and quote the block's ``equations``. The
+range column shows the ranges of inputs and parameters (with the FMI ``min``/``max`` written for
+a strict bound); the default of an output is its value at the defaults, marked "calculated" when
+it depends on parameters, inputs or the start time (:mod:`.initial`, as in the model
+description).
 """
 from __future__ import annotations
 
@@ -11,25 +15,28 @@ import inspect
 from pathlib import Path
 from typing import Any
 
-from components.stepping import BlockStepper
-
+from .initial import initial_analysis
+from .slave import DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, STATUS_VR
 from .variables import VarSpec, variable_specs
 
 
 def initial_outputs(block_class: type) -> list[float]:
-    """Outputs of a default block initialised with the input starts at t = 0 (the FMU's
-    output start values)."""
-    stepper = BlockStepper(block_class(), 0.0)
-    stepper.initialize()
-    return [float(v) for v in stepper.outputs()]
+    """Outputs of a default block initialised with the input starts at t = 0 (the start values
+    of the FMU's exact outputs; for the calculated ones, their values at the defaults)."""
+    return list(initial_analysis(block_class).values)
 
 
-def _rows(block_class: type) -> list[tuple[VarSpec, Any]]:
+def _rows(block_class: type) -> list[tuple[VarSpec, str]]:
     specs = variable_specs(block_class)
-    y0 = initial_outputs(block_class)
+    analysis = initial_analysis(block_class)
     rows = []
     for s in specs:
-        start = y0[s.index] if s.causality == "output" else s.start
+        if s.causality == "output":
+            start = _fmt(analysis.values[s.index])
+            if analysis.calculated(s.index):
+                start += " (calculated)"
+        else:
+            start = _fmt(s.start)
         rows.append((s, start))
     return rows
 
@@ -41,7 +48,36 @@ def _fmt(value: Any) -> str:
 
 
 def _range(s: VarSpec) -> str:
-    return s.range_text if s.causality == "parameter" else ""
+    """The allowed range, plus the FMI ``min``/``max`` where a bound is strict."""
+    text = s.range_text
+    fmi = []
+    if text.startswith("(") and s.minimum is not None:
+        fmi.append(f"min = {s.minimum!r}")
+    if text.endswith(")") and s.maximum is not None:
+        fmi.append(f"max = {s.maximum!r}")
+    return f"{text} (FMI {', '.join(fmi)})" if fmi else text
+
+
+def _notes(block_class: type) -> list[str]:
+    """Paragraphs on initial values, ranges, the default experiment and errors (plain text)."""
+    return [
+        "Outputs marked calculated depend on parameters, inputs or the start time at "
+        "initialisation: they have no start value in the model description; fmi2GetReal gives "
+        "them in initialisation mode, and ModelStructure/InitialUnknowns lists what they depend "
+        "on (found by perturbation at build time). The other outputs are exact: their start "
+        "value is their initial value whatever the parameters and inputs.",
+        "Inputs and parameters carry min and max from the ranges shown. FMI's min and max are "
+        "inclusive: for a strict bound the FMU writes the nearest double inside it, and for a "
+        "bound > 0 the smallest positive normal double, 2.2250738585072014e-308. A value "
+        "outside its range is an error naming the FMU, the instance, the variable, the value "
+        "and the range: for a parameter when entering or exiting initialisation mode, for an "
+        "input when exiting initialisation mode or at the next step.",
+        f"Default experiment: {DEFAULT_START_TIME!r} s to {DEFAULT_STOP_TIME!r} s, step "
+        f"{DEFAULT_STEP_SIZE!r} s (the default scenario). Errors: fmi2GetInteger of the "
+        f"undeclared value reference {STATUS_VR} returns 0 while the instance is fine and 3 "
+        f"(fmi2Error) once it is in error (the FMU's native loader uses it to return "
+        f"fmi2Error).",
+    ]
 
 
 def markdown(block_class: type, stamp: dict[str, Any]) -> str:
@@ -62,6 +98,7 @@ def markdown(block_class: type, stamp: dict[str, Any]) -> str:
         f"by RK4 with sub-steps of at most `max_step`. Direct feedthrough outputs: "
         f"{', '.join(sorted(block_class.feedthrough_signals())) or 'none'}.",
         "",
+        *[line for note in _notes(block_class) for line in (note, "")],
         "## Variables",
         "",
         "| name | causality | type | unit | default | range | description |",
@@ -70,7 +107,7 @@ def markdown(block_class: type, stamp: dict[str, Any]) -> str:
     for s, start in _rows(block_class):
         desc = s.description.replace("|", "\\|")
         lines.append(f"| `{s.name}` | {s.causality} | {s.kind} | {s.unit or '1'} | "
-                     f"{_fmt(start)} | {_range(s)} | {desc} |")
+                     f"{start} | {_range(s)} | {desc} |")
     equations = inspect.cleandoc(block_class.equations or "")
     lines += ["", "## Equations", "", "```text", equations, "```", ""]
     return "\n".join(lines)
@@ -81,9 +118,10 @@ def html_page(block_class: type, stamp: dict[str, Any]) -> str:
     e = html.escape
     rows = "\n".join(
         f"<tr><td><code>{e(s.name)}</code></td><td>{s.causality}</td><td>{s.kind}</td>"
-        f"<td>{e(s.unit or '1')}</td><td>{e(_fmt(start))}</td><td>{e(_range(s))}</td>"
+        f"<td>{e(s.unit or '1')}</td><td>{e(start)}</td><td>{e(_range(s))}</td>"
         f"<td>{e(s.description)}</td></tr>"
         for s, start in _rows(block_class))
+    notes = "\n".join(f"<p>{e(n)}</p>" for n in _notes(block_class))
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head><meta charset="utf-8"><title>{e(block_class.model_name)}</title>
@@ -100,6 +138,7 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto}}</style></head>
 The host needs Python with numpy installed. Inputs are held over each communication step; the
 block is integrated by RK4 with sub-steps of at most <code>max_step</code>. Direct feedthrough
 outputs: {e(', '.join(sorted(block_class.feedthrough_signals())) or 'none')}.</p>
+{notes}
 <h2>Variables</h2>
 <table>
 <tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>default</th><th>range</th>

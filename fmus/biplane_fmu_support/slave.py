@@ -16,18 +16,32 @@ set since) when exiting initialisation mode. Outputs are computed lazily and alw
 current inputs (direct feedthrough); in initialisation mode they are the outputs the block will
 have once initialised with the inputs set so far.
 
+Model description (written at build time, :meth:`BlockSlave.to_xml`): inputs and parameters
+carry ``min``/``max`` from the ranges declared in ``components`` (:mod:`.variables`); outputs whose
+initial value depends on parameters, inputs or the start time are ``initial="calculated"`` and
+listed in ``ModelStructure/InitialUnknowns`` with their dependencies, the others ``exact`` with
+their start value (:mod:`.initial`); a ``DefaultExperiment`` gives the default scenario's
+0..180 s at 1 ms.
+
 Errors (measured with fmpy 0.3.32 and pythonfmu 0.7.0). A Python exception escaping any call
 but instantiation becomes ``fmi2Fatal``: pythonfmu then releases the Python instance while the C
 instance lives on, so any later call on it, ``fmi2FreeInstance`` included, touches freed memory.
 So after instantiation no exception escapes:
 
-* a bad parameter or initial input is logged with status ``fmi2Error`` (naming the parameter
-  and its allowed range) when entering and exiting initialisation mode; the instance then
-  refuses to run: every ``fmi2DoStep`` returns ``fmi2Discard`` with the message in the log, and
-  all outputs are NaN. The instance stays valid for terminate and free. (pythonfmu has no way
-  for Python code to make ``fmi2ExitInitializationMode`` return ``fmi2Error``.)
-* any exception inside ``do_step`` is logged with its traceback and returns ``fmi2Discard``;
+* a bad parameter is logged with status ``fmi2Error`` (naming the FMU, the instance, the FMI
+  variable, its value and its allowed range) when entering and exiting initialisation mode, an
+  input outside its range (same message) when exiting it; the instance then refuses to run:
+  every ``fmi2DoStep`` returns ``fmi2Discard`` with the message in the log, and all outputs are
+  NaN. The instance stays valid for terminate and free.
+* an input outside its range at a step, or any exception inside ``do_step``, is logged (with the
+  traceback for an exception) and returns ``fmi2Discard``; the instance then refuses further
+  steps (its state may be half-advanced) until an FMU state from before is restored;
 * a failing get/set logs the traceback and returns NaN / ignores the value.
+
+pythonfmu has no way for Python code to make a call return ``fmi2Error``, and it forwards log
+messages only when the host asked for logging. The project's native loader (``fmus/native/``)
+closes both gaps: it reads the instance's error state through the private status channel
+:data:`STATUS_VR` and returns ``fmi2Error`` where the slave is in error.
 
 At instantiation an exception is safe (the C instance is never created): a version-stamp
 mismatch raises, so ``fmi2Instantiate`` returns NULL. The host's logger gets the message with
@@ -40,19 +54,42 @@ import math
 import pickle
 import sys
 import traceback
-from dataclasses import fields
 from pathlib import Path
 from typing import Any, ClassVar, Iterator
+from xml.etree.ElementTree import SubElement
 
 from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
-from pythonfmu.variables import Boolean, Integer, String
+from pythonfmu.variables import Boolean, String
 
 import components
+from components.parameters import in_range
 from components.stepping import BlockStepper
 
+from .initial import initial_analysis
 from .stamp import STAMP_NAME, StampMismatch, check_stamp, read_stamp_file
-from .variables import UnitReal, VarSpec, unit_definitions, variable_specs
+from .variables import (BoundedInteger, UnitReal, VarSpec, params_from_values, unit_definitions,
+                        variable_specs)
+
+STATUS_VR = 2147483647
+"""Value reference of the private status channel (INT32_MAX; not in the model description).
+
+``fmi2GetInteger`` of this single value reference returns the instance's error state as an
+``fmi2Status`` number: 0 (``fmi2OK``) while the instance is fine, 3 (``fmi2Error``) once it is in
+error: a bad parameter, an initial input outside its range, a failed initialisation, or a failed
+step. Answering logs nothing. The native loader (``fmus/native/biplane_fmu_loader.c``,
+``BIPLANE_STATUS_VR``) asks after ``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``
+and any ``fmi2DoStep`` / ``fmi2SetReal`` that did not return OK, and returns ``fmi2Error`` to the
+host when the answer is 3: pythonfmu itself gives Python no way to return ``fmi2Error``.
+"""
+STATUS_OK = 0
+STATUS_ERROR = 3
+
+#: The FMUs' ``DefaultExperiment``: the default scenario (``orchestration/scenarios/default.toml``).
+DEFAULT_START_TIME = 0.0
+DEFAULT_STOP_TIME = 180.0
+DEFAULT_STEP_SIZE = 0.001
 
 _BUILDING = False
 
@@ -84,6 +121,16 @@ def _first_line(text: str | None) -> str:
     return ""
 
 
+def _signal_element(signals: Any, index: int) -> tuple[Any, int]:
+    """The signal holding element ``index`` of the flat vector made of ``signals``, and the
+    element's position in it."""
+    for sig in signals:
+        if index < sig.size:
+            return sig, index
+        index -= sig.size
+    raise IndexError(index)
+
+
 def resources_dir(resources: str | None) -> Path | None:
     """The resources folder from what pythonfmu passes (a path or a ``file:`` URI)."""
     if not resources:
@@ -97,7 +144,7 @@ def resources_dir(resources: str | None) -> Path | None:
 #: Extra references to the FMU scripts' module dicts (see ``BlockSlave.__init_subclass__``).
 _HELD_MODULE_DICTS: list[dict] = []
 
-_TYPES = {"Integer": Integer, "Boolean": Boolean, "String": String}
+_TYPES = {"Boolean": Boolean, "String": String}
 _PLACEHOLDER = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
 
 
@@ -131,6 +178,9 @@ class BlockSlave(Fmi2Slave):
         self.description = _first_line(cls.__doc__)
         self.version = components.__version__
         self.author = "biplane-cosim"
+        self.default_experiment = DefaultExperiment(start_time=DEFAULT_START_TIME,
+                                                    stop_time=DEFAULT_STOP_TIME,
+                                                    step_size=DEFAULT_STEP_SIZE)
         if not _BUILDING:
             try:
                 self._check_stamp()
@@ -138,6 +188,7 @@ class BlockSlave(Fmi2Slave):
                 self._fail_instantiation(e if isinstance(e, StampMismatch) else StampMismatch(
                     f"{self.modelName}: cannot check the build stamp: {e!r}"))
         self._error: str | None = None     # building / initialising the block failed
+        self._step_error: str | None = None  # a step failed (the state may be half-advanced)
         self._logged: set[str] = set()
         self._mode = "instantiated"        # -> "initialization" -> "step"
         self._t0 = 0.0
@@ -153,6 +204,12 @@ class BlockSlave(Fmi2Slave):
         self._n_y = sum(s.size for s in cls.outputs)
         self._y0 = self._n_u                      # first output value reference
         self._p0 = self._n_u + self._n_y          # first parameter value reference
+        #: inputs with a declared range: (value reference, signal, element)
+        self._bounded = [(s.vr, sig, i) for s in self._specs[:self._n_u]
+                         for sig, i in [_signal_element(cls.inputs, s.index)] if sig.bounded()]
+        self._bounds = [(vr, sig.bounds()) for vr, sig, _ in self._bounded]
+        #: at build time, which outputs are calculated and what they depend on (.initial)
+        self._initial = initial_analysis(cls) if _BUILDING else None
         for spec in self._specs:
             self.register_variable(self._make_variable(spec))
 
@@ -169,6 +226,27 @@ class BlockSlave(Fmi2Slave):
         raise error
 
     # -- errors ----------------------------------------------------------------------------------
+    @property
+    def _owner(self) -> str:
+        """``BiplanePlant (instance 'plant')``: how every error message names this instance."""
+        return f"{self.modelName} (instance '{self.instance_name}')"
+
+    def _status(self) -> int:
+        """The answer of the status channel :data:`STATUS_VR` (never logs, never raises)."""
+        try:
+            self._ensure_block()        # a parameter set since: its error counts now
+            failed = self._error is not None or self._step_error is not None
+        except Exception:
+            failed = True
+        return STATUS_ERROR if failed else STATUS_OK
+
+    def _input_problems(self) -> str | None:
+        """The inputs outside their declared ranges, as one message (None if all are inside)."""
+        v = self._values
+        problems = [sig.check(self._owner, i, v[vr]) for vr, sig, i in self._bounded
+                    if not in_range(v[vr], sig.bounds())]
+        return "; ".join(problems) if problems else None
+
     def _report(self, message: str, once: bool = False) -> None:
         """Log ``message`` with status error (``once``: only the first time)."""
         if once and message in self._logged:
@@ -190,18 +268,26 @@ class BlockSlave(Fmi2Slave):
 
         common = dict(description=spec.description, getter=getter, setter=setter)
         if spec.causality == "input":
-            return UnitReal(spec.name, unit=spec.unit, start=spec.start,
-                            causality=Fmi2Causality.input,
+            return UnitReal(spec.name, unit=spec.unit, start=spec.start, minimum=spec.minimum,
+                            maximum=spec.maximum, causality=Fmi2Causality.input,
                             variability=Fmi2Variability.continuous, **common)
         if spec.causality == "output":
             common["setter"] = None
+            # exact (with the start value pythonfmu reads through get_real) only if the build's
+            # analysis found no dependency; at run time the model description is not written
+            exact = self._initial is not None and not self._initial.calculated(spec.index)
             return UnitReal(spec.name, unit=spec.unit, causality=Fmi2Causality.output,
-                            variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                            variability=Fmi2Variability.continuous,
+                            initial=Fmi2Initial.exact if exact else Fmi2Initial.calculated,
                             **common)
         if spec.kind == "Real":
             return UnitReal(spec.name, unit=spec.unit, minimum=spec.minimum,
                             maximum=spec.maximum, causality=Fmi2Causality.parameter,
                             variability=Fmi2Variability.fixed, **common)
+        if spec.kind == "Integer":
+            return BoundedInteger(spec.name, minimum=spec.minimum, maximum=spec.maximum,
+                                  causality=Fmi2Causality.parameter,
+                                  variability=Fmi2Variability.fixed, **common)
         return _TYPES[spec.kind](spec.name, causality=Fmi2Causality.parameter,
                                  variability=Fmi2Variability.fixed, **common)
 
@@ -251,6 +337,12 @@ class BlockSlave(Fmi2Slave):
             self._report(f"{self.modelName}: set{kind}{list(vrs)} failed: {e}")
 
     def get_integer(self, vrs: list[int]) -> list[int]:
+        if STATUS_VR in vrs:        # the private status channel (STATUS_VR)
+            if len(vrs) == 1:
+                return [self._status()]
+            others = [r for r in vrs if r != STATUS_VR]
+            values = iter(self._get_typed(others, "Integer", int))
+            return [self._status() if r == STATUS_VR else next(values) for r in vrs]
         return self._get_typed(vrs, "Integer", int)
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
@@ -296,17 +388,7 @@ class BlockSlave(Fmi2Slave):
 
     def _params(self) -> Any:
         """The Params dataclass from the parameter values set by the host."""
-        cls = self.block_class
-        kwargs: dict[str, Any] = {}
-        for spec in self._specs[self._p0:]:
-            value = self._values[spec.vr]
-            if spec.index is None:
-                kwargs[spec.field] = value
-            else:
-                kwargs.setdefault(spec.field, []).append(value)
-        known = {f.name for f in fields(cls.Params)}
-        return cls.Params(**{k: tuple(v) if isinstance(v, list) else v
-                             for k, v in kwargs.items() if k in known})
+        return params_from_values(self.block_class, self._specs, self._values)
 
     def _ensure_block(self) -> None:
         """(Re)build the Block and its stepper if a parameter or the start time changed."""
@@ -315,9 +397,8 @@ class BlockSlave(Fmi2Slave):
         self._needs_build = False
         try:
             block = self.block_class(self._params())
-        except Exception as e:  # ParameterError names the parameter and its range
-            self._error = (f"{self.modelName} (instance '{self.instance_name}'): invalid "
-                           f"parameters: {e}")
+        except Exception as e:  # ParameterError names the parameter, its value and its range
+            self._error = f"{self._owner}: invalid parameters: {e}"
             self._stale = True
             return
         self._error = None
@@ -361,11 +442,13 @@ class BlockSlave(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._ensure_block()
         if self._error is None:
+            self._error = self._input_problems()
+        if self._error is None:
             try:
                 self._stepper.initialize()
             except Exception:
-                self._error = (f"{self.modelName} (instance '{self.instance_name}'): "
-                               f"initialisation failed:\n{traceback.format_exc()}")
+                self._error = (f"{self._owner}: initialisation failed:\n"
+                               f"{traceback.format_exc()}")
         if self._error is not None:
             self._report(self._error)
         self._mode = "step"
@@ -376,19 +459,31 @@ class BlockSlave(Fmi2Slave):
             if self._error is not None:
                 self._report(f"{self._error}\n(the instance cannot step; fmi2Discard)")
                 return False
+            if self._step_error is not None:
+                self._report(f"{self._step_error}\n(an earlier step failed: the instance cannot "
+                             f"step until an FMU state from before is restored; fmi2Discard)")
+                return False
+            u = self._stepper.u
+            for vr, bounds in self._bounds:
+                if not in_range(u[vr], bounds):
+                    self._step_error = (f"{self._input_problems()} (step from t = "
+                                        f"{current_time!r} s)")
+                    self._report(self._step_error)
+                    return False
             self._stepper.step(current_time, step_size)
             self._stale = True
             return True
         except Exception:
-            self._report(f"{self.modelName}: step at t = {current_time!r} s, h = {step_size!r} "
-                         f"s failed:\n{traceback.format_exc()}")
+            self._step_error = (f"{self._owner}: step at t = {current_time!r} s, h = "
+                                f"{step_size!r} s failed:\n{traceback.format_exc()}")
+            self._report(self._step_error)
             return False
 
     # -- FMU state -------------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
             return {"model": self.modelName, "values": list(self._values), "t0": self._t0,
-                    "mode": self._mode, "error": self._error,
+                    "mode": self._mode, "error": self._error, "step_error": self._step_error,
                     "stepper": self._stepper.get_state() if self._stepper else None}
         except Exception:
             self._report(f"{self.modelName}: getFMUstate failed:\n{traceback.format_exc()}")
@@ -408,6 +503,7 @@ class BlockSlave(Fmi2Slave):
                 self._stepper.set_state(state["stepper"])
                 self._stepper.t0 = self._t0
             self._error = state["error"]
+            self._step_error = state.get("step_error")
             self._stale = True
         except Exception:
             self._report(f"{self.modelName}: setFMUstate failed:\n{traceback.format_exc()}")
@@ -433,7 +529,10 @@ class BlockSlave(Fmi2Slave):
 
     # -- model description -----------------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()):  # noqa: B006 (pythonfmu's signature)
-        """pythonfmu's model description plus UnitDefinitions and output dependencies."""
+        """pythonfmu's model description plus UnitDefinitions, output dependencies and
+        ``InitialUnknowns``: the calculated outputs (found by perturbation at build time) with
+        the inputs they depend on and every parameter, or no ``dependencies`` attribute for the
+        direct-feedthrough ones (every known); :mod:`.initial` says how and why."""
         root = super().to_xml(model_options)
         units = {s.unit for s in self._specs if s.kind == "Real" and s.unit and s.unit != "-"}
         if units:
@@ -447,4 +546,16 @@ class BlockSlave(Fmi2Slave):
                 vr = int(unknown.get("index")) - 1
                 if names[vr - self._y0] not in feed:
                     unknown.set("dependencies", "")
+        initial = self._initial or initial_analysis(self.block_class)
+        calculated = [i for i in range(self._n_y)       # as registered (all, outside a build)
+                      if self.vars[self._y0 + i].initial == Fmi2Initial.calculated]
+        if calculated:
+            structure = root.find("ModelStructure")
+            unknowns = SubElement(structure, "InitialUnknowns")   # after Outputs (no Derivatives)
+            for i in calculated:           # ScalarVariable indices = value reference + 1
+                attrib = {"index": str(self._y0 + i + 1)}
+                deps = initial.dependencies(i)
+                if deps is not None:           # None: every input and parameter
+                    attrib["dependencies"] = " ".join(str(vr + 1) for vr in sorted(deps))
+                SubElement(unknowns, "Unknown", attrib)
         return root

@@ -6,18 +6,27 @@ disagree. Names follow FMI's structured convention with 1-based vectors (``meas[
 ``meas[6]``; scalars plain). Value references are the positions in that list.
 
 Units: pythonfmu's ``Real`` has no ``unit`` field, so :class:`UnitReal` adds ``unit`` (and
-``min``/``max`` for inclusive parameter bounds) to the XML, and :func:`unit_definitions` builds
-the ``UnitDefinitions`` element, with SI base-unit exponents for the units it can parse.
+``min``/``max``) to the XML, and :func:`unit_definitions` builds the ``UnitDefinitions`` element,
+with SI base-unit exponents for the units it can parse.
+
+Ranges: inputs and parameters carry ``min``/``max`` from the ranges declared in ``components``
+(``param(..., gt=, ge=, lt=, le=)`` and :class:`components.block.Signal`), the same ranges the
+blocks and the scenario loader check. FMI's ``min``/``max`` are inclusive; :func:`fmi_bounds`
+turns a strict bound into the nearest double inside it (``lt = pi/2`` gives ``max`` =
+1.5707963267948963), except that a strict bound at 0 gives the smallest positive *normal* double,
+``min`` = 2.2250738585072014e-308 (resp. its negative for ``max``), since subnormal numbers are
+not read portably from XML. Integer parameters get the nearest integer inside a strict bound.
 """
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
-from typing import Any
+import sys
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu.variables import Real
+from pythonfmu.variables import Integer, Real
 
 from components.parameters import describe
 
@@ -69,10 +78,16 @@ def variable_specs(block_class: type) -> list[VarSpec]:
         flat = 0
         for sig in signals:
             starts = sig.starts()
+            lo, hi = fmi_bounds(sig.bounds()) if causality == "input" else (None, None)
+            range_text = sig.range_text() if causality == "input" else ""
             for i, name in enumerate(sig.element_names()):
                 unit = sig.element_unit(i)
+                description = _signal_element_description(sig, i, unit)
+                if range_text:
+                    description += f"; allowed {range_text}"
                 add(name=name, kind="Real", causality=causality, unit=unit, start=starts[i],
-                    description=_signal_element_description(sig, i, unit), index=flat)
+                    description=description, range_text=range_text, index=flat,
+                    minimum=lo, maximum=hi)
                 flat += 1
     for info in describe(block_class.Params):
         kind = FMI_TYPES.get(info.kind)
@@ -80,7 +95,9 @@ def variable_specs(block_class: type) -> list[VarSpec]:
             raise TypeError(f"{block_class.model_name}: parameter '{info.name}' has type "
                             f"{info.kind.__name__}; FMI parameters must be float, int, bool, str "
                             f"or a tuple of those")
-        lo, hi = _inclusive_bounds(block_class.Params, info.name)
+        meta = next(f.metadata for f in fields(block_class.Params) if f.name == info.name)
+        lo, hi = fmi_bounds(meta, integer=kind == "Integer") if kind in ("Real", "Integer") \
+            else (None, None)
         desc = f"{info.doc} [{info.unit or '1'}]; allowed {info.range_text}"
         defaults = info.default if info.size else (info.default,)
         for i, value in enumerate(defaults):
@@ -91,10 +108,43 @@ def variable_specs(block_class: type) -> list[VarSpec]:
     return specs
 
 
-def _inclusive_bounds(params_cls: type, name: str) -> tuple[float | None, float | None]:
-    from dataclasses import fields
-    meta = next(f.metadata for f in fields(params_cls) if f.name == name)
-    return meta.get("ge"), meta.get("le")
+def fmi_bounds(m: Mapping[str, Any], integer: bool = False
+               ) -> tuple[float | int | None, float | int | None]:
+    """FMI's inclusive ``(min, max)`` of the range ``gt``/``ge``/``lt``/``le`` in ``m`` (None
+    where unbounded); strict bounds as the module documentation says."""
+    def inner(strict: Any, inclusive: Any, up: bool) -> float | int | None:
+        if strict is None:
+            if inclusive is None:
+                return None
+            return (math.ceil(inclusive) if up else math.floor(inclusive)) if integer \
+                else float(inclusive)
+        if integer:
+            return math.floor(strict) + 1 if up else math.ceil(strict) - 1
+        v = math.nextafter(float(strict), math.inf if up else -math.inf)
+        if 0.0 < abs(v) < sys.float_info.min:       # subnormal: the smallest normal instead
+            v = math.copysign(sys.float_info.min, v)
+        return v
+
+    lo = inner(m.get("gt"), m.get("ge"), True)
+    hi = inner(m.get("lt"), m.get("le"), False)
+    return lo, hi
+
+
+def params_from_values(block_class: type, specs: Sequence[VarSpec], values: Sequence[Any]) -> Any:
+    """The ``Params`` of ``block_class`` from the values of its FMI variables (``values`` indexed
+    by value reference, as :func:`variable_specs` numbers them); not validated."""
+    kwargs: dict[str, Any] = {}
+    for spec in specs:
+        if spec.causality != "parameter":
+            continue
+        value = values[spec.vr]
+        if spec.index is None:
+            kwargs[spec.field] = value
+        else:
+            kwargs.setdefault(spec.field, []).append(value)
+    known = {f.name for f in fields(block_class.Params)}
+    return block_class.Params(**{k: tuple(v) if isinstance(v, list) else v
+                                 for k, v in kwargs.items() if k in known})
 
 
 # -- units ----------------------------------------------------------------------------------------
@@ -172,4 +222,23 @@ class UnitReal(Real):
             real.set("min", repr(float(self.minimum)))
         if self.maximum is not None:
             real.set("max", repr(float(self.maximum)))
+        return node
+
+
+class BoundedInteger(Integer):
+    """pythonfmu's ``Integer`` plus ``min`` and ``max`` attributes."""
+
+    def __init__(self, name: str, minimum: int | None = None, maximum: int | None = None,
+                 **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.minimum = minimum
+        self.maximum = maximum
+
+    def to_xml(self) -> Element:
+        node = super().to_xml()
+        integer = node.find("Integer")
+        if self.minimum is not None:
+            integer.set("min", str(int(self.minimum)))
+        if self.maximum is not None:
+            integer.set("max", str(int(self.maximum)))
         return node

@@ -16,8 +16,15 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        free)
 
+from fmpy.fmi1 import FMICallException
+
 from components.parameters import with_overrides
 from components.stepping import BlockStepper
+
+#: FMI 2.0 status codes.
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+#: The private status channel of the slaves (fmus/biplane_fmu_support/slave.py STATUS_VR).
+STATUS_VR = 2147483647
 
 
 @dataclass
@@ -68,6 +75,21 @@ class Extracted:
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 
+    @property
+    def native_loader(self) -> bool:
+        """Does the FMU carry the project's native loader as its Linux library (the loader
+        turns the slave's error state into fmi2Error), rather than pythonfmu's own?"""
+        try:
+            from orchestration.native_loader import CONFIG_NAME, PLATFORM_DIR
+        except ImportError:
+            return False
+        return (Path(self.directory) / PLATFORM_DIR / CONFIG_NAME).is_file()
+
+    def failure_status(self, slave_status: int) -> int:
+        """What a host sees from a call after which the slave is in error: fmi2Error through
+        the native loader, else pythonfmu's own ``slave_status`` (OK or Discard)."""
+        return ERROR if self.native_loader else slave_status
+
     def instantiate(self, name: str, logger: Logger) -> FMU2Slave:
         fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.directory,
                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
@@ -88,6 +110,21 @@ def set_parameters(fmu: FMU2Slave, ex: Extracted, params: dict[str, Any]) -> Non
             fmu.setBoolean([v.valueReference], [bool(value)])
         else:
             fmu.setString([v.valueReference], [str(value)])
+
+
+def status_of(call: Any, *args: Any) -> int:
+    """Make an fmpy call and return its FMI status (fmpy raises for Discard and worse)."""
+    try:
+        call(*args)
+    except FMICallException as e:
+        return e.status
+    return OK
+
+
+def slave_status(fmu: FMU2Slave) -> int:
+    """The slave's error state through the private status channel (0 OK, 3 Error)."""
+    [value] = fmu.getInteger([STATUS_VR])
+    return value
 
 
 # -- input sequences -------------------------------------------------------------------------------

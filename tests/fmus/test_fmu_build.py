@@ -106,7 +106,13 @@ def test_causality_and_output_dependencies(fmu_dir, model):
     assert len(inputs) == sum(s.size for s in cls.inputs)
     assert len(outputs) == sum(s.size for s in cls.outputs)
     assert all(v.variability == "continuous" and v.start is not None for v in inputs)
-    assert all(v.initial == "exact" and v.start is not None for v in outputs)
+    # exact outputs carry their start value, calculated ones none (FMI 2.0) and are exactly the
+    # initial unknowns (test_model_description.py checks which and why)
+    for v in outputs:
+        assert v.initial in ("exact", "calculated"), v.name
+        assert (v.start is not None) == (v.initial == "exact"), v.name
+    assert ([u.variable.name for u in md.initialUnknowns]
+            == [v.name for v in outputs if v.initial == "calculated"])
     feed = cls.feedthrough_signals()
     assert [u.variable.name for u in md.outputs] == [v.name for v in outputs]
     for u in md.outputs:

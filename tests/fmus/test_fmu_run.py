@@ -9,14 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 
 import components
 from components.catalog import MODELS, block_class
 from orchestration import build
 
-from fmu_host import (Extracted, Logger, input_sequence, run_fmu, run_reference, set_parameters,
-                      steps)
+from fmu_host import (DISCARD, ERROR, OK, Extracted, Logger, input_sequence, run_fmu,
+                      run_reference, set_parameters, slave_status, status_of, steps)
 
 H = 0.01          # communication step, s
 N_STEPS = 100
@@ -175,68 +174,87 @@ def test_fmu_state_restores_exactly_also_twice_and_serialized(extracted, logger,
     assert logger.errors() == []
 
 
-@pytest.mark.parametrize("model,params,name,allowed", [
-    ("BiplanePlant", {"Ixx": -1.0}, "Ixx", "(0.0, inf)"),
-    ("BiplanePlant", {"max_step": 0.0}, "max_step", "(0.0, inf)"),
-    ("BiplaneWind", {"model": "karman"}, "model", "'von_karman_8785c'"),
+@pytest.mark.parametrize("model,params,name,value,allowed", [
+    ("BiplanePlant", {"Ixx": -1.0}, "Ixx", "-1.0 kg.m2", "(0.0, inf)"),
+    ("BiplanePlant", {"max_step": 0.0}, "max_step", "0.0 s", "(0.0, inf)"),
+    ("BiplanePlant", {"torque_max[3]": -2.0}, "torque_max[3]", "-2.0 N.m", "(0.0, inf)"),
+    ("BiplaneWind", {"model": "karman"}, "model", "'karman'", "'von_karman_8785c'"),
 ])
 def test_bad_parameter_gives_a_clear_error_at_initialisation(extracted, logger, model, params,
-                                                              name, allowed):
+                                                              name, value, allowed):
     ex = extracted(model)
     fmu = ex.instantiate("bad", logger)
     try:
         fmu.setupExperiment(startTime=0.0)
         set_parameters(fmu, ex, params)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
+        # fmi2Error through the native loader (pythonfmu alone cannot return it)
+        assert status_of(fmu.enterInitializationMode) == ex.failure_status(OK)
+        assert slave_status(fmu) == ERROR
         errors = logger.errors("bad")
         assert errors, "no error reached the FMI logger"
-        assert f"'{name}'" in errors[0] and allowed in errors[0] and model in errors[0]
+        for text in (model, "instance 'bad'", f"'{name}' = {value}", allowed):
+            assert text in errors[0], (text, errors[0])
+        # a host that goes on anyway: the instance refuses to run, and stays usable
+        assert status_of(fmu.exitInitializationMode) == ex.failure_status(OK)
         outs = [ex.vr[x] for x in ex.names("output")]
         assert all(math.isnan(v) for v in fmu.getReal(outs))
-        with pytest.raises(FMICallException) as info:
-            fmu.doStep(0.0, H)
-        assert info.value.status == 2          # fmi2Discard, the instance stays usable
+        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(DISCARD)
         assert f"'{name}'" in logger.errors("bad")[-1]
+        assert slave_status(fmu) == ERROR
         fmu.terminate()
     finally:
         fmu.freeInstance()
 
 
-def test_a_bad_value_replaced_before_initialisation_is_accepted(extracted, logger):
+def test_a_bad_value_replaced_before_it_is_used_is_accepted(extracted, logger):
+    """Parameters are checked when entering and exiting initialisation mode, inputs when
+    exiting it: a bad value replaced before then is no error."""
     ex = extracted("BiplanePlant")
     u = input_sequence(block_class("BiplanePlant"), 10)
     fmu = ex.instantiate("fixed", logger)
     try:
         fmu.setupExperiment(startTime=0.0)
         set_parameters(fmu, ex, {"Iyy": -3.0})
-        fmu.enterInitializationMode()
-        assert any("'Iyy'" in m for m in logger.errors("fixed"))
-        n_errors = len(logger.errors())
         set_parameters(fmu, ex, {"Iyy": 2.5})
+        fmu.enterInitializationMode()
+        assert slave_status(fmu) == OK
+        set_parameters(fmu, ex, {"Ixx": 0.0})            # in initialisation mode
+        fmu.setReal([ex.vr["mass"]], [-1.0])
+        assert slave_status(fmu) == ERROR                  # the parameter counts at once
+        set_parameters(fmu, ex, {"Ixx": 2.0})
+        fmu.setReal([ex.vr["mass"]], [13.0])
+        assert slave_status(fmu) == OK
         fmu.exitInitializationMode()
+        assert slave_status(fmu) == OK
         ins = [ex.vr[x] for x in ex.names("input")]
         outs = [ex.vr[x] for x in ex.names("output")]
         y = steps(fmu, ins, outs, u, 0, 5, H)
         fmu.terminate()
     finally:
         fmu.freeInstance()
-    assert len(logger.errors()) == n_errors
+    assert logger.errors() == []
     assert np.all(np.isfinite(y))
 
 
-def test_negative_mass_input_is_a_clear_discard_not_a_crash(extracted, logger):
+def test_negative_mass_input_is_a_clear_error_not_a_crash(extracted, logger):
     ex = extracted("BiplanePlant")
     fmu = ex.instantiate("mass", logger)
     try:
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
+        fmu.doStep(0.0, H)
         fmu.setReal([ex.vr["mass"]], [-12.0])
-        with pytest.raises(FMICallException) as info:
-            fmu.doStep(0.0, H)
-        assert info.value.status == 2
-        assert any("'mass'" in m and "-12.0" in m for m in logger.errors("mass"))
+        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        [message] = logger.errors("mass")
+        for text in ("BiplanePlant (instance 'mass')", "input 'mass' = -12.0 kg",
+                     "expected a finite value in (0.0, inf)", "t = 0.01 s"):
+            assert text in message, (text, message)
+        assert slave_status(fmu) == ERROR
+        # the state may be half-advanced: no more steps, even with a good mass
+        fmu.setReal([ex.vr["mass"]], [12.0])
+        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        assert "an earlier step failed" in logger.errors("mass")[-1]
         fmu.terminate()
     finally:
         fmu.freeInstance()

@@ -1,0 +1,147 @@
+"""The private status channel (``fmi2GetInteger`` of value reference 2147483647) and the error
+messages every host must see: real FMUs through fmpy. Through the project's native loader a
+slave in error makes the call return fmi2Error; with pythonfmu's library alone the channel is
+read directly."""
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from components.catalog import MODELS
+from orchestration import build
+
+from fmu_host import (DISCARD, ERROR, OK, STATUS_VR, set_parameters, slave_status, status_of)
+
+H = 0.01
+
+
+def test_the_channel_is_the_slaves_constant_and_not_a_declared_variable(extracted):
+    sys.path.insert(0, str(build.FMUS_DIR))
+    try:
+        from biplane_fmu_support.slave import STATUS_OK, STATUS_ERROR, STATUS_VR as SLAVE_VR
+    finally:
+        sys.path.remove(str(build.FMUS_DIR))
+    assert (SLAVE_VR, STATUS_OK, STATUS_ERROR) == (STATUS_VR, OK, ERROR) == (2**31 - 1, 0, 3)
+    for model in MODELS:
+        refs = {v.valueReference for v in extracted(model).md.modelVariables}
+        assert STATUS_VR not in refs
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_the_channel_answers_0_while_the_instance_is_fine_and_logs_nothing(extracted, logger,
+                                                                          model):
+    ex = extracted(model)
+    fmu = ex.instantiate("fine", logger)
+    try:
+        answers = [slave_status(fmu)]
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        answers.append(slave_status(fmu))
+        fmu.exitInitializationMode()
+        answers.append(slave_status(fmu))
+        for k in range(3):
+            fmu.doStep(k * H, H)
+            answers.append(slave_status(fmu))
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+    assert answers == [OK] * 6
+    assert [r for r in logger.records if r.status >= 1] == []
+
+
+def test_the_channel_can_be_read_with_declared_integers(extracted, logger):
+    ex = extracted("BiplanePlant")
+    fmu = ex.instantiate("mixed", logger)
+    try:
+        seed = ex.vr["noise_seed"]
+        assert fmu.getInteger([seed, STATUS_VR, seed]) == [1, OK, 1]
+        set_parameters(fmu, ex, {"noise_seed": -4})
+        assert fmu.getInteger([STATUS_VR, seed]) == [ERROR, -4]
+    finally:
+        fmu.freeInstance()
+    assert logger.errors() == []          # reading the channel logs nothing
+
+
+@pytest.mark.parametrize("model,params,text", [
+    ("BiplanePlant", {"noise_seed": -1}, "parameter 'noise_seed' = -1 - is out of range"),
+    ("BiplaneEstimator", {"w0_attitude": 0.0}, "'w0_attitude' = 0.0"),
+    ("BiplaneHC", {"torque_max[2]": 0.0},
+     "parameter 'torque_max[2]' = 0.0 N.m is out of range; expected a finite value in (0.0, inf)"),
+    ("BiplaneAHC", {"lambda0": 1.0}, "'lambda0' = 1.0"),
+    ("BiplaneTrajectory", {"shape": "square"}, "'shape' = 'square' is not allowed"),
+])
+def test_a_bad_parameter_is_an_error_when_entering_initialisation(extracted, logger, model,
+                                                                  params, text):
+    ex = extracted(model)
+    fmu = ex.instantiate("bad", logger)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        set_parameters(fmu, ex, params)
+        assert slave_status(fmu) == ERROR                    # already before entering
+        assert status_of(fmu.enterInitializationMode) == ex.failure_status(OK)
+        assert slave_status(fmu) == ERROR
+        [message] = logger.errors("bad")
+        assert f"{model} (instance 'bad'): invalid parameters" in message and text in message
+    finally:
+        fmu.freeInstance()
+
+
+@pytest.mark.parametrize("model,name,value,allowed", [
+    ("BiplanePlant", "mass", 0.0, "(0.0, inf)"),
+    ("BiplaneEstimator", "inv_mass", -0.05, "(0.0, inf)"),
+])
+def test_an_initial_input_outside_its_range_is_an_error_when_exiting_initialisation(
+        extracted, logger, model, name, value, allowed):
+    ex = extracted(model)
+    fmu = ex.instantiate("input", logger)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setReal([ex.vr[name]], [value])
+        assert slave_status(fmu) == OK                 # inputs count when initialisation ends
+        assert status_of(fmu.exitInitializationMode) == ex.failure_status(OK)
+        assert slave_status(fmu) == ERROR
+        [message] = logger.errors("input")
+        unit = next(v.unit for v in ex.md.modelVariables if v.name == name)
+        assert (f"{model} (instance 'input'): input '{name}' = {value!r} {unit} is out of "
+                f"range; expected a finite value in {allowed}") in message
+        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(DISCARD)
+    finally:
+        fmu.freeInstance()
+
+
+def test_a_failed_step_is_an_error_until_a_state_from_before_is_restored(extracted, logger):
+    ex = extracted("BiplanePlant")
+    fmu = ex.instantiate("rollback", logger)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, H)
+        saved = fmu.getFMUstate()
+        fmu.setReal([ex.vr["mass"]], [float("nan")])
+        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        assert slave_status(fmu) == ERROR
+        assert "input 'mass' = nan kg is out of range" in logger.errors("rollback")[-1]
+        fmu.setFMUstate(saved)                  # FMI: retry from a state stored before
+        assert slave_status(fmu) == OK
+        fmu.doStep(H, H)
+        assert slave_status(fmu) == OK
+        fmu.freeFMUstate(saved)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+
+
+def test_through_the_native_loader_errors_are_fmi2Error(extracted, logger):
+    ex = extracted("BiplanePlant")
+    if not ex.native_loader:
+        pytest.skip("the FMUs were built without the native loader (no C compiler)")
+    fmu = ex.instantiate("loader", logger)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        set_parameters(fmu, ex, {"Ixx": -1.0})
+        assert status_of(fmu.enterInitializationMode) == ERROR
+    finally:
+        fmu.freeInstance()
