@@ -307,39 +307,22 @@ _FRESH_HOST = r"""
 import sys
 from pathlib import Path
 from fmpy import simulate_fmu
-for path in [a for a in sys.argv[1:] if a.endswith(".fmu")]:
+for path in sys.argv[1:]:
     result = simulate_fmu(path, stop_time=0.2, output_interval=0.01)
     assert len(result) == 21, path
 folders = {Path(m.__file__).parent for name, m in sys.modules.items()
            if name.split(".")[0] == "components" and getattr(m, "__file__", None)}
 folders = {f.parent if f.name == "controllers" else f for f in folders}
 print(len(folders), sorted(str(f) for f in folders), flush=True)
-if "--skip-teardown" in sys.argv:
-    import os
-    os._exit(0)
 """
 
 
-def test_fmus_run_one_after_another_in_a_fresh_host(fmu_dir):
+def test_fmus_run_one_after_another_in_a_fresh_host_that_exits_cleanly(fmu_dir):
     """fmpy's simulate_fmu deletes each FMU's folder after its run while the modules stay
-    loaded: later FMUs must still pass the stamp check and all code must come from one folder."""
-    import subprocess
-    import sys
-    paths = [str(fmu_dir / f"{m}.fmu") for m in ("BiplaneTrajectory", "BiplaneEstimator",
-                                                 "BiplaneWind", "BiplaneHC", "BiplanePlant")]
-    if not all(map(lambda p: Path(p).is_file(), paths)):
-        pytest.skip("not all components available yet")
-    done = subprocess.run([sys.executable, "-c", _FRESH_HOST, *paths, "--skip-teardown"],
-                          capture_output=True, text=True, timeout=120, cwd=fmu_dir)
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.startswith("1 "), done.stdout
-
-
-@pytest.mark.xfail(reason="known pythonfmu 0.7 / fmpy problem: the interpreter teardown of a host "
-                          "that ran several pythonfmu FMUs through simulate_fmu sometimes aborts "
-                          "('corrupted double-linked list'); seen in full CI runs only, after all "
-                          "results were complete", strict=False)
-def test_a_fresh_host_tears_down_cleanly(fmu_dir):
+    loaded: later FMUs must still pass the stamp check and all code must come from one folder.
+    The host then shuts its interpreter down normally: before the native loader this aborted
+    now and then ('corrupted double-linked list', pythonfmu's exit-time double release; see
+    docs/fmu-loader.md); tests/native repeats it 100 times."""
     import subprocess
     import sys
     paths = [str(fmu_dir / f"{m}.fmu") for m in ("BiplaneTrajectory", "BiplaneEstimator",
@@ -347,3 +330,4 @@ def test_a_fresh_host_tears_down_cleanly(fmu_dir):
     done = subprocess.run([sys.executable, "-c", _FRESH_HOST, *paths], capture_output=True,
                           text=True, timeout=120, cwd=fmu_dir)
     assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.startswith("1 "), done.stdout
