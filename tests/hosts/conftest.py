@@ -19,11 +19,14 @@ import host_common as hc
 sys.path.insert(0, str(hc.REPO / "tests" / "fmus"))
 import fmu_host  # noqa: E402  (tests/fmus/fmu_host.py: our fmpy host)
 
-#: A variant of the default loop whose parameter bindings differ from the FMUs' defaults and
-#: whose plant mass is driven by a time table inside the 20 s flown: a host that ignores either
-#: gives a different flight.
+#: A variant of the default loop whose parameter bindings differ from the FMUs' defaults (Real,
+#: Integer, Boolean and String ones) and whose plant mass is driven by a time table inside the
+#: 20 s flown: a host that ignores either gives a different flight.
 VARIANT_BINDING = 'parameters = { mass = 12.0 }'
 VARIANT_PLANT = 'parameters = { Ixz = 0.2, "torque_max[3]" = 6.0 }'
+VARIANT_WIND_AT = 'fmu = "BiplaneWind"'
+VARIANT_WIND = ('fmu = "BiplaneWind"\nparameters = { intensity = "moderate", seed = 7, '
+                'start_stationary = false, mean_speed = 5.0 }')
 VARIANT_TABLE = """
 [[timetable]]
 target = "plant.mass"
@@ -43,10 +46,12 @@ def host_fmu_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def variant_scenario(tmp_path_factory) -> Path:
-    """default.toml with non-default plant parameters and a mass time table."""
+    """default.toml with non-default plant and wind parameters and a mass time table."""
     text = hc.DEFAULT_SCENARIO.read_text(encoding="utf-8")
-    assert text.count(VARIANT_BINDING) == 1, "default.toml changed: update VARIANT_BINDING"
-    text = text.replace(VARIANT_BINDING, VARIANT_PLANT) + VARIANT_TABLE
+    for anchor in (VARIANT_BINDING, VARIANT_WIND_AT):
+        assert text.count(anchor) == 1, f"default.toml changed: no single '{anchor}'"
+    text = (text.replace(VARIANT_BINDING, VARIANT_PLANT).replace(VARIANT_WIND_AT, VARIANT_WIND)
+            + VARIANT_TABLE)
     path = tmp_path_factory.mktemp("variant") / "variant.toml"
     path.write_text(text, encoding="utf-8")
     return path
