@@ -61,11 +61,10 @@ defaults and h = 1 ms that is 5e-3 v (attitude) and 7e-4 v (position) in zeta3, 
 """
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
-from typing import Sequence
-
-import numpy as np
+from typing import Iterable, Sequence
 
 from .airframe import AirframeParams, b_constants, wrap_angle
 from .block import Block, Signal
@@ -109,15 +108,39 @@ class EstimatorParams(AirframeParams):
     max_step: float = param(0.001, "s", "internal RK4 integration step", gt=0.0)
 
 
-def _rk4_radius(a: np.ndarray, h: float) -> float:
-    """Spectral radius of the RK4 step matrix of ``x' = A x`` with step ``h``."""
-    z = h * a
-    r = np.eye(a.shape[0])
-    term = np.eye(a.shape[0])
-    for k in range(1, 5):
-        term = term @ z / k
-        r = r + term
-    return float(max(abs(np.linalg.eigvals(r))))
+def _cubic_roots(a: float, b: float, c: float) -> list[complex]:
+    """The three roots of ``s^3 + a s^2 + b s + c`` (Cardano's formula in complex arithmetic).
+
+    With s = t - a/3 the cubic is t^3 + p t + q = 0; t = u - p/(3u) where u^3 is a root of
+    w^2 + q w - p^3/27 = 0, the one of larger modulus (no cancellation), and u runs over its three
+    cube roots. p = q = 0 is the triple root t = 0 (the ESO's default (s + w0)^3 comes close).
+    """
+    p = b - a * a / 3.0
+    q = 2.0 * a ** 3 / 27.0 - a * b / 3.0 + c
+    disc = cmath.sqrt(q * q / 4.0 + p ** 3 / 27.0)
+    w = max(-q / 2.0 + disc, -q / 2.0 - disc, key=abs)
+    if w == 0.0:
+        return [complex(-a / 3.0)] * 3
+    u0 = w ** (1.0 / 3.0)
+    roots = []
+    for k in range(3):
+        u = u0 * cmath.exp(2j * math.pi * k / 3.0)
+        roots.append(u - p / (3.0 * u) - a / 3.0)
+    return roots
+
+
+def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
+    """Spectral radius of the RK4 step matrix of ``x' = A x`` with step ``h`` from the
+    eigenvalues of A.
+
+    One classical RK4 step of a linear system is x <- R x with R = p(h A),
+    p(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 (the stability polynomial of RK4); a polynomial of A
+    has the eigenvalues p(h lambda) for the eigenvalues lambda of A, so the radius is
+    max |p(h lambda)| (module documentation, 'Integration').
+    """
+    def p(z: complex) -> complex:
+        return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+    return max(abs(p(h * lam)) for lam in eigenvalues)
 
 
 class Estimator(Block):
@@ -170,8 +193,9 @@ class Estimator(Block):
                     f"with eta1 = eso_c1 w0, eta2 = eso_c2 w0^2 mu^(1-chi1), eta3 = eso_c3 w0^3 "
                     f"mu^(1-chi2) it requires eso_c1 * eso_c2 > eso_c3 (got eso_c1 = {p.eso_c1!r}, "
                     f"eso_c2 = {p.eso_c2!r}, eso_c3 = {p.eso_c3!r}; w0_{group} = {w0!r})")
-            a = np.array([[-eta1, 1.0, 0.0], [-k2, 0.0, 1.0], [-k3, 0.0, 0.0]])
-            rho = _rk4_radius(a, p.max_step)
+            # the linear ESO's error matrix [[-eta1, 1, 0], [-k2, 0, 1], [-k3, 0, 0]] has the
+            # characteristic polynomial s^3 + eta1 s^2 + k2 s + k3
+            rho = _rk4_radius(_cubic_roots(eta1, k2, k3), p.max_step)
             if not rho < 1.0:
                 raise ParameterError(
                     f"{self.model_name}: parameter 'max_step' = {p.max_step!r} s makes the RK4 "
@@ -180,7 +204,7 @@ class Estimator(Block):
                     f"(about max_step * w0 < 2.7 at the default gains)")
             gains += [(eta1, eta2, eta3, k2, k3)] * 3
         for name in ("L_attitude", "L_position"):
-            rho = _rk4_radius(np.array([[-getattr(p, name)]]), p.max_step)
+            rho = _rk4_radius([-getattr(p, name)], p.max_step)
             if not rho < 1.0:
                 raise ParameterError(
                     f"{self.model_name}: parameter 'max_step' = {p.max_step!r} s makes the RK4 "

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from components.airframe import b_constants, wrap_angle
-from components.estimator import STATE_NAMES, Estimator, EstimatorParams
+from components.estimator import (STATE_NAMES, Estimator, EstimatorParams, _cubic_roots,
+                                  _rk4_radius)
 from components.parameters import ParameterError, with_overrides
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper
@@ -369,3 +370,69 @@ def test_max_step_beyond_rk4_stability_is_rejected():
         estimator(max_step=1.02 * 2.785 / 60.0, w0_attitude=10.0, w0_position=60.0)
     with pytest.raises(ParameterError, match="'max_step'.*L_position"):
         estimator(max_step=0.1, w0_attitude=1.0, w0_position=1.0, L_position=30.0)
+
+
+# -- the small linear algebra of the RK4 check, against numpy -------------------------------------
+def rk4_matrix(a: np.ndarray, h: float) -> np.ndarray:
+    """I + Z + Z^2/2 + Z^3/6 + Z^4/24 with Z = h A: one RK4 step of x' = A x."""
+    z, r, term = h * a, np.eye(len(a)), np.eye(len(a))
+    for k in range(1, 5):
+        term = term @ z / k
+        r = r + term
+    return r
+
+
+def match_roots(got, expected):
+    """Largest distance from a root in ``got`` to the nearest unused one in ``expected``."""
+    rest, worst = list(expected), 0.0
+    for g in got:
+        j = min(range(len(rest)), key=lambda i: abs(rest[i] - g))
+        worst = max(worst, abs(rest.pop(j) - g))
+    return worst
+
+
+def test_cubic_roots_against_numpy():
+    """Random real cubics (real and complex-pair roots) and ones with repeated roots."""
+    rng = np.random.default_rng(11)
+    cases = [tuple(c) for c in rng.normal(0.0, 10.0, (500, 3))]
+    # (s + 2)^2 (s - 1), (s + 3)^3, s^3, (s^2 + 4)(s + 1), the default ESO (s + 40)^3
+    cases += [(3.0, 0.0, -4.0), (9.0, 27.0, 27.0), (0.0, 0.0, 0.0), (1.0, 4.0, 4.0),
+              (120.0, 4800.0, 64000.0)]
+    for a, b, c in cases:
+        got = _cubic_roots(a, b, c)
+        assert len(got) == 3
+        ref = np.roots([1.0, a, b, c])
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        # a double root is only determined to ~sqrt(eps), a triple one to ~eps^(1/3)
+        assert match_roots(got, list(ref)) < 1e-5 * scale, (a, b, c, got, ref)
+        for s in got:                                   # and they are roots
+            assert abs(((s + a) * s + b) * s + c) < 1e-9 * scale ** 3
+    # well-separated roots: to rounding
+    assert match_roots(_cubic_roots(-6.0, 11.0, -6.0), [1.0, 2.0, 3.0]) < 1e-13
+    assert match_roots(_cubic_roots(1.0, 1.0, 1.0), [-1.0, 1j, -1j]) < 1e-14
+    assert _cubic_roots(9.0, 27.0, 27.0) == [-3.0, -3.0, -3.0]
+
+
+@pytest.mark.parametrize("w0,h", [(40.0, 1e-3), (20.0, 0.05), (300.0, 9e-3), (40.0, 0.07)])
+def test_rk4_radius_against_numpy(w0, h):
+    """The radius of the RK4 step matrix from the eigenvalues of A (max |p(h lambda)|) equals
+    the largest modulus of numpy's eigenvalues of the matrix itself, to rounding, for the ESO at
+    non-default gains (distinct eigenvalues). At the default gains, (s + w0)^3, the matrix is
+    defective: its computed eigenvalues carry an error of order (eps max|R_ij|)^(1/3), up to
+    6e-4 here (entries up to 1e6; measured deviation up to 6e-5), so numpy is only a rough check
+    and the exact value is the closed form |p(-h w0)|."""
+    for c1, c2, c3 in ((3.0, 3.0, 1.0), (2.0, 1.5, 0.5), (4.0, 2.0, 7.0)):
+        eta1, k2, k3 = c1 * w0, c2 * w0 ** 2, c3 * w0 ** 3
+        a = np.array([[-eta1, 1.0, 0.0], [-k2, 0.0, 1.0], [-k3, 0.0, 0.0]])
+        rho = _rk4_radius(_cubic_roots(eta1, k2, k3), h)
+        ref = float(np.max(np.abs(np.linalg.eigvals(rk4_matrix(a, h)))))
+        if (c1, c2, c3) == (3.0, 3.0, 1.0):
+            z = -h * w0
+            assert rho == pytest.approx(abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24),
+                                        rel=1e-12)
+            assert rho == pytest.approx(ref, rel=1e-3)
+        else:
+            assert rho == pytest.approx(ref, rel=1e-10)
+    for L in (5.0, 10.0, 30.0):
+        ref = abs(rk4_matrix(np.array([[-L]]), h)[0, 0])
+        assert _rk4_radius([-L], h) == pytest.approx(ref, rel=1e-14)
