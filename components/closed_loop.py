@@ -7,14 +7,15 @@ time-table inputs (held over each step) and the blocks' own sampled updates (tak
 the step that reaches the sample instant, as :class:`components.stepping.BlockStepper` does).
 Co-simulation with zero-order hold between units converges to this reference as its
 communication step shrinks (first order).
+
+Plain Python like every module of this package (the FMUs bundle all of it and need no numpy):
+:meth:`ClosedLoop.run` returns lists; ``numpy.asarray`` turns each into an array.
 """
 from __future__ import annotations
 
 import bisect
 import math
 from typing import Mapping, Sequence
-
-import numpy as np
 
 from .block import Block, offsets
 from .wiring import Endpoint, WiringError, parse_connection, parse_endpoint
@@ -160,12 +161,13 @@ class ClosedLoop:
                 for b, x, ks in zip(self.blocks, xs, zip(k1, k2, k3, k4))]
 
     def run(self, stop_time: float, step: float, record: Sequence[str] = (),
-            interval: float | None = None, start_time: float = 0.0) -> dict[str, np.ndarray]:
+            interval: float | None = None, start_time: float = 0.0) -> dict[str, list]:
         """Integrate from ``start_time`` to ``stop_time`` with RK4 steps of ``step`` (s).
 
         ``record`` names outputs (``"plant.state"`` or ``"plant.state[7]"``) sampled every
-        ``interval`` s (a whole multiple of ``step``; default ``step``). Returns ``"time"`` and one
-        array per recorded name (shape (n,) for one element, (n, k) for k elements).
+        ``interval`` s (a whole multiple of ``step``; default ``step``). Returns ``"time"`` (a
+        list of n floats) and one list per recorded name: n floats for one element, n rows of k
+        floats for k elements (``numpy.asarray`` gives the shapes (n,) and (n, k)).
         """
         n_steps = int(round((stop_time - start_time) / step))
         if n_steps <= 0 or not math.isclose(n_steps * step, stop_time - start_time, rel_tol=1e-9):
@@ -200,18 +202,17 @@ class ClosedLoop:
             if periods[i] is not None:
                 xs[i] = list(self.blocks[i].sample(0, t, xs[i]))
 
-        n_rec = n_steps // every + 1
-        out = {name: np.empty((n_rec, len(idx))) for name, _, idx in rec}
-        times = np.empty(n_rec)
+        out: dict[str, list] = {name: [] for name, _, _ in rec}
+        times: list[float] = []
 
-        def sample_row(row: int, t_now: float) -> None:
+        def sample_row(t_now: float) -> None:
             ys_now = self._propagate(t_now, xs, us)
-            times[row] = t_now
+            times.append(t_now)
             for name, b, idx in rec:
                 yb = ys_now[b]
-                out[name][row] = [yb[j] for j in idx]
+                out[name].append(yb[idx[0]] if len(idx) == 1 else [yb[j] for j in idx])
 
-        sample_row(0, t)
+        sample_row(t)
         for n in range(1, n_steps + 1):
             xs = self._rk4(t, xs, us, step)
             t = start_time + n * step
@@ -220,11 +221,8 @@ class ClosedLoop:
                     xs[i] = list(self.blocks[i].sample(n // k, t, xs[i]))
             self._apply_tables(t, us)
             if n % every == 0:
-                sample_row(n // every, t)
-        result = {"time": times}
-        for name, arr in out.items():
-            result[name] = arr[:, 0] if arr.shape[1] == 1 else arr
-        return result
+                sample_row(t)
+        return {"time": times, **out}
 
     def _apply_tables(self, t: float, us: list[list[float]]) -> None:
         for b, d, table in self._tables:

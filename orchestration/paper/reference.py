@@ -93,7 +93,7 @@ def run_reference(sc: Any, step: float | None = None, interval: float | None = N
             columns[f"{inst}.{var}"] = None
     out = loop.run(sim.stop, step, record=list(dict.fromkeys(record)), interval=interval,
                    start_time=sim.start)
-    t = out["time"]
+    t = np.asarray(out["time"], float)
     signals = {}
     for col, name in columns.items():
         if name is not None:

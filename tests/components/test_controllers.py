@@ -394,8 +394,9 @@ def test_bad_parameters_raise(name, overrides, names):
 
 # -- closed loops around the component plant ------------------------------------------------------------
 def _fly(name, stop, **kw):
-    return paper_loop(controller=name, **kw).run(stop_time=stop, step=0.001, record=RECORD,
-                                                 interval=0.01)
+    res = paper_loop(controller=name, **kw).run(stop_time=stop, step=0.001, record=RECORD,
+                                                interval=0.01)
+    return {k: np.asarray(v, float) for k, v in res.items()}
 
 
 def _check_heading(res, bound):
