@@ -192,16 +192,22 @@ class Block:
 class HeldNoise:
     """Mixin for blocks holding seeded white noise between sample instants.
 
-    The block keeps ``self.rng`` (a numpy ``Generator``) and ``self.noise`` (the held values, a
-    list); this makes both part of the state saved and restored with the FMU state.
+    The block keeps ``self.rng`` (a standard-library ``random.Random``) and ``self.noise`` (the
+    held values, a list); this makes both part of the state saved and restored with the FMU
+    state. The saved state is plain data (lists, ints, floats, None) that survives a JSON round
+    trip: ``Random.getstate()`` (version, the 625 Mersenne Twister words, the cached second
+    Gaussian of ``gauss``) with its tuples as lists.
     """
 
     rng: Any
     noise: list[float]
 
     def get_discrete_state(self) -> Any:
-        return {"noise": list(self.noise), "rng": self.rng.bit_generator.state}
+        version, words, gauss_next = self.rng.getstate()
+        return {"noise": list(self.noise), "rng": [version, list(words), gauss_next]}
 
     def set_discrete_state(self, state: Any) -> None:
-        self.noise = list(state["noise"])
-        self.rng.bit_generator.state = state["rng"]
+        self.noise = [float(v) for v in state["noise"]]
+        version, words, gauss_next = state["rng"]
+        self.rng.setstate((int(version), tuple(int(w) for w in words),
+                           None if gauss_next is None else float(gauss_next)))

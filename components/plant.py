@@ -15,10 +15,9 @@ applied by whoever drives it.
 """
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass
 from typing import Sequence
-
-import numpy as np
 
 from .airframe import AirframeParams, LimitParams, b_constants, clip, thrust_direction
 from .block import Block, HeldNoise, Signal
@@ -40,7 +39,8 @@ class PlantParams(LimitParams, AirframeParams):
     noise_angle: float = param(0.0, "rad", "std of the sensor noise on phi, theta, psi", ge=0.0)
     noise_position: float = param(0.0, "m", "std of the sensor noise on z, x, y", ge=0.0)
     noise_period: float = param(0.001, "s", "sample period of the held sensor noise", gt=0.0)
-    noise_seed: int = param(1, "-", "seed of the sensor-noise generator", ge=0)
+    noise_seed: int = param(1, "-", "seed of the sensor-noise generator (Python's "
+                            "random.Random, Mersenne Twister)", ge=0)
     max_step: float = param(0.001, "s", "internal RK4 integration step", gt=0.0)
 
 
@@ -81,7 +81,7 @@ class Plant(HeldNoise, Block):
         self.max_step = p.max_step
         self.noisy = p.noise_angle > 0.0 or p.noise_position > 0.0
         self.sample_period = p.noise_period if self.noisy else None
-        self.rng = np.random.Generator(np.random.PCG64(p.noise_seed))
+        self.rng = random.Random(int(p.noise_seed))
         self.noise = [0.0] * 6
 
     def initial_state(self) -> list[float]:
@@ -136,7 +136,8 @@ class Plant(HeldNoise, Block):
     # -- sensor noise (held over noise_period) -----------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:
         p = self.p
-        z = self.rng.standard_normal(6)
+        gauss = self.rng.gauss
         sa, sp = p.noise_angle, p.noise_position
-        self.noise = [sa * z[0], sa * z[1], sa * z[2], sp * z[3], sp * z[4], sp * z[5]]
+        self.noise = [sa * gauss(0.0, 1.0) for _ in range(3)] + [sp * gauss(0.0, 1.0)
+                                                                 for _ in range(3)]
         return x

@@ -40,8 +40,9 @@ Eight states: u (2), v (3), w (3); the Dryden filters use z_u1, z_v1..2, z_w1..2
 The noise n is Gaussian, of variance pi/Ts, held over the noise sample time Ts
 (``sample_period``): its spectrum is flat (1/2 per rad/s, two-sided) below ~1/Ts, so the output
 std is the filter's sigma (0.96-0.97 s for the von Karman rational forms). Three standard normals
-are drawn per sample from ``numpy.random.Generator(PCG64(seed))``; with ``start_stationary`` the
-filter states start from their stationary distribution (drawn from the same generator), else at 0.
+are drawn per sample from the standard library's ``random.Random(seed)`` (Mersenne Twister,
+``gauss``: the same seed gives the same wind, bit for bit); with ``start_stationary`` the filter
+states start from their stationary distribution (drawn from the same generator), else at 0.
 
 Airspeed and altitude: V = max(|v - W_mean|, airspeed_min); h = max(-z, altitude_min).
 
@@ -93,10 +94,9 @@ force and moment into the disturbances of eq. (1): d_{x,y,z} = F/m, d_phi = M_x/
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
-
-import numpy as np
 
 from .block import Block, HeldNoise, Signal
 from .parameters import param
@@ -208,21 +208,70 @@ def turbulence_scales(h: float, w20: float, level: str, model: str) -> Turbulenc
     return TurbulenceScales(L_u, L_v, L_w, s[0], s[1], s[2])
 
 
-def _stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> np.ndarray:
-    """Cholesky factor of the stationary covariance of the companion states z (T = 1), for the
-    input sqrt(k T/pi) n with n white of two-sided spectrum 1/2 per rad/s (intensity k)."""
+def _solve(M: list[list[float]], b: list[float]) -> list[float]:
+    """Solve the small dense system ``M x = b``: Gaussian elimination with partial pivoting."""
+    n = len(b)
+    a = [list(row) + [rhs] for row, rhs in zip(M, b)]          # augmented matrix, copied
+    for col in range(n):
+        piv = max(range(col, n), key=lambda r: abs(a[r][col]))
+        if a[piv][col] == 0.0:
+            raise ValueError("singular system")
+        a[col], a[piv] = a[piv], a[col]
+        for r in range(col + 1, n):
+            f = a[r][col] / a[col][col]
+            if f != 0.0:
+                a[r] = [v - f * w for v, w in zip(a[r], a[col])]
+    x = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        x[r] = (a[r][n] - sum(a[r][c] * x[c] for c in range(r + 1, n))) / a[r][r]
+    return x
+
+
+def _cholesky(S: list[list[float]]) -> list[list[float]]:
+    """Lower-triangular ``L`` with ``L L^T = S`` (``S`` symmetric positive definite)."""
+    n = len(S)
+    L = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            r = S[i][j] - sum(L[i][k] * L[j][k] for k in range(j))
+            if i == j:
+                if not r > 0.0:
+                    raise ValueError("matrix is not positive definite")
+                L[i][i] = math.sqrt(r)
+            else:
+                L[i][j] = r / L[j][j]
+    return L
+
+
+def _stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> list[list[float]]:
+    """Cholesky factor (lower triangular, list of rows) of the stationary covariance P of the
+    companion states z of one forming filter at T = 1 (module documentation, 'Realisation';
+    model.md 'Disturbance: wind'; used by ``start_stationary``).
+
+    The filter input is sqrt(k T/pi) n with n white of two-sided spectrum 1/2 per rad/s, i.e. of
+    intensity 2 pi * 1/2 = pi: at T = 1 the input has intensity k, so z' = A z + b sqrt(k/pi) n
+    with the companion matrix A (A[i][i+1] = 1, last row -d_j/d_n), b = e_n / d_n and the input
+    covariance Q = k b b^T.
+    P solves the Lyapunov equation A P + P A^T + Q = 0; element (i, j) of it reads
+    sum_m A[i][m] P[m][j] + sum_m P[i][m] A[j][m] = -Q[i][j], one linear equation in the n^2
+    unknowns P (row-major), solved by :func:`_solve` (n <= 3 here: at most 9 unknowns).
+    """
     n = len(den) - 1
-    A = np.zeros((n, n))
-    for i in range(n - 1):
-        A[i, i + 1] = 1.0
-    A[n - 1, :] = -np.asarray(den[:n]) / den[n]
-    b = np.zeros(n)
-    b[-1] = 1.0 / den[n]
-    Q = k * np.outer(b, b)
-    eye = np.eye(n)
-    # A P + P A^T + Q = 0, row-major vec(P): (A kron I + I kron A) vec(P) = -vec(Q)
-    P = np.linalg.solve(np.kron(A, eye) + np.kron(eye, A), -Q.ravel()).reshape(n, n)
-    return np.linalg.cholesky(0.5 * (P + P.T))
+    A = [[1.0 if c == r + 1 else 0.0 for c in range(n)] for r in range(n - 1)]
+    A.append([-d / den[n] for d in den[:n]])
+    b = [0.0] * (n - 1) + [1.0 / den[n]]
+    M = [[0.0] * (n * n) for _ in range(n * n)]
+    rhs = [0.0] * (n * n)
+    for i in range(n):
+        for j in range(n):
+            row = M[i * n + j]
+            for m in range(n):
+                row[m * n + j] += A[i][m]          # (A P)[i][j]
+                row[i * n + m] += A[j][m]          # (P A^T)[i][j]
+            rhs[i * n + j] = -k * b[i] * b[j]
+    p = _solve(M, rhs)
+    P = [[0.5 * (p[i * n + j] + p[j * n + i]) for j in range(n)] for i in range(n)]
+    return _cholesky(P)
 
 
 @dataclass(frozen=True)
@@ -244,7 +293,8 @@ class WindParams:
                                 "are singular at V = 0) (P)", gt=0.0)
     sample_period: float = param(0.01, "s", "noise sample time Ts: the white noise (variance "
                                  "pi/Ts) is held over Ts (P)", gt=0.0)
-    seed: int = param(1, "-", "seed of the turbulence random generator (PCG64)", ge=0)
+    seed: int = param(1, "-", "seed of the turbulence random generator (Python's "
+                      "random.Random, Mersenne Twister)", ge=0)
     start_stationary: bool = param(True, "-", "start the filter states from their stationary "
                                    "distribution (else at zero)")
     mean_speed: float = param(3.0, "m/s", "mean (horizontal) wind speed (P)", ge=0.0)
@@ -307,7 +357,7 @@ class Wind(HeldNoise, Block):
         self.turbulent = p.model != "none"
         self.dryden = p.model == "dryden"
         self.sample_period = p.sample_period if self.turbulent else None
-        self.rng = np.random.Generator(np.random.PCG64(p.seed))
+        self.rng = random.Random(int(p.seed))
         self.noise = [0.0, 0.0, 0.0]
         # turbulence level
         self.w20 = p.w20 if p.intensity == "custom" else W20_KT[p.intensity] * KT
@@ -381,9 +431,10 @@ class Wind(HeldNoise, Block):
         if not (self.turbulent and self.p.start_stationary):
             return x
         x = list(x)
+        gauss = self.rng.gauss
         for first, chol in zip(_FIRST_STATE, self.chol):
-            z = chol @ self.rng.standard_normal(chol.shape[0])
-            x[first:first + len(z)] = [float(v) for v in z]
+            xi = [gauss(0.0, 1.0) for _ in chol]
+            x[first:first + len(chol)] = [sum(c * e for c, e in zip(row, xi)) for row in chol]
         return x
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
@@ -449,5 +500,6 @@ class Wind(HeldNoise, Block):
 
     # -- held white noise ----------------------------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:
-        self.noise = self.rng.standard_normal(3).tolist()
+        gauss = self.rng.gauss
+        self.noise = [gauss(0.0, 1.0), gauss(0.0, 1.0), gauss(0.0, 1.0)]
         return x

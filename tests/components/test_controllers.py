@@ -416,14 +416,23 @@ def test_true_state_tracking_climb_and_first_leg(name):
     _check_heading(res, 1e-3)
 
 
-@pytest.mark.parametrize("name", ["BSC", "ITSMC", "HC"])
-def test_observer_and_wind_tracking_climb_and_first_leg(name):
-    """ESO + DO, mean wind 3 m/s + light von Karman, 0-30 s (climb and the x leg past its peak
-    speed): 3D RMSE <= 15 mm, max <= 5 cm."""
+@pytest.mark.parametrize("name,rmse_max,err_max", [("BSC", 25e-3, 0.1), ("ITSMC", 15e-3, 5e-2),
+                                                   ("HC", 15e-3, 5e-2)])
+def test_observer_and_wind_tracking_climb_and_first_leg(name, rmse_max, err_max):
+    """ESO + DO, mean wind 3 m/s + light von Karman (seed 1), 0-30 s (climb and the x leg past
+    its peak speed): 3D RMSE and max error below bounds that hold for the spread of the wind
+    realisations, not for one lucky one.
+
+    Measured over wind seeds 1-20 (3D RMSE / max error, mm): BSC 4.7-20.4 / 11-79 with numpy's
+    PCG64 and with random.Random alike (seed 1: 5.4 / 16 before, 15.6 / 71 now; the former
+    bounds 15 mm / 5 cm failed for 2-3 seeds of 20 with either generator); ITSMC and HC
+    (seeds 1-10, both generators) 1.4-8.8 / 4-44. The BSC bounds still fail BSC without the
+    DO (42-96 mm RMSE for seeds 1, 7, 12).
+    """
     res = _fly(name, 30.0, observer=True, do=True, wind=WindParams())
     err = errors(res)
-    assert rmse_3d(err) < 15e-3
-    assert np.abs(err).max() < 5e-2
+    assert rmse_3d(err) < rmse_max
+    assert np.abs(err).max() < err_max
     _check_heading(res, 1e-2)
 
 

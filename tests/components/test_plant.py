@@ -1,6 +1,7 @@
 """Physics of the plant (eq. 1 corrected, model.md): equilibria, free fall, rotation, inertia."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -294,6 +295,32 @@ def test_noise_statistics():
     # white: neighbouring samples uncorrelated
     lag1 = [np.corrcoef(noise[1:, i], noise[:-1, i])[0, 1] for i in range(6)]
     assert np.abs(lag1).max() < 0.05
+
+
+def test_noise_generator_state_survives_json():
+    """The saved state (random.Random's state as lists) goes through JSON and continues the
+    same noise bit for bit in another plant."""
+    def stepper(seed):
+        st = BlockStepper(make(noise_angle=0.01, noise_position=0.05, noise_seed=seed))
+        st.set_inputs(inputs(T=12.0 * st.block.p.g, mass=12.0))
+        st.initialize()
+        return st
+
+    def steps(st, k0, n):
+        out = []
+        for k in range(k0, k0 + n):
+            st.step(1e-3 * k, 1e-3)
+            out.append(st.outputs())
+        return out
+
+    st = stepper(11)
+    steps(st, 0, 25)
+    text = json.dumps(st.get_state())
+    ref = steps(st, 25, 200)
+    other = stepper(12)
+    other.set_state(json.loads(text))
+    assert steps(other, 25, 200) == ref
+    assert len({tuple(o[MEAS]) for o in ref}) == 200          # the noise is in play
 
 
 def test_noise_is_held_over_its_period_and_only_where_asked():

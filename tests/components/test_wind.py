@@ -6,6 +6,7 @@ components/wind.py, so that a typo in either shows up as a failure.
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 
 from components.parameters import ParameterError, with_overrides
 from components.stepping import BlockStepper
-from components.wind import Wind, WindParams
+from components.wind import FILTERS, Wind, WindParams, _cholesky, _solve, _stationary_factor
 
 FT = 0.3048
 KT = 1852.0 / 3600.0
@@ -96,7 +97,7 @@ def state_space(w: Wind, u: list[float]):
     derivatives (x' = A x + B xi with xi the held standard normals) and its turbulence output."""
     n = len(w.state_names)
     zero = [0.0] * n
-    w.set_discrete_state({"noise": [0.0, 0.0, 0.0], "rng": w.rng.bit_generator.state})
+    w.set_discrete_state({**w.get_discrete_state(), "noise": [0.0, 0.0, 0.0]})
     A = np.array([w.derivatives(0.0, list(np.eye(n)[j]), u) for j in range(n)]).T
     C = np.array([w.turbulence(list(np.eye(n)[j]), u) for j in range(n)]).T
     B = np.zeros((n, 3))
@@ -198,6 +199,50 @@ def test_realised_filters_follow_the_analytic_spectra(model):
         assert err.max() < (1e-9 if model == "dryden" else 0.05)
 
 
+# -- the small linear algebra of the stationary start, against numpy ------------------------------
+def test_solve_and_cholesky_against_numpy():
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 4, 9):
+        for _ in range(20):
+            M, b = rng.normal(size=(n, n)), rng.normal(size=n)
+            np.testing.assert_allclose(_solve(M.tolist(), b.tolist()), np.linalg.solve(M, b),
+                                       rtol=1e-9, atol=1e-9 * np.abs(np.linalg.solve(M, b)).max())
+            G = rng.normal(size=(n, n))
+            S = G @ G.T + n * np.eye(n)
+            np.testing.assert_allclose(_cholesky(S.tolist()), np.linalg.cholesky(S), rtol=1e-12,
+                                       atol=1e-13)
+    # a zero leading pivot needs the row exchange
+    np.testing.assert_allclose(_solve([[0.0, 1.0], [2.0, 3.0]], [1.0, 8.0]), [2.5, 1.0])
+    with pytest.raises(ValueError):
+        _solve([[1.0, 2.0], [2.0, 4.0]], [1.0, 2.0])
+    with pytest.raises(ValueError):
+        _cholesky([[1.0, 2.0], [2.0, 1.0]])
+
+
+def numpy_stationary_factor(k, num, den):
+    """The Lyapunov solve with numpy: (A kron I + I kron A) vec(P) = -vec(Q), row-major."""
+    n = len(den) - 1
+    A = np.zeros((n, n))
+    A[np.arange(n - 1), np.arange(1, n)] = 1.0
+    A[n - 1, :] = -np.asarray(den[:n]) / den[n]
+    b = np.zeros(n)
+    b[-1] = 1.0 / den[n]
+    Q = k * np.outer(b, b)
+    P = np.linalg.solve(np.kron(A, np.eye(n)) + np.kron(np.eye(n), A), -Q.ravel()).reshape(n, n)
+    return A, Q, P
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_stationary_factor_solves_the_lyapunov_equation(model):
+    """The plain-Python factor: lower triangular, L L^T = P with A P + P A^T + Q = 0 (the
+    stationary covariance of the companion states at T = 1), equal to numpy's Kronecker solve."""
+    for k, num, den in FILTERS[model]:
+        L = np.array(_stationary_factor(k, num, den))
+        assert np.array_equal(L, np.tril(L))
+        A, Q, P_np = numpy_stationary_factor(k, num, den)
+        P = L @ L.T
+        np.testing.assert_allclose(P, P_np, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(A @ P + P @ A.T + Q, 0.0, atol=1e-14)
 # -- statistics of long runs ---------------------------------------------------------------------
 def welch(x: np.ndarray, Ts: float, nseg: int):
     """Welch's PSD (Hann window, 50 % overlap), one-sided per rad/s: (omega, Phi, segments)."""
@@ -365,6 +410,28 @@ def test_state_save_restore_is_exact(model):
     other = new_stepper(model=model, seed=99, gust_amplitude=(0.5, 0.0, 0.0), gust_start=0.9)
     other.set_state(saved)                    # and into another instance (same parameters)
     assert fly(other, 700, 1400) == ref
+
+
+def test_state_is_plain_data_that_survives_json():
+    """The saved state (random.Random's, with its cached second Gaussian) goes through JSON
+    and restores bit-identically into another instance; saved after an odd and an even number
+    of draws (3 per sample), so both values of the cached Gaussian are exercised."""
+    st = new_stepper(seed=5)
+    cached = set()
+    for k0 in (0, 10):                          # one more noise sample in between
+        fly(st, k0, k0 + 10)
+        saved = st.get_state()
+        text = json.dumps(saved)
+        assert json.loads(text) == saved           # lists, ints, floats, None: nothing lost
+        cached.add(saved["discrete"]["rng"][2] is None)
+        ref = fly(st, k0 + 10, k0 + 400)
+        other = new_stepper(seed=99)
+        other.set_state(json.loads(text))
+        assert fly(other, k0 + 10, k0 + 400) == ref
+        st.set_state(json.loads(text))
+        assert fly(st, k0 + 10, k0 + 400) == ref
+        st.set_state(json.loads(text))
+    assert cached == {True, False}
 
 
 def test_noise_is_held_between_samples():
