@@ -10,6 +10,14 @@ for other FMUs the model description's min/max. Problems are collected, not rais
 :class:`~orchestration.scenario.ScenarioError` lists them all, each naming the file, the instance
 and the variable, with the nearest known names when a name is unknown. Inputs left unconnected
 are warnings (they keep their start values).
+
+Every value is checked once, by one rule: parameters against the ranges their block declares
+(for this project's models the block is also constructed, so its own set-up checks run at load
+time: the estimator's ESO and RK4 stability, the inertia), or the model description's min/max;
+bound inputs and time-table values against the input's range; times, steps and intervals finite.
+One cause gives one problem: a bad base step is not reported again by the checks that depend on
+it, and an input whose bound value was refused is not also called unconnected. A run of more
+than :data:`~orchestration.scenario.MAX_STEPS` base steps needs ``Overrides.force``.
 """
 from __future__ import annotations
 
@@ -24,8 +32,8 @@ from typing import Any, Iterable
 from components.wiring import Endpoint, WiringError, parse_connection, parse_endpoint
 
 from .interface import Interface, InterfaceError, Variable, block_interface, fmu_interface
-from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, Connection, Instance, Overrides,
-                       Recording, Scenario, ScenarioError, Simulation, TimeTable)
+from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, MAX_STEPS, Connection, Instance,
+                       Overrides, Recording, Scenario, ScenarioError, Simulation, TimeTable)
 
 _TOP_KEYS = ("title", "description", "connections", "simulation", "instances", "timetable",
              "recording")
@@ -34,6 +42,8 @@ _INSTANCE_KEYS = ("fmu", "step", "parameters", "description")
 _TABLE_KEYS = ("target", "times", "values", "interpolation")
 _RECORDING_KEYS = ("interval", "signals")
 _NAME = re.compile(r"^[A-Za-z_]\w*$")
+#: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
+_INT_MIN, _INT_MAX = -2 ** 31, 2 ** 31 - 1
 
 
 def suggest(name: str, known: Iterable[str]) -> str:
@@ -55,7 +65,10 @@ def _is_number(v: Any) -> bool:
 
 def _whole_ratio(step: float, base: float) -> int | None:
     """``step / base`` if it is a whole number >= 1 (to 1e-9 relative), else None."""
-    k = int(round(step / base))
+    ratio = step / base
+    if not math.isfinite(ratio):
+        return None
+    k = int(round(ratio))
     if k >= 1 and abs(k * base - step) <= 1e-9 * max(step, base):
         return k
     return None
@@ -82,6 +95,8 @@ class _Loader:
         self.warnings: list[str] = []
         #: instances already reported as unusable (their FMU did not resolve)
         self.unresolved: set[str] = set()
+        #: inputs whose bound value was refused (not reported again as unconnected)
+        self.refused: set[tuple[str, str]] = set()
 
     def problem(self, text: str) -> None:
         self.problems.append(f"{self.file}: {text}")
@@ -247,8 +262,8 @@ class _Loader:
         if "step" not in entry or base is None:
             return (base or 0.0), 1
         step = entry["step"]
-        if not _is_number(step) or not step > 0.0:
-            self.problem(f"instance '{name}': step = {step!r} s must be a number > 0")
+        if not _is_number(step) or not math.isfinite(step) or not step > 0.0:
+            self.problem(f"instance '{name}': step = {step!r} s must be a finite number > 0")
             return base, 1
         k = _whole_ratio(float(step), base)
         if k is None:
@@ -293,13 +308,18 @@ class _Loader:
                     continue
                 typed = _typed(var, v)
                 if typed is None:
-                    self.problem(f"instance '{name}': parameter '{var.name}' is {var.type}; "
-                                 f"{v!r} is not a {var.type} value")
+                    kind = {"Real": "a finite Real value",
+                            "Integer": f"an Integer value in [{_INT_MIN}, {_INT_MAX}]",
+                            "Enumeration": f"an Integer value in [{_INT_MIN}, {_INT_MAX}]"}
+                    self.problem(f"instance '{name}': {var.causality} '{var.name}' is "
+                                 f"{var.type}; {v!r} is not {kind.get(var.type, f'a {var.type} value')}")
+                    self.refused.add((name, var.name))
                     continue
                 if var.causality == "input" and var.type == "Real":
                     problem = self.input_range_problem(name, iface, var, typed)
                     if problem:
                         self.problem(problem)
+                        self.refused.add((name, var.name))
                         continue
                 # this project's models: parameters checked below by the block's own rules
                 elif not own_rules and (var.min is not None and typed < var.min
@@ -344,12 +364,26 @@ class _Loader:
             return
         params = {k: v for k, v in values.items() if iface.variables[k].causality == "parameter"}
         owner = f"instance '{name}' ({iface.model_name})"
+        cls = block_class(iface.model_name)
         try:
-            with_overrides(block_class(iface.model_name).Params, params, owner)
+            checked = with_overrides(cls.Params, params, owner)
         except ParameterError as e:
             parts = str(e).split(f"; {owner}")
             self.problems += [f"{self.file}: " + (p if i == 0 else owner + p)
                               for i, p in enumerate(parts)]
+            return
+        # the block's own set-up checks (ESO and RK4 stability of the estimator, the inertia),
+        # as the FMU runs them at initialisation
+        try:
+            cls(checked)
+        except ParameterError as e:
+            text = str(e)
+            if text.startswith(f"{iface.model_name}: "):
+                text = text[len(iface.model_name) + 2:]
+            self.problem(f"{owner}: {text}")
+        except Exception as e:   # noqa: BLE001 - whatever the set-up makes of extreme values
+            self.problem(f"{owner}: these parameter values cannot be used: "
+                         f"{type(e).__name__}: {e}")
 
     # -- endpoints -------------------------------------------------------------------------------
     def endpoint(self, ep: Endpoint | str, instances: dict[str, Instance],
@@ -482,6 +516,11 @@ class _Loader:
                     or not all(_is_number(v) for v in times + values)):
                 self.problem(f"{where}: 'times' and 'values' must be non-empty lists of numbers")
                 good = False
+            elif not all(math.isfinite(v) for v in times + values):
+                bad = next(v for v in times + values if not math.isfinite(v))
+                which = "times" if any(not math.isfinite(v) for v in times) else "values"
+                self.problem(f"{where}: {which} must be finite numbers; got {bad!r}")
+                good = False
             elif len(times) != len(values):
                 self.problem(f"{where}: {len(times)} times for {len(values)} values")
                 good = False
@@ -512,12 +551,16 @@ class _Loader:
                     if problem:
                         self.problem(f"{where}: value at t = {t!r} s: {problem}")
                         good = False
+                        break      # one problem per table: its first bad value
+            if not good:
+                self.refused.add((inst, v.name))
             if good and self.drive(driven, inst, v.name, where):
                 out.append(TimeTable(inst, v.name, tuple(float(t) for t in times),
                                      tuple(float(x) for x in values), interp))
         return out
 
     def recording(self, raw: Any, instances: dict[str, Instance], base: float | None) -> Recording:
+        known_base = base is not None     # else already reported: no check against it
         base = base or 1.0
         if raw is None:
             raw = {}
@@ -525,9 +568,11 @@ class _Loader:
             raw = {}
         interval = raw.get("interval", base)
         ratio = 1
-        if not _is_number(interval) or not interval > 0.0:
-            self.problem(f"[recording]: interval = {interval!r} s must be a number > 0")
+        if not _is_number(interval) or not math.isfinite(interval) or not interval > 0.0:
+            self.problem(f"[recording]: interval = {interval!r} s must be a finite number > 0")
             interval = base
+        elif not known_base:
+            pass
         else:
             k = _whole_ratio(float(interval), base)
             if k is None:
@@ -597,7 +642,8 @@ class _Loader:
                     driven: dict[tuple[str, str], str]) -> None:
         for inst in instances.values():
             iface = inst.interface
-            free = [v for v in iface.of_causality("input") if (inst.name, v.name) not in driven]
+            free = [v for v in iface.of_causality("input") if (inst.name, v.name) not in driven
+                    and (inst.name, v.name) not in self.refused]
             if not free:
                 continue
             free_names = {v.name for v in free}
@@ -628,10 +674,10 @@ def _typed(var: Variable, v: Any) -> Any:
     if t in ("Integer", "Enumeration"):
         if isinstance(v, bool):
             return None
-        if isinstance(v, int):
-            return v
         if isinstance(v, float) and v.is_integer():
-            return int(v)
+            v = int(v)
+        if isinstance(v, int) and _INT_MIN <= v <= _INT_MAX:
+            return v
         return None
     if t == "Boolean":
         return v if isinstance(v, bool) else None
@@ -643,9 +689,6 @@ def _typed(var: Variable, v: Any) -> Any:
 def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str = "fmu",
          build: bool = True) -> Scenario:
     """Read ``path``, apply ``overrides`` and validate; see :func:`orchestration.scenario.load_scenario`."""
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-    ld = _Loader(path, fmu_dir, backend, build)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
@@ -654,6 +697,17 @@ def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str 
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([f"{path}: not valid TOML: {e}"]) from None
+    return from_tables(raw, path, text, overrides, fmu_dir=fmu_dir, backend=backend, build=build)
+
+
+def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_dir: Any = None,
+                backend: str = "fmu", build: bool = True) -> Scenario:
+    """Apply ``overrides`` to ``raw`` (a scenario's tables, as TOML reads them; the SSP importer
+    builds the same tables) and validate. ``path`` names the file in every problem and is the
+    folder of relative FMU paths; ``text`` is the file's content (kept in the metadata)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+    ld = _Loader(path, fmu_dir, backend, build)
     raw = copy.deepcopy(raw)
     ld.apply_overrides(raw, overrides)
     ld.check_keys(raw, _TOP_KEYS, "top level")
@@ -661,10 +715,20 @@ def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str 
     start, stop, base, algorithm, order_raw = ld.simulation(raw)
     n_steps = 0
     if start is not None and stop is not None and base is not None and stop > start:
-        n_steps = int(round((stop - start) / base))
-        if abs(n_steps * base - (stop - start)) > 1e-9 * (stop - start):
-            ld.problem(f"[simulation]: stop - start = {stop - start} s is not a whole multiple "
-                       f"of the base step {base} s")
+        span = stop - start
+        steps = span / base
+        if not math.isfinite(span) or not math.isfinite(steps):
+            ld.problem(f"[simulation]: (stop - start) / base_step = ({stop} - {start}) s / "
+                       f"{base} s is not a finite number of steps")
+        else:
+            n_steps = int(round(steps))
+            if abs(n_steps * base - span) > 1e-9 * span:
+                ld.problem(f"[simulation]: stop - start = {span} s is not a whole multiple "
+                           f"of the base step {base} s")
+            elif n_steps > MAX_STEPS and not overrides.force:
+                ld.problem(f"[simulation]: {n_steps:.4g} base steps ({span} s at {base} s); a "
+                           f"run of more than {MAX_STEPS:.0e} base steps needs --force (at "
+                           f"5,000 steps/s it takes about {n_steps / 5000 / 3600:.3g} hours)")
 
     raw_instances = raw.get("instances")
     if not isinstance(raw_instances, dict) or not raw_instances:
