@@ -27,8 +27,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-ecospy = pytest.importorskip(
-    "ecospy", reason="ecospy is not installed (pip install ecospy==0.7.2; needs libtbb12)")
+try:
+    ecospy = pytest.importorskip(
+        "ecospy", reason="ecospy is not installed (pip install ecospy==0.7.2; needs libtbb12)")
+except OSError as e:   # its native library is loaded at import
+    pytest.skip(f"ecospy is installed but its library does not load (apt-get install libtbb12): "
+                f"{e}", allow_module_level=True)
 
 from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure  # noqa: E402
 
