@@ -13,6 +13,7 @@ jointly with the other blocks as one closed loop (``components.closed_loop``).
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
 
@@ -194,9 +195,11 @@ class HeldNoise:
 
     The block keeps ``self.rng`` (a standard-library ``random.Random``) and ``self.noise`` (the
     held values, a list); this makes both part of the state saved and restored with the FMU
-    state. The saved state is plain data (lists, ints, floats, None) that survives a JSON round
-    trip: ``Random.getstate()`` (version, the 625 Mersenne Twister words, the cached second
-    Gaussian of ``gauss``) with its tuples as lists.
+    state. The saved state is plain data that survives a JSON round trip: ``Random.getstate()``
+    is (version, 625 unsigned 32-bit words of the Mersenne Twister, the cached second Gaussian
+    of ``gauss`` or None), saved as ``{"version": int, "words": str, "gauss_next": float or
+    None}`` with the words packed little-endian as one hex string (a string copies and
+    serialises in microseconds; 625 separate ints made a get/set round trip 20 times slower).
     """
 
     rng: Any
@@ -204,10 +207,15 @@ class HeldNoise:
 
     def get_discrete_state(self) -> Any:
         version, words, gauss_next = self.rng.getstate()
-        return {"noise": list(self.noise), "rng": [version, list(words), gauss_next]}
+        return {"noise": list(self.noise),
+                "rng": {"version": version, "gauss_next": gauss_next,
+                        "words": struct.pack(f"<{len(words)}I", *words).hex()}}
 
     def set_discrete_state(self, state: Any) -> None:
         self.noise = [float(v) for v in state["noise"]]
-        version, words, gauss_next = state["rng"]
-        self.rng.setstate((int(version), tuple(int(w) for w in words),
+        rng = state["rng"]
+        raw = bytes.fromhex(rng["words"])
+        words = struct.unpack(f"<{len(raw) // 4}I", raw)
+        gauss_next = rng["gauss_next"]
+        self.rng.setstate((int(rng["version"]), words,
                            None if gauss_next is None else float(gauss_next)))

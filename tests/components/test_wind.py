@@ -423,7 +423,7 @@ def test_state_is_plain_data_that_survives_json():
         saved = st.get_state()
         text = json.dumps(saved)
         assert json.loads(text) == saved           # lists, ints, floats, None: nothing lost
-        cached.add(saved["discrete"]["rng"][2] is None)
+        cached.add(saved["discrete"]["rng"]["gauss_next"] is None)
         ref = fly(st, k0 + 10, k0 + 400)
         other = new_stepper(seed=99)
         other.set_state(json.loads(text))
