@@ -5,13 +5,27 @@ signal named ``instance.variable``) row by row, flushing to disk periodically an
 a run that fails part-way keeps every row recorded before the failure. ``metadata.json`` holds the
 scenario (file and content), the FMUs (names, GUIDs, versions), step sizes, algorithm, wall time,
 steps per second, and the status with the error message if any; it is written when the run starts
-(status "running") and again when it ends.
+(status "running") and again when it ends. It is strict JSON: non-finite numbers are written as
+``null`` (:func:`json_safe`).
+
+One run at a time owns a results folder: the writer holds an exclusive ``flock`` on the folder's
+lock file ``.biplane-cosim.lock`` (which names the run's pid) while the run goes, so a second run
+into the same folder is refused (:class:`FolderInUse`); a lock file left by a run that died is
+taken over (the kernel released its ``flock``). A folder holding the results of an earlier run is
+only replaced when asked (``overwrite=True``), else :class:`ResultsExist` is raised before
+anything is written. Failures to create or write the files are :class:`OutputError` naming the
+file and the system's reason (a full disk, a folder under a regular file, ...).
 
 :func:`read_results` reads both back: time and signals as numpy arrays.
 """
 from __future__ import annotations
 
+import datetime
+import errno
+import fcntl
 import json
+import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +35,191 @@ import numpy as np
 
 CSV_NAME = "results.csv"
 METADATA_NAME = "metadata.json"
+LOCK_NAME = ".biplane-cosim.lock"
+#: Bytes the lock file reserves on disk while a run goes: freed to write the final metadata when
+#: the disk fills up.
+RESERVE_BYTES = 128 * 1024
+#: The figures :mod:`orchestration.plots` draws into a results folder (replaced with the results).
+FIGURES = ("tracking.png", "attitude.png", "controls.png", "observer.png", "disturbance.png",
+           "adaptation.png")
+
+
+class OutputError(OSError):
+    """A results folder or file that cannot be created, claimed or written (the message names
+    the path and the reason). ``OutputError(errno, message)``; ``str()`` is the message."""
+
+    def __str__(self) -> str:
+        return self.strerror if self.strerror else super().__str__()
+
+
+class FolderInUse(OutputError):
+    """Another live run holds the results folder."""
+
+
+class ResultsExist(OutputError):
+    """The folder holds an earlier run's results and ``overwrite`` was not given."""
+
+
+class ResultsMissing(OutputError):
+    """No results where results were expected (a missing folder, no ``results.csv``)."""
+
+
+def describe_os_error(e: OSError) -> str:
+    """``"No space left on device"`` and the like: the system's reason without the errno."""
+    return e.strerror or str(e)
+
+
+def make_folder(path: Path, what: str) -> None:
+    """Create folder ``path`` (and its parents) or raise :class:`OutputError` saying why not,
+    naming ``what`` it is for."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(errno.ENOTDIR, f"cannot use {path} as {what}: it is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except NotADirectoryError:
+        parent = next((p for p in path.parents if p.exists()), None)
+        raise OutputError(errno.ENOTDIR, f"cannot create {what} {path}: {parent} is a file, not "
+                                         f"a folder") from None
+    except OSError as e:
+        raise OutputError(e.errno, f"cannot create {what} {path}: "
+                                   f"{describe_os_error(e)}") from None
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None, tuples as lists, numpy scalars and
+    arrays as Python numbers and lists, and anything else unknown as its ``str``: what
+    ``json.dumps(..., allow_nan=False)`` accepts."""
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (str, int)):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    return str(obj)
+
+
+def dumps_strict(obj: Any) -> str:
+    """Strict JSON text of ``obj`` (see :func:`json_safe`), indented."""
+    return json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
+
+
+def _process_start(pid: int) -> str | None:
+    """The start time of process ``pid`` (clock ticks since boot, /proc), None if unknown."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+class FolderLock:
+    """An exclusive claim on a results folder: ``flock`` on its lock file, held until
+    :meth:`release` (or the process's death).
+
+    Raises
+    ------
+    FolderInUse
+        Another open lock (another run, in this process or another) holds it.
+    OutputError
+        The lock file cannot be created (the folder is not writable, ...).
+    """
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / LOCK_NAME
+        self.taken_over: dict[str, Any] | None = None
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise OutputError(e.errno, f"cannot create the lock file {self.path}: "
+                                           f"{describe_os_error(e)}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as e:
+                holder = self._read(fd)
+                os.close(fd)
+                if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    who = (f"pid {holder.get('pid')}, started {holder.get('started')}"
+                           if holder else "another process")
+                    raise FolderInUse(errno.EBUSY,
+                                      f"{self.path.parent} is in use by another run ({who}); "
+                                      f"wait for it to end or choose another --out") from None
+                raise OutputError(e.errno, f"cannot lock {self.path}: "
+                                           f"{describe_os_error(e)}") from None
+            try:   # the file may have been removed by its releasing holder meanwhile: retry
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        self.fd = fd
+        previous = self._read(fd)
+        if previous:
+            self.taken_over = previous   # a lock file whose holder died (its flock is gone)
+        pid = os.getpid()
+        info = {"pid": pid, "process_start": _process_start(pid),
+                "started": datetime.datetime.now().astimezone().isoformat(timespec="seconds")}
+        os.ftruncate(fd, 0)
+        head = (json.dumps(info) + "\n").encode("ascii")
+        self._head = len(head)
+        data = head + b" " * RESERVE_BYTES
+        try:
+            written = os.pwrite(fd, data, 0)
+        except OSError as e:
+            self.release()
+            raise OutputError(e.errno, f"cannot write the lock file {self.path}: "
+                                       f"{describe_os_error(e)}") from None
+        if written < len(data):
+            self.release()
+            raise OutputError(errno.ENOSPC, f"not enough free space in {self.path.parent}: a "
+                                            f"run keeps {RESERVE_BYTES // 1024} KiB for its final "
+                                            f"metadata")
+
+    def free_reserve(self) -> None:
+        """Give the reserved disk space back (to write the final metadata on a full disk)."""
+        if self.fd is not None:
+            os.ftruncate(self.fd, self._head)
+
+    @staticmethod
+    def _read(fd: int) -> dict[str, Any]:
+        try:
+            data = json.loads(os.pread(fd, 4096, 0).decode("utf-8", "replace") or "{}")
+            return data if isinstance(data, dict) else {}
+        except (OSError, ValueError):
+            return {}
+
+    def release(self) -> None:
+        """Remove the lock file and release the claim (idempotent)."""
+        if self.fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+
+def previous_results(folder: Path) -> dict[str, Any] | None:
+    """What an earlier run left in ``folder`` (its metadata, or ``{}`` for a bare CSV), None if
+    nothing."""
+    folder = Path(folder)
+    meta, csv = folder / METADATA_NAME, folder / CSV_NAME
+    if not (meta.exists() or meta.is_symlink() or csv.exists() or csv.is_symlink()):
+        return None
+    try:
+        data = json.loads(meta.read_text(encoding="utf-8"))
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
 
 
 class ResultsWriter:
@@ -29,54 +228,149 @@ class ResultsWriter:
     Parameters
     ----------
     out_dir : path
-        Created if missing; existing result files in it are replaced.
+        Created if missing, and claimed for this run (:class:`FolderLock`).
     columns : sequence of str
         Signal names (the ``time`` column comes first and is added here).
     metadata : dict
         Written now, with ``status = "running"``; :meth:`close` adds the outcome.
     flush_seconds : float
         Longest wall time between two flushes to disk.
+    overwrite : bool
+        Replace the results of an earlier run in the folder (its CSV, metadata and
+        :data:`FIGURES`); if False such a folder raises :class:`ResultsExist`.
+
+    Raises
+    ------
+    FolderInUse, ResultsExist, OutputError
+        Before anything is written.
     """
 
     def __init__(self, out_dir: str | Path, columns: Sequence[str], metadata: dict[str, Any],
-                 flush_seconds: float = 1.0):
+                 flush_seconds: float = 1.0, overwrite: bool = True):
         self.dir = Path(out_dir)
-        self.dir.mkdir(parents=True, exist_ok=True)
         self.csv_path = self.dir / CSV_NAME
         self.metadata_path = self.dir / METADATA_NAME
         self.metadata = dict(metadata, status="running", columns=["time", *columns])
         self.rows = 0
         self.flush_seconds = flush_seconds
+        self.write_error: OutputError | None = None
         self._last_flush = time.monotonic()
-        self._f = open(self.csv_path, "w", encoding="utf-8", newline="\n")
-        self._f.write(",".join(["time", *columns]) + "\n")
-        self._f.flush()
-        self._write_metadata()
+        make_folder(self.dir, "the results folder")
+        self.lock = FolderLock(self.dir)
+        try:
+            earlier = previous_results(self.dir)
+            if earlier is not None and not overwrite:
+                what = (f" (status {earlier.get('status')}, started {earlier.get('started')})"
+                        if earlier.get("status") else "")
+                raise ResultsExist(errno.EEXIST,
+                                   f"{self.dir} holds the results of an earlier run{what}; pass "
+                                   f"--overwrite to replace them, or choose another --out")
+            if earlier is not None:     # the CSV is truncated and the metadata replaced below
+                for name in FIGURES:
+                    p = self.dir / name
+                    if p.is_file() or p.is_symlink():
+                        p.unlink()
+            self.metadata["replaced_earlier_results"] = earlier is not None
+            if self.lock.taken_over:
+                self.metadata["lock_taken_over"] = self.lock.taken_over
+            self._f = self._guard(lambda: open(self.csv_path, "w", encoding="utf-8",
+                                               newline="\n"), self.csv_path)
+            self._guard(lambda: self._f.write(",".join(["time", *columns]) + "\n"),
+                        self.csv_path)
+            self._guard(self._f.flush, self.csv_path)
+            self._write_metadata()
+        except BaseException:
+            f = getattr(self, "_f", None)
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass
+            self.lock.release()
+            raise
+
+    @staticmethod
+    def _guard(call: Any, path: Path) -> Any:
+        """``call()``, its OSError turned into an :class:`OutputError` naming ``path``."""
+        try:
+            return call()
+        except OSError as e:
+            raise OutputError(e.errno, f"cannot write {path}: {describe_os_error(e)}") from None
 
     def write(self, t: float, row: np.ndarray) -> None:
         """Append one row (time ``t`` in s, then the values in column order)."""
-        self._f.write(repr(t) + "," + ",".join(map(repr, row.tolist())) + "\n")
+        try:
+            self._f.write(repr(t) + "," + ",".join(map(repr, row.tolist())) + "\n")
+        except OSError as e:
+            raise self._failed(e) from None
         self.rows += 1
+
+    def _failed(self, e: OSError) -> OutputError:
+        self.write_error = OutputError(e.errno, f"cannot write {self.csv_path}: "
+                                                f"{describe_os_error(e)}")
+        return self.write_error
 
     def flush(self, force: bool = False) -> None:
         """Write buffered rows to disk (at most every ``flush_seconds`` unless ``force``)."""
         now = time.monotonic()
         if force or now - self._last_flush >= self.flush_seconds:
-            self._f.flush()
+            try:
+                self._f.flush()
+            except OSError as e:
+                raise self._failed(e) from None
             self._last_flush = now
 
-    def close(self, status: str, error: str | None = None, **extra: Any) -> None:
-        """Flush and close the CSV, write the final metadata (``status``, ``error``, ``extra``)."""
+    def close(self, status: str, error: str | None = None, **extra: Any) -> list[str]:
+        """Flush and close the CSV, write the final metadata (``status``, ``error``, ``extra``)
+        and release the folder.
+
+        Never raises: returns the problems met (a full disk, ...), one text each.
+        """
+        problems = []
         if not self._f.closed:
-            self._f.flush()
-            self._f.close()
-        self.metadata.update(extra, status=status, error=error, rows=self.rows)
-        self._write_metadata()
+            try:
+                self._f.flush()
+            except OSError as e:
+                if self.write_error is None:
+                    problems.append(str(self._failed(e)))
+            try:
+                self._f.close()
+            except OSError:
+                pass   # the buffer that could not be flushed above
+        rows = self.rows if self.write_error is None else self._rows_on_disk()
+        self.metadata.update(extra, status=status, error=error, rows=rows)
+        try:
+            self._write_metadata()
+        except OutputError:
+            self.lock.free_reserve()        # a full disk: the space kept for this moment
+            try:
+                self._write_metadata()
+            except OutputError as e:
+                problems.append(str(e))
+        self.lock.release()
+        return problems
+
+    def _rows_on_disk(self) -> int:
+        """Complete rows in the CSV (after a failed write the buffer's rows are lost)."""
+        try:
+            with open(self.csv_path, "rb") as f:
+                lines = sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
+        except OSError:
+            return 0
+        return max(0, lines - 1)
 
     def _write_metadata(self) -> None:
         tmp = self.metadata_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self.metadata, indent=2, default=str) + "\n", encoding="utf-8")
-        tmp.replace(self.metadata_path)
+        try:
+            tmp.write_text(dumps_strict(self.metadata), encoding="utf-8")
+            tmp.replace(self.metadata_path)
+        except OSError as e:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise OutputError(e.errno, f"cannot write {self.metadata_path}: "
+                                       f"{describe_os_error(e)}") from None
 
 
 @dataclass
@@ -131,15 +425,37 @@ def read_results(path: str | Path) -> Results:
     """Read a results folder (or its ``results.csv``).
 
     A last line cut short by a crash is ignored; everything before it is returned.
+
+    Raises
+    ------
+    ResultsMissing
+        ``path`` does not exist, or the folder has no ``results.csv``.
+    OutputError
+        The files cannot be read or are not results of this tool.
     """
     path = Path(path)
+    if not path.exists():
+        raise ResultsMissing(errno.ENOENT, f"{path} does not exist")
     folder = path if path.is_dir() else path.parent
-    csv_path = path if path.is_file() else folder / CSV_NAME
+    csv_path = path if not path.is_dir() else folder / CSV_NAME
+    if not csv_path.is_file():
+        raise ResultsMissing(errno.ENOENT, f"{folder} holds no results ({CSV_NAME} is missing)")
     meta_path = folder / METADATA_NAME
-    metadata = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
-    with open(csv_path, encoding="utf-8") as f:
-        header = f.readline().rstrip("\n").split(",")
-        text = f.read()
+    try:
+        metadata = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
+    except (OSError, ValueError) as e:
+        raise OutputError(errno.EINVAL, f"cannot read {meta_path}: {e}") from None
+    if not isinstance(metadata, dict):
+        metadata = {}
+    try:
+        with open(csv_path, encoding="utf-8") as f:
+            header = f.readline().rstrip("\n").split(",")
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as e:
+        raise OutputError(errno.EIO, f"cannot read {csv_path}: {e}") from None
+    if not header or header[0] != "time":
+        raise OutputError(errno.EINVAL, f"{csv_path} is not a results file of this tool (its "
+                                        f"first column is not 'time')")
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
@@ -148,6 +464,9 @@ def read_results(path: str | Path) -> Results:
     n_cols = len(header)
     rows = [ln.split(",") for ln in lines]
     rows = [r for r in rows if len(r) == n_cols]
-    data = np.array(rows, dtype=float).reshape(len(rows), n_cols)
+    try:
+        data = np.array(rows, dtype=float).reshape(len(rows), n_cols)
+    except ValueError as e:
+        raise OutputError(errno.EINVAL, f"{csv_path}: a row is not numbers: {e}") from None
     signals = {name: data[:, j].copy() for j, name in enumerate(header) if j > 0}
     return Results(time=data[:, 0].copy(), signals=signals, metadata=metadata, path=folder)
