@@ -132,6 +132,38 @@ def _bound(type_: str, text: Any) -> float | None:
         return None
 
 
+def check_archive(path: Path) -> None:
+    """Refuse an FMU archive with an entry that would be extracted outside its folder ("zip
+    slip"): a backslash (a Windows separator: FMI requires forward slashes), an absolute path, a
+    drive letter or a ``..`` component.
+
+    Raises
+    ------
+    InterfaceError
+        Naming the file and the first such entry; also when the file is not a ZIP archive.
+    """
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
+        raise InterfaceError(f"{path}: not an FMU (cannot read it as a ZIP archive: {e})") from None
+    for name in names:
+        why = None
+        if "\\" in name:
+            why = "contains a backslash (FMI requires forward slashes)"
+        elif name.startswith("/") or re.match(r"^[A-Za-z]:", name):
+            why = "is an absolute path"
+        elif ".." in name.split("/"):
+            why = "has a '..' component"
+        elif "\0" in name:
+            why = "contains a NUL character"
+        if why:
+            raise InterfaceError(f"{path}: unsafe archive entry {name!r}: it {why}; it would be "
+                                 f"extracted outside the FMU's folder, so the FMU is refused")
+
+
 def fmu_interface(path: Path) -> Interface:
     """Read the interface of an FMI 2.0 co-simulation FMU (without extracting it).
 
@@ -143,6 +175,7 @@ def fmu_interface(path: Path) -> Interface:
     from fmpy import read_model_description
 
     path = Path(path)
+    check_archive(path)
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
