@@ -30,7 +30,16 @@ non-constant parameter, whatever its ``initial``), so the FMUs see them when the
 Failures (an FMU returning Discard, Error or Fatal, or an output that is NaN or infinite) stop
 the run with a :class:`SimulationError` naming the instance, the FMI function, the simulation
 time and the FMU's log lines; the rows recorded so far stay in the CSV, and every instance is
-terminated and freed (but an instance is never called again after Fatal).
+terminated and freed (but an instance is never called again after Fatal). A results file
+that cannot be written (a full disk) stops the run the same way, blamed on the file, not an FMU.
+
+Interruptions: while :meth:`Master.run` goes it holds its own SIGINT and SIGTERM handlers (in
+the main thread; the previous ones are restored afterwards). They only set a flag, checked once
+per base step, so no KeyboardInterrupt is ever raised inside an FMU call (pythonfmu would turn it
+into fmi2Fatal); the run stops at the next step boundary, every instance is terminated and freed,
+the temporary folder is removed, the rows so far and the metadata (status "interrupted",
+``steps_done`` exact) are written, and :class:`RunInterrupted` (a ``KeyboardInterrupt``) is
+raised.
 """
 from __future__ import annotations
 
@@ -39,7 +48,9 @@ import math
 import platform
 import re
 import shutil
+import signal
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +60,7 @@ import numpy as np
 
 from .fmu_unit import STATUS, UnitError
 from .ordering import gauss_seidel_order
-from .results import ResultsWriter
+from .results import OutputError, ResultsWriter, describe_os_error
 from .scenario import Scenario
 
 #: How many base steps run between two progress reports and flushes.
@@ -86,6 +97,41 @@ class SimulationError(RuntimeError):
         self.status = status
         self.log = list(log or [])
         self.summary: RunSummary | None = None
+
+
+#: Exit status of a command stopped by a signal (128 + its number, as shells report it).
+SIGNAL_EXIT_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped at a step boundary by SIGINT (Ctrl-C) or SIGTERM; the results so far are
+    kept and the metadata says "interrupted".
+
+    Attributes
+    ----------
+    signum : int
+    time : float
+        Simulation time reached, s.
+    summary : RunSummary
+    """
+
+    def __init__(self, signum: int, time: float, summary: "RunSummary"):
+        self.signum = signum
+        self.time = time
+        self.summary = summary
+        super().__init__(f"interrupted by {self.signal_name} at t = {time:.9g} s "
+                         f"({summary.steps} base steps done)")
+
+    @property
+    def signal_name(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    @property
+    def exit_status(self) -> int:
+        return SIGNAL_EXIT_STATUS.get(self.signum, 128 + self.signum)
 
 
 class VersionMismatch(RuntimeError):
@@ -143,14 +189,25 @@ class Master:
         ``progress(steps_done, steps_total)``, called every :data:`CHUNK_STEPS` base steps.
     init_sweeps : int
         Most propagation sweeps during initialisation.
+    overwrite : bool
+        Replace the results of an earlier run in ``out_dir`` (else
+        :class:`~orchestration.results.ResultsExist`).
+    handle_signals : bool
+        Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
     """
 
     def __init__(self, scenario: Scenario, out_dir: str | Path | None = None,
-                 progress: Callable[[int, int], None] | None = None, init_sweeps: int = 10):
+                 progress: Callable[[int, int], None] | None = None, init_sweeps: int = 10,
+                 overwrite: bool = True, handle_signals: bool = True):
         self.sc = scenario
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.progress = progress
         self.init_sweeps = init_sweeps
+        self.overwrite = overwrite
+        self.handle_signals = handle_signals
+        #: the number of the signal that asked the run to stop (0: none); a list, so that the
+        #: hot loop reads it through a local name
+        self._stop = [0]
         sim = scenario.simulation
         self.t0, self.h, self.n_total = sim.start, sim.base_step, sim.n_steps
         self.notes: list[str] = []
@@ -315,11 +372,16 @@ class Master:
 
         from .fmu_unit import FmuUnit
         unzipped: dict[Path, Path] = {}
+        from .interface import check_archive
         for name, inst in self.sc.instances.items():
             if inst.path not in unzipped:
                 safe = re.sub(r"[^A-Za-z0-9_.-]", "_", inst.path.stem)   # any FMU file name
-                unzipped[inst.path] = Path(extract(str(inst.path),
-                                                   unzipdir=tmp / f"{len(unzipped)}_{safe}"))
+                try:
+                    check_archive(inst.path)     # no entry may land outside its folder
+                    unzipped[inst.path] = Path(extract(str(inst.path),
+                                                       unzipdir=tmp / f"{len(unzipped)}_{safe}"))
+                except Exception as e:   # fmpy raises plain Exceptions, zipfile its own
+                    raise UnitError(name, "extracting the FMU", None, [], str(e)) from None
             try:
                 units[name] = FmuUnit(name, inst.interface, unzipped[inst.path])
             except Exception as e:  # fmpy raises plain Exceptions when a library does not load
@@ -336,16 +398,62 @@ class Master:
             An instance failed (results so far kept; ``summary`` attached).
         VersionMismatch
             The project's FMUs were built from different sources (nothing was run).
+        RunInterrupted
+            SIGINT or SIGTERM stopped the run (results so far kept; ``summary`` attached).
+        OutputError
+            The results folder cannot be claimed or created, or no temporary folder can be made
+            (nothing was run).
         """
+        self._stop[0] = 0
+        previous = self._install_signal_handlers()
+        try:
+            return self._run()
+        finally:
+            self._restore_signal_handlers(previous)
+
+    def _install_signal_handlers(self) -> dict[int, Any]:
+        if not self.handle_signals or threading.current_thread() is not threading.main_thread():
+            return {}
+        stop = self._stop
+
+        def on_signal(signum: int, frame: Any) -> None:   # cheap: only a flag
+            if not stop[0]:
+                stop[0] = signum
+
+        previous = {}
+        for sig in SIGNAL_EXIT_STATUS:
+            try:
+                previous[sig] = signal.signal(sig, on_signal)
+            except (ValueError, OSError):
+                pass
+        return previous
+
+    @staticmethod
+    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+    def _run(self) -> RunSummary:
         sc = self.sc
         wall0 = time.perf_counter()
         stamps = self._check_stamps() if sc.backend == "fmu" else {}
-        writer = (ResultsWriter(self.out_dir, sc.recording.columns, self._metadata(stamps))
-                  if self.out_dir is not None else None)
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix="biplane-cosim-"))
+        except OSError as e:
+            raise OutputError(e.errno, f"cannot create a temporary folder in "
+                                       f"{tempfile.gettempdir()}: {describe_os_error(e)} (set "
+                                       f"TMPDIR to a writable folder)") from None
+        try:
+            writer = (ResultsWriter(self.out_dir, sc.recording.columns, self._metadata(stamps),
+                                    overwrite=self.overwrite)
+                      if self.out_dir is not None else None)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
         self.writer = writer
         units: dict[str, Any] = {}
-        tmp = Path(tempfile.mkdtemp(prefix="biplane-cosim-"))
         status, error, steps_done, loop_time = "ok", None, 0, 0.0
+        self._n_done = 0
         self._phase = "instantiation"
         try:
             self._make_units(tmp, units)
@@ -355,11 +463,18 @@ class Master:
                 steps_done = self._loop()
             finally:
                 loop_time = time.perf_counter() - loop0
+            if self._stop[0]:
+                status = "interrupted"
         except UnitError as e:
             status, error = "failed", self._unit_error(e)
         except _NonFinite as e:
             status, error = "failed", self._non_finite_error(e)
-        except KeyboardInterrupt:
+        except OutputError as e:
+            status = "failed"
+            error = SimulationError(f"{e} (at t = {self.t0 + self._n_done * self.h:.9g} s)",
+                                    function="writing the results",
+                                    time=self.t0 + self._n_done * self.h)
+        except KeyboardInterrupt:       # signals not handled here (not the main thread)
             status = "interrupted"
             raise
         except BaseException as e:
@@ -370,23 +485,36 @@ class Master:
             cleanup_notes = self._cleanup(units, tmp)
             self.notes += cleanup_notes
             if status != "ok":
-                steps_done = getattr(self, "_n_done", steps_done)
+                steps_done = self._n_done
             summary = RunSummary(status, self.out_dir, steps_done,
                                  time.perf_counter() - wall0, loop_time, self.order,
                                  str(error) if error else None, list(self.notes))
+            t_reached = self.t0 + steps_done * self.h
             if writer is not None:
-                failure = None
+                failure = interrupted = None
                 if error is not None:
-                    failure = {"instance": error.instance, "function": error.function,
+                    failure = {"instance": error.instance or None,
+                               "function": error.function or None,
                                "time": error.time, "status": error.status, "log": error.log}
-                writer.close(status, str(error) if error else None,
-                             wall_time_s=summary.wall_time, loop_time_s=loop_time,
-                             steps_done=steps_done, steps_per_second=summary.steps_per_second,
-                             notes=self.notes, failure=failure,
-                             fmu_log={n: list(u.log)[-50:] for n, u in units.items() if u.log})
+                if status == "interrupted":
+                    interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
+                problems = writer.close(
+                    status, str(error) if error else None,
+                    wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
+                    time_reached=t_reached, steps_per_second=summary.steps_per_second,
+                    notes=self.notes, failure=failure, interrupted=interrupted,
+                    fmu_log={n: list(u.log)[-50:] for n, u in units.items() if u.log})
+                if problems and error is None and status == "ok":
+                    status = summary.status = "failed"
+                    error = SimulationError("; ".join(problems), function="writing the results",
+                                            time=t_reached)
+                    summary.error = str(error)
+                summary.notes += problems
         if error is not None:
             error.summary = summary
             raise error
+        if status == "interrupted":
+            raise RunInterrupted(self._stop[0], t_reached, summary)
         return summary
 
     def _initialise(self, units: dict[str, Any]) -> None:
@@ -439,12 +567,14 @@ class Master:
         return [[e for e in ordered if p % e.ratio == 0] for p in range(cycle)]
 
     def _loop(self) -> int:
+        """Step to the stop time or to the first step boundary after a signal; returns the
+        number of base steps done."""
         n, total = 0, self.n_total
         plan = self._plan()
-        while n < total:
+        stop = self._stop
+        while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
-            self._advance(n, end, plan)
-            n = end
+            n = self._advance(n, end, plan)
             self._n_done = n
             if self.writer is not None:
                 self.writer.flush()
@@ -452,9 +582,11 @@ class Master:
                 self.progress(n, total)
         return n
 
-    def _advance(self, n0: int, n1: int, plan: list[list[_Entry]] | None) -> None:
-        """Base steps n0 .. n1-1 (the hot loop)."""
+    def _advance(self, n0: int, n1: int, plan: list[list[_Entry]] | None) -> int:
+        """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
+        which a signal was seen)."""
         Y, t0, h, total = self.Y, self.t0, self.h, self.n_total
+        stop = self._stop
         tables = self.tables
         gauss_seidel = self.sc.simulation.algorithm == "gauss-seidel"
         take, dot, isfinite = np.take, np.dot, math.isfinite
@@ -465,6 +597,8 @@ class Master:
         n = n0
         try:
             for n in range(n0, n1):
+                if stop[0]:
+                    return n
                 t = t0 + n * h
                 for slot, value in tables:
                     Y[slot] = value(t)
@@ -493,10 +627,11 @@ class Master:
                             raise _NonFinite(e, n)
                 if rec_every and (n + 1) % rec_every == 0:
                     record(t0 + (n + 1) * h)
-        except (UnitError, _NonFinite) as exc:
+        except (UnitError, _NonFinite, OutputError) as exc:
             exc.n = n
             self._n_done = n
             raise
+        return n1
 
     # -- failures and the way out ----------------------------------------------------------------
     def _time_of(self, exc: Any) -> float:
@@ -597,6 +732,13 @@ class Master:
             "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
                          "numpy": np.__version__, "components": components.__version__},
         }
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return str(signum)
 
 
 def simulate(scenario: Scenario, out_dir: str | Path | None = None,
