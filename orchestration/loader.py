@@ -308,11 +308,13 @@ class _Loader:
                     continue
                 typed = _typed(var, v)
                 if typed is None:
-                    kind = {"Real": "a finite Real value",
-                            "Integer": f"an Integer value in [{_INT_MIN}, {_INT_MAX}]",
-                            "Enumeration": f"an Integer value in [{_INT_MIN}, {_INT_MAX}]"}
+                    kind = f"a {var.type} value"
+                    if _is_number(v) and var.type == "Real":
+                        kind = "a finite Real value"
+                    elif isinstance(v, int) and var.type in ("Integer", "Enumeration"):
+                        kind = f"an Integer value in [{_INT_MIN}, {_INT_MAX}] (FMI 2.0's C int)"
                     self.problem(f"instance '{name}': {var.causality} '{var.name}' is "
-                                 f"{var.type}; {v!r} is not {kind.get(var.type, f'a {var.type} value')}")
+                                 f"{var.type}; {v!r} is not {kind}")
                     self.refused.add((name, var.name))
                     continue
                 if var.causality == "input" and var.type == "Real":
@@ -638,6 +640,42 @@ class _Loader:
             bad = True
         return None if bad else tuple(raw)
 
+    def weight_warnings(self, instances: dict[str, Instance], tables: list[TimeTable],
+                        driven: dict[tuple[str, str], str]) -> None:
+        """A warning for every mass given to a ``BiplanePlant`` (bound, by a time table, or its
+        start value) whose weight m g exceeds the plant's thrust limit ``thrust_max``: the
+        vehicle cannot hold its altitude. (Masses from a connection are not known here.)"""
+        from components.catalog import block_class
+        from components.parameters import with_overrides
+
+        for inst in instances.values():
+            if inst.model_name != "BiplanePlant":
+                continue
+            iface = inst.interface
+            params = {k: v for k, v in inst.parameters.items()
+                      if iface.variables[k].causality == "parameter"}
+            try:
+                p = with_overrides(block_class("BiplanePlant").Params, params, inst.name)
+            except Exception:      # noqa: BLE001 - already reported
+                continue
+            masses: list[tuple[float, float | None]] = []
+            if "mass" in inst.parameters:
+                masses.append((float(inst.parameters["mass"]), None))
+            masses += [(m, t) for tt in tables if (tt.target, tt.variable) == (inst.name, "mass")
+                       for t, m in zip(tt.times, tt.values)]
+            if not masses and (inst.name, "mass") not in driven and "mass" in iface.variables:
+                start = iface.variables["mass"].start
+                if start is not None:
+                    masses.append((float(start), None))
+            for m, t in masses:
+                weight = m * p.g
+                if weight > p.thrust_max:
+                    when = f" (time table, from t = {t!r} s)" if t is not None else ""
+                    self.warn(f"instance '{inst.name}': mass {m!r} kg{when} weighs m g = "
+                              f"{weight:.4g} N, more than the thrust limit thrust_max = "
+                              f"{p.thrust_max!r} N: the vehicle cannot hold its altitude")
+                    break     # one warning per plant
+
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
         for inst in instances.values():
@@ -693,6 +731,9 @@ def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str 
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise ScenarioError([f"{path}: cannot read the scenario: {e.strerror or e}"]) from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError([f"{path}: cannot read the scenario: not UTF-8 text (byte "
+                             f"{e.object[e.start]:#04x} at offset {e.start})"]) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -726,7 +767,7 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_d
                 ld.problem(f"[simulation]: stop - start = {span} s is not a whole multiple "
                            f"of the base step {base} s")
             elif n_steps > MAX_STEPS and not overrides.force:
-                ld.problem(f"[simulation]: {n_steps:.4g} base steps ({span} s at {base} s); a "
+                ld.problem(f"[simulation]: {n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a "
                            f"run of more than {MAX_STEPS:.0e} base steps needs --force (at "
                            f"5,000 steps/s it takes about {n_steps / 5000 / 3600:.3g} hours)")
 
@@ -767,6 +808,7 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_d
     recording = ld.recording(raw.get("recording"), instances, base)
     order = ld.order(order_raw, instances)
     ld.unconnected(instances, driven)
+    ld.weight_warnings(instances, timetables, driven)
     if ld.problems:
         raise ScenarioError(ld.problems, ld.warnings)
     sim = Simulation(start, stop, base, algorithm, order, n_steps)

@@ -51,6 +51,9 @@ from .interface import Interface
 ALGORITHMS = ("jacobi", "gauss-seidel")
 INTERPOLATIONS = ("hold", "linear")
 BACKENDS = ("fmu", "inprocess")
+#: Most base steps of a run without ``--force`` (Overrides.force): 1e9 steps are about two days at
+#: the default scenario's 5,300 steps/s.
+MAX_STEPS = 10 ** 9
 
 
 class ScenarioError(ValueError):
@@ -195,7 +198,8 @@ class Overrides:
     """Command-line changes applied to the file's contents before validation.
 
     ``set`` holds ``"instance.parameter=value"`` strings (the value in TOML syntax, or a bare
-    string); ``order`` replaces the Gauss-Seidel order.
+    string); ``order`` replaces the Gauss-Seidel order; ``force`` allows a run of more than
+    :data:`MAX_STEPS` base steps.
     """
 
     stop: float | None = None
@@ -204,6 +208,7 @@ class Overrides:
     start: float | None = None
     set: list[str] = field(default_factory=list)
     order: list[str] | None = None
+    force: bool = False
 
 
 def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
