@@ -11,14 +11,18 @@ Each subcommand maps its arguments onto one library call:
 - ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
-(``default``). Exit status: 0 on success, 1 when a run or build fails, 2 for an invalid scenario
-or command line.
+(``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
+written, 2 for an invalid scenario, FMU or command line (a results folder holding an earlier
+run's results without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM.
+Every error is one message on stderr, never a traceback (``--debug`` adds it).
 """
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -40,7 +44,7 @@ def scenario_file(arg: str) -> Path:
 def _overrides(args: argparse.Namespace) -> Any:
     from .scenario import Overrides
     return Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
-                     set=list(args.set or []))
+                     set=list(args.set or []), force=args.force)
 
 
 def _load(args: argparse.Namespace) -> Any:
@@ -63,12 +67,17 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .master import Master, SimulationError, VersionMismatch
+    from .master import Master, RunInterrupted, SimulationError, VersionMismatch
     from .plots import plot_results
+    from .results import ResultsExist, previous_results
 
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
+    if not args.overwrite and out.is_dir() and previous_results(out) is not None:
+        # said before loading (which may build FMUs); the writer checks again under its lock
+        raise ResultsExist(17, f"{out} holds the results of an earlier run; pass --overwrite to "
+                               f"replace them, or choose another --out")
     sc = _load(args)
     _print_warnings(sc, args.quiet)
-    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
     bar = None
     progress = None
     if not args.quiet:
@@ -78,13 +87,21 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         def progress(done: int, total: int) -> None:
             bar.update(done - bar.n)
-    master = Master(sc, out, progress)
+    master = Master(sc, out, progress, overwrite=args.overwrite)
     failed: SimulationError | None = None
     try:
         summary = master.run()
     except SimulationError as e:
         failed = e
         summary = e.summary
+    except RunInterrupted as e:
+        if bar is not None:
+            bar.close()
+            bar = None
+        print(f"interrupted by {e.signal_name} at t = {e.time:.9g} s ({e.summary.steps} of "
+              f"{sc.simulation.n_steps} base steps): partial results in {out} (results.csv, "
+              f"metadata.json)", file=sys.stderr)
+        return e.exit_status
     except VersionMismatch as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -202,6 +219,13 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 # -- parser ---------------------------------------------------------------------------------------
+def _debug_option(p: argparse.ArgumentParser) -> None:
+    # on the main parser and on every subcommand (SUPPRESS: a subcommand's default does not
+    # reset a --debug given before it)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show the traceback of an error")
+
+
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or the name of a shipped one (default)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
@@ -213,6 +237,8 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
                    help="FMUs through FMI (default) or the components in-process, without FMI")
     p.add_argument("--fmu-dir", type=Path, default=None,
                    help="folder of the FMUs named by model (default fmus/build)")
+    p.add_argument("--force", action="store_true",
+                   help="allow a run of more than 1e9 base steps")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -226,9 +252,17 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--models", nargs="*", help="model names (default: all)")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("run", help="run a scenario (building missing FMUs first)")
+    p = sub.add_parser(
+        "run", help="run a scenario (building missing FMUs first)",
+        description="Run a scenario. The results folder is claimed while the run goes (a second "
+                    "run into it is refused); a folder that holds an earlier run's results is "
+                    "only replaced with --overwrite. Ctrl-C or SIGTERM stops the run at the next "
+                    "step, keeping the rows so far (exit status 130 or 143).")
     _scenario_options(p)
     p.add_argument("--out", type=Path, help="results folder (default results/<scenario name>)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier run in the results folder (its CSV, "
+                        "metadata and figures); without it such a folder is refused")
     p.add_argument("--quiet", action="store_true", help="no progress bar, warnings or timing")
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     p.set_defaults(func=cmd_run)
@@ -248,22 +282,64 @@ def parser() -> argparse.ArgumentParser:
 
     from .paper.runner import add_parser as add_paper_parser
     add_paper_parser(sub)
+    _debug_option(ap)
+    for p in sub.choices.values():
+        _debug_option(p)
     return ap
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside a run's stepping loop (which handles it itself): unwinds like Ctrl-C, so
+    that temporary folders are removed on the way out."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def _error_status(e: BaseException) -> tuple[int, str]:
+    """Exit status and message of an error that ended a subcommand."""
+    from .build import BuildError
+    from .interface import InterfaceError
+    from .results import OutputError, ResultsExist, ResultsMissing
+    from .scenario import ScenarioError
+
+    if isinstance(e, ScenarioError):
+        return 2, "".join(f"warning: {w}\n" for w in e.warnings) + f"error: {e}"
+    if isinstance(e, BuildError):
+        return 1, f"error: building the FMUs failed: {e}"
+    if isinstance(e, (ResultsExist, ResultsMissing)):
+        return 2, f"error: {e}"
+    if isinstance(e, InterfaceError):
+        return 2, f"error: {e}"
+    if isinstance(e, OutputError):
+        return 1, f"error: {e}"
+    if isinstance(e, OSError):
+        where = f"{e.filename}: " if e.filename else ""
+        return 1, f"error: {where}{e.strerror or e}"
+    if isinstance(e, KeyboardInterrupt):
+        if isinstance(e, Terminated):
+            return 143, "interrupted by SIGTERM"
+        return 130, "interrupted by SIGINT"
+    return 1, (f"error: internal error: {type(e).__name__}: {e} (run with --debug for the "
+               f"traceback)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``biplane-cosim``; returns the exit status."""
-    from .build import BuildError
-    from .scenario import ScenarioError
-
     args = parser().parse_args(argv)
+    debug = getattr(args, "debug", False)
+    installed = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if installed else None
     try:
         return args.func(args)
-    except ScenarioError as e:
-        for w in e.warnings:
-            print(f"warning: {w}", file=sys.stderr)
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except BuildError as e:
-        print(f"error: building the FMUs failed: {e}", file=sys.stderr)
-        return 1
+    except (Exception, KeyboardInterrupt) as e:
+        status, message = _error_status(e)
+        if debug:
+            import traceback
+            traceback.print_exc()
+        print(message, file=sys.stderr)
+        return status
+    finally:
+        if installed:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
