@@ -91,8 +91,8 @@ def markdown(block_class: type, stamp: dict[str, Any]) -> str:
         f"FMI 2.0 co-simulation FMU built with pythonfmu from `components` "
         f"{stamp.get('components_version')} (source digest `{stamp.get('components_digest')}`, "
         f"support digest `{stamp.get('support_digest')}`, built {stamp.get('build_time')}).",
-        "The host needs Python with numpy installed; the FMU carries `components`, its wrapper "
-        "and pythonfmu in `resources/`.",
+        "The FMU needs a CPython 3.10+ and its standard library only (no numpy or other "
+        "package); it carries `components`, its wrapper and pythonfmu in `resources/`.",
         "",
         "Inputs are held over each communication step (zero-order hold); the block is integrated "
         f"by RK4 with sub-steps of at most `max_step`. Direct feedthrough outputs: "
@@ -135,9 +135,9 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto}}</style></head>
 {e(str(stamp.get('components_version')))} (source digest
 <code>{e(str(stamp.get('components_digest')))}</code>, support digest
 <code>{e(str(stamp.get('support_digest')))}</code>, built {e(str(stamp.get('build_time')))}).
-The host needs Python with numpy installed. Inputs are held over each communication step; the
-block is integrated by RK4 with sub-steps of at most <code>max_step</code>. Direct feedthrough
-outputs: {e(', '.join(sorted(block_class.feedthrough_signals())) or 'none')}.</p>
+The FMU needs a CPython 3.10+ and its standard library only. Inputs are held over each
+communication step; the block is integrated by RK4 with sub-steps of at most
+<code>max_step</code>. Direct feedthrough outputs: {e(', '.join(sorted(block_class.feedthrough_signals())) or 'none')}.</p>
 {notes}
 <h2>Variables</h2>
 <table>
