@@ -1,0 +1,161 @@
+"""Ctrl-C and SIGTERM stop a run at a step boundary, for real: ``biplane-cosim run`` of the
+default scenario (its five FMUs) in a subprocess, signalled while it steps. Nothing is blamed on
+an FMU; the rows so far, an exact ``steps_done`` and status "interrupted" are on disk; the
+instances are terminated and freed, the temporary folder is gone, the exit status is 130 or 143,
+and one line says where the partial results are. Also: one run per results folder (a lock
+naming the pid, a dead run's lock taken over) and earlier results replaced only with
+``--overwrite``."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from orchestration.master import Master, RunInterrupted
+from orchestration.results import LOCK_NAME, read_results
+from orchestration.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def strict_json(path: Path) -> dict:
+    """metadata.json parsed as strict JSON (no NaN or Infinity literals)."""
+    def refuse(name: str) -> None:
+        raise AssertionError(f"{path} contains the non-JSON literal {name}")
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
+
+
+def start_run(tmp_path: Path, out: Path, *extra: str, stop: float = 120.0) -> subprocess.Popen:
+    """``biplane-cosim run default`` in a subprocess with TMPDIR in ``tmp_path/tmp``."""
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir(exist_ok=True)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), TMPDIR=str(tmpdir))
+    return subprocess.Popen(
+        [sys.executable, "-m", "orchestration", "run", "default", "--out", str(out), "--stop",
+         str(stop), "--no-plots", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+
+
+def wait_stepping(proc: subprocess.Popen, out: Path, rows: int = 200, timeout: float = 120.0):
+    """Wait until the run has flushed ``rows`` rows (it is in its stepping loop)."""
+    csv = out / "results.csv"
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        assert proc.poll() is None, proc.communicate()
+        if csv.is_file() and csv.read_bytes().count(b"\n") > rows:
+            return
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("the run did not start stepping")
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_run_cleanly_with_the_rows_so_far(tmp_path, sig, status):
+    out = tmp_path / "out"
+    proc = start_run(tmp_path, out)
+    wait_stepping(proc, out)
+    time.sleep(1.0)                       # well inside the loop, likely inside an FMU's Python
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == status, stderr
+    name = signal.Signals(sig).name
+    assert "Traceback" not in stderr and "Fatal" not in stderr and "fmi2" not in stderr
+    lines = [ln for ln in stderr.splitlines() if "partial results" in ln]
+    assert len(lines) == 1 and f"interrupted by {name}" in lines[0] and str(out) in lines[0]
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "interrupted" and meta["interrupted"]["signal"] == name
+    assert meta["failure"] is None and meta["error"] is None
+    r = read_results(out)
+    assert meta["rows"] == len(r.time) > 200
+    # steps_done is exact: the last row (every 10 base steps) is at most 10 steps before it
+    steps = meta["steps_done"]
+    assert 0 <= steps * 0.001 - r.time[-1] < 0.01 + 1e-9
+    assert meta["time_reached"] == pytest.approx(steps * 0.001)
+    assert not list((tmp_path / "tmp").iterdir())     # the extraction folders are gone
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_a_second_run_into_a_running_folder_is_refused_and_earlier_results_kept(tmp_path):
+    out = tmp_path / "out"
+    first = start_run(tmp_path, out)
+    wait_stepping(first, out, rows=50)
+    second = start_run(tmp_path, out, "--overwrite", stop=1.0)
+    _, err = second.communicate(timeout=120)
+    assert second.returncode == 1, err
+    assert f"is in use by another run (pid {first.pid}" in err and "Traceback" not in err
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=60)
+    assert first.returncode == 130
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "interrupted" and meta["rows"] > 50       # the first run's
+    # a finished folder: refused without --overwrite (before loading), replaced with it
+    (out / "adaptation.png").write_bytes(b"figure of the earlier run")
+    third = start_run(tmp_path, out, stop=0.05)
+    _, err = third.communicate(timeout=120)
+    assert third.returncode == 2 and "--overwrite" in err and "earlier run" in err
+    fourth = start_run(tmp_path, out, "--overwrite", stop=0.05)
+    _, err = fourth.communicate(timeout=120)
+    assert fourth.returncode == 0, err
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "ok" and meta["rows"] == 6 and meta["replaced_earlier_results"]
+    assert not (out / "adaptation.png").exists()        # no figure of the earlier run is left
+
+
+def test_the_lock_of_a_run_that_died_is_taken_over(write_scenario, tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK_NAME).write_text(json.dumps({"pid": dead.pid, "started": "earlier"}))
+    path = write_scenario("""
+        [simulation]
+        stop = 0.3
+        base_step = 0.1
+        [instances.a]
+        fmu = "{CosimFirstOrder}"
+        parameters = { u = 1.0 }
+        """)
+    Master(load_scenario(path), out).run()
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "ok" and meta["lock_taken_over"]["pid"] == dead.pid
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_the_master_api_raises_run_interrupted_and_restores_the_handlers(write_scenario,
+                                                                         tmp_path):
+    """In-process: a real SIGTERM to this process during the loop; the previous handler (here
+    pytest's default) is back afterwards."""
+    path = write_scenario("""
+        connections = ["a.x -> b.u", "b.x -> a.u"]
+        [simulation]
+        stop = 100.0
+        base_step = 0.001
+        [instances.a]
+        fmu = "{CosimFirstOrder}"
+        [instances.b]
+        fmu = "{CosimFirstOrder}"
+        [recording]
+        interval = 0.01
+        signals = ["a.x", "b.x"]
+        """)
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+
+    def progress(done: int, total: int) -> None:
+        if done == 3000:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(RunInterrupted) as info:
+        Master(load_scenario(path), tmp_path / "out", progress).run()
+    e = info.value
+    assert isinstance(e, KeyboardInterrupt) and e.exit_status == 143
+    assert 3000 <= e.summary.steps <= 3001 and e.summary.status == "interrupted"
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+    meta = strict_json(tmp_path / "out" / "metadata.json")
+    assert meta["steps_done"] == e.summary.steps and meta["rows"] == 301
