@@ -175,6 +175,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     from .interface import fmu_interface
 
     path = Path(args.fmu)
+    if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
+        from .ssp_import import inspect_ssp
+        return inspect_ssp(path)
     if not path.is_file():
         from components.catalog import MODELS
 
@@ -282,6 +285,8 @@ def parser() -> argparse.ArgumentParser:
 
     from .paper.runner import add_parser as add_paper_parser
     add_paper_parser(sub)
+    from .export import add_parser as add_export_parser
+    add_export_parser(sub)
     _debug_option(ap)
     for p in sub.choices.values():
         _debug_option(p)

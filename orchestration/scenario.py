@@ -183,6 +183,9 @@ class Scenario:
     description: str = ""
     backend: str = "fmu"
     warnings: list[str] = field(default_factory=list)
+    #: The temporary folder an SSP archive was extracted into (its FMUs are there): removed when
+    #: the scenario is released (``workdir.cleanup()`` removes it at once). None for a TOML file.
+    workdir: Any = field(default=None, repr=False, compare=False)
 
     def sources(self) -> dict[tuple[str, str], tuple[str, str]]:
         """(dst instance, input) -> (src instance, output), for every connected input element."""
@@ -219,7 +222,8 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
     Parameters
     ----------
     path : str or Path
-        The TOML file.
+        The TOML file, or an SSP: an ``.ssp`` archive or an ``.ssd`` with its FMUs beside it
+        (see :mod:`orchestration.ssp_import`).
     overrides : Overrides, optional
         Command-line changes, applied before validation.
     fmu_dir : path, optional
@@ -235,6 +239,10 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
         Listing every problem found (warnings are in ``Scenario.warnings``).
     """
     from .loader import load
+    from .ssp import is_ssp
 
+    if is_ssp(path):     # an SSP archive or SSD: orchestration.ssp_import, the same checks
+        from .ssp_import import load_ssp
+        load = load_ssp
     return load(Path(path), overrides or Overrides(), fmu_dir=fmu_dir, backend=backend,
                 build=build)

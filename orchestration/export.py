@@ -1,0 +1,62 @@
+"""The ``export`` subcommand: a scenario (TOML or SSP) written as an SSP archive or a TOML file.
+
+``biplane-cosim export SCENARIO [--ssp FILE.ssp] [--toml FILE.toml] [--stop S] [--step H]
+[--algorithm A] [--set inst.param=value ...] [--fmu-dir DIR]``: loads and validates ``SCENARIO``
+(building missing or stale FMUs of this project), applies the overrides, then
+:func:`orchestration.ssp_export.write_ssp` and/or :func:`orchestration.toml_export.write_toml`.
+Exit status 0, 2 for an invalid scenario or command line, 1 when a file cannot be written.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``export`` subcommand to the CLI's subparsers."""
+    p = subparsers.add_parser(
+        "export", help="write a scenario as an SSP archive (.ssp) or a TOML scenario file",
+        description="Load and validate a scenario (TOML, .ssp or .ssd), then write it as an SSP "
+                    "1.0 archive (SystemStructure.ssd and its FMUs; docs/ssp.md) and/or as a "
+                    "TOML scenario file (FMUs found only in an SSP are copied into resources/ "
+                    "beside it).")
+    p.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd), or a shipped one's name")
+    p.add_argument("--ssp", type=Path, metavar="FILE.ssp", help="write an SSP archive")
+    p.add_argument("--toml", type=Path, metavar="FILE.toml", help="write a TOML scenario file")
+    p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
+    p.add_argument("--step", type=float, help="base step, s (overrides the file)")
+    p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
+    p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
+                   help="set a parameter (or bind an input), repeatable; VALUE in TOML syntax")
+    p.add_argument("--fmu-dir", type=Path, default=None,
+                   help="folder of the FMUs named by model (default fmus/build)")
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """The ``export`` subcommand."""
+    from .cli import scenario_file
+    from .scenario import Overrides, load_scenario
+    from .ssp_export import write_ssp
+    from .toml_export import ExportError, write_toml
+
+    if args.ssp is None and args.toml is None:
+        print("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
+        return 2
+    overrides = Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
+                          set=list(args.set or []))
+    sc = load_scenario(scenario_file(args.scenario), overrides, fmu_dir=args.fmu_dir)
+    for w in sc.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    try:
+        if args.ssp is not None:
+            print(f"SSP: {write_ssp(sc, args.ssp)}")
+        if args.toml is not None:
+            print(f"TOML: {write_toml(sc, args.toml)}")
+    except ExportError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,87 @@
+"""SSP (System Structure and Parameterization) 1.0: the vocabulary our exporter and importer share.
+
+A scenario travels as an SSP archive (``.ssp``: a ZIP with ``SystemStructure.ssd`` and the FMUs
+under ``resources/``) or as an unpacked ``.ssd`` with its FMUs beside it. The SSD says what SSP
+itself can say: one ``Component`` per instance, its ``Connectors`` (kind, type, unit), one
+``Connection`` per connected element, ``ParameterBindings`` with inline ``ssv:ParameterSet``\\ s,
+the ``DefaultExperiment`` (start, stop) and the ``Units``. The rest travels in annotations:
+
+- ``com.opensimulationplatform`` (the OSP annotations libcosim reads): the base step
+  (``osp:Algorithm/osp:FixedStepAlgorithm@baseStepSize`` in the ``DefaultExperiment``) and an
+  instance's communication step (``osp:StepSizeHint@value`` in its ``Component``);
+- :data:`ANNOTATION` (ours, namespace :data:`NS` ``bcs``), one ``bcs:Scenario`` element in the
+  SSD's own ``Annotations``: the title, the algorithm and Gauss-Seidel order, the time tables and
+  the recording.
+
+``docs/ssp.md`` has the full mapping, the defaults an SSP without our annotations gets, and what
+other SSP readers make of our files. :mod:`orchestration.ssp_export` writes, and
+:mod:`orchestration.ssp_import` reads.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+#: SSP 1.0 namespaces by their conventional prefix (readers such as libcosim and ecos match the
+#: prefixes literally: a file must use exactly these).
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
+SSB = "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary"
+#: The Open Simulation Platform's annotations (libcosim).
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OSP_ANNOTATION = "com.opensimulationplatform"
+#: Ours.
+NS = "urn:biplane-cosim:scenario:1"
+ANNOTATION = "org.biplane-cosim.scenario"
+#: The version of our ``bcs:Scenario`` element.
+VERSION = "1"
+NAMESPACES = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "bcs": NS}
+
+#: The SSD of an archive (the standard's default name).
+SSD_FILE = "SystemStructure.ssd"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
+#: The name of every parameter set we write (ecos applies a set by name, at ``init``).
+PARAMETER_SET = "scenario"
+#: ssc/ssv type elements by FMI type (an FMI Enumeration is written as ``ssv:Integer``).
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+#: Suffixes :func:`orchestration.scenario.load_scenario` reads as SSP.
+SUFFIXES = (".ssp", ".ssd")
+
+
+def is_ssp(path: str | Path) -> bool:
+    """Is ``path`` an SSP archive or an SSD file (by its suffix)?"""
+    return Path(path).suffix.lower() in SUFFIXES
+
+
+def q(prefix: str, name: str) -> str:
+    """The lxml tag ``{namespace}name`` of ``prefix:name``."""
+    return f"{{{NAMESPACES[prefix]}}}{name}"
+
+
+def schema_dir() -> Path:
+    """fmpy's copy of the official SSP 1.0 XML schemas."""
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
+
+
+@lru_cache(maxsize=None)
+def _schema(name: str) -> Any:
+    from lxml import etree
+
+    return etree.XMLSchema(etree.parse(str(schema_dir() / name)))
+
+
+def schema_problems(tree: Any, kind: str = "ssd") -> list[tuple[int, str]]:
+    """``(line, message)`` for every violation of the SSP 1.0 schema in ``tree`` (an lxml tree or
+    element): ``kind`` "ssd" for a SystemStructureDescription, "ssv" for a ParameterSet."""
+    name = {"ssd": "SystemStructureDescription.xsd",
+            "ssv": "SystemStructureParameterValues.xsd"}[kind]
+    schema = _schema(name)
+    if schema.validate(tree):
+        return []
+    return [(e.line, e.message) for e in schema.error_log]

@@ -1,0 +1,202 @@
+"""A validated scenario written as an SSP 1.0 archive (``biplane-cosim export --ssp``).
+
+The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under ``resources/``
+(one copy per FMU file, however many instances use it). :func:`ssd_tree` builds the SSD:
+
+- one ``ssd:Component`` per instance (in the scenario's order), with a connector for every input
+  and output of its FMU (in the model's order; kind, type, unit and description from the model
+  description), its parameter values as one inline ``ssv:ParameterSet`` named
+  :data:`~orchestration.ssp.PARAMETER_SET`, and its communication step as an
+  ``osp:StepSizeHint`` when it is not the base step;
+- one ``ssd:Connection`` per connected element, in the scenario's order (``plant.meas[1:6] ->
+  estimator.meas[1:6]`` is six connections);
+- ``ssd:Units`` with the definition, from the FMUs, of every unit a connector uses;
+- ``ssd:DefaultExperiment`` with the start and stop time and the base step as an
+  ``osp:FixedStepAlgorithm``;
+- our annotation (:data:`~orchestration.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order,
+  time tables and recording.
+
+The file is valid against the SSP 1.0 schemas and depends only on the scenario (no date, fixed
+archive timestamps), so exporting the same scenario twice gives the same bytes.
+"""
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from . import ssp
+from .scenario import Scenario
+from .toml_export import ExportError, signal_texts
+
+#: Timestamp of every archive member (zipfile's earliest), for reproducible archives.
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+RESOURCES = "resources"
+
+
+def _num(x: float) -> str:
+    """An xs:double that reads back as the same float."""
+    return repr(float(x)).replace("inf", "INF").replace("nan", "NaN")
+
+
+def resources(sc: Scenario) -> dict[str, str]:
+    """Instance -> its FMU's member name in the archive (``resources/<file name>``; a second,
+    different FMU of the same file name gets ``_2``, ``_3``, ...)."""
+    by_file: dict[Path, str] = {}
+    out: dict[str, str] = {}
+    for name, inst in sc.instances.items():
+        if inst.path is None:
+            raise ExportError(f"instance '{name}': no FMU file (the scenario was loaded for the "
+                              f"in-process backend; load it with the fmu backend to export it)")
+        key = inst.path.resolve()
+        if key not in by_file:
+            member, k = f"{RESOURCES}/{inst.path.name}", 1
+            while member in by_file.values():
+                k += 1
+                member = f"{RESOURCES}/{inst.path.stem}_{k}{inst.path.suffix}"
+            by_file[key] = member
+        out[name] = by_file[key]
+    return out
+
+
+def _unit_definitions(sc: Scenario) -> dict[str, Any]:
+    """Unit name -> its fmpy BaseUnit, from the FMUs' UnitDefinitions (the first FMU wins)."""
+    from fmpy import read_model_description
+
+    units: dict[str, Any] = {}
+    seen: set[Path] = set()
+    for inst in sc.instances.values():
+        if inst.path in seen:
+            continue
+        seen.add(inst.path)
+        md = read_model_description(str(inst.path), validate=False)
+        for u in md.unitDefinitions:
+            if u.name not in units and u.baseUnit is not None:
+                units[u.name] = u.baseUnit
+    return units
+
+
+def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
+    """The lxml tree of the ``SystemStructure.ssd`` of ``sc``; ``sources[instance]`` is the URI
+    of its FMU relative to the SSD."""
+    from lxml import etree
+
+    E = ssp.q
+    sim = sc.simulation
+    name = Path(sc.path).stem if sc.path is not None else "scenario"
+    root = etree.Element(E("ssd", "SystemStructureDescription"), nsmap=ssp.NAMESPACES,
+                         version="1.0", name=sc.title or name, generationTool="biplane-cosim")
+    if sc.description:
+        root.set("description", sc.description)
+    system = etree.SubElement(root, E("ssd", "System"), name=name)
+    elements = etree.SubElement(system, E("ssd", "Elements"))
+    defined = _unit_definitions(sc)
+    used: list[str] = []
+    for iname, inst in sc.instances.items():
+        comp = etree.SubElement(elements, E("ssd", "Component"), name=iname,
+                                type=ssp.FMU_TYPE, source=sources[iname],
+                                implementation="CoSimulation")
+        connectors = etree.SubElement(comp, E("ssd", "Connectors"))
+        for v in inst.interface.of_causality("input", "output"):
+            c = etree.SubElement(connectors, E("ssd", "Connector"), name=v.name, kind=v.causality)
+            if v.description:
+                c.set("description", v.description)
+            if v.type == "Enumeration":
+                continue        # ssc:Enumeration needs the type's name; the type is optional
+            t = etree.SubElement(c, E("ssc", v.type))
+            if v.type == "Real" and v.unit in defined:
+                t.set("unit", v.unit)
+                if v.unit not in used:
+                    used.append(v.unit)
+        if inst.parameters:
+            binding = etree.SubElement(etree.SubElement(comp, E("ssd", "ParameterBindings")),
+                                       E("ssd", "ParameterBinding"))
+            pset = etree.SubElement(etree.SubElement(binding, E("ssd", "ParameterValues")),
+                                    E("ssv", "ParameterSet"), version="1.0",
+                                    name=ssp.PARAMETER_SET)
+            params = etree.SubElement(pset, E("ssv", "Parameters"))
+            for pname, value in inst.parameters.items():
+                var = inst.interface.variables[pname]
+                p = etree.SubElement(params, E("ssv", "Parameter"), name=pname)
+                if var.type == "Real":
+                    etree.SubElement(p, E("ssv", "Real"), value=_num(value))
+                elif var.type in ("Integer", "Enumeration"):
+                    etree.SubElement(p, E("ssv", "Integer"), value=str(int(value)))
+                elif var.type == "Boolean":
+                    etree.SubElement(p, E("ssv", "Boolean"), value="true" if value else "false")
+                else:
+                    etree.SubElement(p, E("ssv", "String"), value=str(value))
+        if inst.ratio != 1:
+            ann = etree.SubElement(etree.SubElement(comp, E("ssd", "Annotations")),
+                                   E("ssc", "Annotation"), type=ssp.OSP_ANNOTATION)
+            etree.SubElement(ann, E("osp", "StepSizeHint"), value=_num(inst.step))
+    links = [(c.src, s, c.dst, d) for c in sc.connections for s, d in zip(c.src_vars, c.dst_vars)]
+    if links:
+        connections = etree.SubElement(system, E("ssd", "Connections"))
+        for src, s, dst, d in links:
+            etree.SubElement(connections, E("ssd", "Connection"), startElement=src,
+                             startConnector=s, endElement=dst, endConnector=d)
+    if used:
+        units = etree.SubElement(root, E("ssd", "Units"))
+        for uname in used:
+            bu = defined[uname]
+            u = etree.SubElement(units, E("ssc", "Unit"), name=uname)
+            base = etree.SubElement(u, E("ssc", "BaseUnit"))
+            for attr in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                if getattr(bu, attr, 0):
+                    base.set(attr, str(getattr(bu, attr)))
+            if getattr(bu, "factor", 1.0) != 1.0:
+                base.set("factor", _num(bu.factor))
+            if getattr(bu, "offset", 0.0) != 0.0:
+                base.set("offset", _num(bu.offset))
+    ex = etree.SubElement(root, E("ssd", "DefaultExperiment"), startTime=_num(sim.start),
+                          stopTime=_num(sim.stop))
+    ann = etree.SubElement(etree.SubElement(ex, E("ssd", "Annotations")), E("ssc", "Annotation"),
+                           type=ssp.OSP_ANNOTATION)
+    etree.SubElement(etree.SubElement(ann, E("osp", "Algorithm")),
+                     E("osp", "FixedStepAlgorithm"), baseStepSize=_num(sim.base_step))
+    ann = etree.SubElement(etree.SubElement(root, E("ssd", "Annotations")), E("ssc", "Annotation"),
+                           type=ssp.ANNOTATION)
+    ours = etree.SubElement(ann, E("bcs", "Scenario"), version=ssp.VERSION, title=sc.title,
+                            algorithm=sim.algorithm)
+    if sim.order is not None:
+        ours.set("order", " ".join(sim.order))
+    for tt in sc.timetables:
+        etree.SubElement(ours, E("bcs", "TimeTable"), target=f"{tt.target}.{tt.variable}",
+                         interpolation=tt.interpolation,
+                         times=" ".join(_num(t) for t in tt.times),
+                         values=" ".join(_num(v) for v in tt.values))
+    etree.SubElement(ours, E("bcs", "Recording"), interval=_num(sc.recording.interval),
+                     signals=" ".join(signal_texts(sc)))
+    return etree.ElementTree(root)
+
+
+def ssd_bytes(sc: Scenario, sources: dict[str, str]) -> bytes:
+    """The ``SystemStructure.ssd`` of ``sc`` as UTF-8 XML."""
+    from lxml import etree
+
+    return etree.tostring(ssd_tree(sc, sources), xml_declaration=True, encoding="UTF-8",
+                          pretty_print=True)
+
+
+def write_ssp(sc: Scenario, dest: str | Path) -> Path:
+    """Write ``sc`` as the SSP archive ``dest`` (``.ssp``): the SSD and its FMUs."""
+    dest = Path(dest)
+    if dest.suffix.lower() != ".ssp":
+        raise ExportError(f"{dest}: an SSP archive's name ends in .ssp")
+    sources = resources(sc)
+    data = ssd_bytes(sc, sources)
+    files = {member: sc.instances[name].path for name, member in sources.items()}
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(dest.name + ".part")
+    with zipfile.ZipFile(tmp, "w") as zf:
+        info = zipfile.ZipInfo(ssp.SSD_FILE, _ZIP_TIME)
+        info.compress_type = zipfile.ZIP_DEFLATED
+        zf.writestr(info, data)
+        for member in sorted(set(files)):
+            info = zipfile.ZipInfo(member, _ZIP_TIME)
+            info.compress_type = zipfile.ZIP_STORED      # an FMU is a ZIP already
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, files[member].read_bytes())
+    tmp.replace(dest)
+    return dest
