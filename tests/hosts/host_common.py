@@ -56,15 +56,6 @@ def native_loader(fmu: Path) -> bool:
         return False
 
 
-def python_path_for_children() -> str:
-    """``PYTHONPATH`` for a separate process whose FMUs start their own interpreter: this
-    interpreter's site-packages (numpy) first, then whatever was set."""
-    paths = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
-    if os.environ.get("PYTHONPATH"):
-        paths.append(os.environ["PYTHONPATH"])
-    return os.pathsep.join(dict.fromkeys(paths))
-
-
 def executable_copy(src: Path, dest_dir: Path) -> Path:
     """A copy of ``src`` with its execute bits set (ecospy's wheel ships ``ecos`` and
     ``proxyfmu`` without them)."""

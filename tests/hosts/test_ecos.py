@@ -160,13 +160,6 @@ def ecos_bin(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture
-def child_env(monkeypatch):
-    """What a separate process needs besides libpython: numpy on the path of the interpreter
-    the FMU starts there. LD_PRELOAD is never set here (inherited only if the caller set it)."""
-    monkeypatch.setenv("PYTHONPATH", hc.python_path_for_children())
-
-
 def _cli(ecos_bin: Path, fmu: Path, cwd: Path, stop: float) -> subprocess.CompletedProcess:
     """``ecos simulate`` in ``cwd`` (its CSV lands there; ecos extracts the FMU into TMPDIR and
     leaves the folder behind when it crashes, so TMPDIR is ``cwd`` too)."""
@@ -177,10 +170,12 @@ def _cli(ecos_bin: Path, fmu: Path, cwd: Path, stop: float) -> subprocess.Comple
 
 
 @pytest.fixture
-def separate_process(ecos_bin, host_fmu_dir, tmp_path, child_env):
+def separate_process(ecos_bin, host_fmu_dir, tmp_path):
     """Skip (with the reason) while a separate process cannot load these FMUs: without the
     native loader, pythonfmu's library is not linked to libpython and ecos segfaults loading it.
-    FMUs built with the loader must load."""
+    FMUs built with the loader must load. The environment is this process's: no LD_PRELOAD and
+    no PYTHONPATH are set here (the FMUs need only the standard library of the libpython their
+    build recorded)."""
     fmu = host_fmu_dir / "BiplaneTrajectory.fmu"
     probe = tmp_path / "probe"
     probe.mkdir()
