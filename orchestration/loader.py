@@ -395,8 +395,8 @@ class _Loader:
         if isinstance(ep, str):
             try:
                 ep = parse_endpoint(ep)
-            except WiringError as e:
-                self.problem(f"{where}: {e}")
+            except ValueError as e:    # WiringError, or int() of an index of > 4300 digits
+                self.problem(f"{where}: {_endpoint_error(e)}")
                 return None
         inst = instances.get(ep.instance)
         if inst is None and ep.instance in self.unresolved:
@@ -439,8 +439,8 @@ class _Loader:
             where = f"connection '{text}'"
             try:
                 src_ep, dst_ep = parse_connection(text)
-            except WiringError as e:
-                self.problem(f"{where}: {e}")
+            except ValueError as e:    # WiringError, or int() of an index of > 4300 digits
+                self.problem(f"{where}: {_endpoint_error(e)}")
                 continue
             src = self.endpoint(src_ep, instances, where)
             dst = self.endpoint(dst_ep, instances, where)
@@ -698,6 +698,13 @@ class _Loader:
                 if v.name not in reported:
                     self.warn(f"instance '{inst.name}': input '{v.name}' is not connected; it "
                               f"stays at its start value {v.start}")
+
+
+def _endpoint_error(e: ValueError) -> str:
+    """The text of a parse error of an endpoint."""
+    if isinstance(e, WiringError):
+        return str(e)
+    return f"an element index is not a usable number ({e})"
 
 
 def _is_path(fmu: str) -> bool:
