@@ -19,6 +19,7 @@ Every error is one message on stderr, never a traceback (``--debug`` adds it).
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
@@ -69,12 +70,17 @@ def cmd_build(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from .master import Master, RunInterrupted, SimulationError, VersionMismatch
     from .plots import plot_results
-    from .results import ResultsExist, previous_results
+    from .results import FolderInUse, ResultsExist, folder_holder, previous_results
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
+    # said before loading (which may build FMUs); the writer checks again under its lock
+    holder = folder_holder(out) if out.is_dir() else None
+    if holder is not None:
+        raise FolderInUse(errno.EBUSY, f"{out} is in use by another run (pid {holder.get('pid')}, "
+                              f"started {holder.get('started')}); wait for it to end or choose "
+                              f"another --out")
     if not args.overwrite and out.is_dir() and previous_results(out) is not None:
-        # said before loading (which may build FMUs); the writer checks again under its lock
-        raise ResultsExist(17, f"{out} holds the results of an earlier run; pass --overwrite to "
+        raise ResultsExist(errno.EEXIST, f"{out} holds the results of an earlier run; pass --overwrite to "
                                f"replace them, or choose another --out")
     sc = _load(args)
     _print_warnings(sc, args.quiet)

@@ -208,6 +208,26 @@ class FolderLock:
         self.fd = None
 
 
+def folder_holder(folder: Path) -> dict[str, Any] | None:
+    """What the lock file of a results folder says about the live run holding it (``{}`` if it
+    says nothing), None if no live run holds it. Only for messages: the writer's
+    :class:`FolderLock` is what excludes a second run."""
+    path = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return FolderLock._read(fd)
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 def previous_results(folder: Path) -> dict[str, Any] | None:
     """What an earlier run left in ``folder`` (its metadata, or ``{}`` for a bare CSV), None if
     nothing."""

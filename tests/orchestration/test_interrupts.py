@@ -86,10 +86,15 @@ def test_a_second_run_into_a_running_folder_is_refused_and_earlier_results_kept(
     out = tmp_path / "out"
     first = start_run(tmp_path, out)
     wait_stepping(first, out, rows=50)
-    second = start_run(tmp_path, out, "--overwrite", stop=1.0)
-    _, err = second.communicate(timeout=120)
-    assert second.returncode == 1, err
-    assert f"is in use by another run (pid {first.pid}" in err and "Traceback" not in err
+    for extra in ((), ("--overwrite",)):
+        second = start_run(tmp_path, out, *extra, stop=1.0)
+        _, err = second.communicate(timeout=120)
+        assert second.returncode == 1, err
+        assert f"is in use by another run (pid {first.pid}" in err and "Traceback" not in err
+    # through the API (no early check in the CLI): the writer's own lock refuses it
+    from orchestration.results import FolderInUse, ResultsWriter
+    with pytest.raises(FolderInUse, match=f"pid {first.pid}"):
+        ResultsWriter(out, ["x"], {})
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=60)
     assert first.returncode == 130
