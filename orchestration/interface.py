@@ -144,6 +144,8 @@ def check_archive(path: Path) -> None:
     """
     import zipfile
 
+    if not Path(path).is_file():        # a folder, a named pipe (would block), a device
+        raise InterfaceError(f"{path}: not an FMU (not a regular file)")
     try:
         with zipfile.ZipFile(path) as zf:
             names = zf.namelist()

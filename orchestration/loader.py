@@ -734,6 +734,9 @@ def _typed(var: Variable, v: Any) -> Any:
 def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str = "fmu",
          build: bool = True) -> Scenario:
     """Read ``path``, apply ``overrides`` and validate; see :func:`orchestration.scenario.load_scenario`."""
+    if path.exists() and not path.is_file() and not path.is_dir():
+        # a named pipe or a device would block or never end
+        raise ScenarioError([f"{path}: cannot read the scenario: not a regular file"])
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as e:

@@ -57,6 +57,8 @@ def files(tmp_path, test_fmus, write_scenario):
     (tmp_path / "binary.toml").write_bytes(b"\xff\xfe\x00 not text")
     (tmp_path / "broken.toml").write_text("[simulation\nstop = ")
     (tmp_path / "fake.fmu").write_text("not a zip archive")
+    os.mkfifo(tmp_path / "pipe.toml")     # reading would block forever
+    os.mkfifo(tmp_path / "pipe.fmu")
     garbage = tmp_path / "garbage"
     garbage.mkdir()
     (garbage / "results.csv").write_text("a,b\n1,2\n")
@@ -112,6 +114,8 @@ CASES = [
     ("scenario-not-toml", ["validate", t("broken.toml")], 2, "not valid TOML"),
     ("scenario-is-a-folder", ["validate", t("empty")], 2, "cannot read the scenario"),
     ("scenario-missing", ["run", t("missing.toml"), "--quiet"], 2, "cannot read the scenario"),
+    ("scenario-named-pipe", ["validate", t("pipe.toml")], 2, "not a regular file"),
+    ("inspect-named-pipe", ["inspect", t("pipe.fmu")], 2, "neither an FMU file"),
     # subcommands with bad arguments
     ("run-bad-float", ["run", t("small.toml"), "--stop", "abc"], 2, "invalid float value"),
     ("run-bad-algorithm", ["run", t("small.toml"), "--algorithm", "euler"], 2, "invalid choice"),

@@ -82,6 +82,24 @@ def test_a_signal_stops_the_run_cleanly_with_the_rows_so_far(tmp_path, sig, stat
     assert not (out / LOCK_NAME).exists()
 
 
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_fmus_are_built_removes_the_temporary_folders(tmp_path, sig, status):
+    """Outside the stepping loop (here: building the FMUs into a fresh --fmu-dir) a signal
+    unwinds the command, so the build's temporary folder goes too."""
+    tmpdir = tmp_path / "tmp"
+    proc = start_run(tmp_path, tmp_path / "out", "--fmu-dir", str(tmp_path / "fmus"))
+    t_end = time.monotonic() + 60
+    while not list(tmpdir.iterdir()):
+        assert proc.poll() is None and time.monotonic() < t_end, proc.communicate()
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == status, stderr
+    assert f"interrupted by {signal.Signals(sig).name}" in stderr and "Traceback" not in stderr
+    assert not list(tmpdir.iterdir())
+
+
 def test_a_second_run_into_a_running_folder_is_refused_and_earlier_results_kept(tmp_path):
     out = tmp_path / "out"
     first = start_run(tmp_path, out)
