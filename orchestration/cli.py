@@ -13,7 +13,8 @@ Each subcommand maps its arguments onto one library call:
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
 written, 2 for an invalid scenario, FMU or command line (a results folder holding an earlier
-run's results without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM.
+run's results without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
+141 (quietly) when the reader of stdout went away.
 Every error is one message on stderr, never a traceback (``--debug`` adds it).
 """
 from __future__ import annotations
@@ -344,6 +345,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if installed else None
     try:
         return args.func(args)
+    except BrokenPipeError:
+        # stdout closed by the reader (``| head``): stop quietly, as a shell tool does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except (Exception, KeyboardInterrupt) as e:
         status, message = _error_status(e)
         if debug:

@@ -245,3 +245,15 @@ def test_a_disk_that_fills_up_during_the_run_stops_it_with_the_metadata_complete
     r = read_results(out)
     assert meta["rows"] == len(r.time) > 10 and 0 < meta["steps_done"] < 10000
     assert not (out / LOCK_NAME).exists()
+
+
+def test_a_closed_stdout_is_not_an_error(test_fmus, tmp_path):
+    """``biplane-cosim inspect X | head -1``: the reader goes away after one line."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "orchestration", "inspect",
+                             str(test_fmus["CosimVector"])], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, cwd=tmp_path)
+    proc.stdout.close()                      # before the command writes anything
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141, err
+    assert err == ""
