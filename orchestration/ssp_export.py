@@ -3,9 +3,10 @@
 The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under ``resources/``
 (one copy per FMU file, however many instances use it). :func:`ssd_tree` builds the SSD:
 
-- one ``ssd:Component`` per instance (in the scenario's order), with a connector for every input
-  and output of its FMU (in the model's order; kind, type, unit and description from the model
-  description), its parameter values as one inline ``ssv:ParameterSet`` named
+- one ``ssd:Component`` per instance (in the scenario's order), with a connector for every output
+  and every connected input of its FMU (in the model's order; kind, type, unit and description
+  from the model description: an input bound to a value, driven by a time table or left free has
+  none, so that readers which drive every input connector leave it alone), its parameter values as one inline ``ssv:ParameterSet`` named
   :data:`~orchestration.ssp.PARAMETER_SET`, and its communication step as an
   ``osp:StepSizeHint`` when it is not the base step;
 - one ``ssd:Connection`` per connected element, in the scenario's order (``plant.meas[1:6] ->
@@ -16,8 +17,9 @@ The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under 
 - our annotation (:data:`~orchestration.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order,
   time tables and recording.
 
-The file is valid against the SSP 1.0 schemas and depends only on the scenario (no date, fixed
-archive timestamps), so exporting the same scenario twice gives the same bytes.
+The file is valid against the SSP 1.0 schemas and depends only on the scenario and the name of
+its file (the system's name; no date, fixed archive timestamps): exporting the same scenario
+twice gives the same bytes.
 """
 from __future__ import annotations
 
@@ -92,12 +94,15 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
     elements = etree.SubElement(system, E("ssd", "Elements"))
     defined = _unit_definitions(sc)
     used: list[str] = []
+    connected = set(sc.sources())
     for iname, inst in sc.instances.items():
         comp = etree.SubElement(elements, E("ssd", "Component"), name=iname,
                                 type=ssp.FMU_TYPE, source=sources[iname],
                                 implementation="CoSimulation")
         connectors = etree.SubElement(comp, E("ssd", "Connectors"))
         for v in inst.interface.of_causality("input", "output"):
+            if v.causality == "input" and (iname, v.name) not in connected:
+                continue        # an input bound to a value, driven by a time table, or free
             c = etree.SubElement(connectors, E("ssd", "Connector"), name=v.name, kind=v.causality)
             if v.description:
                 c.set("description", v.description)

@@ -72,7 +72,7 @@ class _Connector:
 @dataclass
 class _Component:
     name: str
-    path: Path | None
+    path: Path
     where: Where
     connectors: dict[str, _Connector] = field(default_factory=dict)
     step: float | None = None
@@ -267,6 +267,9 @@ class _Reader:
                                 f"{self.components[name].where.line})")
             return
         path = self.resolve(el, el.get("source", ""), f"component '{name}'")
+        if path is None:
+            self.skipped.add(name)
+            return
         comp = _Component(name, path, where)
         self.places[("instance", name)] = where
         for c in _under(el, "ssd:Connectors", "ssd:Connector"):
@@ -319,7 +322,7 @@ class _Reader:
                 continue
             values = _child(b, "ssd", "ParameterValues")
             sets: list[tuple[Any, str]] = []
-            if b.get("source") is not None:
+            if b.get("source"):                 # empty or missing: the values are inline
                 if values is not None:
                     self.problem(self.at(b), f"a parameter binding of {owner} has both a source "
                                              f"and inline ParameterValues (one or the other)")
@@ -531,7 +534,7 @@ class _Reader:
     def check_against_fmus(self) -> None:
         """Connectors, parameter units and connection units against the FMUs' variables."""
         for comp in self.components.values():
-            if comp.path is None or not comp.path.is_file():
+            if not comp.path.is_file():
                 continue        # the loader reports the missing FMU
             try:
                 comp.iface = fmu_interface(comp.path)
@@ -607,7 +610,7 @@ class _Reader:
                                  f"{DEFAULT_ALGORITHM}")
         instances = {}
         for name, comp in self.components.items():
-            entry: dict[str, Any] = {"fmu": comp.path.as_posix() if comp.path else ""}
+            entry: dict[str, Any] = {"fmu": comp.path.as_posix()}
             if comp.step is not None:
                 entry["step"] = comp.step
             params = {k: v for k, (v, _, _) in self.parameters[name].items()}
@@ -849,7 +852,7 @@ def inspect_ssp(path: Path) -> int:
                      if iface is not None else "FMU not readable")
             kinds = [c.kind for c in comp.connectors.values()]
             step = f", step {comp.step} s" if comp.step is not None else ""
-            shown = reader.display(comp.path) if comp.path is not None else "-"
+            shown = reader.display(comp.path)
             print(f"  {name}: {shown} ({model}); {kinds.count('input')} input and "
                   f"{kinds.count('output')} output connectors, "
                   f"{len(reader.parameters.get(name, {}))} parameter values{step}")
