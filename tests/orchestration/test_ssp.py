@@ -365,6 +365,10 @@ def test_an_ssp_we_did_not_write_runs_as_the_same_system_in_toml(foreign, tmp_pa
                    for w in sc.warnings), sc.warnings
         assert any("no algorithm" in w and "jacobi" in w for w in sc.warnings), sc.warnings
         assert_same_results(run(sc, tmp_path / name), expected)
+    # and the TOML system (FMUs given by path, not ours) exports to an SSP that imports as itself
+    archive2 = write_ssp(reference, tmp_path / "from_toml" / "foreign.ssp")
+    assert_valid(archive2)
+    assert summary(load_scenario(archive2)) == summary(reference)
     lag = expected["Lag.x"]
     assert lag[0] == 1.0 and np.isfinite(lag).all() and abs(lag[-1] - lag[0]) > 0.1
     # the CLI reads it too; inspect says what the importer makes of it
