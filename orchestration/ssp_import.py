@@ -184,7 +184,8 @@ class _Reader:
         if parts.scheme == "file" and parts.netloc in ("", "localhost"):
             p = Path(unquote(parts.path))
         elif parts.scheme == "" and not parts.netloc:
-            p = self.dir / unquote(parts.path)
+            # absolute: the loader would read a relative path against the SSD's folder again
+            p = (self.dir / unquote(parts.path)).resolve()
         else:
             self.unsupported(el, f"{what} source '{uri}'", f" (URI scheme '{parts.scheme}': "
                                                            f"only files are read)")

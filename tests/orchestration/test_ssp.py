@@ -148,7 +148,8 @@ def test_shipped_scenario_exports_a_valid_ssp_that_imports_as_the_same_scenario(
 
 
 # -- round trip: bit-identical runs -------------------------------------------------------------
-def test_default_loop_through_ssp_gives_bit_identical_results(tmp_path, capsys, fmu_dir):
+def test_default_loop_through_ssp_gives_bit_identical_results(tmp_path, capsys, fmu_dir,
+                                                              monkeypatch):
     """TOML -> SSP (the CLI) -> run, from the archive and from it unpacked: the TOML run's
     results.csv, exactly. The archive's temporary folder is gone after the run."""
     archive = tmp_path / "default.ssp"
@@ -159,18 +160,17 @@ def test_default_loop_through_ssp_gives_bit_identical_results(tmp_path, capsys, 
                  "--no-plots", "--fmu-dir", str(fmu_dir)]) == 0
     tmp_root = tmp_path / "tmp"
     tmp_root.mkdir()
-    old, tempfile.tempdir = tempfile.tempdir, str(tmp_root)
-    try:
-        assert main(["run", str(archive), "--out", str(tmp_path / "ssp"), "--quiet",
-                     "--no-plots"]) == 0
-        gc.collect()
-        assert not list(tmp_root.glob("biplane-cosim-ssp-*")), "extracted archive left behind"
-    finally:
-        tempfile.tempdir = old
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_root))
+    assert main(["run", str(archive), "--out", str(tmp_path / "ssp"), "--quiet",
+                 "--no-plots"]) == 0
+    gc.collect()
+    assert not list(tmp_root.glob("biplane-cosim-ssp-*")), "extracted archive left behind"
+    monkeypatch.undo()
     unpacked = tmp_path / "unpacked"
     with zipfile.ZipFile(archive) as zf:
         zf.extractall(unpacked)
-    assert main(["run", str(unpacked / ssp.SSD_FILE), "--out", str(tmp_path / "ssd"), "--quiet",
+    monkeypatch.chdir(tmp_path)          # an SSD named by a relative path (its FMUs beside it)
+    assert main(["run", f"unpacked/{ssp.SSD_FILE}", "--out", str(tmp_path / "ssd"), "--quiet",
                  "--no-plots"]) == 0
     toml = read_results(tmp_path / "toml")
     assert len(toml.time) == 201
