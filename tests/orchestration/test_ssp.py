@@ -238,6 +238,10 @@ def test_every_annotation_survives_the_round_trip_and_the_run(tmp_path, fmu_dir)
     assert summary(again) == summary(sc)
     assert [i.ratio for i in again.instances.values()] == [1, 1, 1, 2, 4]
     assert again.simulation.order == ("trajectory", "plant", "wind", "estimator", "controller")
+    # the command line's overrides apply to an SSP as to a TOML file
+    over = load_scenario(archive, Overrides(stop=1.5, algorithm="jacobi", set=["plant.Ixz=0.3"]))
+    assert (over.simulation.stop, over.simulation.algorithm) == (1.5, "jacobi")
+    assert over.instances["plant"].parameters["Ixz"] == 0.3
     assert_same_results(run(again, tmp_path / "ssp"), run(sc, tmp_path / "toml"))
 
 
