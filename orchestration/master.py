@@ -49,6 +49,7 @@ import platform
 import re
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -371,6 +372,7 @@ class Master:
         from fmpy import extract
 
         from .fmu_unit import FmuUnit
+        _import_installed_pythonfmu()
         unzipped: dict[Path, Path] = {}
         from .interface import check_archive
         for name, inst in self.sc.instances.items():
@@ -701,6 +703,9 @@ class Master:
             except Exception as e:
                 notes.append(f"{name}: free raised {type(e).__name__}: {e}")
         shutil.rmtree(tmp, ignore_errors=True)
+        # pythonfmu puts each instance's resources folder on sys.path: drop the removed ones
+        inside = str(tmp)
+        sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
         return notes
 
     def _metadata(self, stamps: dict[str, Any]) -> dict[str, Any]:
@@ -732,6 +737,20 @@ class Master:
             "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
                          "numpy": np.__version__, "components": components.__version__},
         }
+
+
+def _import_installed_pythonfmu() -> None:
+    """Import the installed pythonfmu (if there is one) before any pythonfmu FMU runs.
+
+    A pythonfmu FMU carries its own copy of the ``pythonfmu`` package in its resources, and puts
+    that folder on ``sys.path``; the first FMU to run in a process would import ``pythonfmu``
+    from there, i.e. from the temporary extraction folder removed after the run, and the process
+    would keep using a package whose files are gone (seen: a later in-process FMU build made FMUs
+    without a binary). Imported first, the installed copy is the one every FMU shares."""
+    try:
+        import pythonfmu  # noqa: F401
+    except ImportError:
+        pass
 
 
 def _signal_name(signum: int) -> str:

@@ -257,3 +257,17 @@ def test_a_closed_stdout_is_not_an_error(test_fmus, tmp_path):
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 141, err
     assert err == ""
+
+
+def test_after_a_run_nothing_in_the_process_points_into_its_removed_temp_folder(write_scenario,
+                                                                                tmp_path):
+    """pythonfmu FMUs carry a copy of pythonfmu and put their resources folder on sys.path; the
+    process must not keep importing from the extraction folder the master removed (seen: a
+    later in-process FMU build wrote FMUs without a binary)."""
+    import pythonfmu
+    import pythonfmu.builder
+
+    Master(load_scenario(write_scenario(SMALL)), tmp_path / "out").run()
+    assert not [p for p in sys.path if "biplane-cosim-" in str(p)]
+    assert "biplane-cosim-" not in pythonfmu.__file__
+    assert list((pythonfmu.builder.HERE / "resources" / "binaries").rglob("*.so"))
