@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 from .parameters import range_problem, range_text, validate
 
@@ -147,6 +147,17 @@ class Block:
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """State derivative ``x' = f(t, x, u)``."""
         return []
+
+    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
+                                                                  Sequence[float]]:
+        """The state derivative as a function ``f(t, x)`` of time and state, with the inputs
+        held at ``u``: what :class:`components.stepping.BlockStepper` integrates over a
+        communication step (it calls this once per step, or per segment between sample
+        instants). Blocks override it to compute the terms that depend on the inputs only once
+        per step; ``f`` must then give the values :meth:`derivatives` gives, and may return
+        any sequence (a tuple is cheapest). The default calls :meth:`derivatives`."""
+        derivatives = self.derivatives
+        return lambda t, x: derivatives(t, x, u)
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """Outputs ``y = g(t, x, u)`` as one flat list (order of ``outputs``)."""
