@@ -64,7 +64,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 from .airframe import AirframeParams, b_constants, wrap_angle
 from .block import Block, Signal
@@ -143,6 +143,29 @@ def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
     return max(abs(p(h * lam)) for lam in eigenvalues)
 
 
+def eso_channel(eta1: float, eta2: float, eta3: float, k2: float, k3: float, mu: float,
+                chi1: float, chi2: float) -> Callable[[float, float, float, float],
+                                                      tuple[float, float, float]]:
+    """The ESO of one channel (eq. 2) with its gains: ``eso(zeta2, zeta3, e, B)`` gives
+    ``(zeta1', zeta2', zeta3')`` for the error ``e = zeta1 - y``::
+
+        zeta1' = zeta2 - eta1 e,   zeta2' = zeta3 - eta2 lf(e, chi1, mu) + B,
+        zeta3' = -eta3 lf(e, chi2, mu)
+
+    with ``eta2 lf(e, chi1, mu) = k2 e`` and ``eta3 lf(e, chi2, mu) = k3 e`` in the linear
+    region |e| <= mu (k2 = eta2 mu^(chi1-1), k3 = eta3 mu^(chi2-1)).
+    """
+    def eso(zeta2: float, zeta3: float, e: float, B: float) -> tuple[float, float, float]:
+        if -mu <= e <= mu:
+            f2, f3 = k2 * e, k3 * e
+        elif e > 0.0:
+            f2, f3 = eta2 * e ** chi1, eta3 * e ** chi2
+        else:
+            f2, f3 = -eta2 * (-e) ** chi1, -eta3 * (-e) ** chi2
+        return zeta2 - eta1 * e, zeta3 - f2 + B, -f3
+    return eso
+
+
 class Estimator(Block):
     """ESO (eq. 2) plus DO (eqs. 19-21), six channels each (model.md; see module doc)."""
 
@@ -211,6 +234,8 @@ class Estimator(Block):
                     f"integration of the DO unstable with {name} = {getattr(p, name)!r} 1/s; "
                     f"expected max_step * {name} < 2.78")
         self.gains = tuple(gains)
+        self._eso_attitude = eso_channel(*gains[0], mu, chi1, chi2)
+        self._eso_position = eso_channel(*gains[3], mu, chi1, chi2)
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
@@ -226,48 +251,77 @@ class Estimator(Block):
         return x
 
     # -- the model -----------------------------------------------------------------------------
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
+                                                                  tuple[float, ...]]:
+        """x' = f(t, x) of eqs. (2) and (19)-(21) with the inputs ``u`` held: the measurement,
+        lambda T and the known-input terms B_phi, B_theta, B_psi (moments only) are computed
+        once, here."""
         b = self.b
         lam = u[10]
         if not lam > 0.0:
             raise ValueError(f"{self.model_name}: input 'inv_mass' = {lam!r} 1/kg; expected a "
                              f"value > 0")
-        # known-input terms B_i at the estimated angles (eq. 2)
+        y_phi, y_theta, y_psi, y_z, y_x, y_y = u[0], u[1], u[2], u[3], u[4], u[5]
         T, Lm, M, Nm = u[6], u[7], u[8], u[9]
-        sf, cf = math.sin(x[0]), math.cos(x[0])
-        st, ct = math.sin(x[1]), math.cos(x[1])
-        ss, cs = math.sin(x[2]), math.cos(x[2])
         a = lam * T
-        cst = cf * st
-        B = (b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm,
-             self._g - a * cf * ct, -a * (sf * ss + cst * cs), -a * (cst * ss - sf * cs))
-        # ESO (eq. 2)
-        mu, chi1, chi2 = self._mu, self._chi1, self._chi2
-        d1, d2, d3 = [0.0] * 6, [0.0] * 6, [0.0] * 6
-        gains = self.gains
-        for i in range(6):
-            eta1, eta2, eta3, k2, k3 = gains[i]
-            e = x[i] - u[i]
-            if i == 2 and (e > _PI or e <= -_PI):
-                e = wrap_angle(e)
-            if -mu <= e <= mu:
-                f2, f3 = k2 * e, k3 * e
-            elif e > 0.0:
-                f2, f3 = eta2 * e ** chi1, eta3 * e ** chi2
-            else:
-                f2, f3 = -eta2 * (-e) ** chi1, -eta3 * (-e) ** chi2
-            d1[i] = x[6 + i] - eta1 * e
-            d2[i] = x[12 + i] - f2 + B[i]
-            d3[i] = -f3
-        if not self._do:
-            return d1 + d2 + d3 + [0.0] * 6
-        # DO (eqs. 19-21): F_i = B_i plus the gyroscopic terms at p^, q^, r^ = zeta2
-        pr, qr, rr = x[6], x[7], x[8]
-        F = (B[0] + (b.b1 * rr + b.b2 * pr) * qr, B[1] + b.b5 * pr * rr - b.b6 * (pr * pr - rr * rr),
-             B[2] + (b.b8 * pr - b.b2 * rr) * qr, B[3], B[4], B[5])
-        L = self.L
-        dn = [-L[i] * (x[18 + i] + L[i] * x[6 + i] + F[i]) for i in range(6)]
-        return d1 + d2 + d3 + dn
+        g = self._g
+        # known-input terms B_i of the attitude channels (eq. 2): the held moments only
+        B_phi, B_theta, B_psi = b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm
+        b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
+        eso_att, eso_pos = self._eso_attitude, self._eso_position
+        L_att, L_pos = self.L[0], self.L[3]
+        do = self._do
+        sin, cos = math.sin, math.cos
+
+        def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
+            (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
+             z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
+             z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
+             n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
+            # known-input terms B_z, B_x, B_y at the estimated angles zeta1 (eq. 2)
+            sf, cf = sin(z1_phi), cos(z1_phi)
+            st, ct = sin(z1_theta), cos(z1_theta)
+            ss, cs = sin(z1_psi), cos(z1_psi)
+            cst = cf * st
+            B_z = g - a * cf * ct
+            B_x = -a * (sf * ss + cst * cs)
+            B_y = -a * (cst * ss - sf * cs)
+            # ESO (eq. 2), channel by channel: (zeta1', zeta2', zeta3') from e = zeta1 - y
+            e_psi = z1_psi - y_psi
+            if e_psi > _PI or e_psi <= -_PI:
+                e_psi = wrap_angle(e_psi)
+            d1_phi, d2_phi, d3_phi = eso_att(z2_phi, z3_phi, z1_phi - y_phi, B_phi)
+            d1_theta, d2_theta, d3_theta = eso_att(z2_theta, z3_theta, z1_theta - y_theta,
+                                                   B_theta)
+            d1_psi, d2_psi, d3_psi = eso_att(z2_psi, z3_psi, e_psi, B_psi)
+            d1_z, d2_z, d3_z = eso_pos(z2_z, z3_z, z1_z - y_z, B_z)
+            d1_x, d2_x, d3_x = eso_pos(z2_x, z3_x, z1_x - y_x, B_x)
+            d1_y, d2_y, d3_y = eso_pos(z2_y, z3_y, z1_y - y_y, B_y)
+            if not do:
+                return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
+                        d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
+                        d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
+                        0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            # DO (eqs. 19-21): n' = -L (n + L v + F), v = zeta2, F = B plus the gyroscopic
+            # terms at p^, q^, r^ = zeta2 of phi, theta, psi
+            F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
+            F_theta = B_theta + b5 * z2_phi * z2_psi - b6 * (z2_phi * z2_phi - z2_psi * z2_psi)
+            F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
+            return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
+                    d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
+                    d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
+                    -L_att * (n_phi + L_att * z2_phi + F_phi),
+                    -L_att * (n_theta + L_att * z2_theta + F_theta),
+                    -L_att * (n_psi + L_att * z2_psi + F_psi),
+                    -L_pos * (n_z + L_pos * z2_z + B_z),
+                    -L_pos * (n_x + L_pos * z2_x + B_x),
+                    -L_pos * (n_y + L_pos * z2_y + B_y))
+        return f
+
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """x' of eqs. (2) and (19)-(21) (module documentation): :meth:`held_derivatives` at
+        ``u``."""
+        return list(self.held_derivatives(u)(t, x))
 
     def disturbance_estimate(self, x: Sequence[float]) -> list[float]:
         """d^_i = n_i + L_i zeta2_i (eq. 21), or zeros when the DO is off."""

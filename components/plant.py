@@ -15,11 +15,12 @@ applied by whoever drives it.
 """
 from __future__ import annotations
 
+import math
 import random
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
-from .airframe import AirframeParams, LimitParams, b_constants, clip, thrust_direction
+from .airframe import AirframeParams, LimitParams, b_constants, clip
 from .block import Block, HeldNoise, Signal
 from .parameters import param
 
@@ -111,22 +112,40 @@ class Plant(HeldNoise, Block):
         return [b.b3 * mx + b.b4 * mz, b.b7 * my, b.b4 * mx + b.b9 * mz,
                 u[6] / m, u[4] / m, u[5] / m]
 
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
+                                                                  tuple[float, ...]]:
+        """x' = f(t, x) of eq. (1) with the inputs ``u`` held: the saturated commands, T/m, the
+        disturbances and the input parts of p', q', r', z'' are computed once, here."""
         b, g = self.b, self.p.g
         T, L, M, N = self.saturate(u)
-        m = self._mass(u)
-        phi, p, theta, q, psi, r = x[0], x[1], x[2], x[3], x[4], x[5]
         d_phi, d_theta, d_psi, d_z, d_x, d_y = self.disturbance(u)
-        ux, uy, cc = thrust_direction(phi, theta, psi)
-        a = T / m
-        return [
-            p, (b.b1 * r + b.b2 * p) * q + b.b3 * L + b.b4 * N + d_phi,
-            q, b.b5 * p * r - b.b6 * (p * p - r * r) + b.b7 * M + d_theta,
-            r, (b.b8 * p - b.b2 * r) * q + b.b4 * L + b.b9 * N + d_psi,
-            x[7], g - a * cc + d_z,
-            x[9], -a * ux + d_x,
-            x[11], -a * uy + d_y,
-        ]
+        a = T / self._mass(u)
+        b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
+        # eq. (1): the moment and disturbance terms of p', q', r' and gravity in z''
+        p_in = b.b3 * L + b.b4 * N + d_phi
+        q_in = b.b7 * M + d_theta
+        r_in = b.b4 * L + b.b9 * N + d_psi
+        z_in = g + d_z
+        sin, cos = math.sin, math.cos
+
+        def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
+            phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
+            # (Ux, Uy, c(phi) c(theta)): thrust_direction(phi, theta, psi), inlined
+            sf, cf = sin(phi), cos(phi)
+            st, ct = sin(theta), cos(theta)
+            ss, cs = sin(psi), cos(psi)
+            cst = cf * st
+            return (p, (b1 * r + b2 * p) * q + p_in,                   # phi' = p,   p'
+                    q, b5 * p * r - b6 * (p * p - r * r) + q_in,       # theta' = q, q'
+                    r, (b8 * p - b2 * r) * q + r_in,                   # psi' = r,   r'
+                    zd, z_in - a * (cf * ct),                          # z''
+                    xd, d_x - a * (sf * ss + cst * cs),                # x'' = -(T/m) Ux + d_x
+                    yd, d_y - a * (cst * ss - sf * cs))                # y'' = -(T/m) Uy + d_y
+        return f
+
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """x' of eq. (1) (module documentation); :meth:`held_derivatives` at ``u``."""
+        return list(self.held_derivatives(u)(t, x))
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         n = self.noise
