@@ -27,13 +27,20 @@ tilt is clipped (or T <= 0), I_phi, I_theta, I_psi while L, M, N are clipped; an
 the inverse-mass estimate lambda^ (initially lambda0, projected onto [lambda_min, lambda_max]).
 Output ``lambda_hat`` is lambda^ (adaptive) or 1/mass.
 
-output() and derivatives() share one evaluation, cached on identical (x, u).
+Evaluation cost (issue 11): over a communication step the inputs are held, so the terms that
+depend on them only (the position errors, the ITSMC integrands w sig^a1(e') + tau sig^a2(e),
+c(phi^)c(theta^), the trigonometry of psi_d) are computed once per step
+(:meth:`ControllerBlock.held_derivatives`); at each RK4 stage only what the states change is
+evaluated: steps 1-3 (the position law reads its integrals and lambda^, the filter its states),
+and step 4 only where it has states (the ITSMC attitude integrals). A BSC position law without
+lambda^ has nothing that changes within a step: its thrust and raw desired attitude are computed
+once. The outputs evaluate steps 1-4 once, when they are read.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar, Sequence
+from typing import Callable, ClassVar, Sequence
 
 from ..airframe import b_constants, wrap_angle
 from ..block import Block, Signal
@@ -45,7 +52,7 @@ from . import common as _common
 from . import position as _position
 from .attitude import BSCAttitude, BSCAttitudeGains, ITSMCAttitude, ITSMCAttitudeGains, \
     moment_command
-from .common import ControllerCommonParams, NominalMassParams, check_ratio, desired_attitude, \
+from .common import ControllerCommonParams, NominalMassParams, check_ratio, desired_roll_pitch, \
     filter_accel
 from .position import AdaptiveParams, BSCPosition, BSCPositionGains, ITSMCPosition, \
     ITSMCPositionGains, adaptive_rate, thrust_command
@@ -152,11 +159,6 @@ class ControllerBlock(Block):
         self._pos = slice(4, 4 + n_pos)
         self._att = slice(4 + n_pos, 4 + n_pos + n_att)
         self.s_max = math.sin(p.tilt_max)
-        self._cx: list[float] | None = None
-        self._cu: list[float] | None = None
-        self._cy: list[float] = []
-        self._cdx: list[float] = []
-        self._craw: tuple[float, float] = (0.0, 0.0)
 
     def initial_state(self) -> list[float]:
         x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
@@ -167,15 +169,55 @@ class ControllerBlock(Block):
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """Start the command filter at the desired attitude of the initial inputs, at rest."""
         x = list(x)
-        self._evaluate(x, u)
-        x[0], x[1], x[2], x[3] = self._craw[0], 0.0, self._craw[1], 0.0
+        lam = x[-1] if self.adaptive else self.inv_mass
+        law = self._position_law(u, self._input_terms(u), x[self._pos], lam)
+        x[0], x[1], x[2], x[3] = law[3], 0.0, law[4], 0.0
         return x
 
+    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
+                                                                  list[float]]:
+        """x' = f(t, x) with the inputs ``u`` held: the command filter's derivatives, the laws'
+        integrands (zeroed while their command saturates) and lambda^' (module doc)."""
+        p = self.p
+        terms = self._input_terms(u)
+        cc = terms[1]
+        w, zeta = p.filter_w, p.filter_zeta
+        pos, adaptive, lam0 = self._pos, self.adaptive, self.inv_mass
+        position_law, attitude_law = self._position_law, self._attitude_law
+        with_attitude_states = bool(self.attitude.state_names)
+        # nothing of the position law changes within the step: evaluate it once
+        fixed = (None if self.position.state_names or adaptive
+                 else position_law(u, terms, (), lam0))
+
+        def f(t: float, x: Sequence[float]) -> list[float]:
+            lam = x[-1] if adaptive else lam0
+            # steps 1-2: thrust, thrust direction, raw desired attitude
+            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = (
+                fixed if fixed is not None else position_law(u, terms, x[pos], lam))
+            # step 3: the command filter on phi_d, theta_d
+            phi_fd, theta_fd = x[1], x[3]
+            phi_fdd = filter_accel(phi_raw, x[0], phi_fd, w, zeta)
+            theta_fdd = filter_accel(theta_raw, x[2], theta_fd, w, zeta)
+            dx = [phi_fd, phi_fdd, theta_fd, theta_fdd] + d_pos
+            if with_attitude_states:   # step 4, for its integrals and their freezing
+                dx += attitude_law(u, terms, x, phi_fdd, theta_fdd)[3]
+            if adaptive:
+                dx.append(adaptive_rate(p, lam, sigma, thrust, cc, ux, uy))
+            return dx
+        return f
+
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        return list(self._evaluate(x, u)[1])
+        return list(self.held_derivatives(u)(t, x))
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        return list(self._evaluate(x, u)[0])
+        terms = self._input_terms(u)
+        lam = x[-1] if self.adaptive else self.inv_mass
+        thrust, _, _, phi_raw, theta_raw, _, _ = self._position_law(u, terms, x[self._pos], lam)
+        w, zeta = self.p.filter_w, self.p.filter_zeta
+        phi_fdd = filter_accel(phi_raw, x[0], x[1], w, zeta)
+        theta_fdd = filter_accel(theta_raw, x[2], x[3], w, zeta)
+        L, M, N, _ = self._attitude_law(u, terms, x, phi_fdd, theta_fdd)
+        return [thrust, L, M, N, x[0], x[2], terms[2], lam]
 
     def post_step(self, x: list[float]) -> list[float]:
         """Projection of lambda^ onto [lambda_min, lambda_max] (adaptive controllers)."""
@@ -188,42 +230,48 @@ class ControllerBlock(Block):
         return x
 
     # -- the law -------------------------------------------------------------------------------------
-    def _evaluate(self, x: Sequence[float], u: Sequence[float]
-                  ) -> tuple[list[float], list[float]]:
-        """``(outputs, derivatives)`` at ``(x, u)``; cached on identical values."""
-        xl, ul = list(x), list(u)
-        if xl == self._cx and ul == self._cu:
-            return self._cy, self._cdx
-        p = self.p
-        u = ul
-        lam = xl[-1] if self.adaptive else self.inv_mass
-        # 1. position law (channels z, x, y); reference vectors are ordered x, y, z
+    def _input_terms(self, u: Sequence[float]) -> tuple:
+        """The terms of the law that depend on the inputs only: the position law's prepared
+        terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
+        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d)."""
         e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
         ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
-        v, sigma, d_pos = self.position.evaluate(e, ed, xl[self._pos])
-        cc = math.cos(u[0]) * math.cos(u[1])
+        psi_d = u[27]
+        return (self.position.prepare(e, ed), math.cos(u[0]) * math.cos(u[1]), psi_d,
+                math.sin(psi_d), math.cos(psi_d))
+
+    def _position_law(self, u: Sequence[float], terms: tuple, s_pos: Sequence[float],
+                      lam: float) -> tuple[float, float, float, float, float, list[float],
+                                           list[float]]:
+        """Steps 1 and 2 at the position law's integrals ``s_pos`` and lambda^ ``lam``:
+        ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered) desired attitude and
+        the integrands frozen while T or the tilt is clipped."""
+        p = self.p
+        prepared, cc, _, sp, cp = terms
+        v, sigma, d_pos = self.position.stage(prepared, s_pos)
         thrust, ux, uy, t_sat = thrust_command(v[0], v[1], v[2], u[15], u[16], u[17],
                                                u[26], u[24], u[25], lam, cc, p.g,
                                                p.thrust_min, p.thrust_max)
-        # 2. desired attitude
-        psi_d = u[27]
-        phi_raw, theta_raw, tilt_sat = desired_attitude(ux, uy, psi_d, self.s_max)
+        phi_raw, theta_raw, tilt_sat = desired_roll_pitch(ux, uy, sp, cp, self.s_max)
         if d_pos:
             if t_sat:
                 d_pos[0] = 0.0
             if tilt_sat or thrust <= 0.0:
                 d_pos[1] = d_pos[2] = 0.0
-        # 3. command filter
-        w, zeta = p.filter_w, p.filter_zeta
-        phi_f, phi_fd, theta_f, theta_fd = xl[0], xl[1], xl[2], xl[3]
-        phi_fdd = filter_accel(phi_raw, phi_f, phi_fd, w, zeta)
-        theta_fdd = filter_accel(theta_raw, theta_f, theta_fd, w, zeta)
-        # 4. attitude law (channels phi, theta, psi)
-        e_a = (u[0] - phi_f, u[1] - theta_f, wrap_angle(u[2] - psi_d))
-        ed_a = (u[6] - phi_fd, u[7] - theta_fd, u[8] - u[28])
-        v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, xl[self._att])
+        return thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos
+
+    def _attitude_law(self, u: Sequence[float], terms: tuple, x: Sequence[float],
+                      phi_fdd: float, theta_fdd: float
+                      ) -> tuple[float, float, float, list[float]]:
+        """Step 4 at the filter states and the attitude law's integrals in ``x``:
+        ``(L, M, N, I')``, the integrands frozen while their moment is clipped."""
+        psi_d = terms[2]
+        e_a = (u[0] - x[0], u[1] - x[2], wrap_angle(u[2] - psi_d))
+        ed_a = (u[6] - x[1], u[7] - x[3], u[8] - u[28])
+        v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, x[self._att])
         L, M, N, l_sat, m_sat, n_sat = moment_command(self.b, v_a, u[6:9], u[12:15],
-                                                      (phi_fdd, theta_fdd, u[29]), p.torque_max)
+                                                      (phi_fdd, theta_fdd, u[29]),
+                                                      self.p.torque_max)
         if d_att:
             if l_sat:
                 d_att[0] = 0.0
@@ -231,13 +279,7 @@ class ControllerBlock(Block):
                 d_att[1] = 0.0
             if n_sat:
                 d_att[2] = 0.0
-        dx = [phi_fd, phi_fdd, theta_fd, theta_fdd] + d_pos + d_att
-        if self.adaptive:
-            dx.append(adaptive_rate(p, lam, sigma, thrust, cc, ux, uy))
-        y = [thrust, L, M, N, phi_f, theta_f, psi_d, lam]
-        self._cx, self._cu, self._cy, self._cdx = xl, ul, y, dx
-        self._craw = (phi_raw, theta_raw)
-        return y, dx
+        return L, M, N, d_att
 
 
 def controller_states(position_law: type, attitude_law: type, adaptive: bool

@@ -98,17 +98,28 @@ class BSCChannels:
     def initial_state(self) -> list[float]:
         return []
 
-    def evaluate(self, e: Sequence[float], ed: Sequence[float], s: Sequence[float]
-                 ) -> tuple[list[float], list[float], list[float]]:
-        """``(v, sigma, s')`` for errors ``e``, their rates ``ed`` and (no) states ``s``;
-        ``sigma`` is ``e_b = e' + k_a e``."""
+    def prepare(self, e: Sequence[float], ed: Sequence[float]
+                ) -> tuple[list[float], list[float]]:
+        """The part of :meth:`evaluate` that depends on ``e`` and ``ed`` only: here all of it,
+        ``(v, sigma)``."""
         v, sigma = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
         for i in range(3):
             ka = self.ka[i]
             eb = ed[i] + ka * e[i]
             v[i] = e[i] + self.kb[i] * eb + ka * ed[i]
             sigma[i] = eb
-        return v, sigma, []
+        return v, sigma
+
+    def stage(self, prepared: tuple[list[float], list[float]], s: Sequence[float]
+              ) -> tuple[list[float], list[float], list[float]]:
+        """:meth:`evaluate` from :meth:`prepare`'s result and the (no) states ``s``."""
+        return prepared[0], prepared[1], []
+
+    def evaluate(self, e: Sequence[float], ed: Sequence[float], s: Sequence[float]
+                 ) -> tuple[list[float], list[float], list[float]]:
+        """``(v, sigma, s')`` for errors ``e``, their rates ``ed`` and (no) states ``s``;
+        ``sigma`` is ``e_b = e' + k_a e``."""
+        return self.stage(self.prepare(e, ed), s)
 
 
 class ITSMCChannels:
@@ -134,19 +145,32 @@ class ITSMCChannels:
     def initial_state(self) -> list[float]:
         return [0.0, 0.0, 0.0]
 
+    def prepare(self, e: Sequence[float], ed: Sequence[float]
+                ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The part of :meth:`evaluate` that depends on ``e`` and ``ed`` only: ``(e', I')``
+        with ``I' = w sig^a1(e') + tau sig^a2(e)``."""
+        w, tau, a1, a2 = self.w, self.tau, self.a1, self.a2
+        return ((ed[0], ed[1], ed[2]),
+                (w * sig(ed[0], a1) + tau * sig(e[0], a2),
+                 w * sig(ed[1], a1) + tau * sig(e[1], a2),
+                 w * sig(ed[2], a1) + tau * sig(e[2], a2)))
+
+    def stage(self, prepared: tuple[tuple[float, float, float], tuple[float, float, float]],
+              s: Sequence[float]) -> tuple[list[float], list[float], list[float]]:
+        """:meth:`evaluate` from :meth:`prepare`'s result and the integrals ``s``:
+        ``S = e' + I`` and ``v = I' + nabla S + eps sat(S/Phi)``."""
+        (ed0, ed1, ed2), (di0, di1, di2) = prepared
+        nabla, eps, inv_phi = self.nabla, self.eps, self.inv_phi
+        s0, s1, s2 = ed0 + s[0], ed1 + s[1], ed2 + s[2]
+        return ([di0 + nabla * s0 + eps * sat(s0 * inv_phi),
+                 di1 + nabla * s1 + eps * sat(s1 * inv_phi),
+                 di2 + nabla * s2 + eps * sat(s2 * inv_phi)],
+                [s0, s1, s2], [di0, di1, di2])
+
     def evaluate(self, e: Sequence[float], ed: Sequence[float], s: Sequence[float]
                  ) -> tuple[list[float], list[float], list[float]]:
         """``(v, S, I')`` for errors ``e``, their rates ``ed`` and integrals ``s``."""
-        w, tau, nabla, eps, inv_phi, a1, a2 = (self.w, self.tau, self.nabla, self.eps,
-                                               self.inv_phi, self.a1, self.a2)
-        v, surf, dI = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        for i in range(3):
-            di = w * sig(ed[i], a1) + tau * sig(e[i], a2)
-            si = ed[i] + s[i]
-            v[i] = di + nabla * si + eps * sat(si * inv_phi)
-            surf[i] = si
-            dI[i] = di
-        return v, surf, dI
+        return self.stage(self.prepare(e, ed), s)
 
 
 # -- desired attitude and the command filter -------------------------------------------------------
@@ -162,7 +186,12 @@ def desired_attitude(ux: float, uy: float, psi_d: float, s_max: float
     with both asin arguments clipped to +-s_max = +-sin(tilt_max). Returns
     ``(phi_d, theta_d, clipped)``.
     """
-    sp, cp = math.sin(psi_d), math.cos(psi_d)
+    return desired_roll_pitch(ux, uy, math.sin(psi_d), math.cos(psi_d), s_max)
+
+
+def desired_roll_pitch(ux: float, uy: float, sp: float, cp: float, s_max: float
+                       ) -> tuple[float, float, bool]:
+    """:func:`desired_attitude` from ``sp, cp`` = s(psi_d), c(psi_d)."""
     clipped = False
     a = ux * sp - uy * cp
     if a > s_max:
