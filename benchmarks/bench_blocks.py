@@ -3,22 +3,30 @@
 Every block of ``components.catalog`` is built with its default parameters, given its default
 (start) inputs, initialised, and stepped over ``--steps`` communication steps of ``--step`` s the
 way the FMU slave and the in-process backend step it: ``step(t, h)`` (RK4 sub-steps, sampled
-updates) followed by ``outputs()``. Prints the time per step of ``step`` alone and of ``step`` +
-``outputs``, the fastest of ``--repeat`` runs (on a shared machine the fastest is the least
-disturbed one).
+updates) followed by ``outputs()``, once with the default inputs held and once with the inputs
+varied slightly at every step (1e-4 relative, slow sines), as in a loop where no cache of
+identical inputs or states hits. Prints microseconds of CPU time (``time.process_time``: the
+time a process waits for a core on a loaded machine is not counted) per step, the fastest of
+``--repeat`` runs.
 
-To compare two versions of ``components`` in one run on the same machine, put the other copy
-first on the path, e.g. ``PYTHONPATH=/tmp/old python benchmarks/bench_blocks.py`` with
-``/tmp/old/components`` extracted by ``git archive <commit> components | tar -x -C /tmp/old``.
+``--compare DIR`` compares this ``components`` with another copy (``DIR/components``, e.g.
+extracted by ``git archive <commit> components | tar -x -C DIR``) in one run: each block is timed
+in fresh subprocesses that alternate between the two copies, so that both see the same load,
+and the table gives both times and their ratio.
 
 Usage::
 
     python benchmarks/bench_blocks.py [--steps 20000] [--repeat 5] [--step 0.001]
-        [--only BiplanePlant,BiplaneHC]
+        [--only BiplanePlant,BiplaneHC] [--compare DIR]
 """
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -27,20 +35,73 @@ from components.catalog import MODELS, block_class
 from components.stepping import BlockStepper
 
 
-def time_block(model: str, steps: int, h: float, with_outputs: bool) -> float:
-    """Seconds per step of ``model`` (default parameters and inputs) over ``steps`` steps."""
+def varied_inputs(starts: list[float], steps: int) -> list[list[float]]:
+    """One input vector per step: the start values plus a small slow wobble (1e-4 of each
+    value, or 1e-4 for a zero one), so that no cache of identical inputs or states hits."""
+    return [[v + 1e-4 * (abs(v) or 1.0) * math.sin(0.01 * n + j) for j, v in enumerate(starts)]
+            for n in range(steps)]
+
+
+def time_block(model: str, steps: int, h: float, with_outputs: bool, vary: bool) -> float:
+    """CPU seconds per step of ``model`` (default parameters, default or varied inputs)."""
     stepper = BlockStepper(block_class(model)())
+    inputs = varied_inputs(stepper.u, steps) if vary and stepper.u else None
     stepper.initialize()
-    step, outputs = stepper.step, stepper.outputs
-    t0 = time.perf_counter()
-    if with_outputs:
-        for n in range(steps):
-            step(n * h, h)
+    step, outputs, set_inputs = stepper.step, stepper.outputs, stepper.set_inputs
+    t0 = time.process_time()
+    for n in range(steps):
+        if inputs:
+            set_inputs(inputs[n])
+        step(n * h, h)
+        if with_outputs:
             outputs()
-    else:
-        for n in range(steps):
-            step(n * h, h)
-    return (time.perf_counter() - t0) / steps
+    return (time.process_time() - t0) / steps
+
+
+#: The two measurements of a block: default inputs, and inputs varied every step.
+CASES = (("default inputs", False), ("varied inputs", True))
+
+
+def measure(model: str, args: argparse.Namespace) -> list[float]:
+    """Seconds per step + outputs of ``model``, one run per case of :data:`CASES`."""
+    return [time_block(model, args.steps, args.step, True, vary) for _, vary in CASES]
+
+
+def _subprocess_times(path: str | None, model: str, args: argparse.Namespace) -> list[float]:
+    """:func:`measure` in a fresh Python whose ``components`` comes from ``path`` (None: this
+    one)."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([p for p in (path, root) if p])
+    out = subprocess.run([sys.executable, __file__, "--only", model, "--repeat", "1",
+                          "--steps", str(args.steps), "--step", str(args.step), "--json"],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    return json.loads(out)[model]
+
+
+def compare(args: argparse.Namespace, models: list[str]) -> int:
+    """The table of this ``components`` against the copy in ``args.compare``."""
+    other = str(Path(args.compare).resolve())
+    print(f"us per {args.step * 1e3:g} ms step (step + outputs), best of {args.repeat} "
+          f"alternating runs of {args.steps} steps:\n  before = {other}/components, after = "
+          f"{Path(components.__file__).parent}")
+    head = "".join(f"   {label + ': before':>23} {'after':>7} {'ratio':>6}" for label, _ in CASES)
+    print(f"  {'block':<18}{head}")
+    sums = [[0.0, 0.0] for _ in CASES]
+    for model in models:
+        before, after = [float("inf")] * len(CASES), [float("inf")] * len(CASES)
+        for _ in range(max(1, args.repeat)):
+            before = [min(a, b) for a, b in zip(before, _subprocess_times(other, model, args))]
+            after = [min(a, b) for a, b in zip(after, _subprocess_times(None, model, args))]
+        row = ""
+        for i, (b, a) in enumerate(zip(before, after)):
+            sums[i][0] += b
+            sums[i][1] += a
+            row += f"   {1e6 * b:23.2f} {1e6 * a:7.2f} {b / a:6.2f}"
+        print(f"  {model:<18}{row}")
+    print(f"  {'sum':<18}" + "".join(f"   {1e6 * b:23.2f} {1e6 * a:7.2f} {b / a:6.2f}"
+                                     for b, a in sums))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,21 +110,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="runs per block; the fastest counts")
     ap.add_argument("--step", type=float, default=0.001, help="communication step, s")
     ap.add_argument("--only", default="", help="comma-separated model names (default: all)")
+    ap.add_argument("--compare", metavar="DIR", default=None,
+                    help="compare with the components package in DIR (DIR/components)")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # for --compare
     args = ap.parse_args(argv)
     models = [m for m in MODELS if not args.only or m in args.only.split(",")]
+    if args.compare:
+        return compare(args, models)
+    if args.json:
+        print(json.dumps({m: measure(m, args) for m in models}))
+        return 0
     print(f"components from {Path(components.__file__).parent} (digest "
-          f"{components.source_digest()}); {args.steps} steps of {args.step * 1e3:g} ms, best of "
-          f"{args.repeat}")
-    print(f"  {'block':<20} {'step us':>9} {'step+outputs us':>16}")
-    total = {False: 0.0, True: 0.0}
+          f"{components.source_digest()}); us per {args.step * 1e3:g} ms step (step + "
+          f"outputs), best of {args.repeat} runs of {args.steps} steps")
+    print(f"  {'block':<18}" + "".join(f" {label:>15}" for label, _ in CASES))
+    sums = [0.0] * len(CASES)
     for model in models:
-        best = {}
-        for with_outputs in (False, True):
-            best[with_outputs] = min(time_block(model, args.steps, args.step, with_outputs)
-                                     for _ in range(max(1, args.repeat)))
-            total[with_outputs] += best[with_outputs]
-        print(f"  {model:<20} {1e6 * best[False]:9.2f} {1e6 * best[True]:16.2f}")
-    print(f"  {'sum':<20} {1e6 * total[False]:9.2f} {1e6 * total[True]:16.2f}")
+        best = [float("inf")] * len(CASES)
+        for _ in range(max(1, args.repeat)):
+            best = [min(a, b) for a, b in zip(best, measure(model, args))]
+        sums = [a + b for a, b in zip(sums, best)]
+        print(f"  {model:<18}" + "".join(f" {1e6 * v:15.2f}" for v in best))
+    print(f"  {'sum':<18}" + "".join(f" {1e6 * v:15.2f}" for v in sums))
     return 0
 
 
