@@ -49,6 +49,8 @@ def parse_endpoint(text: str) -> Endpoint:
         raise WiringError(f"'{text.strip()}' is not an endpoint; expected instance.variable, "
                           f"instance.variable[i] or instance.variable[i:j] (1-based, inclusive)")
     inst, var, first, last = m.groups()
+    if max(len(first or ""), len(last or "")) > 9:
+        raise WiringError(f"'{text.strip()}': element index too large (at most 9 digits)")
     return Endpoint(inst, var, int(first) if first else None, int(last) if last else None)
 
 

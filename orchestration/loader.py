@@ -25,7 +25,10 @@ import copy
 import difflib
 import math
 import re
-import tomllib
+try:
+    import tomllib
+except ImportError:          # Python 3.10 (pyproject installs tomli there)
+    import tomli as tomllib
 from pathlib import Path
 from typing import Any, Iterable
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import datetime
 import errno
-import fcntl
 import json
 import math
 import os
@@ -32,6 +31,11 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+try:
+    import fcntl
+except ImportError:          # Windows: the lock file names the run, but excludes nothing
+    fcntl = None  # type: ignore[assignment]
 
 CSV_NAME = "results.csv"
 METADATA_NAME = "metadata.json"
@@ -119,6 +123,13 @@ def _process_start(pid: int) -> str | None:
         return None
 
 
+
+def _flock(fd: int, how: str) -> None:
+    """``flock(2)`` without blocking, where it exists (POSIX)."""
+    if fcntl is not None:
+        fcntl.flock(fd, {"exclusive": fcntl.LOCK_EX | fcntl.LOCK_NB,
+                         "shared": fcntl.LOCK_SH | fcntl.LOCK_NB, "unlock": fcntl.LOCK_UN}[how])
+
 class FolderLock:
     """An exclusive claim on a results folder: ``flock`` on its lock file, held until
     :meth:`release` (or the process's death).
@@ -141,7 +152,7 @@ class FolderLock:
                 raise OutputError(e.errno, f"cannot create the lock file {self.path}: "
                                            f"{describe_os_error(e)}") from None
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                _flock(fd, "exclusive")
             except OSError as e:
                 holder = self._read(fd)
                 os.close(fd)
@@ -218,11 +229,11 @@ def folder_holder(folder: Path) -> dict[str, Any] | None:
     except OSError:
         return None
     try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        _flock(fd, "shared")
     except OSError:
         return FolderLock._read(fd)
     else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
+        _flock(fd, "unlock")
         return None
     finally:
         os.close(fd)

@@ -7,7 +7,10 @@ it; every problem is reported at once.
 """
 from __future__ import annotations
 
-import tomllib
+try:
+    import tomllib
+except ImportError:          # Python 3.10 (pyproject installs tomli there)
+    import tomli as tomllib
 from dataclasses import dataclass
 from pathlib import Path
 

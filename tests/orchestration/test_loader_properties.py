@@ -323,10 +323,6 @@ def test_the_endpoint_parser_raises_only_wiring_error(text):
         ep = parse_endpoint(text)
     except WiringError:
         return
-    except ValueError as e:       # see the xfail test below
-        if "integer string conversion" in str(e):
-            return
-        raise
     for size in (0, 1, 5):
         try:
             ep.indices(size)
@@ -336,14 +332,8 @@ def test_the_endpoint_parser_raises_only_wiring_error(text):
         parse_connection(f"{text} -> {text}")
     except WiringError:
         pass
-    except ValueError as e:
-        if "integer string conversion" not in str(e):
-            raise
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="components.wiring.parse_endpoint: int() of an index of more than 4300 "
-                          "digits raises a plain ValueError (the loader reports it as a problem)")
 def test_an_index_of_5000_digits_is_a_wiring_error():
     with pytest.raises(WiringError):
         parse_endpoint("a.b[" + "9" * 5000 + "]")
