@@ -103,6 +103,9 @@ class BlockStepper:
         self.u = block.input_starts()
         self.k_next = 0           # index of the next sample instant
         self.initialized = False
+        # the projection after each RK4 step, None where the block keeps Block's identity
+        self._post_step = (None if type(block).post_step is Block.post_step
+                           else block.post_step)
 
     # -- FMI-like interface --------------------------------------------------------------------
     def set_inputs(self, values: Sequence[float]) -> None:
@@ -129,7 +132,7 @@ class BlockStepper:
         """:meth:`outputs`; before :meth:`initialize`, the outputs it will give once initialised
         with the inputs set so far (what an FMU shows in initialisation mode), state untouched."""
         if self.initialized:
-            return self.outputs()
+            return self.block.output(self.t, self.x, self.u)
         saved = self.get_state()
         try:
             self.initialize()
@@ -144,16 +147,17 @@ class BlockStepper:
         b = self.block
         t_end = t + h
         ts = b.sample_period
+        if ts is None:            # no sample instants: one segment
+            self.x = self._integrate(t, self.x, t_end - t)
+            self.t = t_end
+            return
         x = self.x
         while True:
             seg_end = t_end
-            if ts is not None:
-                t_sample = self.t0 + self.k_next * ts
-                # a sample instant inside (t, t_end) splits the step; one at t_end is taken after
-                if t_sample < t_end - _SAMPLE_TOL * ts:
-                    seg_end = t_sample
-                else:
-                    t_sample = None
+            t_sample = self.t0 + self.k_next * ts
+            # a sample instant inside (t, t_end) splits the step; one at t_end is taken after
+            if t_sample < t_end - _SAMPLE_TOL * ts:
+                seg_end = t_sample
             else:
                 t_sample = None
             x = self._integrate(t, x, seg_end - t)
@@ -162,7 +166,7 @@ class BlockStepper:
                 break
             x = list(b.sample(self.k_next, t, x))
             self.k_next += 1
-        if ts is not None and abs(self.t0 + self.k_next * ts - t_end) <= _SAMPLE_TOL * ts:
+        if abs(self.t0 + self.k_next * ts - t_end) <= _SAMPLE_TOL * ts:
             x = list(b.sample(self.k_next, t_end, x))
             self.k_next += 1
         self.x = x
@@ -176,9 +180,11 @@ class BlockStepper:
         h = span / n
         f = b.held_derivatives(self.u)       # the inputs are held over the whole span
         rk4 = rk4_unrolled(len(x))
-        post_step = b.post_step
+        post_step = self._post_step
         for i in range(n):
-            x = post_step(rk4(f, t + i * h, x, h))
+            x = rk4(f, t + i * h, x, h)
+            if post_step is not None:
+                x = post_step(x)
         return x
 
     # -- state save/restore --------------------------------------------------------------------

@@ -96,7 +96,7 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 from .block import Block, HeldNoise, Signal
 from .parameters import param
@@ -380,6 +380,8 @@ class Wind(HeldNoise, Block):
         # filter structure and stationary covariance factors
         self.filters = FILTERS.get(p.model)
         self.chol = ([_stationary_factor(*f) for f in self.filters] if self.turbulent else [])
+        # per axis (k, N, d_0..d_(n-1), d_n): the filters as coefficients() reads them
+        self._forms = tuple((k, num, den[:-1], den[-1]) for k, num, den in self.filters or ())
         self._key: tuple | None = None
         self._coef: tuple = ()
 
@@ -417,10 +419,13 @@ class Wind(HeldNoise, Block):
         if self.turbulent:
             sc = self.scales(-u[2])
             Ts = self.p.sample_period
-            for T, sigma, (k, num, den) in zip(self.time_scales(sc, V), sc[3:], self.filters):
-                inv = 1.0 / (den[-1] * T)
-                out += [1.0 / T, *[d * inv for d in den[:-1]], math.sqrt(k * T / Ts) * inv,
-                        *[sigma * c for c in num]]
+            for T, sigma, (k, num, den_low, d_n) in zip(self.time_scales(sc, V), sc[3:],
+                                                         self._forms):
+                inv = 1.0 / (d_n * T)
+                out.append(1.0 / T)
+                out.extend(map(inv.__mul__, den_low))           # d_j / (d_n T)
+                out.append(math.sqrt(k * T / Ts) * inv)
+                out.extend(map(sigma.__mul__, num))             # s c_j
         out.append(V)
         self._key, self._coef = key, tuple(out)
         return self._coef
@@ -437,21 +442,37 @@ class Wind(HeldNoise, Block):
             x[first:first + len(chol)] = [sum(c * e for c, e in zip(row, xi)) for row in chol]
         return x
 
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
+                                                                  tuple[float, ...]]:
+        """x' = f(t, x) of the forming filters (module doc, 'Realisation') with the inputs and
+        the held noise fixed: the coefficients and the noise terms are computed once, here."""
         if not self.turbulent:
-            return [0.0] * 8
+            return lambda t, x: (0.0,) * 8
         c = self.coefficients(u)
         n0, n1, n2 = self.noise
         if self.dryden:
             (iu, au0, gu, _, iv, av0, av1, gv, _, _, iw, aw0, aw1, gw, _, _, _) = c
-            return [gu * n0 - au0 * x[0], 0.0,
-                    iv * x[3], gv * n1 - av0 * x[2] - av1 * x[3], 0.0,
-                    iw * x[6], gw * n2 - aw0 * x[5] - aw1 * x[6], 0.0]
+            gn0, gn1, gn2 = gu * n0, gv * n1, gw * n2
+
+            def dryden(t: float, x: Sequence[float]) -> tuple[float, ...]:
+                return (gn0 - au0 * x[0], 0.0,
+                        iv * x[3], gn1 - av0 * x[2] - av1 * x[3], 0.0,
+                        iw * x[6], gn2 - aw0 * x[5] - aw1 * x[6], 0.0)
+            return dryden
         (iu, au0, au1, gu, _, _, iv, av0, av1, av2, gv, _, _, _,
          iw, aw0, aw1, aw2, gw, _, _, _, _) = c
-        return [iu * x[1], gu * n0 - au0 * x[0] - au1 * x[1],
-                iv * x[3], iv * x[4], gv * n1 - av0 * x[2] - av1 * x[3] - av2 * x[4],
-                iw * x[6], iw * x[7], gw * n2 - aw0 * x[5] - aw1 * x[6] - aw2 * x[7]]
+        gn0, gn1, gn2 = gu * n0, gv * n1, gw * n2
+
+        def von_karman(t: float, x: Sequence[float]) -> tuple[float, ...]:
+            zu1, zu2, zv1, zv2, zv3, zw1, zw2, zw3 = x
+            return (iu * zu2, gn0 - au0 * zu1 - au1 * zu2,
+                    iv * zv2, iv * zv3, gn1 - av0 * zv1 - av1 * zv2 - av2 * zv3,
+                    iw * zw2, iw * zw3, gn2 - aw0 * zw1 - aw1 * zw2 - aw2 * zw3)
+        return von_karman
+
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """x' of the forming filters: :meth:`held_derivatives` at ``u``."""
+        return list(self.held_derivatives(u)(t, x))
 
     def turbulence(self, x: Sequence[float], u: Sequence[float]) -> tuple[float, float, float]:
         """Turbulence velocities (u along the mean wind, v crosswind, w down), m/s."""

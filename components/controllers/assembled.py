@@ -159,6 +159,8 @@ class ControllerBlock(Block):
         self._pos = slice(4, 4 + n_pos)
         self._att = slice(4 + n_pos, 4 + n_pos + n_att)
         self.s_max = math.sin(p.tilt_max)
+        self._terms_u: list[float] | None = None     # _input_terms of the last inputs
+        self._terms: tuple = ()
 
     def initial_state(self) -> list[float]:
         x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
@@ -181,7 +183,9 @@ class ControllerBlock(Block):
         p = self.p
         terms = self._input_terms(u)
         cc = terms[1]
-        w, zeta = p.filter_w, p.filter_zeta
+        # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' (filter_accel), its
+        # constants w^2 and 2 zeta w taken out (the same products, in the same order)
+        w2, c1 = p.filter_w * p.filter_w, 2.0 * p.filter_zeta * p.filter_w
         pos, adaptive, lam0 = self._pos, self.adaptive, self.inv_mass
         position_law, attitude_law = self._position_law, self._attitude_law
         with_attitude_states = bool(self.attitude.state_names)
@@ -196,8 +200,8 @@ class ControllerBlock(Block):
                 fixed if fixed is not None else position_law(u, terms, x[pos], lam))
             # step 3: the command filter on phi_d, theta_d
             phi_fd, theta_fd = x[1], x[3]
-            phi_fdd = filter_accel(phi_raw, x[0], phi_fd, w, zeta)
-            theta_fdd = filter_accel(theta_raw, x[2], theta_fd, w, zeta)
+            phi_fdd = w2 * (phi_raw - x[0]) - c1 * phi_fd
+            theta_fdd = w2 * (theta_raw - x[2]) - c1 * theta_fd
             dx = [phi_fd, phi_fdd, theta_fd, theta_fdd] + d_pos
             if with_attitude_states:   # step 4, for its integrals and their freezing
                 dx += attitude_law(u, terms, x, phi_fdd, theta_fdd)[3]
@@ -234,11 +238,15 @@ class ControllerBlock(Block):
         """The terms of the law that depend on the inputs only: the position law's prepared
         terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
         are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d)."""
+        if u == self._terms_u:     # the outputs after a step read the step's inputs
+            return self._terms
         e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
         ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
         psi_d = u[27]
-        return (self.position.prepare(e, ed), math.cos(u[0]) * math.cos(u[1]), psi_d,
-                math.sin(psi_d), math.cos(psi_d))
+        terms = (self.position.prepare(e, ed), math.cos(u[0]) * math.cos(u[1]), psi_d,
+                 math.sin(psi_d), math.cos(psi_d))
+        self._terms_u, self._terms = list(u), terms
+        return terms
 
     def _position_law(self, u: Sequence[float], terms: tuple, s_pos: Sequence[float],
                       lam: float) -> tuple[float, float, float, float, float, list[float],

@@ -102,13 +102,12 @@ class BSCChannels:
                 ) -> tuple[list[float], list[float]]:
         """The part of :meth:`evaluate` that depends on ``e`` and ``ed`` only: here all of it,
         ``(v, sigma)``."""
-        v, sigma = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        for i in range(3):
-            ka = self.ka[i]
-            eb = ed[i] + ka * e[i]
-            v[i] = e[i] + self.kb[i] * eb + ka * ed[i]
-            sigma[i] = eb
-        return v, sigma
+        (ka0, ka1, ka2), (kb0, kb1, kb2) = self.ka, self.kb
+        e0, e1, e2 = e[0], e[1], e[2]
+        ed0, ed1, ed2 = ed[0], ed[1], ed[2]
+        eb0, eb1, eb2 = ed0 + ka0 * e0, ed1 + ka1 * e1, ed2 + ka2 * e2     # e_b = e' + k_a e
+        return ([e0 + kb0 * eb0 + ka0 * ed0, e1 + kb1 * eb1 + ka1 * ed1,
+                 e2 + kb2 * eb2 + ka2 * ed2], [eb0, eb1, eb2])
 
     def stage(self, prepared: tuple[list[float], list[float]], s: Sequence[float]
               ) -> tuple[list[float], list[float], list[float]]:
