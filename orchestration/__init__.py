@@ -13,4 +13,13 @@ Modules, from the system description to the command line (the layering of FMPy):
 - :mod:`~orchestration.results` and :mod:`~orchestration.plots`: CSV + metadata, figures;
 - :mod:`~orchestration.build`: building the project's FMUs;
 - :mod:`~orchestration.cli`: ``biplane-cosim`` (``python -m orchestration``).
+
+The Python API (:mod:`~orchestration.api`) is re-exported here: :class:`System`,
+:func:`simulate`, :func:`load_scenario`, :func:`read_results`, :class:`Results`,
+:class:`Scenario`, :class:`ScenarioError` and :class:`SimulationError`.
 """
+from .api import (Results, Scenario, ScenarioError, SimulationError, System, load_scenario,
+                  read_results, simulate)
+
+__all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
+           "ScenarioError", "SimulationError"]

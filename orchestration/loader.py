@@ -734,6 +734,26 @@ def _typed(var: Variable, v: Any) -> Any:
     return None
 
 
+def step_count(start: float, stop: float, base: float, force: bool = False) -> tuple[int, str]:
+    """The number of base steps from ``start`` to ``stop`` (s, ``stop > start``, ``base > 0``)
+    and the problem with it ("" if none): not finite, not a whole number of steps, or more than
+    :data:`~orchestration.scenario.MAX_STEPS` without ``force``."""
+    span = stop - start
+    steps = span / base
+    if not math.isfinite(span) or not math.isfinite(steps):
+        return 0, (f"(stop - start) / base_step = ({stop} - {start}) s / {base} s is not a "
+                   f"finite number of steps")
+    n_steps = int(round(steps))
+    if abs(n_steps * base - span) > 1e-9 * span:
+        return n_steps, (f"stop - start = {span} s is not a whole multiple of the base step "
+                         f"{base} s")
+    if n_steps > MAX_STEPS and not force:
+        return n_steps, (f"{n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a run of more "
+                         f"than {MAX_STEPS:.0e} base steps needs --force (at 5,000 steps/s it "
+                         f"takes about {n_steps / 5000 / 3600:.3g} hours)")
+    return n_steps, ""
+
+
 def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str = "fmu",
          build: bool = True) -> Scenario:
     """Read ``path``, apply ``overrides`` and validate; see :func:`orchestration.scenario.load_scenario`."""
@@ -769,20 +789,9 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_d
     start, stop, base, algorithm, order_raw = ld.simulation(raw)
     n_steps = 0
     if start is not None and stop is not None and base is not None and stop > start:
-        span = stop - start
-        steps = span / base
-        if not math.isfinite(span) or not math.isfinite(steps):
-            ld.problem(f"[simulation]: (stop - start) / base_step = ({stop} - {start}) s / "
-                       f"{base} s is not a finite number of steps")
-        else:
-            n_steps = int(round(steps))
-            if abs(n_steps * base - span) > 1e-9 * span:
-                ld.problem(f"[simulation]: stop - start = {span} s is not a whole multiple "
-                           f"of the base step {base} s")
-            elif n_steps > MAX_STEPS and not overrides.force:
-                ld.problem(f"[simulation]: {n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a "
-                           f"run of more than {MAX_STEPS:.0e} base steps needs --force (at "
-                           f"5,000 steps/s it takes about {n_steps / 5000 / 3600:.3g} hours)")
+        n_steps, problem = step_count(start, stop, base, overrides.force)
+        if problem:
+            ld.problem(f"[simulation]: {problem}")
 
     raw_instances = raw.get("instances")
     if not isinstance(raw_instances, dict) or not raw_instances:

@@ -61,7 +61,7 @@ import numpy as np
 
 from .fmu_unit import STATUS, UnitError
 from .ordering import gauss_seidel_order
-from .results import OutputError, ResultsWriter, describe_os_error
+from .results import MemoryRecorder, OutputError, ResultsWriter, describe_os_error
 from .scenario import Scenario
 
 #: How many base steps run between two progress reports and flushes.
@@ -98,6 +98,8 @@ class SimulationError(RuntimeError):
         self.status = status
         self.log = list(log or [])
         self.summary: RunSummary | None = None
+        #: The rows recorded before the failure (:func:`orchestration.api.simulate` fills it).
+        self.results: Any = None
 
 
 #: Exit status of a command stopped by a signal (128 + its number, as shells report it).
@@ -120,6 +122,8 @@ class RunInterrupted(KeyboardInterrupt):
         self.signum = signum
         self.time = time
         self.summary = summary
+        #: The rows recorded before the signal (:func:`orchestration.api.simulate` fills it).
+        self.results: Any = None
         super().__init__(f"interrupted by {self.signal_name} at t = {time:.9g} s "
                          f"({summary.steps} base steps done)")
 
@@ -195,12 +199,18 @@ class Master:
         :class:`~orchestration.results.ResultsExist`).
     handle_signals : bool
         Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
+    recorder : MemoryRecorder, optional
+        Also (or instead of ``out_dir``) keep the recorded rows in memory.
     """
 
     def __init__(self, scenario: Scenario, out_dir: str | Path | None = None,
                  progress: Callable[[int, int], None] | None = None, init_sweeps: int = 10,
-                 overwrite: bool = True, handle_signals: bool = True):
+                 overwrite: bool = True, handle_signals: bool = True,
+                 recorder: MemoryRecorder | None = None):
         self.sc = scenario
+        self.recorder = recorder
+        #: What the run wrote into ``metadata.json`` (filled by :meth:`run`).
+        self.metadata: dict[str, Any] = {}
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.progress = progress
         self.init_sweeps = init_sweeps
@@ -310,7 +320,8 @@ class Master:
             np.take(self.U, ru, out=bu)
             self.rec_row[py] = by
             self.rec_row[pu] = bu
-        self.writer.write(t, self.rec_row)
+        for sink in self._sinks:
+            sink.write(t, self.rec_row)
 
     def _entries(self, units: dict[str, Any]) -> dict[str, _Entry]:
         out = {}
@@ -446,13 +457,15 @@ class Master:
                                        f"{tempfile.gettempdir()}: {describe_os_error(e)} (set "
                                        f"TMPDIR to a writable folder)") from None
         try:
-            writer = (ResultsWriter(self.out_dir, sc.recording.columns, self._metadata(stamps),
+            self.metadata = self._metadata(stamps)
+            writer = (ResultsWriter(self.out_dir, sc.recording.columns, self.metadata,
                                     overwrite=self.overwrite)
                       if self.out_dir is not None else None)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         self.writer = writer
+        self._sinks = [s for s in (writer, self.recorder) if s is not None]
         units: dict[str, Any] = {}
         status, error, steps_done, loop_time = "ok", None, 0, 0.0
         self._n_done = 0
@@ -492,20 +505,21 @@ class Master:
                                  time.perf_counter() - wall0, loop_time, self.order,
                                  str(error) if error else None, list(self.notes))
             t_reached = self.t0 + steps_done * self.h
+            failure = interrupted = None
+            if error is not None:
+                failure = {"instance": error.instance or None,
+                           "function": error.function or None,
+                           "time": error.time, "status": error.status, "log": error.log}
+            if status == "interrupted":
+                interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
+            outcome = dict(
+                wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
+                time_reached=t_reached, steps_per_second=summary.steps_per_second,
+                notes=self.notes, failure=failure, interrupted=interrupted,
+                fmu_log={n: list(u.log)[-50:] for n, u in units.items() if u.log})
+            self.metadata.update(outcome, status=status, error=str(error) if error else None)
             if writer is not None:
-                failure = interrupted = None
-                if error is not None:
-                    failure = {"instance": error.instance or None,
-                               "function": error.function or None,
-                               "time": error.time, "status": error.status, "log": error.log}
-                if status == "interrupted":
-                    interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
-                problems = writer.close(
-                    status, str(error) if error else None,
-                    wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
-                    time_reached=t_reached, steps_per_second=summary.steps_per_second,
-                    notes=self.notes, failure=failure, interrupted=interrupted,
-                    fmu_log={n: list(u.log)[-50:] for n, u in units.items() if u.log})
+                problems = writer.close(status, str(error) if error else None, **outcome)
                 if problems and error is None and status == "ok":
                     status = summary.status = "failed"
                     error = SimulationError("; ".join(problems), function="writing the results",
@@ -539,7 +553,7 @@ class Master:
             units[name].exit_initialization()
         self._propagate("after initialisation")
         self._phase = "stepping"
-        if self.writer is not None:
+        if self._sinks:
             self._record(self.t0)
 
     def _propagate(self, when: str) -> None:
@@ -572,14 +586,15 @@ class Master:
         """Step to the stop time or to the first step boundary after a signal; returns the
         number of base steps done."""
         n, total = 0, self.n_total
+        writer = self.writer
         plan = self._plan()
         stop = self._stop
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
             n = self._advance(n, end, plan)
             self._n_done = n
-            if self.writer is not None:
-                self.writer.flush()
+            if writer is not None:
+                writer.flush()
             if self.progress is not None:
                 self.progress(n, total)
         return n
@@ -592,7 +607,7 @@ class Master:
         tables = self.tables
         gauss_seidel = self.sc.simulation.algorithm == "gauss-seidel"
         take, dot, isfinite = np.take, np.dot, math.isfinite
-        rec_every = self.sc.recording.ratio if self.writer is not None else 0
+        rec_every = self.sc.recording.ratio if self._sinks else 0
         record = self._record
         ordered = [self.entries[name] for name in self.order]
         cycle = len(plan) if plan is not None else 0
@@ -758,9 +773,3 @@ def _signal_name(signum: int) -> str:
         return signal.Signals(signum).name
     except ValueError:
         return str(signum)
-
-
-def simulate(scenario: Scenario, out_dir: str | Path | None = None,
-             progress: Callable[[int, int], None] | None = None) -> RunSummary:
-    """Run ``scenario`` with :class:`Master`; see :meth:`Master.run`."""
-    return Master(scenario, out_dir, progress).run()

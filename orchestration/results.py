@@ -404,24 +404,76 @@ class ResultsWriter:
                                        f"{describe_os_error(e)}") from None
 
 
+class MemoryRecorder:
+    """Recorded rows kept in memory: one float64 array preallocated for ``rows`` rows.
+
+    The master calls :meth:`write` as it calls :meth:`ResultsWriter.write`; :meth:`results`
+    gives the rows written so far (all of them, or those before a failure) as :class:`Results`.
+
+    Parameters
+    ----------
+    columns : sequence of str
+        Signal names (without ``time``).
+    rows : int
+        Rows to preallocate: ``1 + n_steps // recording_ratio`` for a whole run.
+    """
+
+    def __init__(self, columns: Sequence[str], rows: int):
+        self.columns = list(columns)
+        self.time = np.empty(rows)
+        self.data = np.empty((rows, len(self.columns)))
+        self.rows = 0
+
+    def write(self, t: float, row: np.ndarray) -> None:
+        """Store one row (time ``t`` in s, then the values in column order)."""
+        i = self.rows
+        if i == len(self.time):         # more rows than planned (never in a run): grow
+            self.time = np.resize(self.time, 2 * i + 1)
+            self.data = np.resize(self.data, (2 * i + 1, len(self.columns)))
+        self.time[i] = t
+        self.data[i] = row
+        self.rows = i + 1
+
+    def results(self, metadata: dict[str, Any] | None = None, path: Path | None = None,
+                summary: Any = None) -> Results:
+        """The rows written so far as :class:`Results` (each signal a column view)."""
+        n = self.rows
+        data = self.data[:n]
+        signals = {name: data[:, j] for j, name in enumerate(self.columns)}
+        return Results(time=self.time[:n], signals=signals, metadata=dict(metadata or {}),
+                       path=path, summary=summary)
+
+
 @dataclass
 class Results:
-    """Recorded signals of one run.
+    """Recorded signals of one run, from :func:`orchestration.api.simulate` (in memory) or
+    :func:`read_results` (a results folder): the same values either way.
 
     Attributes
     ----------
     time : ndarray, shape (n,)
+        s.
     signals : dict of str to ndarray, shape (n,)
-        By column name (``"plant.state[9]"``).
+        By column name (``"plant.state[9]"``), in the recording's order.
     metadata : dict
-    path : Path
-        The results folder.
+        What ``metadata.json`` holds (scenario, FMUs, steps, status, wall time).
+    path : Path or None
+        The results folder (None for a run kept only in memory).
+    summary : RunSummary or None
+        What the run did (:class:`orchestration.master.RunSummary`); None when read from a
+        folder.
     """
 
     time: np.ndarray
     signals: dict[str, np.ndarray]
     metadata: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    summary: Any = None
+
+    @property
+    def columns(self) -> list[str]:
+        """The recorded signal names, in order (without ``time``)."""
+        return list(self.signals)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name == "time":
@@ -463,6 +515,23 @@ def read_results(path: str | Path) -> Results:
         ``path`` does not exist, or the folder has no ``results.csv``.
     OutputError
         The files cannot be read or are not results of this tool.
+
+    Examples
+    --------
+    A run streamed to a folder reads back as the same numbers it returned in memory:
+
+    >>> import shutil, tempfile
+    >>> from orchestration import System, simulate, read_results
+    >>> s = System(stop=0.1, base_step=0.01)
+    >>> s.add("trajectory", "BiplaneTrajectory")
+    >>> folder = tempfile.mkdtemp()
+    >>> in_memory = simulate(s.build(backend="inprocess"), out_dir=folder)
+    >>> from_disk = read_results(folder)
+    >>> from_disk.columns == in_memory.columns
+    True
+    >>> all((from_disk[c] == in_memory[c]).all() for c in ["time", *in_memory.columns])
+    True
+    >>> shutil.rmtree(folder)
     """
     path = Path(path)
     if not path.exists():

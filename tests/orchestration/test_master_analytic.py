@@ -12,49 +12,32 @@ import math
 import numpy as np
 import pytest
 
+from orchestration import ScenarioError, SimulationError, System, read_results, simulate
 from orchestration.master import Master
-from orchestration.results import read_results
 from orchestration.scenario import Overrides, load_scenario
 
 A1, K1, A2, K2 = 1.0, 0.5, 2.0, 1.0
 X0 = (1.0, 0.0)
 
-COUPLED = """
-connections = ["a.x -> b.u", "b.x -> a.u"]
-
-[simulation]
-stop = {stop}
-base_step = {h}
-algorithm = "{algorithm}"
-{order}
-
-[instances.a]
-fmu = "{{CosimFirstOrder}}"
-step = {step_a}
-parameters = {{ a = {a1}, k = {k1}, x0 = {x10} }}
-
-[instances.b]
-fmu = "{{CosimFirstOrder}}"
-step = {step_b}
-parameters = {{ a = {a2}, k = {k2}, x0 = {x20} }}
-
-[recording]
-interval = {interval}
-signals = ["a.x", "b.x", "a.steps", "b.steps", "a.last_time", "b.last_time", "a.last_h",
+SIGNALS = ["a.x", "b.x", "a.steps", "b.steps", "a.last_time", "b.last_time", "a.last_h",
            "b.last_h", "b.last_u", "b.u"]
-"""
 
 
-def run_coupled(write_scenario, tmp_path, h, algorithm="jacobi", stop=2.0, step_a=None,
-                step_b=None, interval=None, order=None, name="run"):
-    text = COUPLED.format(stop=stop, h=h, algorithm=algorithm,
-                          order=f"order = {order!r}".replace("'", '"') if order else "",
-                          step_a=step_a or h, step_b=step_b or h, interval=interval or h,
-                          a1=A1, k1=K1, a2=A2, k2=K2, x10=X0[0], x20=X0[1])
-    sc = load_scenario(write_scenario(text, f"{name}.toml"))
-    out = tmp_path / name
-    Master(sc, out).run()
-    return read_results(out)
+def coupled(test_fmus, h, algorithm="jacobi", stop=2.0, step_a=None, step_b=None,
+            interval=None, order=None):
+    """The two coupled first-order FMUs as a :class:`orchestration.System`."""
+    system = System(stop=stop, base_step=h, algorithm=algorithm, order=order)
+    fmu = test_fmus["CosimFirstOrder"]
+    system.add("a", fmu, step=step_a or h, parameters={"a": A1, "k": K1, "x0": X0[0]})
+    system.add("b", fmu, step=step_b or h, parameters={"a": A2, "k": K2, "x0": X0[1]})
+    system.connect("a.x", "b.u")
+    system.connect("b.x", "a.u")
+    system.record(SIGNALS, interval=interval or h)
+    return system
+
+
+def run_coupled(test_fmus, h, algorithm="jacobi", **options):
+    return simulate(coupled(test_fmus, h, algorithm, **options).build())
 
 
 def exact(t):
@@ -89,10 +72,10 @@ def recursion(h, n, kind):
     ("gauss-seidel", None, "a-then-b"),          # an algebraic loop: declaration order
     ("gauss-seidel", ["b", "a"], "b-then-a"),    # explicit override
 ])
-def test_results_equal_the_exact_discrete_recursion(write_scenario, tmp_path, algorithm, order,
+def test_results_equal_the_exact_discrete_recursion(test_fmus, algorithm, order,
                                                     kind):
     h = 0.05
-    r = run_coupled(write_scenario, tmp_path, h, algorithm, order=order)
+    r = run_coupled(test_fmus, h, algorithm, order=order)
     expected = recursion(h, 40, kind)
     assert len(r.time) == 41
     np.testing.assert_allclose(r["a.x"], expected[:, 0], rtol=1e-13, atol=1e-15)
@@ -100,12 +83,11 @@ def test_results_equal_the_exact_discrete_recursion(write_scenario, tmp_path, al
 
 
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
-def test_first_order_convergence_to_the_continuous_solution(write_scenario, tmp_path, algorithm):
+def test_first_order_convergence_to_the_continuous_solution(test_fmus, algorithm):
     steps = [0.1, 0.05, 0.025, 0.0125]
     errors = []
-    for i, h in enumerate(steps):
-        r = run_coupled(write_scenario, tmp_path, h, algorithm, stop=2.0, interval=0.1,
-                        name=f"{algorithm}{i}")
+    for h in steps:
+        r = run_coupled(test_fmus, h, algorithm, stop=2.0, interval=0.1)
         truth = exact(r.time)
         errors.append(max(np.max(np.abs(r["a.x"] - truth[:, 0])),
                           np.max(np.abs(r["b.x"] - truth[:, 1]))))
@@ -114,9 +96,9 @@ def test_first_order_convergence_to_the_continuous_solution(write_scenario, tmp_
     assert errors[-1] < 0.01
 
 
-def test_multi_rate_steps_each_instance_the_right_number_of_times(write_scenario, tmp_path):
+def test_multi_rate_steps_each_instance_the_right_number_of_times(test_fmus):
     h = 0.01
-    r = run_coupled(write_scenario, tmp_path, h, "jacobi", stop=1.0, step_a=h, step_b=5 * h,
+    r = run_coupled(test_fmus, h, "jacobi", stop=1.0, step_a=h, step_b=5 * h,
                     interval=5 * h)
     # a every base step, b every 5th; counts at every recorded time
     np.testing.assert_array_equal(r["a.steps"], np.round(r.time / h))
@@ -130,18 +112,18 @@ def test_multi_rate_steps_each_instance_the_right_number_of_times(write_scenario
     np.testing.assert_array_equal(r["b.u"][1:], r["a.x"][:-1])
 
 
-def test_the_last_slow_step_is_shortened_to_end_at_the_stop_time(write_scenario, tmp_path):
+def test_the_last_slow_step_is_shortened_to_end_at_the_stop_time(test_fmus):
     h = 0.01
-    r = run_coupled(write_scenario, tmp_path, h, "gauss-seidel", stop=0.97, step_a=h,
+    r = run_coupled(test_fmus, h, "gauss-seidel", stop=0.97, step_a=h,
                     step_b=5 * h, interval=h)
     assert r["b.steps"][-1] == 20 and r["a.steps"][-1] == 97
     assert r["b.last_time"][-1] == pytest.approx(0.95, abs=1e-12)
     assert r["b.last_h"][-1] == pytest.approx(0.02, abs=1e-12)
 
 
-def test_time_comes_from_the_step_count_not_a_sum(write_scenario, tmp_path):
+def test_time_comes_from_the_step_count_not_a_sum(test_fmus):
     h, n = 0.1, 1000
-    r = run_coupled(write_scenario, tmp_path, h, "jacobi", stop=n * h)
+    r = run_coupled(test_fmus, h, "jacobi", stop=n * h)
     np.testing.assert_array_equal(r.time, np.arange(n + 1) * h)
     assert r["a.last_time"][-1] == (n - 1) * h
     accumulated = 0.0
@@ -258,8 +240,7 @@ def test_in_process_backend_falls_at_the_analytic_rate(write_scenario, tmp_path)
     assert np.all(r["plant.applied[1]"] == 0.0) and np.all(r["plant.cmd[1]"] == 0.0)
 
 
-def test_each_step_makes_one_set_one_step_and_one_get_per_instance(write_scenario, tmp_path,
-                                                                   monkeypatch):
+def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, monkeypatch):
     """Performance by design: per base step and instance exactly one fmi2SetReal, one
     fmi2DoStep and one fmi2GetReal (all inputs / outputs in one call each)."""
     from collections import Counter
@@ -281,9 +262,74 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(write_scenari
 
     monkeypatch.setattr(FmuUnit, "bind", counting_bind)
     h = 0.01
-    run_coupled(write_scenario, tmp_path, h, "gauss-seidel", stop=1.0, step_b=2 * h)
+    run_coupled(test_fmus, h, "gauss-seidel", stop=1.0, step_b=2 * h)
     init_a = calls[("a", "_set_real")] - calls[("a", "_do_step")]
     for name, n in (("a", 100), ("b", 50)):
         assert calls[(name, "_do_step")] == n
         init = calls[(name, "_set_real")] - n          # the initialisation sweeps
         assert calls[(name, "_get_real")] - n == init == init_a and 2 <= init <= 6
+
+
+def test_results_in_memory_equal_the_results_file(test_fmus, tmp_path):
+    """simulate(out_dir=...) returns what read_results reads back, bit for bit."""
+    system = coupled(test_fmus, 0.01, "gauss-seidel", stop=0.5, step_b=0.02, interval=0.02)
+    in_memory = simulate(system.build(), out_dir=tmp_path / "run")
+    from_disk = read_results(tmp_path / "run")
+    assert in_memory.columns == from_disk.columns == SIGNALS
+    assert len(in_memory.time) == 26 and in_memory.summary.steps == 50
+    for name in ["time", *SIGNALS]:
+        np.testing.assert_array_equal(in_memory[name], from_disk[name], err_msg=name)
+    assert in_memory.metadata["status"] == from_disk.metadata["status"] == "ok"
+
+
+def test_a_built_system_equals_the_same_scenario_from_a_file(test_fmus, write_scenario):
+    """System(...).build() and the TOML file with the same tables give the same run."""
+    system = coupled(test_fmus, 0.05, "jacobi", stop=1.0)
+    text = f"""
+connections = ["a.x -> b.u", "b.x -> a.u"]
+[simulation]
+stop = 1.0
+base_step = 0.05
+algorithm = "jacobi"
+[instances.a]
+fmu = "{{CosimFirstOrder}}"
+parameters = {{ a = {A1}, k = {K1}, x0 = {X0[0]} }}
+[instances.b]
+fmu = "{{CosimFirstOrder}}"
+parameters = {{ a = {A2}, k = {K2}, x0 = {X0[1]} }}
+[recording]
+interval = 0.05
+signals = {SIGNALS!r}
+""".replace("'", '"')
+    from_file = simulate(load_scenario(write_scenario(text)))
+    built = simulate(system.build())
+    for name in ["time", *SIGNALS]:
+        np.testing.assert_array_equal(built[name], from_file[name], err_msg=name)
+
+
+def test_build_reports_every_problem_at_once(test_fmus):
+    system = System(stop=1.0, base_step=0.01)
+    system.add("a", test_fmus["CosimFirstOrder"], step=0.015, parameters={"aa": 1.0})
+    system.add("a", test_fmus["CosimFirstOrder"])
+    system.connect("a.x", "a.nope")
+    with pytest.raises(ScenarioError) as info:
+        system.build()
+    problems = "\n".join(info.value.problems)
+    assert len(info.value.problems) == 4, problems
+    for text in ("added twice", "not a whole multiple", "unknown parameter 'aa'", "'nope'"):
+        assert text in problems
+
+
+def test_a_failed_simulate_carries_the_partial_results(test_fmus):
+    system = System(stop=1.0, base_step=0.01)
+    system.add("f", test_fmus["CosimFaulty"], parameters={"fail_time": 0.5, "mode": 1,
+                                                          "u": 0.0})
+    system.record(["f.y"], interval=0.1)
+    with pytest.raises(SimulationError) as info:
+        simulate(system.build())
+    partial = info.value.results
+    assert info.value.instance == "f" and info.value.time == pytest.approx(0.49)
+    assert partial.summary.status == "failed" and partial.metadata["status"] == "failed"
+    # the rows up to the failure: t = 0 .. 0.4 s, y = t
+    np.testing.assert_allclose(partial.time, [0.0, 0.1, 0.2, 0.3, 0.4], atol=1e-15)
+    np.testing.assert_allclose(partial["f.y"], partial.time, atol=1e-12)

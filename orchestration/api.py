@@ -1,0 +1,250 @@
+"""The Python API: build a system in code, simulate it, get the results in memory.
+
+The same scenario a TOML or SSP file describes can be built with :class:`System` (the shape of
+python-control's ``interconnect``: instances by name, connections as ``"src.var -> dst.var"``
+strings) and run with :func:`simulate`, which returns :class:`~orchestration.results.Results`
+in memory (the shape of FMPy's ``simulate_fmu``). :class:`System.build` validates through the
+loader's own checks (:func:`orchestration.loader.from_tables`), so a system built in code gets
+every problem at once, with the same messages as a file.
+
+Examples
+--------
+A plant hovering at its start point, stepped in-process (no FMU is built):
+
+>>> from orchestration import System, simulate
+>>> system = System(stop=0.05, base_step=0.001, title="plant alone")
+>>> system.add("plant", "BiplanePlant", parameters={"mass": 12.0})
+>>> system.record(["plant.state"], interval=0.01)
+>>> results = simulate(system.build(backend="inprocess"))
+>>> results.time.tolist()
+[0.0, 0.01, 0.02, 0.03, 0.04, 0.05]
+>>> results["plant.state[7]"].shape
+(6,)
+>>> results.summary.status
+'ok'
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .loader import from_tables, step_count
+from .master import Master, RunInterrupted, SimulationError
+from .results import MemoryRecorder, Results, read_results
+from .scenario import Overrides, Scenario, ScenarioError, load_scenario
+
+__all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
+           "ScenarioError", "SimulationError"]
+
+
+class System:
+    """A co-simulated system built in Python; :meth:`build` validates it into a
+    :class:`~orchestration.scenario.Scenario`.
+
+    Parameters
+    ----------
+    start, stop : float
+        Start and stop time, s.
+    base_step : float
+        The master's base step, s; every instance step is a whole multiple of it.
+    algorithm : {"gauss-seidel", "jacobi"}
+    title, description : str
+    order : sequence of str, optional
+        Gauss-Seidel order (default: from the connection graph).
+
+    Examples
+    --------
+    Two instances, a connection and a recorded signal; a problem is reported at build:
+
+    >>> s = System(stop=1.0, base_step=0.001)
+    >>> s.add("trajectory", "BiplaneTrajectory")
+    >>> s.add("controller", "BiplaneHC", step=0.002)
+    >>> s.connect("trajectory.pos", "controller.poss")
+    >>> s.record(["trajectory.pos"])
+    >>> s.build(backend="inprocess")
+    Traceback (most recent call last):
+    ...
+    orchestration.scenario.ScenarioError: 1 problem in the scenario:
+      - <System>: connection 'trajectory.pos -> controller.poss': instance 'controller' ...
+      has no variable 'poss'; did you mean 'pos', ...?
+    """
+
+    def __init__(self, start: float = 0.0, stop: float = 1.0, base_step: float = 0.001,
+                 algorithm: str = "gauss-seidel", title: str = "", description: str = "",
+                 order: Sequence[str] | None = None):
+        self._simulation: dict[str, Any] = {"start": start, "stop": stop,
+                                            "base_step": base_step, "algorithm": algorithm}
+        if order is not None:
+            self._simulation["order"] = list(order)
+        self.title = title
+        self.description = description
+        self._instances: dict[str, dict[str, Any]] = {}
+        self._connections: list[str] = []
+        self._timetables: list[dict[str, Any]] = []
+        self._recording: dict[str, Any] | None = None
+        self._problems: list[str] = []
+
+    def add(self, name: str, fmu: str | Path, parameters: dict[str, Any] | None = None,
+            step: float | None = None) -> None:
+        """Add instance ``name`` of ``fmu``: a model name (``"BiplanePlant"``) or a ``.fmu`` path.
+
+        ``parameters`` maps a parameter or input name (``"mass"``, ``"torque_max[3]"``, or a
+        vector with a list) to its value; ``step`` is its communication step, s (default: the
+        base step).
+        """
+        if name in self._instances:
+            self._problems.append(f"instance '{name}' is added twice")
+            return
+        entry: dict[str, Any] = {"fmu": str(fmu)}
+        if step is not None:
+            entry["step"] = step
+        if parameters:
+            entry["parameters"] = dict(parameters)
+        self._instances[name] = entry
+
+    def connect(self, src: str, dst: str) -> None:
+        """Connect output ``src`` to input ``dst``: ``"plant.meas"``, ``"plant.state[9]"``,
+        ``"plant.meas[1:6]"`` (1-based, inclusive), as in the files."""
+        self._connections.append(f"{src} -> {dst}")
+
+    def timetable(self, target: str, times: Iterable[float], values: Iterable[float],
+                  interpolation: str = "hold") -> None:
+        """Drive the scalar Real input ``target`` (``"plant.mass"``) with ``values`` over
+        ``times`` (s), held (``"hold"``) or interpolated (``"linear"``)."""
+        self._timetables.append({"target": target, "times": list(times),
+                                 "values": list(values), "interpolation": interpolation})
+
+    def record(self, signals: Iterable[str], interval: float | None = None) -> None:
+        """Record ``signals`` (variables, vectors, slices or whole instances) every ``interval``
+        s (default: the base step). Without a call every instance's outputs are recorded."""
+        self._recording = {"signals": list(signals)}
+        if interval is not None:
+            self._recording["interval"] = interval
+
+    def tables(self) -> dict[str, Any]:
+        """The system as a scenario file's tables (what ``tomllib`` reads from a TOML file)."""
+        raw: dict[str, Any] = {"simulation": dict(self._simulation),
+                               "instances": {n: dict(e) for n, e in self._instances.items()}}
+        if self.title:
+            raw["title"] = self.title
+        if self.description:
+            raw["description"] = self.description
+        if self._connections:
+            raw["connections"] = list(self._connections)
+        if self._timetables:
+            raw["timetable"] = [dict(t) for t in self._timetables]
+        if self._recording is not None:
+            raw["recording"] = dict(self._recording)
+        return raw
+
+    def build(self, *, backend: str = "fmu", fmu_dir: str | Path | None = None,
+              build: bool = True, force: bool = False) -> Scenario:
+        """Validate the system into a :class:`~orchestration.scenario.Scenario`.
+
+        Parameters
+        ----------
+        backend : {"fmu", "inprocess"}
+            Through the FMUs, or the project's blocks in-process.
+        fmu_dir : path, optional
+            Where FMUs given by model name are (default ``fmus/build``).
+        build : bool
+            Build missing or stale FMUs of the project's models.
+        force : bool
+            Allow more than :data:`~orchestration.scenario.MAX_STEPS` base steps.
+
+        Raises
+        ------
+        ScenarioError
+            Listing every problem (relative FMU paths are relative to the current folder).
+        """
+        where = Path("<System>")
+        try:
+            sc = from_tables(self.tables(), where, "", Overrides(force=force), fmu_dir=fmu_dir,
+                             backend=backend, build=build)
+        except ScenarioError as e:
+            if not self._problems:
+                raise
+            raise ScenarioError([f"{where}: {p}" for p in self._problems] + e.problems,
+                                e.warnings) from None
+        if self._problems:
+            raise ScenarioError([f"{where}: {p}" for p in self._problems], sc.warnings)
+        from .toml_export import scenario_toml
+        sc.path = None
+        sc.text = scenario_toml(sc, {n: i.fmu for n, i in sc.instances.items()})
+        return sc
+
+
+def with_stop(scenario: Scenario, stop: float, force: bool = False) -> Scenario:
+    """``scenario`` with another stop time, s (checked as the loader checks it)."""
+    sim = scenario.simulation
+    if not stop > sim.start:
+        raise ScenarioError([f"stop time {stop} s is not after the start time {sim.start} s"])
+    n_steps, problem = step_count(sim.start, stop, sim.base_step, force)
+    if problem:
+        raise ScenarioError([problem])
+    return replace(scenario, simulation=replace(sim, stop=float(stop), n_steps=n_steps))
+
+
+def simulate(scenario: Scenario | str | Path, stop: float | None = None,
+             out_dir: str | Path | None = None,
+             progress: Callable[[int, int], None] | None = None, *, overwrite: bool = False,
+             handle_signals: bool = True) -> Results:
+    """Run a scenario and return its recorded signals in memory.
+
+    Parameters
+    ----------
+    scenario : Scenario or path
+        A validated scenario (:meth:`System.build`, :func:`load_scenario`), or a scenario
+        file (TOML or SSP), loaded with the defaults.
+    stop : float, optional
+        Another stop time, s (a whole number of base steps after the start).
+    out_dir : path, optional
+        Also stream the rows to ``out_dir/results.csv`` and write ``metadata.json``, as
+        ``biplane-cosim run`` does.
+    progress : callable, optional
+        ``progress(steps_done, steps_total)``, every thousand base steps.
+    overwrite : bool
+        Replace the results of an earlier run in ``out_dir``.
+    handle_signals : bool
+        Stop at a step boundary on Ctrl-C / SIGTERM (raising ``RunInterrupted`` with
+        ``results``) instead of inside an FMU call.
+
+    Returns
+    -------
+    Results
+        ``results.time`` (s), ``results["plant.state[9]"]`` (a numpy array per column),
+        ``results.summary`` (status, steps, timing), ``results.metadata``.
+
+    Raises
+    ------
+    ScenarioError
+        A bad ``stop``, or a scenario file with problems.
+    SimulationError
+        An instance failed; ``.results`` holds the rows recorded before.
+
+    Examples
+    --------
+    >>> from orchestration import System, simulate
+    >>> s = System(stop=1.0, base_step=0.01)
+    >>> s.add("trajectory", "BiplaneTrajectory")
+    >>> s.record(["trajectory.pos[3]"], interval=0.5)
+    >>> r = simulate(s.build(backend="inprocess"), stop=0.5)
+    >>> r.time.tolist(), r.columns
+    ([0.0, 0.5], ['trajectory.pos[3]'])
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if stop is not None and stop != scenario.simulation.stop:
+        scenario = with_stop(scenario, stop)
+    rows = 1 + scenario.simulation.n_steps // max(1, scenario.recording.ratio)
+    recorder = MemoryRecorder(scenario.recording.columns, rows)
+    master = Master(scenario, out_dir, progress, overwrite=overwrite,
+                    handle_signals=handle_signals, recorder=recorder)
+    out = Path(out_dir) if out_dir is not None else None
+    try:
+        summary = master.run()
+    except (SimulationError, RunInterrupted) as e:
+        e.results = recorder.results(master.metadata, out, e.summary)
+        raise
+    return recorder.results(master.metadata, out, summary)

@@ -1,0 +1,14 @@
+"""The Examples of the Python API's docstrings run (numpydoc, as python-control checks its own)."""
+from __future__ import annotations
+
+import doctest
+
+import orchestration.api
+import orchestration.results
+
+
+def test_api_docstring_examples_run():
+    for module in (orchestration.api, orchestration.results):
+        flags = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+        failed, attempted = doctest.testmod(module, optionflags=flags)
+        assert failed == 0, f"{module.__name__}: {failed} of {attempted} examples failed"
