@@ -1,10 +1,11 @@
 """FMU script of the adaptive backstepping controller ABSC (eqs. 41-48)
 (``components.controllers.ABSC``).
 """
-from biplane_fmu_support import BlockSlave
+# Modules, not classes, are imported: pythonfmu 0.7 executes this script again for every
+# instantiation and leaks the MRO of each class it finds in the script's namespace.
+import biplane_fmu_support
+import components.controllers
 
-from components.controllers import ABSC
 
-
-class BiplaneABSC(BlockSlave):
-    block_class = ABSC
+class BiplaneABSC(biplane_fmu_support.BlockSlave):
+    block_class = components.controllers.ABSC

@@ -1,9 +1,10 @@
 """FMU script of the adaptive hybrid controller AHC (eqs. 49-56) (``components.controllers.AHC``).
 """
-from biplane_fmu_support import BlockSlave
+# Modules, not classes, are imported: pythonfmu 0.7 executes this script again for every
+# instantiation and leaks the MRO of each class it finds in the script's namespace.
+import biplane_fmu_support
+import components.controllers
 
-from components.controllers import AHC
 
-
-class BiplaneAHC(BlockSlave):
-    block_class = AHC
+class BiplaneAHC(biplane_fmu_support.BlockSlave):
+    block_class = components.controllers.AHC

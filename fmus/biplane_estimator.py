@@ -1,10 +1,11 @@
 """FMU script of the dual observer: six-channel ESO (eq. 2) and DO (eqs. 19-21)
 (``components.estimator.Estimator``).
 """
-from biplane_fmu_support import BlockSlave
+# Modules, not classes, are imported: pythonfmu 0.7 executes this script again for every
+# instantiation and leaks the MRO of each class it finds in the script's namespace.
+import biplane_fmu_support
+import components.estimator
 
-from components.estimator import Estimator
 
-
-class BiplaneEstimator(BlockSlave):
-    block_class = Estimator
+class BiplaneEstimator(biplane_fmu_support.BlockSlave):
+    block_class = components.estimator.Estimator

@@ -1,10 +1,11 @@
 """FMU script of the hybrid controller HC (ITSMC position, BSC attitude)
 (``components.controllers.HC``).
 """
-from biplane_fmu_support import BlockSlave
+# Modules, not classes, are imported: pythonfmu 0.7 executes this script again for every
+# instantiation and leaks the MRO of each class it finds in the script's namespace.
+import biplane_fmu_support
+import components.controllers
 
-from components.controllers import HC
 
-
-class BiplaneHC(BlockSlave):
-    block_class = HC
+class BiplaneHC(biplane_fmu_support.BlockSlave):
+    block_class = components.controllers.HC

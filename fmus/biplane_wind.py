@@ -1,10 +1,11 @@
 """FMU script of the wind: turbulence (von Karman / Dryden), mean wind, gust and the drag force and
 moment (``components.wind.Wind``).
 """
-from biplane_fmu_support import BlockSlave
+# Modules, not classes, are imported: pythonfmu 0.7 executes this script again for every
+# instantiation and leaks the MRO of each class it finds in the script's namespace.
+import biplane_fmu_support
+import components.wind
 
-from components.wind import Wind
 
-
-class BiplaneWind(BlockSlave):
-    block_class = Wind
+class BiplaneWind(biplane_fmu_support.BlockSlave):
+    block_class = components.wind.Wind

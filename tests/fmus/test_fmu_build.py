@@ -224,9 +224,11 @@ def test_fmu_path_and_scripts_follow_the_catalog():
         script = build.script_path(m)
         assert script.is_file(), script
         text = script.read_text()
-        assert f"class {m}(BlockSlave):" in text
+        # modules, not classes, in the script's namespace (pythonfmu leaks every class's MRO)
+        assert f"class {m}(biplane_fmu_support.BlockSlave):" in text
         module, cls = MODELS[m].split(":")
-        assert f"from {module} import {cls}" in text and f"block_class = {cls}" in text
+        assert f"import {module}\n" in text and f"block_class = {module}.{cls}\n" in text
+        assert "from " not in text.split('"""')[-1]
     assert build.fmu_path("BiplaneWind", "/x") == Path("/x/BiplaneWind.fmu")
     assert build.fmu_path("BiplaneWind") == build.DEFAULT_OUT / "BiplaneWind.fmu"
     assert len({build.script_path(m).stem for m in MODELS}) == len(MODELS)
