@@ -27,10 +27,19 @@
  *  5. Errors. pythonfmu forwards log messages only when the host asked for logging, and its
  *     Python slave cannot make a call return fmi2Error. The loader always has pythonfmu log,
  *     passes messages of status Warning and above to the host in any case (the rest only when
- *     logging is on, with '%' escaped since the message is a format string), and asks the
- *     slave for its error state through fmi2GetInteger of the undeclared value reference
- *     BIPLANE_STATUS_VR after initialisation and after a failed step. After fmi2Fatal the
- *     pythonfmu instance is gone: nothing is forwarded any more (not even fmi2FreeInstance).
+ *     logging is on, with '%' escaped since the message is a format string), returns fmi2Error
+ *     from every call during which the slave logged a message of status Error or worse (the
+ *     slave logs one line for every call it refuses: no extra call on the path that succeeds),
+ *     and asks the slave for its error state through fmi2GetInteger of the undeclared value
+ *     reference BIPLANE_STATUS_VR after initialisation and after a failed step. After fmi2Fatal
+ *     the pythonfmu instance is gone: nothing is forwarded any more (not even fmi2FreeInstance).
+ *  6. The GUID. pythonfmu ignores it. Right after instantiating (and after fmi2Reset) the loader
+ *     passes the host's GUID to the slave with fmi2SetString of BIPLANE_STATUS_VR; a slave that
+ *     refuses it (not its GUID) is freed and fmi2Instantiate returns NULL.
+ *  7. Ctrl-C. pythonfmu turns a KeyboardInterrupt escaping the slave into fmi2Fatal, so the slave
+ *     keeps it (fmus/biplane_fmu_support/slave.py) and logs a message of the category
+ *     BIPLANE_INTERRUPT_CATEGORY; when the call has returned to the loader, the loader raises it
+ *     again with PyErr_SetInterrupt(), so the host's Python sees it outside the FMU.
  *
  * Built by orchestration/build.py with the system's C compiler:
  *     cc -std=c11 -O2 -fPIC -shared -fvisibility=hidden -o <id>.so biplane_fmu_loader.c -ldl -lpthread
@@ -80,6 +89,9 @@ typedef struct {
  * fmi2GetInteger of it returns the slave's worst status (0 OK, 3 Error). Not in the model
  * description; only this loader asks for it. */
 #define BIPLANE_STATUS_VR 2147483647u
+/* Log category of the slave's "a KeyboardInterrupt arrived during this call" (slave.py
+ * INTERRUPT_CATEGORY). */
+#define BIPLANE_INTERRUPT_CATEGORY "biplaneInterrupt"
 
 /* ---- the forwarded functions: name, parameters, arguments (c -> the pythonfmu instance) ---- */
 #define VR const fmi2ValueReference vr[], size_t nvr
@@ -88,7 +100,6 @@ typedef struct {
       fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop), \
       (i->real, tolDefined, tol, start, stopDefined, stop)) \
     X(fmi2Terminate, (fmi2Component c), (i->real)) \
-    X(fmi2Reset, (fmi2Component c), (i->real)) \
     X(fmi2GetReal, (fmi2Component c, VR, fmi2Real v[]), (i->real, vr, nvr, v)) \
     X(fmi2GetInteger, (fmi2Component c, VR, fmi2Integer v[]), (i->real, vr, nvr, v)) \
     X(fmi2GetBoolean, (fmi2Component c, VR, fmi2Boolean v[]), (i->real, vr, nvr, v)) \
@@ -102,8 +113,6 @@ typedef struct {
     X(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *n), (i->real, s, n)) \
     X(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), \
       (i->real, s, b, n)) \
-    X(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), \
-      (i->real, b, n, s)) \
     X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, \
       const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), \
       (i->real, u, nu, k, nk, dk, du)) \
@@ -129,7 +138,10 @@ typedef struct {
     X(fmi2EnterInitializationMode, fmi2Status, (fmi2Component)) \
     X(fmi2ExitInitializationMode, fmi2Status, (fmi2Component)) \
     X(fmi2SetReal, fmi2Status, (fmi2Component, VR, const fmi2Real[])) \
-    X(fmi2DoStep, fmi2Status, (fmi2Component, fmi2Real, fmi2Real, fmi2Boolean))
+    X(fmi2DoStep, fmi2Status, (fmi2Component, fmi2Real, fmi2Real, fmi2Boolean)) \
+    X(fmi2Reset, fmi2Status, (fmi2Component)) \
+    X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component, const fmi2Byte[], size_t, \
+      fmi2FMUstate *))
 
 /* pythonfmu's functions, resolved once per loading of this file. */
 static struct {
@@ -137,6 +149,7 @@ static struct {
     PLAIN_FUNCTIONS(POINTER)
 #define WPOINTER(name, ret, params) ret (*name) params;
     WRAPPED_FUNCTIONS(WPOINTER)
+    void (*set_interrupt)(void);    /* the process's PyErr_SetInterrupt */
     int ready;
 } pf;
 
@@ -147,6 +160,9 @@ typedef struct {
     const fmi2CallbackFunctions *host;
     int host_logging;   /* the host's loggingOn */
     int dead;           /* pythonfmu returned fmi2Fatal: its instance is gone */
+    int call_error;     /* the slave logged a message of status Error or worse during this call */
+    int interrupt;      /* ... or said that a KeyboardInterrupt arrived during it */
+    char *guid;         /* the host's GUID, passed to the slave again after fmi2Reset */
 } Instance;
 
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
@@ -356,6 +372,7 @@ static int ensure_loaded(void)
     PLAIN_FUNCTIONS(RESOLVE)
 #define WRESOLVE(name, ret, params) pf.name = dlsym(lib, #name); if (!pf.name) goto missing;
     WRAPPED_FUNCTIONS(WRESOLVE)
+    pf.set_interrupt = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_SetInterrupt");
     if (first && finalize) {
         extern int __cxa_atexit(void (*)(void *), void *, void *);
         /* no DSO handle: runs at exit only, never when this loader is unloaded */
@@ -374,7 +391,10 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
                         fmi2String category, fmi2String message, ...)
 {
     Instance *i = env;
-    if (!i || !i->host || !i->host->logger) return;
+    if (!i) return;
+    if (status >= fmi2Error) i->call_error = 1;
+    if (category && strcmp(category, BIPLANE_INTERRUPT_CATEGORY) == 0) i->interrupt = 1;
+    if (!i->host || !i->host->logger) return;
     if (status < fmi2Warning && !i->host_logging) return;
     size_t n = strlen(message ? message : ""), k = 0;
     char *text = malloc(2 * n + 1);
@@ -449,6 +469,38 @@ static void pythonfmu_safe(char *path, size_t size)
         snprintf(path, size, "%s", link);
 }
 
+/* ---- what the slave said during a call ---- */
+
+static void begin(Instance *i)
+{
+    i->call_error = 0;
+    i->interrupt = 0;
+}
+
+/* The status of the call that returned `s`: fmi2Error if the slave logged an error during it.
+ * A KeyboardInterrupt the slave kept is raised again in the host's Python, now that the call is
+ * over (PyErr_SetInterrupt needs no GIL). */
+static fmi2Status finish(Instance *i, fmi2Status s)
+{
+    if (s == fmi2Fatal) i->dead = 1;
+    if (i->call_error && s < fmi2Error) s = fmi2Error;
+    i->call_error = 0;
+    if (i->interrupt) {
+        i->interrupt = 0;
+        if (pf.set_interrupt) pf.set_interrupt();
+    }
+    return s;
+}
+
+/* The loader's first call to a new slave: the host's GUID (the slave refuses another FMU's). */
+static fmi2Status announce(Instance *i)
+{
+    fmi2ValueReference vr = BIPLANE_STATUS_VR;
+    fmi2String guid = i->guid;
+    begin(i);
+    return finish(i, pf.fmi2SetString(i->real, &vr, 1, &guid));
+}
+
 /* ---- the FMI functions ---- */
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -479,8 +531,12 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     char resources[PATH_MAX];
     resources_path(location, resources, sizeof resources);
     pythonfmu_safe(resources, sizeof resources);
-    i->real = pf.fmi2Instantiate(name, type, guid, resources, &i->callbacks, visible, fmi2True);
-    if (!i->real) {
+    i->guid = strdup(guid ? guid : "");
+    i->real = i->guid ? pf.fmi2Instantiate(name, type, guid, resources, &i->callbacks, visible,
+                                           fmi2True) : NULL;
+    if (!i->real || announce(i) > fmi2Warning) {
+        if (i->real && !i->dead) pf.fmi2FreeInstance(i->real);
+        free(i->guid);
         free(i);
         return NULL;
     }
@@ -492,6 +548,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     Instance *i = c;
     if (!i) return;
     if (!i->dead) pf.fmi2FreeInstance(i->real);
+    free(i->guid);
     free(i);
 }
 
@@ -505,12 +562,6 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
     return fmi2OK;
 }
 
-static fmi2Status track(Instance *i, fmi2Status s)
-{
-    if (s == fmi2Fatal) i->dead = 1;
-    return s;
-}
-
 static fmi2Status refused(Instance *i, const char *function)
 {
     char text[160];
@@ -522,7 +573,7 @@ static fmi2Status refused(Instance *i, const char *function)
 /* The slave's own status (0 OK .. 3 Error) when it is worse than `s`. */
 static fmi2Status with_slave_status(Instance *i, fmi2Status s)
 {
-    if (s >= fmi2Error) return track(i, s);
+    if (s >= fmi2Error) return s;
     fmi2ValueReference vr = BIPLANE_STATUS_VR;
     fmi2Integer status = 0;
     if (pf.fmi2GetInteger(i->real, &vr, 1, &status) == fmi2OK && status > (int)s
@@ -534,35 +585,71 @@ static fmi2Status with_slave_status(Instance *i, fmi2Status s)
 #define GUARD(i) do { if (!(i) || (i)->dead) return refused(i, __func__); } while (0)
 
 #define FORWARD(name, params, args) \
-    EXPORT fmi2Status name params { Instance *i = c; GUARD(i); return track(i, pf.name args); }
+    EXPORT fmi2Status name params \
+    { Instance *i = c; GUARD(i); begin(i); return finish(i, pf.name args); }
 PLAIN_FUNCTIONS(FORWARD)
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     Instance *i = c;
     GUARD(i);
-    return with_slave_status(i, pf.fmi2EnterInitializationMode(i->real));
+    begin(i);
+    return finish(i, with_slave_status(i, pf.fmi2EnterInitializationMode(i->real)));
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     Instance *i = c;
     GUARD(i);
-    return with_slave_status(i, pf.fmi2ExitInitializationMode(i->real));
+    begin(i);
+    return finish(i, with_slave_status(i, pf.fmi2ExitInitializationMode(i->real)));
 }
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, VR, const fmi2Real v[])
 {
     Instance *i = c;
     GUARD(i);
-    fmi2Status s = track(i, pf.fmi2SetReal(i->real, vr, nvr, v));
-    return s == fmi2OK ? s : with_slave_status(i, s);
+    begin(i);
+    fmi2Status s = pf.fmi2SetReal(i->real, vr, nvr, v);
+    return finish(i, s == fmi2OK ? s : with_slave_status(i, s));
 }
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
 {
     Instance *i = c;
     GUARD(i);
-    fmi2Status s = track(i, pf.fmi2DoStep(i->real, t, h, noPrior));
-    return s == fmi2OK ? s : with_slave_status(i, s);
+    begin(i);
+    fmi2Status s = pf.fmi2DoStep(i->real, t, h, noPrior);
+    return finish(i, s == fmi2OK ? s : with_slave_status(i, s));
+}
+
+/* pythonfmu makes a new Python instance: it gets the GUID again. */
+EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    Instance *i = c;
+    GUARD(i);
+    begin(i);
+    fmi2Status s = finish(i, pf.fmi2Reset(i->real));
+    return s > fmi2Warning || i->dead ? s : announce(i);
+}
+
+/* The slave cannot refuse the bytes itself (pythonfmu calls a class method): it reports a
+ * rejection when asked for its status next. A rejected state is freed, the host gets none. */
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
+                                          fmi2FMUstate *s)
+{
+    Instance *i = c;
+    GUARD(i);
+    begin(i);
+    fmi2Status st = pf.fmi2DeSerializeFMUstate(i->real, b, n, s);
+    if (st <= fmi2Warning) {
+        fmi2ValueReference vr = BIPLANE_STATUS_VR;
+        fmi2Integer status = 0;
+        if (pf.fmi2GetInteger(i->real, &vr, 1, &status) > fmi2Warning || i->call_error) {
+            pf.fmi2FreeFMUstate(i->real, s);
+            *s = NULL;
+            st = fmi2Error;
+        }
+    }
+    return finish(i, st);
 }

@@ -164,9 +164,17 @@ def test_fmu_state_restores_exactly_also_twice_and_serialized(extracted, logger,
         np.testing.assert_array_equal(other, first)
         a.freeFMUstate(state)
         b.freeFMUstate(restored)
-        # and the state matters: without restoring, the continuation differs (the trajectory
-        # is a function of time only)
-        later = steps(a, ins, outs, u, 30, 30, H)
+        # and the state matters: an instance started at the same time without it continues
+        # differently (the trajectory is a function of time only)
+        c = ex.instantiate("c", logger)
+        c.setupExperiment(startTime=30 * H)
+        set_parameters(c, ex, params)
+        c.enterInitializationMode()
+        if ins:
+            c.setReal(ins, list(u[30]))
+        c.exitInitializationMode()
+        later = steps(c, ins, outs, u, 30, 30, H)
+        c.freeInstance()
         assert np.array_equal(later, first) == (not cls.state_names)
     finally:
         a.freeInstance()
@@ -252,9 +260,10 @@ def test_negative_mass_input_is_a_clear_error_not_a_crash(extracted, logger):
             assert text in message, (text, message)
         assert slave_status(fmu) == ERROR
         # the state may be half-advanced: no more steps, even with a good mass
-        fmu.setReal([ex.vr["mass"]], [12.0])
+        assert status_of(fmu.setReal, [ex.vr["mass"]], [12.0]) == ex.failure_status(OK)
         assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
-        assert "an earlier step failed" in logger.errors("mass")[-1]
+        assert "the instance is in error since: BiplanePlant (instance 'mass'): input 'mass'" \
+            in logger.errors("mass")[-1]
         fmu.terminate()
     finally:
         fmu.freeInstance()
@@ -267,10 +276,12 @@ def test_parameters_are_fixed_after_initialisation(extracted, logger):
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        fmu.setReal([ex.vr["g"]], [1.0])
+        assert status_of(fmu.setReal, [ex.vr["g"]], [1.0]) == ex.failure_status(OK)
         assert fmu.getReal([ex.vr["g"]]) == [9.8]
-        assert any("'g' is fixed after initialisation" in m for m in logger.errors("late"))
-        fmu.doStep(0.0, H)          # still runs
+        assert any("fmi2SetReal refused: parameter 'g' is fixed after initialisation" in m
+                   for m in logger.errors("late"))
+        # FMI 2.0: after fmi2Error the simulation cannot go on
+        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(OK)
         fmu.terminate()
     finally:
         fmu.freeInstance()

@@ -54,6 +54,8 @@ def test_the_channel_can_be_read_with_declared_integers(extracted, logger):
     ex = extracted("BiplanePlant")
     fmu = ex.instantiate("mixed", logger)
     try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()      # FMI 2.0: declared variables are read from here on
         seed = ex.vr["noise_seed"]
         assert fmu.getInteger([seed, STATUS_VR, seed]) == [1, OK, 1]
         set_parameters(fmu, ex, {"noise_seed": -4})
@@ -120,10 +122,10 @@ def test_a_failed_step_is_an_error_until_a_state_from_before_is_restored(extract
         fmu.exitInitializationMode()
         fmu.doStep(0.0, H)
         saved = fmu.getFMUstate()
-        fmu.setReal([ex.vr["mass"]], [float("nan")])
+        fmu.setReal([ex.vr["mass"]], [-1.0])          # (NaN is refused by fmi2SetReal)
         assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
         assert slave_status(fmu) == ERROR
-        assert "input 'mass' = nan kg is out of range" in logger.errors("rollback")[-1]
+        assert "input 'mass' = -1.0 kg is out of range" in logger.errors("rollback")[-1]
         fmu.setFMUstate(saved)                  # FMI: retry from a state stored before
         assert slave_status(fmu) == OK
         fmu.doStep(H, H)

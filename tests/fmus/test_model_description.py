@@ -171,15 +171,14 @@ def test_calculated_outputs_follow_parameters_from_instantiation_on(extracted, l
     try:
         fmu.setupExperiment(startTime=0.0)
         set_parameters(fmu, ex, params)
-        at_instantiation = fmu.getReal([v.valueReference])
-        fmu.enterInitializationMode()
+        fmu.enterInitializationMode()       # (FMI 2.0: no fmi2GetReal before it)
         in_initialisation = fmu.getReal([v.valueReference])
         fmu.exitInitializationMode()
         after = fmu.getReal([v.valueReference])
         fmu.terminate()
     finally:
         fmu.freeInstance()
-    assert at_instantiation == in_initialisation == after
+    assert in_initialisation == after
     assert in_initialisation[0] == pytest.approx(expected, rel=1e-12, abs=1e-15)
     assert logger.errors() == []
 

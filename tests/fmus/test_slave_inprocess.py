@@ -29,6 +29,7 @@ def resources(tmp_path) -> str:
 
 def test_get_real_returns_a_list_of_python_floats(resources):
     s = BiplanePlant(instance_name="p", resources=resources)
+    s.enter_initialization_mode()           # FMI 2.0: no getters before initialisation
     values = s.get_real(list(range(s._p0)))
     assert type(values) is list and all(type(v) is float for v in values)
 
@@ -47,11 +48,14 @@ def test_outputs_are_recomputed_after_inputs_change(resources):
 
 def test_bad_calls_are_logged_not_raised(resources):
     s = BiplanePlant(instance_name="p", resources=resources)
+    s.enter_initialization_mode()
     assert math.isnan(s.get_real([10_000])[0])
-    s.set_real([10_000], [1.0])
+    s.set_real([10_000], [1.0])                             # refused: in error since
     assert s.get_integer([0]) == [0]                        # vr 0 is a Real
     messages = [m.msg for m in s.log_queue]
-    assert any("getReal" in m for m in messages)
+    assert any("fmi2GetReal refused: no variable has the valueReference 10000" in m
+               for m in messages)
+    assert any("fmi2SetReal refused: the instance is in error since" in m for m in messages)
     assert any("is of type Real, not Integer" in m for m in messages)
 
 
@@ -94,11 +98,19 @@ def test_missing_stamp_fails_instantiation(tmp_path):
 
 
 def test_every_script_execution_holds_one_more_reference_to_its_module_dict():
-    before = len(slave_module._HELD_MODULE_DICTS)
-    namespace = vars(sys.modules["biplane_plant"])
-    exec("class Again(BlockSlave):\n    block_class = Plant\n", namespace, {})
-    assert len(slave_module._HELD_MODULE_DICTS) == before + 1
-    assert slave_module._HELD_MODULE_DICTS[-1] is namespace
+    """As pythonfmu's findClass does it: the script executed again in its module's namespace
+    (with fresh locals) gives the module's class back and holds one more reference to the
+    module's dict, without keeping anything per execution."""
+    module = sys.modules["biplane_plant"]
+    namespace = vars(module)
+    source = Path(module.__file__).read_text()
+    before, held = sys.getrefcount(namespace), len(slave_module._HELD_MODULE_DICTS)
+    for k in range(1, 4):
+        found = {}
+        exec(compile(source, "biplane_plant", "exec"), namespace, found)
+        assert found["BiplanePlant"] is module.BiplanePlant     # not a new class object
+        assert sys.getrefcount(namespace) == before + k
+    assert len(slave_module._HELD_MODULE_DICTS) == held        # nothing kept per execution
 
 
 @pytest.mark.parametrize("unit,exps,factor", [
