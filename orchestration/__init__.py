@@ -3,9 +3,12 @@
 Modules, from the system description to the command line (the layering of FMPy):
 
 - :mod:`~orchestration.scenario`: the scenario model (instances, connections, time tables,
-  recording, simulation settings) and :func:`~orchestration.scenario.load_scenario`;
-- :mod:`~orchestration.loader`: reading and validating a scenario file, every problem at once;
-- :mod:`~orchestration.interface`: a model's variables, from an FMU or a ``components`` block;
+  recording, simulation settings), data only;
+- :mod:`~orchestration.loader`: :func:`~orchestration.loader.load_scenario`, reading and
+  validating a scenario, every problem at once;
+- :mod:`~orchestration.resolver`: how a project plugs its models into the generic core, and
+  :mod:`~orchestration.project`: this project's (the ``components`` models, built on demand);
+- :mod:`~orchestration.interface`: a model's variables, from an FMU's model description;
 - :mod:`~orchestration.ordering`: the Gauss-Seidel order from the connection graph;
 - :mod:`~orchestration.fmu_unit` / :mod:`~orchestration.block_unit`: one instance through FMI
   (fmpy's low-level calls) or in-process (the same block without FMI);
@@ -20,6 +23,11 @@ The Python API (:mod:`~orchestration.api`) is re-exported here: :class:`System`,
 """
 from .api import (Results, Scenario, ScenarioError, SimulationError, System, load_scenario,
                   read_results, simulate)
+from .project import ProjectResolver
+from .resolver import set_default_resolver
+
+# The generic core resolves model names with the default resolver: this project's models.
+set_default_resolver(ProjectResolver)
 
 __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
-           "ScenarioError", "SimulationError"]
+           "ScenarioError", "SimulationError", "ProjectResolver"]

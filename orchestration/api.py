@@ -29,10 +29,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .loader import from_tables, step_count
+from .loader import from_tables, load_scenario, step_count
 from .master import Master, RunInterrupted, SimulationError
+from .resolver import Resolver, default_resolver
 from .results import MemoryRecorder, Results, read_results
-from .scenario import Overrides, Scenario, ScenarioError, load_scenario
+from .scenario import Overrides, Scenario, ScenarioError
 
 __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
            "ScenarioError", "SimulationError"]
@@ -138,18 +139,22 @@ class System:
             raw["recording"] = dict(self._recording)
         return raw
 
-    def build(self, *, backend: str = "fmu", fmu_dir: str | Path | None = None,
-              build: bool = True, force: bool = False) -> Scenario:
+    def build(self, *, backend: str = "fmu", resolver: Resolver | None = None,
+              fmu_dir: str | Path | None = None, build: bool = True,
+              force: bool = False) -> Scenario:
         """Validate the system into a :class:`~orchestration.scenario.Scenario`.
 
         Parameters
         ----------
         backend : {"fmu", "inprocess"}
-            Through the FMUs, or the project's blocks in-process.
+            Through the FMUs, or the resolver's blocks in-process.
+        resolver : Resolver, optional
+            Resolves model names (default: :func:`orchestration.resolver.default_resolver` of
+            ``fmu_dir``, this project's models).
         fmu_dir : path, optional
-            Where FMUs given by model name are (default ``fmus/build``).
+            Where the default resolver keeps the FMUs given by model name (``fmus/build``).
         build : bool
-            Build missing or stale FMUs of the project's models.
+            Let the resolver build missing or stale FMUs of its models.
         force : bool
             Allow more than :data:`~orchestration.scenario.MAX_STEPS` base steps.
 
@@ -160,8 +165,9 @@ class System:
         """
         where = Path("<System>")
         try:
-            sc = from_tables(self.tables(), where, "", Overrides(force=force), fmu_dir=fmu_dir,
-                             backend=backend, build=build)
+            sc = from_tables(self.tables(), where, "", Overrides(force=force),
+                             resolver=resolver or default_resolver(fmu_dir), backend=backend,
+                             build=build)
         except ScenarioError as e:
             if not self._problems:
                 raise

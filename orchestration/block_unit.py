@@ -28,7 +28,7 @@ class BlockUnit:
     name : str
         Instance name.
     interface : Interface
-        The block's interface (:func:`orchestration.interface.block_interface`): inputs have value
+        The block's interface (:func:`orchestration.project.block_interface`): inputs have value
         references 0..n_u-1, outputs n_u..n_u+n_y-1, in the block's flat order.
     """
 

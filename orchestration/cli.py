@@ -7,7 +7,8 @@ Each subcommand maps its arguments onto one library call:
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots]``: load (building missing or
   stale FMUs), :class:`orchestration.master.Master`, then :func:`orchestration.plots.plot_results`;
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
-- ``validate SCENARIO [...]``: :func:`orchestration.scenario.load_scenario` (nothing is run);
+- ``validate SCENARIO [...]``: :func:`orchestration.loader.load_scenario` (nothing is built or
+  run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
 - ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
@@ -49,9 +50,13 @@ def _overrides(args: argparse.Namespace) -> Any:
                      set=list(args.set or []), force=args.force)
 
 
-def _load(args: argparse.Namespace) -> Any:
-    from .scenario import load_scenario
-    return load_scenario(scenario_file(args.scenario), _overrides(args), fmu_dir=args.fmu_dir,
+def _load(args: argparse.Namespace, build: bool = True) -> Any:
+    """Load the scenario with this project's resolver (``--fmu-dir``); ``build``: build the
+    missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
+    from .loader import load_scenario
+    from .project import ProjectResolver
+    return load_scenario(scenario_file(args.scenario), _overrides(args),
+                         resolver=ProjectResolver(args.fmu_dir), build=build,
                          backend=args.backend)
 
 
@@ -148,7 +153,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     from .master import Master
 
-    sc = _load(args)
+    sc = _load(args, build=False)      # validate never builds: a missing FMU is a problem
     for w in sc.warnings:
         print(f"warning: {w}")
     sim = sc.simulation
@@ -186,16 +191,17 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         from .ssp_import import inspect_ssp
         return inspect_ssp(path)
     if not path.is_file():
-        from components.catalog import MODELS
+        from .project import ProjectResolver
 
-        from . import build
-        if args.fmu in MODELS:
-            path = build.ensure_built(args.fmu_dir, [args.fmu])[0]
+        resolver = ProjectResolver(args.fmu_dir)
+        models = resolver.models()
+        if args.fmu in models:
+            path = resolver.fmus([args.fmu], build=True)[0][args.fmu]
         else:
-            candidate = build.fmu_path(args.fmu, args.fmu_dir)
-            if not candidate.is_file():
+            candidate = resolver.find_fmu(args.fmu)
+            if candidate is None:
                 print(f"error: {args.fmu} is neither an FMU file nor a model name "
-                      f"({', '.join(MODELS)})", file=sys.stderr)
+                      f"({', '.join(models)})", file=sys.stderr)
                 return 2
             path = candidate
     iface = fmu_interface(path)

@@ -39,7 +39,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def main(args: argparse.Namespace) -> int:
     """The ``export`` subcommand."""
     from .cli import scenario_file
-    from .scenario import Overrides, load_scenario
+    from .loader import load_scenario
+    from .scenario import Overrides
     from .ssp_export import write_ssp
     from .toml_export import ExportError, write_toml
 

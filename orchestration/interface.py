@@ -1,9 +1,9 @@
 """The interface of a model as the master sees it: its variables, grouped into vectors.
 
 An interface is read from an FMU's ``modelDescription.xml`` (:func:`fmu_interface`, any FMI 2.0
-co-simulation FMU) or derived from a ``components`` block class (:func:`block_interface`, for the
-in-process backend, with the same variable names the FMU wrappers register: ``name`` for a scalar
-signal, ``name[1]`` .. ``name[n]`` for a vector, one variable per parameter element).
+co-simulation FMU) or given by a resolver for the in-process backend (this project's:
+:func:`orchestration.project.block_interface`, with the same variable names the FMU wrappers
+register: ``name`` for a scalar signal, ``name[1]`` .. ``name[n]`` for a vector).
 
 FMI's structured naming gives vectors as scalar variables ``v[1]`` .. ``v[n]``; :meth:`Interface.vector`
 groups them back so a connection can name ``plant.meas`` or ``plant.meas[2:4]``.
@@ -14,9 +14,6 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-#: FMI 2.0 variable types the master knows.
-TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -34,7 +31,7 @@ class Variable:
 
     name: str
     vr: int
-    type: str            # one of TYPES
+    type: str            # "Real", "Integer", "Boolean", "String" or "Enumeration"
     causality: str       # "input", "output", "parameter", "calculatedParameter", "local", ...
     variability: str = "continuous"
     start: Any = None
@@ -206,47 +203,3 @@ def fmu_interface(path: Path) -> Interface:
                      version=md.version or "", generation_tool=md.generationTool or "",
                      fmi_version=md.fmiVersion, source=path,
                      model_identifier=md.coSimulation.modelIdentifier, depends=depends)
-
-
-#: FMI type of a parameter by the Python type of its default.
-_PARAM_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
-
-
-def block_interface(model_name: str) -> Interface:
-    """The interface of ``components`` block ``model_name`` as its FMU wrapper declares it:
-    inputs, outputs, then parameters; value references are positions in that order."""
-    from components.catalog import block_class
-    from components.parameters import describe
-
-    cls = block_class(model_name)
-    variables: dict[str, Variable] = {}
-
-    def add(**kw: Any) -> None:
-        variables[kw["name"]] = Variable(vr=len(variables), **kw)
-
-    for causality, signals in (("input", cls.inputs), ("output", cls.outputs)):
-        for sig in signals:
-            starts = sig.starts()
-            for i, name in enumerate(sig.element_names()):
-                add(name=name, type="Real", causality=causality, start=starts[i],
-                    unit=sig.element_unit(i), description=sig.description)
-    for info in describe(cls.Params):
-        type_ = _PARAM_TYPES[info.kind]
-        defaults = info.default if info.size else (info.default,)
-        for i, value in enumerate(defaults):
-            name = f"{info.name}[{i + 1}]" if info.size else info.name
-            add(name=name, type=type_, causality="parameter", variability="fixed", start=value,
-                unit=info.unit, description=info.doc)
-    feed = cls.feedthrough_signals()
-    all_inputs = frozenset(v.name for v in variables.values() if v.causality == "input")
-    depends = {}
-    for sig in cls.outputs:
-        for name in sig.element_names():
-            depends[name] = all_inputs if sig.name in feed else frozenset()
-    return Interface(model_name=model_name, variables=variables, depends=depends,
-                     version=_components_version())
-
-
-def _components_version() -> str:
-    import components
-    return components.__version__

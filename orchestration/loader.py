@@ -1,19 +1,22 @@
 """Reading and validating a scenario file: every problem found, reported at once.
 
-:func:`load` turns the TOML text into a :class:`~orchestration.scenario.Scenario`. It resolves
-each instance's FMU and reads its model description (nothing is instantiated), then checks the
-simulation settings, parameter bindings, connections, time tables, recording and Gauss-Seidel
-order against the FMUs' variables. Values given to inputs (bound in ``parameters`` or by a time
-table) are checked against the input's range: for this project's models the range declared on
-the block's :class:`~components.block.Signal` (the one the FMU declares as min/max and checks),
-for other FMUs the model description's min/max. Problems are collected, not raised one by one: the
+:func:`load_scenario` (a TOML or SSP file) and :func:`from_tables` (a scenario's tables from any
+front end: the TOML reader, the SSP importer, :class:`orchestration.api.System`) turn a scenario
+into a :class:`~orchestration.scenario.Scenario`. Each instance's ``fmu`` is resolved (a path is
+read; a model name goes to the :class:`~orchestration.resolver.Resolver`) and its model
+description read (nothing is instantiated), then the simulation settings, parameter bindings,
+connections, time tables, recording and Gauss-Seidel order are checked against the variables.
+Values given to inputs (bound in ``parameters`` or by a time table) are checked against the
+input's range: for the resolver's models by the resolver's rule (this project: the range declared
+on the block's signal, the one the FMU declares as min/max and checks), for other FMUs the model
+description's min/max. Problems are collected, not raised one by one: the
 :class:`~orchestration.scenario.ScenarioError` lists them all, each naming the file, the instance
 and the variable, with the nearest known names when a name is unknown. Inputs left unconnected
 are warnings (they keep their start values).
 
-Every value is checked once, by one rule: parameters against the ranges their block declares
-(for this project's models the block is also constructed, so its own set-up checks run at load
-time: the estimator's ESO and RK4 stability, the inertia), or the model description's min/max;
+Every value is checked once, by one rule: parameters by the resolver's rules for its models (this
+project's blocks are constructed, so their own set-up checks run at load time: the estimator's
+ESO and RK4 stability, the inertia), or the model description's min/max;
 bound inputs and time-table values against the input's range; times, steps and intervals finite.
 One cause gives one problem: a bad base step is not reported again by the checks that depend on
 it, and an input whose bound value was refused is not also called unconnected. A run of more
@@ -25,6 +28,7 @@ import copy
 import difflib
 import math
 import re
+
 try:
     import tomllib
 except ImportError:          # Python 3.10 (pyproject installs tomli there)
@@ -32,9 +36,9 @@ except ImportError:          # Python 3.10 (pyproject installs tomli there)
 from pathlib import Path
 from typing import Any, Iterable
 
-from components.wiring import Endpoint, WiringError, parse_connection, parse_endpoint
-
-from .interface import Interface, InterfaceError, Variable, block_interface, fmu_interface
+from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
+from .interface import Interface, InterfaceError, Variable, fmu_interface
+from .resolver import Resolver, default_resolver
 from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, MAX_STEPS, Connection, Instance,
                        Overrides, Recording, Scenario, ScenarioError, Simulation, TimeTable)
 
@@ -88,10 +92,11 @@ def _parse_value(text: str) -> Any:
 class _Loader:
     """One pass over a scenario: collects problems and warnings."""
 
-    def __init__(self, path: Path, fmu_dir: Any, backend: str, build: bool):
+    def __init__(self, path: Path, resolver: Resolver, backend: str, build: bool):
         self.path = path
         self.file = str(path)
-        self.fmu_dir = fmu_dir
+        self.resolver = resolver
+        self.models = tuple(resolver.models())
         self.backend = backend
         self.build = build
         self.problems: list[str] = []
@@ -180,16 +185,18 @@ class _Loader:
 
     # -- instances and their FMUs ----------------------------------------------------------------
     def interfaces(self, entries: dict[str, str]) -> dict[str, tuple[Interface, Path | None]]:
-        """Resolve every instance's ``fmu`` to an interface (and FMU path)."""
-        from components.catalog import MODELS
-
+        """Resolve every instance's ``fmu`` to an interface (and FMU path): a path is read, a
+        model name goes to the resolver (its FMU, built if allowed, or in-process its block)."""
+        models = self.models
         base_dir = self.path.parent
         out: dict[str, tuple[Interface, Path | None]] = {}
         by_path: dict[Path, Interface] = {}
-        model_names = sorted({f for f in entries.values() if not _is_path(f) and f in MODELS})
+        model_names = sorted({f for f in entries.values() if not _is_path(f) and f in models})
         built: dict[str, Path] = {}
         if self.backend == "fmu" and model_names:
-            built = self.project_fmus(model_names)
+            built, problems = self.resolver.fmus(model_names, self.build)
+            for p in problems:
+                self.problem(p)
 
         def read(p: Path, name: str) -> Interface | None:
             if p in by_path:
@@ -211,55 +218,31 @@ class _Loader:
                 if iface is None:
                     continue
                 if self.backend == "inprocess":
-                    if iface.model_name not in MODELS:
+                    if iface.model_name not in models:
                         self.problem(f"instance '{name}': model '{iface.model_name}' of {p} is not "
                                      f"a model of this project; the in-process backend runs only "
-                                     f"{', '.join(MODELS)}")
+                                     f"{', '.join(models) or 'the models of a resolver'}")
                         continue
-                    out[name] = (block_interface(iface.model_name), None)
+                    out[name] = (self.resolver.block_interface(iface.model_name), None)
                 else:
                     out[name] = (iface, p)
-            elif fmu in MODELS:
+            elif fmu in models:
                 if self.backend == "inprocess":
-                    out[name] = (block_interface(fmu), None)
+                    out[name] = (self.resolver.block_interface(fmu), None)
                 elif fmu in built:
                     iface = read(built[fmu], name)
                     if iface is not None:
                         out[name] = (iface, built[fmu])
             else:
-                found = self.other_fmu(fmu) if self.backend == "fmu" else None
+                found = self.resolver.find_fmu(fmu) if self.backend == "fmu" else None
                 if found is not None:
                     iface = read(found, name)
                     if iface is not None:
                         out[name] = (iface, found)
                     continue
                 self.problem(f"instance '{name}': fmu = '{fmu}' is neither a path to a .fmu file "
-                             f"nor a model of this project{suggest(fmu, MODELS)}")
+                             f"nor a model of this project{suggest(fmu, models)}")
         return out
-
-    def project_fmus(self, models: list[str]) -> dict[str, Path]:
-        """Paths of this project's FMUs (built first if missing or stale, when allowed)."""
-        from . import build
-
-        if self.build:
-            paths = build.ensure_built(self.fmu_dir, models)
-            return dict(zip(models, (Path(p) for p in paths)))
-        out = {}
-        for m in models:
-            p = Path(build.fmu_path(m, self.fmu_dir))
-            if p.is_file():
-                out[m] = p
-            else:
-                self.problem(f"FMU of model '{m}' not found at {p}; build it with "
-                             f"'biplane-cosim build'")
-        return out
-
-    def other_fmu(self, model: str) -> Path | None:
-        """An FMU named ``model`` in the FMU folder that is not one of the project's models."""
-        from . import build
-
-        p = Path(build.fmu_path(model, self.fmu_dir))
-        return p if p.is_file() else None
 
     def step(self, name: str, entry: dict, base: float | None) -> tuple[float, int]:
         if "step" not in entry or base is None:
@@ -282,9 +265,7 @@ class _Loader:
         settable = [n for n in iface.names()
                     if all(iface.variables[e].causality in ("parameter", "input")
                            for e in iface.vector(n))]
-        from components.catalog import MODELS
-
-        own_rules = iface.model_name in MODELS
+        own_rules = iface.model_name in self.models
         out: dict[str, Any] = {}
         for key, value in raw.items():
             if key in iface.variables:
@@ -341,17 +322,11 @@ class _Loader:
     def input_range_problem(self, name: str, iface: Interface, var: Variable,
                             value: float) -> str | None:
         """The problem text if ``value`` is outside the range of input ``var`` of instance
-        ``name``: the block's declared range for this project's models (the same rule and
-        wording as the FMU's), else the model description's min/max. None if inside."""
-        from components.catalog import MODELS, block_class
-
-        if iface.model_name in MODELS:
-            for sig in block_class(iface.model_name).inputs:
-                names = sig.element_names()
-                if var.name in names:
-                    return sig.check(f"instance '{name}' ({iface.model_name})",
-                                     names.index(var.name), value)
-            return None
+        ``name``: the resolver's rule for its models (the block's declared range, the same rule
+        and wording as the FMU's), else the model description's min/max. None if inside."""
+        if iface.model_name in self.models:
+            return self.resolver.input_range_problem(f"instance '{name}'", iface.model_name,
+                                                     var.name, value)
         if var.min is not None and value < var.min or var.max is not None and value > var.max:
             lo = "-inf" if var.min is None else var.min
             hi = "inf" if var.max is None else var.max
@@ -360,35 +335,13 @@ class _Loader:
         return None
 
     def block_parameters(self, name: str, iface: Interface, values: dict[str, Any]) -> None:
-        """For this project's models: the values checked by the block's own parameter rules
-        (ranges, choices), as the FMU would check them at initialisation."""
-        from components.catalog import MODELS, block_class
-        from components.parameters import ParameterError, with_overrides
-
-        if iface.model_name not in MODELS:
+        """For the resolver's models: the values checked by the model's own parameter rules
+        (ranges, choices, set-up checks), as the FMU would check them at initialisation."""
+        if iface.model_name not in self.models:
             return
         params = {k: v for k, v in values.items() if iface.variables[k].causality == "parameter"}
-        owner = f"instance '{name}' ({iface.model_name})"
-        cls = block_class(iface.model_name)
-        try:
-            checked = with_overrides(cls.Params, params, owner)
-        except ParameterError as e:
-            parts = str(e).split(f"; {owner}")
-            self.problems += [f"{self.file}: " + (p if i == 0 else owner + p)
-                              for i, p in enumerate(parts)]
-            return
-        # the block's own set-up checks (ESO and RK4 stability of the estimator, the inertia),
-        # as the FMU runs them at initialisation
-        try:
-            cls(checked)
-        except ParameterError as e:
-            text = str(e)
-            if text.startswith(f"{iface.model_name}: "):
-                text = text[len(iface.model_name) + 2:]
-            self.problem(f"{owner}: {text}")
-        except Exception as e:   # noqa: BLE001 - whatever the set-up makes of extreme values
-            self.problem(f"{owner}: these parameter values cannot be used: "
-                         f"{type(e).__name__}: {e}")
+        for p in self.resolver.parameter_problems(f"instance '{name}'", iface.model_name, params):
+            self.problem(p)
 
     # -- endpoints -------------------------------------------------------------------------------
     def endpoint(self, ep: Endpoint | str, instances: dict[str, Instance],
@@ -643,42 +596,6 @@ class _Loader:
             bad = True
         return None if bad else tuple(raw)
 
-    def weight_warnings(self, instances: dict[str, Instance], tables: list[TimeTable],
-                        driven: dict[tuple[str, str], str]) -> None:
-        """A warning for every mass given to a ``BiplanePlant`` (bound, by a time table, or its
-        start value) whose weight m g exceeds the plant's thrust limit ``thrust_max``: the
-        vehicle cannot hold its altitude. (Masses from a connection are not known here.)"""
-        from components.catalog import block_class
-        from components.parameters import with_overrides
-
-        for inst in instances.values():
-            if inst.model_name != "BiplanePlant":
-                continue
-            iface = inst.interface
-            params = {k: v for k, v in inst.parameters.items()
-                      if iface.variables[k].causality == "parameter"}
-            try:
-                p = with_overrides(block_class("BiplanePlant").Params, params, inst.name)
-            except Exception:      # noqa: BLE001 - already reported
-                continue
-            masses: list[tuple[float, float | None]] = []
-            if "mass" in inst.parameters:
-                masses.append((float(inst.parameters["mass"]), None))
-            masses += [(m, t) for tt in tables if (tt.target, tt.variable) == (inst.name, "mass")
-                       for t, m in zip(tt.times, tt.values)]
-            if not masses and (inst.name, "mass") not in driven and "mass" in iface.variables:
-                start = iface.variables["mass"].start
-                if start is not None:
-                    masses.append((float(start), None))
-            for m, t in masses:
-                weight = m * p.g
-                if weight > p.thrust_max:
-                    when = f" (time table, from t = {t!r} s)" if t is not None else ""
-                    self.warn(f"instance '{inst.name}': mass {m!r} kg{when} weighs m g = "
-                              f"{weight:.4g} N, more than the thrust limit thrust_max = "
-                              f"{p.thrust_max!r} N: the vehicle cannot hold its altitude")
-                    break     # one warning per plant
-
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
         for inst in instances.values():
@@ -754,9 +671,50 @@ def step_count(start: float, stop: float, base: float, force: bool = False) -> t
     return n_steps, ""
 
 
-def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str = "fmu",
-         build: bool = True) -> Scenario:
-    """Read ``path``, apply ``overrides`` and validate; see :func:`orchestration.scenario.load_scenario`."""
+def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
+                  resolver: Resolver | None = None, fmu_dir: str | Path | None = None,
+                  backend: str = "fmu", build: bool = True) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file, or an SSP: an ``.ssp`` archive or an ``.ssd`` with its FMUs beside it
+        (see :mod:`orchestration.ssp_import`).
+    overrides : Overrides, optional
+        Command-line changes, applied before validation.
+    resolver : Resolver, optional
+        Resolves model names (``fmu = "BiplanePlant"``) to FMUs or in-process blocks; default
+        :func:`orchestration.resolver.default_resolver` of ``fmu_dir`` (the package registers
+        :class:`orchestration.project.ProjectResolver`).
+    fmu_dir : path, optional
+        Where the default resolver finds the FMUs given by model name (not with ``resolver``).
+    backend : {"fmu", "inprocess"}
+        "inprocess" validates against the resolver's in-process interfaces instead of FMUs.
+    build : bool
+        Let the resolver build missing or stale FMUs (else a missing one is a problem).
+
+    Raises
+    ------
+    ScenarioError
+        Listing every problem found (warnings are in ``Scenario.warnings``).
+    """
+    from .ssp import is_ssp
+
+    if resolver is None:
+        resolver = default_resolver(fmu_dir)
+    elif fmu_dir is not None:
+        raise ValueError("fmu_dir is for the default resolver; give it to your resolver instead")
+    overrides = overrides or Overrides()
+    if is_ssp(path):     # an SSP archive or SSD: orchestration.ssp_import, the same checks
+        from .ssp_import import load_ssp
+        return load_ssp(Path(path), overrides, resolver=resolver, backend=backend, build=build)
+    return _load_toml(Path(path), overrides, resolver=resolver, backend=backend, build=build)
+
+
+def _load_toml(path: Path, overrides: Overrides, *, resolver: Resolver,
+               backend: str = "fmu", build: bool = True) -> Scenario:
+    """Read the TOML file ``path``, apply ``overrides`` and validate."""
     if path.exists() and not path.is_file() and not path.is_dir():
         # a named pipe or a device would block or never end
         raise ScenarioError([f"{path}: cannot read the scenario: not a regular file"])
@@ -771,17 +729,22 @@ def load(path: Path, overrides: Overrides, *, fmu_dir: Any = None, backend: str 
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([f"{path}: not valid TOML: {e}"]) from None
-    return from_tables(raw, path, text, overrides, fmu_dir=fmu_dir, backend=backend, build=build)
+    return from_tables(raw, path, text, overrides, resolver=resolver, backend=backend, build=build)
 
 
-def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_dir: Any = None,
-                backend: str = "fmu", build: bool = True) -> Scenario:
+def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
+                resolver: Resolver | None = None, backend: str = "fmu",
+                build: bool = True) -> Scenario:
     """Apply ``overrides`` to ``raw`` (a scenario's tables, as TOML reads them; the SSP importer
-    builds the same tables) and validate. ``path`` names the file in every problem and is the
-    folder of relative FMU paths; ``text`` is the file's content (kept in the metadata)."""
+    and :class:`orchestration.api.System` build the same tables) and validate. ``path`` names
+    the file in every problem and is the folder of relative FMU paths; ``text`` is the file's
+    content (kept in the metadata); ``resolver`` resolves model names (default:
+    :func:`orchestration.resolver.default_resolver`) and is kept on the scenario."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-    ld = _Loader(path, fmu_dir, backend, build)
+    if resolver is None:
+        resolver = default_resolver()
+    ld = _Loader(path, resolver, backend, build)
     raw = copy.deepcopy(raw)
     ld.apply_overrides(raw, overrides)
     ld.check_keys(raw, _TOP_KEYS, "top level")
@@ -830,7 +793,8 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_d
     recording = ld.recording(raw.get("recording"), instances, base)
     order = ld.order(order_raw, instances)
     ld.unconnected(instances, driven)
-    ld.weight_warnings(instances, timetables, driven)
+    for w in resolver.warnings(instances, timetables, driven):
+        ld.warn(w)
     if ld.problems:
         raise ScenarioError(ld.problems, ld.warnings)
     sim = Simulation(start, stop, base, algorithm, order, n_steps)
@@ -840,4 +804,4 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *, fmu_d
                     timetables=timetables, recording=recording, path=path, text=text,
                     title=title if isinstance(title, str) else "",
                     description=description if isinstance(description, str) else "",
-                    backend=backend, warnings=ld.warnings)
+                    backend=backend, warnings=ld.warnings, resolver=resolver)

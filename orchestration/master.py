@@ -61,6 +61,7 @@ import numpy as np
 
 from .fmu_unit import STATUS, UnitError
 from .ordering import gauss_seidel_order
+from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
 from .results import MemoryRecorder, OutputError, ResultsWriter, describe_os_error
 from .scenario import Scenario
 
@@ -137,10 +138,6 @@ class RunInterrupted(KeyboardInterrupt):
     @property
     def exit_status(self) -> int:
         return SIGNAL_EXIT_STATUS.get(self.signum, 128 + self.signum)
-
-
-class VersionMismatch(RuntimeError):
-    """The project's FMUs of one scenario were built from different ``components`` sources."""
 
 
 @dataclass
@@ -340,45 +337,21 @@ class Master:
         return out
 
     # -- units -----------------------------------------------------------------------------------
-    def _check_stamps(self) -> dict[str, Any]:
-        """Build stamps of the project's FMUs (those with one): all must come from one build of
-        ``components``, and from the ``components`` this process runs (pythonfmu FMUs share one
-        interpreter, so they all use the copy imported first)."""
-        from .build import BuildError, check_same_build, read_stamp
-
-        import components
-        stamps: dict[str, Any] = {}
-        for inst in self.sc.instances.values():
-            if inst.path is None or str(inst.path) in stamps:
-                continue
-            try:
-                stamps[str(inst.path)] = read_stamp(inst.path)
-            except BuildError:
-                stamps[str(inst.path)] = None          # not one of this project's FMUs
-        ours = [p for p, s in stamps.items() if s]
-        try:
-            check_same_build(ours)
-        except BuildError as e:
-            raise VersionMismatch(str(e)) from None
-        loaded = components.source_digest()
-        for p in ours:
-            s = stamps[p]
-            if s.get("components_digest") != loaded:
-                raise VersionMismatch(
-                    f"{p} was built from components {s.get('components_version')} (digest "
-                    f"{s.get('components_digest')}), but this process runs components "
-                    f"{components.__version__} (digest {loaded}) from "
-                    f"{Path(components.__file__).resolve().parent}; pythonfmu FMUs use the "
-                    f"components already imported. Rebuild the FMUs: biplane-cosim build")
-        return stamps
+    def _check_fmus(self) -> dict[str, Any]:
+        """The resolver's check of the run's FMUs before anything is instantiated (this
+        project's: their build stamps); per FMU file what the metadata says about it."""
+        paths = list(dict.fromkeys(inst.path for inst in self.sc.instances.values()
+                                   if inst.path is not None))
+        if self.sc.resolver is None:
+            return {}
+        return self.sc.resolver.check_fmus(paths)
 
     def _make_units(self, tmp: Path, units: dict[str, Any]) -> None:
         """Create every instance's unit into ``units`` (filled as it goes, so that the ones
         loaded before a failure are still freed)."""
         if self.sc.backend == "inprocess":
-            from .block_unit import BlockUnit
             for name, inst in self.sc.instances.items():
-                units[name] = BlockUnit(name, inst.interface)
+                units[name] = self.sc.resolver.block_instance(name, inst.interface)
             return
         from fmpy import extract
 
@@ -449,7 +422,7 @@ class Master:
     def _run(self) -> RunSummary:
         sc = self.sc
         wall0 = time.perf_counter()
-        stamps = self._check_stamps() if sc.backend == "fmu" else {}
+        stamps = self._check_fmus() if sc.backend == "fmu" else {}
         try:
             tmp = Path(tempfile.mkdtemp(prefix="biplane-cosim-"))
         except OSError as e:
@@ -536,7 +509,7 @@ class Master:
     def _initialise(self, units: dict[str, Any]) -> None:
         sc = self.sc
         self.entries = self._entries(units)
-        for name, u in units.items():
+        for u in units.values():
             u.instantiate(sc.simulation.start, sc.simulation.stop)
         self._phase = "initialisation"
         for name, u in units.items():
@@ -560,7 +533,7 @@ class Master:
         """Outputs to connected inputs in Gauss-Seidel order, until nothing changes."""
         Y = self.Y
         ordered = [self.entries[n] for n in self.order]
-        for sweep in range(self.init_sweeps):
+        for _ in range(self.init_sweeps):
             before = Y.copy()
             for e in ordered:
                 if e.take is not None:
@@ -727,7 +700,6 @@ class Master:
         sc, sim = self.sc, self.sc.simulation
         import fmpy
 
-        import components
         instances = {}
         for name, inst in sc.instances.items():
             iface = inst.interface
@@ -750,7 +722,8 @@ class Master:
             "warnings": sc.warnings, "notes": self.notes,
             "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
-                         "numpy": np.__version__, "components": components.__version__},
+                         "numpy": np.__version__,
+                         **(sc.resolver.versions() if sc.resolver is not None else {})},
         }
 
 

@@ -32,12 +32,13 @@ FMU, its communication step and parameter bindings), connections between their c
 
 Connections are ``"src.var -> dst.var"``, with 1-based inclusive slices (``plant.meas[1:6]``, a
 single element ``plant.state[9]``) or whole vectors (``plant.meas``); see
-:mod:`components.wiring`. Parameters may also bind an input to a fixed value (its start value),
-which marks it as deliberately unconnected.
+:mod:`orchestration.endpoints`. Parameters may also bind an input to a fixed value (its start
+value), which marks it as deliberately unconnected.
 
-:func:`load_scenario` reads the file, applies command-line :class:`Overrides`, and validates
-everything against the FMUs' model descriptions before anything is instantiated; every problem is
-reported at once in one :class:`ScenarioError` (see :mod:`orchestration.loader`).
+:func:`orchestration.loader.load_scenario` reads the file, applies command-line
+:class:`Overrides`, and validates everything against the FMUs' model descriptions before anything
+is instantiated; every problem is reported at once in one :class:`ScenarioError`. This module
+holds only the data: it imports nothing of the loader, the master or the project.
 """
 from __future__ import annotations
 
@@ -186,6 +187,9 @@ class Scenario:
     #: The temporary folder an SSP archive was extracted into (its FMUs are there): removed when
     #: the scenario is released (``workdir.cleanup()`` removes it at once). None for a TOML file.
     workdir: Any = field(default=None, repr=False, compare=False)
+    #: The :class:`orchestration.resolver.Resolver` the loader resolved model names with; the
+    #: master asks it to check the FMUs and for in-process instances (None: FMU paths only).
+    resolver: Any = field(default=None, repr=False, compare=False)
 
     def sources(self) -> dict[tuple[str, str], tuple[str, str]]:
         """(dst instance, input) -> (src instance, output), for every connected input element."""
@@ -214,35 +218,11 @@ class Overrides:
     force: bool = False
 
 
-def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
-                  fmu_dir: str | Path | None = None, backend: str = "fmu",
-                  build: bool = True) -> Scenario:
-    """Read, override and validate a scenario file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file, or an SSP: an ``.ssp`` archive or an ``.ssd`` with its FMUs beside it
-        (see :mod:`orchestration.ssp_import`).
-    overrides : Overrides, optional
-        Command-line changes, applied before validation.
-    fmu_dir : path, optional
-        Where FMUs given by model name are found (default: ``orchestration.build``'s folder).
-    backend : {"fmu", "inprocess"}
-        "inprocess" validates against the ``components`` block classes instead of FMUs.
-    build : bool
-        Build missing or stale FMUs given by model name (else they must exist).
-
-    Raises
-    ------
-    ScenarioError
-        Listing every problem found (warnings are in ``Scenario.warnings``).
-    """
-    from .loader import load
-    from .ssp import is_ssp
-
-    if is_ssp(path):     # an SSP archive or SSD: orchestration.ssp_import, the same checks
-        from .ssp_import import load_ssp
-        load = load_ssp
-    return load(Path(path), overrides or Overrides(), fmu_dir=fmu_dir, backend=backend,
-                build=build)
+def __getattr__(name: str) -> Any:
+    """``orchestration.scenario.load_scenario``: the old name of
+    :func:`orchestration.loader.load_scenario`, kept for callers outside ``orchestration``
+    (``benchmarks/``, ``tests/hosts/``); import it from ``orchestration`` instead."""
+    if name == "load_scenario":
+        from .loader import load_scenario
+        return load_scenario
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

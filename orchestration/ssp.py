@@ -48,7 +48,7 @@ PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 PARAMETER_SET = "scenario"
 #: ssc/ssv type elements by FMI type (an FMI Enumeration is written as ``ssv:Integer``).
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
-#: Suffixes :func:`orchestration.scenario.load_scenario` reads as SSP.
+#: Suffixes :func:`orchestration.loader.load_scenario` reads as SSP.
 SUFFIXES = (".ssp", ".ssd")
 
 

@@ -790,9 +790,9 @@ def parse(path: Path) -> tuple[Any, Path, str, tempfile.TemporaryDirectory | Non
         raise
 
 
-def load_ssp(path: Path, overrides: Overrides | None = None, *, fmu_dir: Any = None,
+def load_ssp(path: Path, overrides: Overrides | None = None, *, resolver: Any = None,
              backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read, override and validate an SSP; see :func:`orchestration.scenario.load_scenario`."""
+    """Read, override and validate an SSP; see :func:`orchestration.loader.load_scenario`."""
     from .loader import from_tables
 
     overrides = overrides or Overrides()
@@ -805,8 +805,8 @@ def load_ssp(path: Path, overrides: Overrides | None = None, *, fmu_dir: Any = N
         problems, warnings = list(reader.problems), list(reader.warnings)
         sc = None
         try:
-            sc = from_tables(raw, reader.path, text, overrides, fmu_dir=fmu_dir, backend=backend,
-                             build=build)
+            sc = from_tables(raw, reader.path, text, overrides, resolver=resolver,
+                             backend=backend, build=build)
             warnings += reader.placed(sc.warnings, tmp_path)
         except ScenarioError as e:
             problems += reader.placed(e.problems, tmp_path)

@@ -111,7 +111,7 @@ def run_reference(sc: Any, step: float | None = None, interval: float | None = N
 def load_reference(path: str | Path, overrides: Any = None, step: float | None = None,
                    interval: float | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Read a scenario file (in-process interfaces, no FMU needed) and run its reference."""
-    from orchestration.scenario import load_scenario
+    from orchestration.loader import load_scenario
 
     sc = load_scenario(path, overrides, backend="inprocess")
     return run_reference(sc, step, interval)

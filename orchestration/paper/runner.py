@@ -111,7 +111,8 @@ def run_task(task: Task) -> Outcome:
     """
     from orchestration.master import Master, SimulationError
     from orchestration.results import read_results
-    from orchestration.scenario import Overrides, load_scenario
+    from orchestration.loader import load_scenario
+    from orchestration.scenario import Overrides
 
     from .analysis import run_metrics
 
@@ -150,7 +151,8 @@ def verify_task(item: tuple[str, str, str, float | None]) -> dict[str, Any]:
     """
     from components.trajectory import minimum_jerk_peaks
     from orchestration.results import read_results
-    from orchestration.scenario import Overrides, load_scenario
+    from orchestration.loader import load_scenario
+    from orchestration.scenario import Overrides
 
     from .analysis import segments_of
     from .reference import run_reference
@@ -210,7 +212,8 @@ def _clean(o: Any) -> Any:
 def prepare(manifest: Manifest, runs: Sequence[str], backend: str, fmu_dir: Any,
             stop: float | None) -> None:
     """Validate every scenario once and build missing or stale FMUs (before the pool starts)."""
-    from orchestration.scenario import Overrides, load_scenario
+    from orchestration.loader import load_scenario
+    from orchestration.scenario import Overrides
 
     for name in runs:
         load_scenario(manifest.runs[name].scenario, Overrides(stop=stop), backend=backend,

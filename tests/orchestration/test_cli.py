@@ -32,6 +32,15 @@ def test_validate_prints_the_plan_or_every_problem(write_scenario, capsys):
     assert "2 problems" in err and "no variable 'xx'" in err and "not after the start time" in err
 
 
+def test_validate_never_builds_a_missing_fmu_it_reports_it(tmp_path, capsys):
+    empty = tmp_path / "no_fmus"
+    empty.mkdir()
+    assert main(["validate", "default", "--fmu-dir", str(empty)]) == 2
+    err = capsys.readouterr().err
+    assert "FMU of model 'BiplanePlant' not found" in err and "biplane-cosim build" in err
+    assert list(empty.iterdir()) == []         # nothing was built
+
+
 def test_run_applies_the_overrides_and_reports_where_the_results_are(write_scenario, tmp_path,
                                                                     capsys):
     out = tmp_path / "res"

@@ -20,7 +20,7 @@ import pytest
 from orchestration.cli import main
 from orchestration.master import Master, SimulationError
 from orchestration.results import LOCK_NAME, read_results
-from orchestration.scenario import load_scenario
+from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

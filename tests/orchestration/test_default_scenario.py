@@ -14,7 +14,8 @@ import pytest
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.master import Master
 from orchestration.results import read_results
-from orchestration.scenario import Overrides, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import Overrides
 
 pytestmark = pytest.mark.slow
 

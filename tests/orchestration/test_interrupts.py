@@ -19,7 +19,7 @@ import pytest
 
 from orchestration.master import Master, RunInterrupted
 from orchestration.results import LOCK_NAME, read_results
-from orchestration.scenario import load_scenario
+from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -6,7 +6,8 @@ import shutil
 
 import pytest
 
-from orchestration.scenario import Overrides, ScenarioError, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import Overrides, ScenarioError
 
 # a: first-order system, g: scalar gain (Real u, Integer select), v: 3-vector gain
 BASE = """

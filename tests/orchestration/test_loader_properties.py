@@ -24,9 +24,10 @@ hypothesis = pytest.importorskip("hypothesis", reason="hypothesis is a test depe
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from components.wiring import WiringError, parse_connection, parse_endpoint  # noqa: E402
+from orchestration import load_scenario  # noqa: E402
+from orchestration.endpoints import WiringError, parse_connection, parse_endpoint  # noqa: E402
 from orchestration.master import Master  # noqa: E402
-from orchestration.scenario import Overrides, ScenarioError, load_scenario  # noqa: E402
+from orchestration.scenario import Overrides, ScenarioError  # noqa: E402
 
 settings.register_profile("ci", max_examples=120, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow,
@@ -170,7 +171,7 @@ def _default_doc() -> dict:
 
 
 def _settable() -> dict[str, list[str]]:
-    from orchestration.interface import block_interface
+    from orchestration.project import block_interface
     doc = _default_doc()
     out = {}
     for name, inst in doc["instances"].items():
@@ -337,3 +338,19 @@ def test_the_endpoint_parser_raises_only_wiring_error(text):
 def test_an_index_of_5000_digits_is_a_wiring_error():
     with pytest.raises(WiringError):
         parse_endpoint("a.b[" + "9" * 5000 + "]")
+
+
+@given(text=st.one_of(endpoint_text, st.text()))
+def test_the_core_and_the_components_parse_endpoints_alike(text):
+    """orchestration.endpoints and components.wiring: the same syntax, the same answers."""
+    from components import wiring
+
+    def outcome(parse, error):
+        try:
+            ep = parse(text)
+        except error as e:
+            return ("error", str(e))
+        return (ep.instance, ep.variable, ep.first, ep.last, str(ep))
+
+    assert outcome(parse_endpoint, WiringError) == outcome(wiring.parse_endpoint,
+                                                           wiring.WiringError)

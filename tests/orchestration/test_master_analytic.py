@@ -14,7 +14,8 @@ import pytest
 
 from orchestration import ScenarioError, SimulationError, System, read_results, simulate
 from orchestration.master import Master
-from orchestration.scenario import Overrides, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import Overrides
 
 A1, K1, A2, K2 = 1.0, 0.5, 2.0, 1.0
 X0 = (1.0, 0.0)

@@ -17,7 +17,7 @@ import pytest
 from orchestration.cli import main
 from orchestration.master import Master, SimulationError, VersionMismatch
 from orchestration.results import read_results
-from orchestration.scenario import load_scenario
+from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from orchestration.cli import SCENARIO_DIR
-from orchestration.scenario import load_scenario
+from orchestration import load_scenario
 
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
 

@@ -32,7 +32,8 @@ from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.master import Master
 from orchestration.results import read_results
-from orchestration.scenario import Overrides, ScenarioError, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import Overrides, ScenarioError
 from orchestration.ssp_export import write_ssp
 from orchestration.toml_export import write_toml
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 import pytest
 
 from orchestration.cli import SCENARIO_DIR, main
-from orchestration.scenario import MAX_STEPS, Overrides, ScenarioError, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import MAX_STEPS, Overrides, ScenarioError
 
 DEFAULT = SCENARIO_DIR / "default.toml"
 TABLE = """

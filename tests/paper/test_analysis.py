@@ -108,7 +108,7 @@ def test_the_shipped_manifest_and_its_scenarios():
     assert set(man.runs) == {"bsc_do", "bsc", "itsmc_do", "itsmc", "hc_do", "absc_do",
                              "ahc_do", "absc", "ahc"}
     assert [f.id for f in man.figures][:7] == [f"fig{n}" for n in range(4, 11)]
-    from orchestration.scenario import load_scenario
+    from orchestration import load_scenario
     for name, spec in man.runs.items():
         sc = load_scenario(spec.scenario, backend="inprocess")
         assert sc.simulation.stop == 180.0 and sc.simulation.base_step == 0.001

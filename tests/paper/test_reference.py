@@ -29,7 +29,8 @@ from orchestration.master import Master
 from orchestration.paper.manifest import load_manifest
 from orchestration.paper.reference import reference_loop, run_reference
 from orchestration.results import read_results
-from orchestration.scenario import Overrides, load_scenario
+from orchestration import load_scenario
+from orchestration.scenario import Overrides
 
 pytestmark = pytest.mark.slow
 

@@ -1,0 +1,216 @@
+"""This project's resolver: the models of ``components.catalog`` and their FMUs.
+
+:class:`ProjectResolver` is how the biplane models plug into the generic core
+(:class:`orchestration.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built by
+:mod:`orchestration.build` into ``fmu_dir`` (default ``fmus/build/``, built on demand when the
+loader may build, else reported missing); in-process it is the block of ``components`` itself
+(:func:`block_interface`, :class:`orchestration.block_unit.BlockUnit`). Values are checked by the
+blocks' own rules (a parameter's declared range and choices, the block's set-up checks such as
+the estimator's RK4 stability, an input signal's range), and a run's FMUs by their build stamps:
+all from one build of ``components``, the one this process runs.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from .interface import Interface, Variable
+from .resolver import VersionMismatch
+from .scenario import Instance, TimeTable
+
+#: FMI type of a parameter by the Python type of its default.
+_PARAM_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+
+
+def block_interface(model_name: str) -> Interface:
+    """The interface of ``components`` block ``model_name`` as its FMU wrapper declares it:
+    inputs, outputs, then parameters; value references are positions in that order."""
+    import components
+    from components.catalog import block_class
+    from components.parameters import describe
+
+    cls = block_class(model_name)
+    variables: dict[str, Variable] = {}
+
+    def add(**kw: Any) -> None:
+        variables[kw["name"]] = Variable(vr=len(variables), **kw)
+
+    for causality, signals in (("input", cls.inputs), ("output", cls.outputs)):
+        for sig in signals:
+            starts = sig.starts()
+            for i, name in enumerate(sig.element_names()):
+                add(name=name, type="Real", causality=causality, start=starts[i],
+                    unit=sig.element_unit(i), description=sig.description)
+    for info in describe(cls.Params):
+        type_ = _PARAM_TYPES[info.kind]
+        defaults = info.default if info.size else (info.default,)
+        for i, value in enumerate(defaults):
+            name = f"{info.name}[{i + 1}]" if info.size else info.name
+            add(name=name, type=type_, causality="parameter", variability="fixed", start=value,
+                unit=info.unit, description=info.doc)
+    feed = cls.feedthrough_signals()
+    all_inputs = frozenset(v.name for v in variables.values() if v.causality == "input")
+    depends: dict[str, frozenset[str] | None] = {}
+    for sig in cls.outputs:
+        for name in sig.element_names():
+            depends[name] = all_inputs if sig.name in feed else frozenset()
+    return Interface(model_name=model_name, variables=variables, depends=depends,
+                     version=components.__version__)
+
+
+class ProjectResolver:
+    """The biplane models: FMUs in ``fmu_dir`` (built on demand), blocks in-process.
+
+    Parameters
+    ----------
+    fmu_dir : path, optional
+        Where the FMUs named by model are built (default ``fmus/build/``).
+    """
+
+    def __init__(self, fmu_dir: str | Path | None = None):
+        self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
+
+    def models(self) -> Sequence[str]:
+        from components.catalog import MODELS
+        return tuple(MODELS)
+
+    def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
+        from . import build as builder
+
+        if build:
+            paths = builder.ensure_built(self.fmu_dir, models)
+            return dict(zip(models, (Path(p) for p in paths))), []
+        out, problems = {}, []
+        for m in models:
+            p = Path(builder.fmu_path(m, self.fmu_dir))
+            if p.is_file():
+                out[m] = p
+            else:
+                problems.append(f"FMU of model '{m}' not found at {p}; build it with "
+                                f"'biplane-cosim build'")
+        return out, problems
+
+    def find_fmu(self, name: str) -> Path | None:
+        from . import build as builder
+
+        p = Path(builder.fmu_path(name, self.fmu_dir))
+        return p if p.is_file() else None
+
+    def block_interface(self, model: str) -> Interface:
+        return block_interface(model)
+
+    def block_instance(self, name: str, interface: Interface) -> Any:
+        from .block_unit import BlockUnit
+        return BlockUnit(name, interface)
+
+    def input_range_problem(self, owner: str, model: str, variable: str,
+                            value: float) -> str | None:
+        """The block's declared range of the input (the same rule and wording as the FMU's)."""
+        from components.catalog import block_class
+
+        for sig in block_class(model).inputs:
+            names = sig.element_names()
+            if variable in names:
+                return sig.check(f"{owner} ({model})", names.index(variable), value)
+        return None
+
+    def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
+        """The values checked by the block's own parameter rules (ranges, choices) and its
+        set-up checks (ESO and RK4 stability of the estimator, the inertia), as the FMU checks
+        them at initialisation."""
+        from components.catalog import block_class
+        from components.parameters import ParameterError, with_overrides
+
+        who = f"{owner} ({model})"
+        cls = block_class(model)
+        try:
+            checked = with_overrides(cls.Params, dict(values), who)
+        except ParameterError as e:
+            parts = str(e).split(f"; {who}")
+            return [p if i == 0 else who + p for i, p in enumerate(parts)]
+        try:
+            cls(checked)
+        except ParameterError as e:
+            text = str(e)
+            if text.startswith(f"{model}: "):
+                text = text[len(model) + 2:]
+            return [f"{who}: {text}"]
+        except Exception as e:   # noqa: BLE001 - whatever the set-up makes of extreme values
+            return [f"{who}: these parameter values cannot be used: {type(e).__name__}: {e}"]
+        return []
+
+    def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
+                 driven: Mapping[tuple[str, str], str]) -> list[str]:
+        """A warning for every mass given to a ``BiplanePlant`` (bound, by a time table, or its
+        start value) whose weight m g exceeds the plant's thrust limit ``thrust_max``: the
+        vehicle cannot hold its altitude. (Masses from a connection are not known here.)"""
+        from components.catalog import block_class
+        from components.parameters import with_overrides
+
+        out = []
+        for inst in instances.values():
+            if inst.model_name != "BiplanePlant":
+                continue
+            iface = inst.interface
+            params = {k: v for k, v in inst.parameters.items()
+                      if iface.variables[k].causality == "parameter"}
+            try:
+                p = with_overrides(block_class("BiplanePlant").Params, params, inst.name)
+            except Exception:      # noqa: BLE001 - already reported
+                continue
+            masses: list[tuple[float, float | None]] = []
+            if "mass" in inst.parameters:
+                masses.append((float(inst.parameters["mass"]), None))
+            masses += [(m, t) for tt in timetables
+                       if (tt.target, tt.variable) == (inst.name, "mass")
+                       for t, m in zip(tt.times, tt.values)]
+            if not masses and (inst.name, "mass") not in driven and "mass" in iface.variables:
+                start = iface.variables["mass"].start
+                if start is not None:
+                    masses.append((float(start), None))
+            for m, t in masses:
+                weight = m * p.g
+                if weight > p.thrust_max:
+                    when = f" (time table, from t = {t!r} s)" if t is not None else ""
+                    out.append(f"instance '{inst.name}': mass {m!r} kg{when} weighs m g = "
+                               f"{weight:.4g} N, more than the thrust limit thrust_max = "
+                               f"{p.thrust_max!r} N: the vehicle cannot hold its altitude")
+                    break     # one warning per plant
+        return out
+
+    def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
+        """Build stamps of the project's FMUs (those with one): all must come from one build of
+        ``components``, and from the ``components`` this process runs (pythonfmu FMUs share one
+        interpreter, so they all use the copy imported first)."""
+        import components
+
+        from .build import BuildError, check_same_build, read_stamp
+
+        stamps: dict[str, Any] = {}
+        for path in paths:
+            if str(path) in stamps:
+                continue
+            try:
+                stamps[str(path)] = read_stamp(path)
+            except BuildError:
+                stamps[str(path)] = None          # not one of this project's FMUs
+        ours = [p for p, s in stamps.items() if s]
+        try:
+            check_same_build(ours)
+        except BuildError as e:
+            raise VersionMismatch(str(e)) from None
+        loaded = components.source_digest()
+        for p in ours:
+            s = stamps[p]
+            if s.get("components_digest") != loaded:
+                raise VersionMismatch(
+                    f"{p} was built from components {s.get('components_version')} (digest "
+                    f"{s.get('components_digest')}), but this process runs components "
+                    f"{components.__version__} (digest {loaded}) from "
+                    f"{Path(components.__file__).resolve().parent}; pythonfmu FMUs use the "
+                    f"components already imported. Rebuild the FMUs: biplane-cosim build")
+        return stamps
+
+    def versions(self) -> dict[str, str]:
+        import components
+        return {"components": components.__version__}

@@ -1,0 +1,140 @@
+"""How a project plugs its models into the generic core: the :class:`Resolver` protocol.
+
+The generic core (:mod:`~orchestration.interface`, :mod:`~orchestration.ordering`,
+:mod:`~orchestration.fmu_unit`, :mod:`~orchestration.master`, :mod:`~orchestration.scenario`,
+:mod:`~orchestration.loader`, :mod:`~orchestration.results`) runs any FMI 2.0 co-simulation FMU
+given by its path, and knows nothing of this project's ``components``, ``fmus`` or build. A
+scenario may also name a *model* (``fmu = "BiplanePlant"``): a resolver turns model names into
+FMU files (building them on demand, or reporting them missing), gives the in-process backend its
+interfaces and instances, checks values by the models' own rules, and checks the FMUs of a run
+before the master instantiates them (build stamps). :class:`NoResolver` knows no model: FMU paths
+only, nothing in-process.
+
+The loader keeps the resolver on the scenario (``Scenario.resolver``), so the master calls the
+same one. :func:`default_resolver` gives the one the package registered with
+:func:`set_default_resolver` (``orchestration/__init__.py`` registers
+:class:`orchestration.project.ProjectResolver`), used when no resolver is passed.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Mapping, Protocol, Sequence
+
+from .interface import Interface
+from .scenario import Instance, TimeTable
+
+
+class VersionMismatch(RuntimeError):
+    """The FMUs of one run cannot run together (e.g. built from different sources)."""
+
+
+class Resolver(Protocol):
+    """What the core asks a project about the models it names.
+
+    Problem and warning texts name the instance (``"instance 'plant': ..."``); the loader adds
+    the file.
+    """
+
+    def models(self) -> Sequence[str]:
+        """The model names this resolver knows (for ``fmu = "Name"`` and its hints)."""
+        ...
+
+    def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
+        """The FMU file of each of ``models`` (built first if missing or stale when ``build``),
+        and the problems (a missing FMU when not building)."""
+        ...
+
+    def find_fmu(self, name: str) -> Path | None:
+        """An FMU file called ``name`` that is not one of :meth:`models` (None if none)."""
+        ...
+
+    def block_interface(self, model: str) -> Interface:
+        """The in-process interface of ``model`` (the variables its FMU declares)."""
+        ...
+
+    def block_instance(self, name: str, interface: Interface) -> Any:
+        """An in-process instance (:class:`orchestration.master.Instance` protocol)."""
+        ...
+
+    def input_range_problem(self, owner: str, model: str, variable: str,
+                            value: float) -> str | None:
+        """The problem with ``value`` for input ``variable`` of one of :meth:`models`, by
+        the model's own rule (None if it is fine)."""
+        ...
+
+    def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
+        """The problems with the parameter ``values`` of one of :meth:`models`, by its rules."""
+        ...
+
+    def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
+                 driven: Mapping[tuple[str, str], str]) -> list[str]:
+        """The project's own warnings about the validated ``instances`` and ``timetables``
+        (``driven``: the inputs given a value or a source)."""
+        ...
+
+    def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
+        """Called by the master before instantiation: per FMU file (``str(path)``) what goes
+        into the metadata about it (its build stamp, or None).
+
+        Raises
+        ------
+        VersionMismatch
+            When these FMUs cannot run together in this process.
+        """
+        ...
+
+    def versions(self) -> dict[str, str]:
+        """Versions of the project's packages, for the metadata."""
+        ...
+
+
+class NoResolver:
+    """A resolver that knows no model: scenarios name FMU files, nothing runs in-process."""
+
+    def models(self) -> Sequence[str]:
+        return ()
+
+    def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
+        return {}, [f"model '{m}' is not known (no resolver)" for m in models]
+
+    def find_fmu(self, name: str) -> Path | None:
+        return None
+
+    def block_interface(self, model: str) -> Interface:
+        raise KeyError(model)
+
+    def block_instance(self, name: str, interface: Interface) -> Any:
+        raise KeyError(interface.model_name)
+
+    def input_range_problem(self, owner: str, model: str, variable: str,
+                            value: float) -> str | None:
+        return None
+
+    def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
+        return []
+
+    def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
+                 driven: Mapping[tuple[str, str], str]) -> list[str]:
+        return []
+
+    def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
+        return {str(p): None for p in paths}
+
+    def versions(self) -> dict[str, str]:
+        return {}
+
+
+_default: Callable[[Path | None], Resolver] | None = None
+
+
+def set_default_resolver(factory: Callable[[Path | None], Resolver] | None) -> None:
+    """Register ``factory(fmu_dir)``, the resolver used when none is passed."""
+    global _default
+    _default = factory
+
+
+def default_resolver(fmu_dir: str | Path | None = None) -> Resolver:
+    """The registered default resolver for ``fmu_dir`` (:class:`NoResolver` if none)."""
+    if _default is None:
+        return NoResolver()
+    return _default(Path(fmu_dir) if fmu_dir is not None else None)
