@@ -42,12 +42,22 @@ from .resolver import Resolver, default_resolver
 from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, MAX_STEPS, Connection, Instance,
                        Overrides, Recording, Scenario, ScenarioError, Simulation, TimeTable)
 
-_TOP_KEYS = ("title", "description", "connections", "simulation", "instances", "timetable",
-             "recording")
-_SIM_KEYS = ("start", "stop", "base_step", "algorithm", "order")
-_INSTANCE_KEYS = ("fmu", "step", "parameters", "description")
-_TABLE_KEYS = ("target", "times", "values", "interpolation")
-_RECORDING_KEYS = ("interval", "signals")
+#: Stage 1, the structure: the keys each table of a scenario may hold.
+_TABLES = {
+    "top level": ("title", "description", "connections", "simulation", "instances", "timetable",
+                  "recording"),
+    "[simulation]": ("start", "stop", "base_step", "algorithm", "order"),
+    "[instances.NAME]": ("fmu", "step", "parameters", "description"),
+    "[[timetable]]": ("target", "times", "values", "interpolation"),
+    "[recording]": ("interval", "signals"),
+}
+#: The numbers of [simulation] and their defaults (None: required).
+_SIM_NUMBERS = {"start": 0.0, "stop": None, "base_step": None}
+_TOP_KEYS = _TABLES["top level"]
+_SIM_KEYS = _TABLES["[simulation]"]
+_INSTANCE_KEYS = _TABLES["[instances.NAME]"]
+_TABLE_KEYS = _TABLES["[[timetable]]"]
+_RECORDING_KEYS = _TABLES["[recording]"]
 _NAME = re.compile(r"^[A-Za-z_]\w*$")
 #: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
 _INT_MIN, _INT_MAX = -2 ** 31, 2 ** 31 - 1
@@ -105,6 +115,8 @@ class _Loader:
         self.unresolved: set[str] = set()
         #: inputs whose bound value was refused (not reported again as unconnected)
         self.refused: set[tuple[str, str]] = set()
+        #: FMU file -> its interface, each read once
+        self._read: dict[Path, Interface] = {}
 
     def problem(self, text: str) -> None:
         self.problems.append(f"{self.file}: {text}")
@@ -153,7 +165,8 @@ class _Loader:
                     params[param] = _parse_value(text)
 
     # -- simulation ------------------------------------------------------------------------------
-    def number(self, table: dict, key: str, where: str, default: float | None = None) -> float | None:
+    def number(self, table: dict, key: str, where: str,
+               default: float | None = None) -> float | None:
         if key not in table:
             if default is None:
                 self.problem(f"{where}: '{key}' is missing")
@@ -164,13 +177,14 @@ class _Loader:
             return default
         return float(v)
 
-    def simulation(self, raw: dict) -> tuple[float, float, float, str, Any]:
+    def simulation(self, raw: dict, force: bool) -> tuple[Any, ...]:
+        """``(start, stop, base_step, algorithm, order as written, n_steps)``; a number that
+        is not usable is None (reported)."""
         sim = raw.get("simulation", {})
         if not self.check_keys(sim, _SIM_KEYS, "[simulation]"):
             sim = {}
-        start = self.number(sim, "start", "[simulation]", 0.0)
-        stop = self.number(sim, "stop", "[simulation]")
-        base = self.number(sim, "base_step", "[simulation]")
+        start, stop, base = (self.number(sim, key, "[simulation]", default)
+                             for key, default in _SIM_NUMBERS.items())
         algorithm = sim.get("algorithm", "gauss-seidel")
         if algorithm not in ALGORITHMS:
             self.problem(f"[simulation]: unknown algorithm {algorithm!r}; expected one of "
@@ -178,71 +192,99 @@ class _Loader:
         if base is not None and not base > 0.0:
             self.problem(f"[simulation]: base_step = {base} s must be > 0")
             base = None
+        n_steps = 0
         if start is not None and stop is not None and not stop > start:
             self.problem(f"[simulation]: stop time {stop} s is not after the start time "
                          f"{start} s")
-        return start, stop, base, algorithm, sim.get("order")
+        elif start is not None and stop is not None and base is not None:
+            n_steps, problem = step_count(start, stop, base, force)
+            if problem:
+                self.problem(f"[simulation]: {problem}")
+        return start, stop, base, algorithm, sim.get("order"), n_steps
+
+    def instance_entries(self, raw: dict) -> tuple[dict[str, Any], dict[str, str]]:
+        """The ``[instances]`` tables as written, and name -> ``fmu`` of the well-formed ones."""
+        raw_instances = raw.get("instances")
+        if not isinstance(raw_instances, dict) or not raw_instances:
+            self.problem("no instances: add [instances.NAME] tables with an 'fmu' each")
+            raw_instances = {}
+        entries: dict[str, str] = {}
+        for name, entry in raw_instances.items():
+            if not _NAME.match(name):
+                self.problem(f"instance name '{name}' must be an identifier (letters, digits, _)")
+                continue
+            if not self.check_keys(entry, _INSTANCE_KEYS, f"[instances.{name}]"):
+                continue
+            fmu = entry.get("fmu")
+            if not isinstance(fmu, str) or not fmu:
+                self.problem(f"instance '{name}': 'fmu' (a model name or a path to a .fmu) is "
+                             f"missing")
+                continue
+            entries[name] = fmu
+        return raw_instances, entries
 
     # -- instances and their FMUs ----------------------------------------------------------------
     def interfaces(self, entries: dict[str, str]) -> dict[str, tuple[Interface, Path | None]]:
         """Resolve every instance's ``fmu`` to an interface (and FMU path): a path is read, a
         model name goes to the resolver (its FMU, built if allowed, or in-process its block)."""
-        models = self.models
-        base_dir = self.path.parent
-        out: dict[str, tuple[Interface, Path | None]] = {}
-        by_path: dict[Path, Interface] = {}
-        model_names = sorted({f for f in entries.values() if not _is_path(f) and f in models})
+        model_names = sorted({f for f in entries.values() if not _is_path(f) and f in self.models})
         built: dict[str, Path] = {}
         if self.backend == "fmu" and model_names:
             built, problems = self.resolver.fmus(model_names, self.build)
             for p in problems:
                 self.problem(p)
-
-        def read(p: Path, name: str) -> Interface | None:
-            if p in by_path:
-                return by_path[p]
-            if not p.is_file():
-                self.problem(f"instance '{name}': FMU file {p} not found")
-                return None
-            try:
-                by_path[p] = fmu_interface(p)
-            except InterfaceError as e:
-                self.problem(f"instance '{name}': {e}")
-                return None
-            return by_path[p]
-
+        out: dict[str, tuple[Interface, Path | None]] = {}
         for name, fmu in entries.items():
-            if _is_path(fmu):
-                p = (base_dir / fmu).resolve()
-                iface = read(p, name)
-                if iface is None:
-                    continue
-                if self.backend == "inprocess":
-                    if iface.model_name not in models:
-                        self.problem(f"instance '{name}': model '{iface.model_name}' of {p} is not "
-                                     f"a model of this project; the in-process backend runs only "
-                                     f"{', '.join(models) or 'the models of a resolver'}")
-                        continue
-                    out[name] = (self.resolver.block_interface(iface.model_name), None)
-                else:
-                    out[name] = (iface, p)
-            elif fmu in models:
-                if self.backend == "inprocess":
-                    out[name] = (self.resolver.block_interface(fmu), None)
-                elif fmu in built:
-                    iface = read(built[fmu], name)
-                    if iface is not None:
-                        out[name] = (iface, built[fmu])
-            else:
-                found = self.resolver.find_fmu(fmu) if self.backend == "fmu" else None
-                if found is not None:
-                    iface = read(found, name)
-                    if iface is not None:
-                        out[name] = (iface, found)
-                    continue
-                self.problem(f"instance '{name}': fmu = '{fmu}' is neither a path to a .fmu file "
-                             f"nor a model of this project{suggest(fmu, models)}")
+            got = self.by_path(name, fmu) if _is_path(fmu) else self.by_model(name, fmu, built)
+            if got is not None:
+                out[name] = got
         return out
+
+    def read_fmu(self, p: Path, name: str) -> Interface | None:
+        """The interface of FMU file ``p`` (read once), or None after reporting why not."""
+        if p in self._read:
+            return self._read[p]
+        if not p.is_file():
+            self.problem(f"instance '{name}': FMU file {p} not found")
+            return None
+        try:
+            self._read[p] = fmu_interface(p)
+        except InterfaceError as e:
+            self.problem(f"instance '{name}': {e}")
+            return None
+        return self._read[p]
+
+    def by_path(self, name: str, fmu: str) -> tuple[Interface, Path | None] | None:
+        """``fmu = "path/to/X.fmu"``: the file (relative to the scenario's folder)."""
+        p = (self.path.parent / fmu).resolve()
+        iface = self.read_fmu(p, name)
+        if iface is None:
+            return None
+        if self.backend != "inprocess":
+            return iface, p
+        if iface.model_name not in self.models:
+            self.problem(f"instance '{name}': model '{iface.model_name}' of {p} is not a model of "
+                         f"this project; the in-process backend runs only "
+                         f"{', '.join(self.models) or 'the models of a resolver'}")
+            return None
+        return self.resolver.block_interface(iface.model_name), None
+
+    def by_model(self, name: str, fmu: str,
+                 built: dict[str, Path]) -> tuple[Interface, Path | None] | None:
+        """``fmu = "ModelName"``: the resolver's FMU (``built``) or block, or an FMU of that
+        name the resolver finds."""
+        if fmu in self.models:
+            if self.backend == "inprocess":
+                return self.resolver.block_interface(fmu), None
+            iface = self.read_fmu(built[fmu], name) if fmu in built else None
+            return (iface, built[fmu]) if iface is not None else None
+        found = self.resolver.find_fmu(fmu) if self.backend == "fmu" else None
+        if found is not None:
+            iface = self.read_fmu(found, name)
+            return (iface, found) if iface is not None else None
+        self.problem(f"instance '{name}': fmu = '{fmu}' is neither a path to a .fmu file nor a "
+                     f"model of this project{suggest(fmu, self.models)}")
+        return None
 
     def step(self, name: str, entry: dict, base: float | None) -> tuple[float, int]:
         if "step" not in entry or base is None:
@@ -283,41 +325,39 @@ class _Loader:
                              f"'{iface.model_name}'){suggest(key, settable)}")
                 continue
             for var, v in pairs:
-                if var.causality not in ("parameter", "input"):
-                    self.problem(f"instance '{name}': '{var.name}' is an {var.causality}, not a "
-                                 f"parameter or input; it cannot be given a value")
-                    continue
-                if var.variability == "constant":
-                    self.problem(f"instance '{name}': '{var.name}' is a constant")
-                    continue
-                typed = _typed(var, v)
-                if typed is None:
-                    kind = f"a {var.type} value"
-                    if _is_number(v) and var.type == "Real":
-                        kind = "a finite Real value"
-                    elif isinstance(v, int) and var.type in ("Integer", "Enumeration"):
-                        kind = f"an Integer value in [{_INT_MIN}, {_INT_MAX}] (FMI 2.0's C int)"
-                    self.problem(f"instance '{name}': {var.causality} '{var.name}' is "
-                                 f"{var.type}; {v!r} is not {kind}")
-                    self.refused.add((name, var.name))
-                    continue
-                if var.causality == "input" and var.type == "Real":
-                    problem = self.input_range_problem(name, iface, var, typed)
-                    if problem:
-                        self.problem(problem)
-                        self.refused.add((name, var.name))
-                        continue
-                # this project's models: parameters checked below by the block's own rules
-                elif not own_rules and (var.min is not None and typed < var.min
-                                        or var.max is not None and typed > var.max):
-                    lo = "-inf" if var.min is None else var.min
-                    hi = "inf" if var.max is None else var.max
-                    self.problem(f"instance '{name}': parameter '{var.name}' = {typed!r} is "
-                                 f"outside [{lo}, {hi}] (its min and max in the model)")
-                    continue
-                out[var.name] = typed
+                typed = self.value(name, iface, var, v, own_rules)
+                if typed is not None:
+                    out[var.name] = typed
         self.block_parameters(name, iface, out)
         return out
+
+    def value(self, name: str, iface: Interface, var: Variable, v: Any,
+              own_rules: bool) -> Any:
+        """``v`` typed for parameter or input ``var`` of instance ``name``, or None after
+        reporting why it cannot be given (an input's range is checked here; a parameter of the
+        resolver's models by its rules afterwards, of other models by its min and max)."""
+        if var.causality not in ("parameter", "input"):
+            self.problem(f"instance '{name}': '{var.name}' is an {var.causality}, not a "
+                         f"parameter or input; it cannot be given a value")
+            return None
+        if var.variability == "constant":
+            self.problem(f"instance '{name}': '{var.name}' is a constant")
+            return None
+        typed = _typed(var, v)
+        problem = None
+        if typed is None:
+            problem = f"instance '{name}': {type_problem(var, v)}"
+        elif var.causality == "input" and var.type == "Real":
+            problem = self.input_range_problem(name, iface, var, typed)
+        elif not own_rules and range_problem(var, typed):
+            # the resolver's models: their parameters are checked by their own rules afterwards
+            self.problem(f"instance '{name}': {range_problem(var, typed)}")
+            return None
+        if problem:
+            self.problem(problem)
+            self.refused.add((name, var.name))
+            return None
+        return typed
 
     def input_range_problem(self, name: str, iface: Interface, var: Variable,
                             value: float) -> str | None:
@@ -327,12 +367,8 @@ class _Loader:
         if iface.model_name in self.models:
             return self.resolver.input_range_problem(f"instance '{name}'", iface.model_name,
                                                      var.name, value)
-        if var.min is not None and value < var.min or var.max is not None and value > var.max:
-            lo = "-inf" if var.min is None else var.min
-            hi = "inf" if var.max is None else var.max
-            return (f"instance '{name}': input '{var.name}' = {value!r} is outside [{lo}, {hi}] "
-                    f"(its min and max in the model)")
-        return None
+        problem = range_problem(var, value)
+        return f"instance '{name}': {problem}" if problem else None
 
     def block_parameters(self, name: str, iface: Interface, values: dict[str, Any]) -> None:
         """For the resolver's models: the values checked by the model's own parameter rules
@@ -403,36 +439,12 @@ class _Loader:
             if src is None or dst is None:
                 continue
             (s_inst, s_vars), (d_inst, d_vars) = src, dst
-            ok = True
-            bad_src = [v for v in s_vars if v.causality != "output"]
-            if bad_src:
-                v = bad_src[0]
-                self.problem(f"{where}: the source '{s_inst}.{v.name}' is an {v.causality}; a "
-                             f"connection goes from an output to an input")
-                ok = False
-            bad_dst = [v for v in d_vars if v.causality != "input"]
-            if bad_dst:
-                v = bad_dst[0]
-                self.problem(f"{where}: the destination '{d_inst}.{v.name}' is an {v.causality}; "
-                             f"a connection goes from an output to an input")
-                ok = False
-            if len(s_vars) != len(d_vars):
-                self.problem(f"{where}: {len(s_vars)} source elements ('{src_ep}') for "
-                             f"{len(d_vars)} destination elements ('{dst_ep}')")
-                ok = False
-            for sv, dv in zip(s_vars, d_vars):
-                if sv.type != dv.type:
-                    self.problem(f"{where}: type mismatch: '{s_inst}.{sv.name}' is {sv.type}, "
-                                 f"'{d_inst}.{dv.name}' is {dv.type}")
-                    ok = False
-                    break
-                if sv.type != "Real":
-                    self.problem(f"{where}: '{s_inst}.{sv.name}' is {sv.type}; the master "
-                                 f"connects Real variables only")
-                    ok = False
-                    break
-            if not ok:
+            problems = connection_problems(src, dst, str(src_ep), str(dst_ep))
+            for p in problems:
+                self.problem(f"{where}: {p}")
+            if problems:
                 continue
+            ok = True
             for dv in d_vars:
                 if not self.drive(driven, d_inst, dv.name, where):
                     ok = False
@@ -469,53 +481,51 @@ class _Loader:
             where = f"time table of '{target}'"
             times, values = entry.get("times"), entry.get("values")
             interp = entry.get("interpolation", "hold")
-            good = True
-            if (not isinstance(times, list) or not isinstance(values, list) or not times
-                    or not all(_is_number(v) for v in times + values)):
-                self.problem(f"{where}: 'times' and 'values' must be non-empty lists of numbers")
-                good = False
-            elif not all(math.isfinite(v) for v in times + values):
-                bad = next(v for v in times + values if not math.isfinite(v))
-                which = "times" if any(not math.isfinite(v) for v in times) else "values"
-                self.problem(f"{where}: {which} must be finite numbers; got {bad!r}")
-                good = False
-            elif len(times) != len(values):
-                self.problem(f"{where}: {len(times)} times for {len(values)} values")
-                good = False
-            elif any(b < a for a, b in zip(times, times[1:])):
-                self.problem(f"{where}: 'times' must not decrease")
-                good = False
-            if interp not in INTERPOLATIONS:
-                self.problem(f"{where}: interpolation {interp!r}; expected one of "
-                             f"{', '.join(INTERPOLATIONS)}")
-                good = False
-            res = self.endpoint(target, instances, where)
-            if res is None:
+            problems = table_problems(times, values, interp)
+            for p in problems:
+                self.problem(f"{where}: {p}")
+            good = not problems
+            found = self.table_target(target, instances, where)
+            if found is None:
                 continue
-            inst, vars_ = res
-            if len(vars_) != 1:
-                self.problem(f"{where}: the target must be one scalar input; '{target}' has "
-                             f"{len(vars_)} elements")
-                continue
-            v = vars_[0]
-            if v.causality != "input" or v.type != "Real":
-                self.problem(f"{where}: '{inst}.{v.name}' is a {v.type} {v.causality}; a time "
-                             f"table drives a Real input")
-                continue
+            inst, v = found
             if good:
-                iface = instances[inst].interface
-                for t, x in zip(times, values):
-                    problem = self.input_range_problem(inst, iface, v, float(x))
-                    if problem:
-                        self.problem(f"{where}: value at t = {t!r} s: {problem}")
-                        good = False
-                        break      # one problem per table: its first bad value
+                good = self.table_values_fit(where, instances[inst], v, times, values)
             if not good:
                 self.refused.add((inst, v.name))
             if good and self.drive(driven, inst, v.name, where):
                 out.append(TimeTable(inst, v.name, tuple(float(t) for t in times),
                                      tuple(float(x) for x in values), interp))
         return out
+
+    def table_target(self, target: str, instances: dict[str, Instance],
+                     where: str) -> tuple[str, Variable] | None:
+        """The scalar Real input a time table drives, or None after reporting why not."""
+        res = self.endpoint(target, instances, where)
+        if res is None:
+            return None
+        inst, vars_ = res
+        if len(vars_) != 1:
+            self.problem(f"{where}: the target must be one scalar input; '{target}' has "
+                         f"{len(vars_)} elements")
+            return None
+        v = vars_[0]
+        if v.causality != "input" or v.type != "Real":
+            self.problem(f"{where}: '{inst}.{v.name}' is a {v.type} {v.causality}; a time "
+                         f"table drives a Real input")
+            return None
+        return inst, v
+
+    def table_values_fit(self, where: str, inst: Instance, v: Variable, times: list,
+                         values: list) -> bool:
+        """Whether every value of a time table is in the range of input ``v``; reports the
+        first that is not (one problem per table)."""
+        for t, x in zip(times, values):
+            problem = self.input_range_problem(inst.name, inst.interface, v, float(x))
+            if problem:
+                self.problem(f"{where}: value at t = {t!r} s: {problem}")
+                return False
+        return True
 
     def recording(self, raw: Any, instances: dict[str, Instance], base: float | None) -> Recording:
         known_base = base is not None     # else already reported: no check against it
@@ -529,9 +539,7 @@ class _Loader:
         if not _is_number(interval) or not math.isfinite(interval) or not interval > 0.0:
             self.problem(f"[recording]: interval = {interval!r} s must be a finite number > 0")
             interval = base
-        elif not known_base:
-            pass
-        else:
+        elif known_base:
             k = _whole_ratio(float(interval), base)
             if k is None:
                 self.problem(f"[recording]: interval {interval} s is not a whole multiple of the "
@@ -546,30 +554,32 @@ class _Loader:
             signals = []
         out: list[tuple[str, str]] = []
         for text in signals:
-            where = f"[recording] signal '{text}'"
-            if "." not in text and "[" not in text:
-                inst = instances.get(text.strip())
-                if inst is None and text.strip() in self.unresolved:
-                    continue
-                if inst is None:
-                    self.problem(f"{where}: unknown instance '{text}'{suggest(text, instances)}")
-                    continue
-                out += [(inst.name, v.name) for v in inst.interface.of_causality("output")
-                        if v.type == "Real"]
-                continue
-            res = self.endpoint(text, instances, where)
-            if res is None:
-                continue
-            inst_name, vars_ = res
-            for v in vars_:
-                if v.type != "Real" or v.causality not in ("output", "input"):
-                    self.problem(f"{where}: '{inst_name}.{v.name}' is a {v.type} {v.causality}; "
-                                 f"the master records Real outputs and inputs")
-                    break
-            else:
-                out += [(inst_name, v.name) for v in vars_]
+            out += self.signal(text, instances)
         unique = list(dict.fromkeys(out))
         return Recording(tuple(unique), float(interval), ratio)
+
+    def signal(self, text: str, instances: dict[str, Instance]) -> list[tuple[str, str]]:
+        """The (instance, variable) pairs a recorded signal names: a whole instance's Real
+        outputs, or the Real outputs and inputs of an endpoint; [] after reporting why not."""
+        where = f"[recording] signal '{text}'"
+        if "." not in text and "[" not in text:
+            inst = instances.get(text.strip())
+            if inst is None and text.strip() not in self.unresolved:
+                self.problem(f"{where}: unknown instance '{text}'{suggest(text, instances)}")
+            if inst is None:
+                return []
+            return [(inst.name, v.name) for v in inst.interface.of_causality("output")
+                    if v.type == "Real"]
+        res = self.endpoint(text, instances, where)
+        if res is None:
+            return []
+        inst_name, vars_ = res
+        bad = [v for v in vars_ if v.type != "Real" or v.causality not in ("output", "input")]
+        if bad:
+            self.problem(f"{where}: '{inst_name}.{bad[0].name}' is a {bad[0].type} "
+                         f"{bad[0].causality}; the master records Real outputs and inputs")
+            return []
+        return [(inst_name, v.name) for v in vars_]
 
     def order(self, raw: Any, instances: dict[str, Instance]) -> tuple[str, ...] | None:
         if raw is None:
@@ -577,47 +587,135 @@ class _Loader:
         if not isinstance(raw, list) or not all(isinstance(n, str) for n in raw):
             self.problem("[simulation]: order must be a list of instance names")
             return None
-        bad = False
-        for n in raw:
-            if n in self.unresolved:
-                bad = True
-            elif n not in instances:
-                self.problem(f"[simulation]: order names unknown instance '{n}'"
-                             f"{suggest(n, instances)}")
-                bad = True
-        dup = sorted({n for n in raw if raw.count(n) > 1})
-        if dup:
-            self.problem(f"[simulation]: order lists {', '.join(dup)} more than once")
-            bad = True
-        missing = [n for n in instances if n not in raw and n not in self.unresolved]
-        if missing:
-            self.problem(f"[simulation]: order must list every instance; missing "
-                         f"{', '.join(missing)}")
-            bad = True
-        return None if bad else tuple(raw)
+        problems = order_problems(raw, list(instances), self.unresolved)
+        for p in problems:
+            self.problem(f"[simulation]: {p}")
+        if problems or any(n in self.unresolved for n in raw):
+            return None
+        return tuple(raw)
 
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
         for inst in instances.values():
-            iface = inst.interface
-            free = [v for v in iface.of_causality("input") if (inst.name, v.name) not in driven
-                    and (inst.name, v.name) not in self.refused]
-            if not free:
-                continue
-            free_names = {v.name for v in free}
-            reported: set[str] = set()
-            for base in iface.names():
-                elems = iface.vector(base)
-                if base in reported or not set(elems) <= free_names or elems == [base]:
-                    continue
-                starts = tuple(iface.variables[e].start for e in elems)
-                self.warn(f"instance '{inst.name}': input '{base}' is not connected; it stays at "
-                          f"its start values {starts}")
-                reported.update(elems)
-            for v in free:
-                if v.name not in reported:
-                    self.warn(f"instance '{inst.name}': input '{v.name}' is not connected; it "
-                              f"stays at its start value {v.start}")
+            skip = {v for (n, v) in set(driven) | self.refused if n == inst.name}
+            for w in unconnected_warnings(inst.name, inst.interface, skip):
+                self.warn(w)
+
+
+def bound_inputs(instances: dict[str, Instance]) -> dict[tuple[str, str], str]:
+    """(instance, input) -> how it is driven, for the inputs bound in ``parameters``."""
+    return {(inst.name, var): f"the value {value!r} bound in its parameters"
+            for inst in instances.values() for var, value in inst.parameters.items()
+            if inst.interface.variables[var].causality == "input"}
+
+
+# -- semantic checks: pure functions returning the problems (libcosim's is_valid_connection) ------
+def connection_problems(src: tuple[str, list[Variable]], dst: tuple[str, list[Variable]],
+                        src_text: str, dst_text: str) -> list[str]:
+    """Why output elements ``src`` (instance, variables) cannot feed input elements ``dst``
+    pairwise: causalities, element counts, types (Real only). Empty if they can."""
+    (s_inst, s_vars), (d_inst, d_vars) = src, dst
+    out = []
+    bad_src = [v for v in s_vars if v.causality != "output"]
+    if bad_src:
+        v = bad_src[0]
+        out.append(f"the source '{s_inst}.{v.name}' is an {v.causality}; a connection goes "
+                   f"from an output to an input")
+    bad_dst = [v for v in d_vars if v.causality != "input"]
+    if bad_dst:
+        v = bad_dst[0]
+        out.append(f"the destination '{d_inst}.{v.name}' is an {v.causality}; a connection goes "
+                   f"from an output to an input")
+    if len(s_vars) != len(d_vars):
+        out.append(f"{len(s_vars)} source elements ('{src_text}') for {len(d_vars)} "
+                   f"destination elements ('{dst_text}')")
+    for sv, dv in zip(s_vars, d_vars):
+        if sv.type != dv.type:
+            out.append(f"type mismatch: '{s_inst}.{sv.name}' is {sv.type}, '{d_inst}.{dv.name}' "
+                       f"is {dv.type}")
+            break
+        if sv.type != "Real":
+            out.append(f"'{s_inst}.{sv.name}' is {sv.type}; the master connects Real variables "
+                       f"only")
+            break
+    return out
+
+
+def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
+    """Why ``times`` and ``values`` (s, as written) with ``interpolation`` are not a time table:
+    non-empty lists of finite numbers, as many of each, times not decreasing."""
+    out = []
+    if (not isinstance(times, list) or not isinstance(values, list) or not times
+            or not all(_is_number(v) for v in times + values)):
+        out.append("'times' and 'values' must be non-empty lists of numbers")
+    elif not all(math.isfinite(v) for v in times + values):
+        bad = next(v for v in times + values if not math.isfinite(v))
+        which = "times" if any(not math.isfinite(v) for v in times) else "values"
+        out.append(f"{which} must be finite numbers; got {bad!r}")
+    elif len(times) != len(values):
+        out.append(f"{len(times)} times for {len(values)} values")
+    elif any(b < a for a, b in zip(times, times[1:])):
+        out.append("'times' must not decrease")
+    if interpolation not in INTERPOLATIONS:
+        out.append(f"interpolation {interpolation!r}; expected one of {', '.join(INTERPOLATIONS)}")
+    return out
+
+
+def order_problems(order: list[str], instances: list[str], unresolved: set[str]) -> list[str]:
+    """Why ``order`` is not a Gauss-Seidel order of ``instances`` (each once; ``unresolved``
+    instances are already reported and neither required nor refused)."""
+    out = [f"order names unknown instance '{n}'{suggest(n, instances)}"
+           for n in order if n not in unresolved and n not in instances]
+    dup = sorted({n for n in order if order.count(n) > 1})
+    if dup:
+        out.append(f"order lists {', '.join(dup)} more than once")
+    missing = [n for n in instances if n not in order and n not in unresolved]
+    if missing:
+        out.append(f"order must list every instance; missing {', '.join(missing)}")
+    return out
+
+
+def range_problem(var: Variable, value: float) -> str:
+    """Why ``value`` is outside the min and max the model description gives ``var`` ("" if
+    inside)."""
+    if var.min is not None and value < var.min or var.max is not None and value > var.max:
+        lo = "-inf" if var.min is None else var.min
+        hi = "inf" if var.max is None else var.max
+        return (f"{var.causality} '{var.name}' = {value!r} is outside [{lo}, {hi}] (its min and "
+                f"max in the model)")
+    return ""
+
+
+def type_problem(var: Variable, value: Any) -> str:
+    """Why ``value`` is not a value of ``var``'s type (when :func:`_typed` refuses it)."""
+    kind = f"a {var.type} value"
+    if _is_number(value) and var.type == "Real":
+        kind = "a finite Real value"
+    elif isinstance(value, int) and var.type in ("Integer", "Enumeration"):
+        kind = f"an Integer value in [{_INT_MIN}, {_INT_MAX}] (FMI 2.0's C int)"
+    return f"{var.causality} '{var.name}' is {var.type}; {value!r} is not {kind}"
+
+
+def unconnected_warnings(name: str, iface: Interface, driven: set[str]) -> list[str]:
+    """A warning for every input of instance ``name`` not in ``driven`` (no source, no bound
+    value): whole vectors once, with their start values."""
+    free = [v for v in iface.of_causality("input") if v.name not in driven]
+    if not free:
+        return []
+    free_names = {v.name for v in free}
+    reported: set[str] = set()
+    out = []
+    for base in iface.names():
+        elems = iface.vector(base)
+        if elems is None or base in reported or not set(elems) <= free_names or elems == [base]:
+            continue
+        starts = tuple(iface.variables[e].start for e in elems)
+        out.append(f"instance '{name}': input '{base}' is not connected; it stays at its start "
+                   f"values {starts}")
+        reported.update(elems)
+    out += [f"instance '{name}': input '{v.name}' is not connected; it stays at its start value "
+            f"{v.start}" for v in free if v.name not in reported]
+    return out
 
 
 def _endpoint_error(e: ValueError) -> str:
@@ -749,45 +847,21 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
     ld.apply_overrides(raw, overrides)
     ld.check_keys(raw, _TOP_KEYS, "top level")
 
-    start, stop, base, algorithm, order_raw = ld.simulation(raw)
-    n_steps = 0
-    if start is not None and stop is not None and base is not None and stop > start:
-        n_steps, problem = step_count(start, stop, base, overrides.force)
-        if problem:
-            ld.problem(f"[simulation]: {problem}")
-
-    raw_instances = raw.get("instances")
-    if not isinstance(raw_instances, dict) or not raw_instances:
-        ld.problem("no instances: add [instances.NAME] tables with an 'fmu' each")
-        raw_instances = {}
-    entries: dict[str, str] = {}
-    for name, entry in raw_instances.items():
-        if not _NAME.match(name):
-            ld.problem(f"instance name '{name}' must be an identifier (letters, digits, _)")
-            continue
-        if not ld.check_keys(entry, _INSTANCE_KEYS, f"[instances.{name}]"):
-            continue
-        fmu = entry.get("fmu")
-        if not isinstance(fmu, str) or not fmu:
-            ld.problem(f"instance '{name}': 'fmu' (a model name or a path to a .fmu) is missing")
-            continue
-        entries[name] = fmu
+    # 1. structure: the tables' keys and types
+    start, stop, base, algorithm, order_raw, n_steps = ld.simulation(raw, overrides.force)
+    raw_instances, entries = ld.instance_entries(raw)
+    # 2. resolution: every instance's interface (its FMU, built if allowed, or its block)
     resolved = ld.interfaces(entries)
-
+    # instances whose FMU could not be resolved are reported once: links to them are skipped
+    ld.unresolved = set(raw_instances) - set(resolved)
+    # 3. semantics: values, connections, tables, recording, order, against the interfaces
     instances: dict[str, Instance] = {}
     for name, (iface, fmu_file) in resolved.items():
         entry = raw_instances[name]
         step, ratio = ld.step(name, entry, base)
         params = ld.parameters(name, iface, entry.get("parameters", {}))
         instances[name] = Instance(name, entries[name], step, ratio, params, iface, fmu_file)
-
-    driven: dict[tuple[str, str], str] = {}
-    for inst in instances.values():
-        for var, value in inst.parameters.items():
-            if inst.interface.variables[var].causality == "input":
-                driven[(inst.name, var)] = f"the value {value!r} bound in its parameters"
-    # instances whose FMU could not be resolved are reported once: links to them are skipped
-    ld.unresolved = set(raw_instances) - set(instances)
+    driven = bound_inputs(instances)
     connections = ld.connections(raw.get("connections"), instances, driven)
     timetables = ld.timetables(raw.get("timetable"), instances, driven)
     recording = ld.recording(raw.get("recording"), instances, base)
