@@ -143,27 +143,23 @@ def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
     return max(abs(p(h * lam)) for lam in eigenvalues)
 
 
-def eso_channel(eta1: float, eta2: float, eta3: float, k2: float, k3: float, mu: float,
-                chi1: float, chi2: float) -> Callable[[float, float, float, float],
-                                                      tuple[float, float, float]]:
-    """The ESO of one channel (eq. 2) with its gains: ``eso(zeta2, zeta3, e, B)`` gives
-    ``(zeta1', zeta2', zeta3')`` for the error ``e = zeta1 - y``::
+def eso_gains_lf(eta2: float, eta3: float, k2: float, k3: float, mu: float, chi1: float,
+                 chi2: float) -> Callable[[float], tuple[float, float]]:
+    """``lf2_lf3(e) = (eta2 lf(e, chi1, mu), eta3 lf(e, chi2, mu))`` of eq. (2) for one
+    channel's gains::
 
-        zeta1' = zeta2 - eta1 e,   zeta2' = zeta3 - eta2 lf(e, chi1, mu) + B,
-        zeta3' = -eta3 lf(e, chi2, mu)
+        lf(e, chi, mu) = e / mu^(1 - chi)   if |e| <= mu,   |e|^chi sign(e)   otherwise
 
-    with ``eta2 lf(e, chi1, mu) = k2 e`` and ``eta3 lf(e, chi2, mu) = k3 e`` in the linear
-    region |e| <= mu (k2 = eta2 mu^(chi1-1), k3 = eta3 mu^(chi2-1)).
+    so that it is ``(k2 e, k3 e)`` in the linear region (k2 = eta2 mu^(chi1-1),
+    k3 = eta3 mu^(chi2-1)).
     """
-    def eso(zeta2: float, zeta3: float, e: float, B: float) -> tuple[float, float, float]:
+    def lf2_lf3(e: float) -> tuple[float, float]:
         if -mu <= e <= mu:
-            f2, f3 = k2 * e, k3 * e
-        elif e > 0.0:
-            f2, f3 = eta2 * e ** chi1, eta3 * e ** chi2
-        else:
-            f2, f3 = -eta2 * (-e) ** chi1, -eta3 * (-e) ** chi2
-        return zeta2 - eta1 * e, zeta3 - f2 + B, -f3
-    return eso
+            return k2 * e, k3 * e
+        if e > 0.0:
+            return eta2 * e ** chi1, eta3 * e ** chi2
+        return -eta2 * (-e) ** chi1, -eta3 * (-e) ** chi2
+    return lf2_lf3
 
 
 class Estimator(Block):
@@ -234,8 +230,8 @@ class Estimator(Block):
                     f"integration of the DO unstable with {name} = {getattr(p, name)!r} 1/s; "
                     f"expected max_step * {name} < 2.78")
         self.gains = tuple(gains)
-        self._eso_attitude = eso_channel(*gains[0], mu, chi1, chi2)
-        self._eso_position = eso_channel(*gains[3], mu, chi1, chi2)
+        self._lf_attitude = eso_gains_lf(*gains[0][1:], mu, chi1, chi2)
+        self._lf_position = eso_gains_lf(*gains[3][1:], mu, chi1, chi2)
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
@@ -268,7 +264,10 @@ class Estimator(Block):
         # known-input terms B_i of the attitude channels (eq. 2): the held moments only
         B_phi, B_theta, B_psi = b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm
         b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
-        eso_att, eso_pos = self._eso_attitude, self._eso_position
+        eta1_a, _, _, k2_a, k3_a = self.gains[0]
+        eta1_p, _, _, k2_p, k3_p = self.gains[3]
+        lf_att, lf_pos = self._lf_attitude, self._lf_position
+        mu = self._mu
         L_att, L_pos = self.L[0], self.L[3]
         do = self._do
         sin, cos = math.sin, math.cos
@@ -286,17 +285,37 @@ class Estimator(Block):
             B_z = g - a * cf * ct
             B_x = -a * (sf * ss + cst * cs)
             B_y = -a * (cst * ss - sf * cs)
-            # ESO (eq. 2), channel by channel: (zeta1', zeta2', zeta3') from e = zeta1 - y
-            e_psi = z1_psi - y_psi
+            # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
+            e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
+            e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
             if e_psi > _PI or e_psi <= -_PI:
                 e_psi = wrap_angle(e_psi)
-            d1_phi, d2_phi, d3_phi = eso_att(z2_phi, z3_phi, z1_phi - y_phi, B_phi)
-            d1_theta, d2_theta, d3_theta = eso_att(z2_theta, z3_theta, z1_theta - y_theta,
-                                                   B_theta)
-            d1_psi, d2_psi, d3_psi = eso_att(z2_psi, z3_psi, e_psi, B_psi)
-            d1_z, d2_z, d3_z = eso_pos(z2_z, z3_z, z1_z - y_z, B_z)
-            d1_x, d2_x, d3_x = eso_pos(z2_x, z3_x, z1_x - y_x, B_x)
-            d1_y, d2_y, d3_y = eso_pos(z2_y, z3_y, z1_y - y_y, B_y)
+            # eta2 lf(e, chi1, mu) and eta3 lf(e, chi2, mu): k2 e and k3 e when every channel
+            # is in its linear region |e| <= mu (the usual case), else channel by channel
+            if (-mu <= e_phi <= mu and -mu <= e_theta <= mu and -mu <= e_psi <= mu
+                    and -mu <= e_z <= mu and -mu <= e_x <= mu and -mu <= e_y <= mu):
+                f2_phi, f3_phi = k2_a * e_phi, k3_a * e_phi
+                f2_theta, f3_theta = k2_a * e_theta, k3_a * e_theta
+                f2_psi, f3_psi = k2_a * e_psi, k3_a * e_psi
+                f2_z, f3_z = k2_p * e_z, k3_p * e_z
+                f2_x, f3_x = k2_p * e_x, k3_p * e_x
+                f2_y, f3_y = k2_p * e_y, k3_p * e_y
+            else:
+                f2_phi, f3_phi = lf_att(e_phi)
+                f2_theta, f3_theta = lf_att(e_theta)
+                f2_psi, f3_psi = lf_att(e_psi)
+                f2_z, f3_z = lf_pos(e_z)
+                f2_x, f3_x = lf_pos(e_x)
+                f2_y, f3_y = lf_pos(e_y)
+            # ESO (eq. 2): zeta1' = zeta2 - eta1 e, zeta2' = zeta3 - eta2 lf + B,
+            # zeta3' = -eta3 lf
+            d1_phi, d2_phi, d3_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi, -f3_phi
+            d1_theta, d2_theta, d3_theta = (z2_theta - eta1_a * e_theta,
+                                            z3_theta - f2_theta + B_theta, -f3_theta)
+            d1_psi, d2_psi, d3_psi = z2_psi - eta1_a * e_psi, z3_psi - f2_psi + B_psi, -f3_psi
+            d1_z, d2_z, d3_z = z2_z - eta1_p * e_z, z3_z - f2_z + B_z, -f3_z
+            d1_x, d2_x, d3_x = z2_x - eta1_p * e_x, z3_x - f2_x + B_x, -f3_x
+            d1_y, d2_y, d3_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y, -f3_y
             if not do:
                 return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
                         d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,

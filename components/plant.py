@@ -84,6 +84,8 @@ class Plant(HeldNoise, Block):
         self.sample_period = p.noise_period if self.noisy else None
         self.rng = random.Random(int(p.noise_seed))
         self.noise = [0.0] * 6
+        self._terms_u: list[float] | None = None     # _input_terms of the last inputs
+        self._terms: tuple[float, ...] = ()
 
     def initial_state(self) -> list[float]:
         p = self.p
@@ -117,9 +119,8 @@ class Plant(HeldNoise, Block):
         """x' = f(t, x) of eq. (1) with the inputs ``u`` held: the saturated commands, T/m, the
         disturbances and the input parts of p', q', r', z'' are computed once, here."""
         b, g = self.b, self.p.g
-        T, L, M, N = self.saturate(u)
-        d_phi, d_theta, d_psi, d_z, d_x, d_y = self.disturbance(u)
-        a = T / self._mass(u)
+        T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
+        a = T / u[10]       # the mass, checked by _input_terms
         b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
         # eq. (1): the moment and disturbance terms of p', q', r' and gravity in z''
         p_in = b.b3 * L + b.b4 * N + d_phi
@@ -150,7 +151,16 @@ class Plant(HeldNoise, Block):
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         n = self.noise
         meas = [x[0] + n[0], x[2] + n[1], x[4] + n[2], x[6] + n[3], x[8] + n[4], x[10] + n[5]]
-        return meas + list(x) + list(self.saturate(u)) + self.disturbance(u)
+        return meas + list(x) + list(self._input_terms(u))
+
+    def _input_terms(self, u: Sequence[float]) -> tuple[float, ...]:
+        """``saturate(u) + disturbance(u)``: applied T, L, M, N and d_phi .. d_y, kept for the
+        outputs read after a step with the step's inputs."""
+        if u == self._terms_u:
+            return self._terms
+        terms = (*self.saturate(u), *self.disturbance(u))
+        self._terms_u, self._terms = list(u), terms
+        return terms
 
     # -- sensor noise (held over noise_period) -----------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:

@@ -273,8 +273,10 @@ class ControllerBlock(Block):
                       ) -> tuple[float, float, float, list[float]]:
         """Step 4 at the filter states and the attitude law's integrals in ``x``:
         ``(L, M, N, I')``, the integrands frozen while their moment is clipped."""
-        psi_d = terms[2]
-        e_a = (u[0] - x[0], u[1] - x[2], wrap_angle(u[2] - psi_d))
+        e_psi = u[2] - terms[2]
+        if e_psi > math.pi or e_psi <= -math.pi:
+            e_psi = wrap_angle(e_psi)
+        e_a = (u[0] - x[0], u[1] - x[2], e_psi)
         ed_a = (u[6] - x[1], u[7] - x[3], u[8] - u[28])
         v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, x[self._att])
         L, M, N, l_sat, m_sat, n_sat = moment_command(self.b, v_a, u[6:9], u[12:15],

@@ -1,0 +1,131 @@
+"""The fast paths of issue 11 give the numbers of the plain formulas.
+
+* ``rk4_unrolled(n)`` is ``rk4_step`` to the bit, for any state size;
+* every block's ``held_derivatives(u)`` (inputs held over a step, input terms computed once)
+  gives ``derivatives(t, x, u)``, and the stepper's result does not depend on which one it used;
+* the estimator's linear-region shortcut and its channel-by-channel ``lf`` give eq. (2) as one
+  loop over the channels writes it (the formulation before issue 11), inside and outside the
+  linear region and across the psi wrap;
+* the input terms the plant and the controllers keep for the outputs follow inputs changed in
+  place.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from components.airframe import wrap_angle
+from components.catalog import MODELS, block_class
+from components.estimator import Estimator
+from components.plant import Plant
+from components.stepping import BlockStepper, rk4_step, rk4_unrolled
+
+
+def coupled(t, x, u=()):
+    """A nonlinear, time-varying, fully coupled right-hand side of any size."""
+    n = len(x)
+    return [math.sin(x[(i + 1) % n]) - 0.3 * x[i] * x[i - 1] + math.cos(t + i) for i in range(n)]
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 8, 12, 24, 31])
+def test_rk4_unrolled_is_rk4_step_to_the_bit(n):
+    x = [0.1 * (i + 1) * (-1) ** i for i in range(n)]
+    step = rk4_unrolled(n)
+    for k in range(5):
+        t, h = 0.37 + 0.01 * k, 0.01 * (k + 1)
+        expected = rk4_step(coupled, t, x, (), h)
+        got = step(lambda t_, x_: coupled(t_, x_), t, x, h)
+        assert got == expected and isinstance(got, list)
+        x = got
+    assert rk4_unrolled(n) is step          # generated once per size
+
+
+def test_rk4_unrolled_needs_a_state():
+    with pytest.raises(ValueError, match="at least 1"):
+        rk4_unrolled(0)
+
+
+def wobble(values, scale, phase=0.0):
+    return [v + scale * (abs(v) or 1.0) * math.sin(1.7 * i + phase) for i, v in enumerate(values)]
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_held_derivatives_are_the_derivatives(model):
+    block = block_class(model)()
+    st = BlockStepper(block)
+    st.set_inputs(wobble(st.u, 0.05))
+    st.initialize()
+    for k in range(30):                  # away from the initial state, noise drawn
+        st.set_inputs(wobble(st.u, 0.01, k))
+        st.step(k * 1e-3, 1e-3)
+    if not st.x:
+        return
+    x, u = wobble(st.x, 0.02, 0.5), list(st.u)
+    f = block.held_derivatives(u)
+    assert list(f(0.031, x)) == block.derivatives(0.031, x, u)
+    assert list(f(0.031, tuple(x))) == block.derivatives(0.031, x, u)   # RK4 stages are tuples
+
+
+def reference_estimator_derivatives(e: Estimator, x, u):
+    """Eqs. (2), (19)-(21) as one loop over the six channels (before issue 11)."""
+    b, lam = e.b, u[10]
+    T, Lm, M, Nm = u[6], u[7], u[8], u[9]
+    sf, cf = math.sin(x[0]), math.cos(x[0])
+    st, ct = math.sin(x[1]), math.cos(x[1])
+    ss, cs = math.sin(x[2]), math.cos(x[2])
+    a = lam * T
+    cst = cf * st
+    B = (b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm,
+         e.p.g - a * cf * ct, -a * (sf * ss + cst * cs), -a * (cst * ss - sf * cs))
+    mu, chi1, chi2 = e.p.mu, e.p.chi1, e.p.chi2
+    d1, d2, d3 = [0.0] * 6, [0.0] * 6, [0.0] * 6
+    for i in range(6):
+        eta1, eta2, eta3, k2, k3 = e.gains[i]
+        err = x[i] - u[i]
+        if i == 2 and (err > math.pi or err <= -math.pi):
+            err = wrap_angle(err)
+        if -mu <= err <= mu:
+            f2, f3 = k2 * err, k3 * err
+        elif err > 0.0:
+            f2, f3 = eta2 * err ** chi1, eta3 * err ** chi2
+        else:
+            f2, f3 = -eta2 * (-err) ** chi1, -eta3 * (-err) ** chi2
+        d1[i] = x[6 + i] - eta1 * err
+        d2[i] = x[12 + i] - f2 + B[i]
+        d3[i] = -f3
+    pr, qr, rr = x[6], x[7], x[8]
+    F = (B[0] + (b.b1 * rr + b.b2 * pr) * qr, B[1] + b.b5 * pr * rr - b.b6 * (pr * pr - rr * rr),
+         B[2] + (b.b8 * pr - b.b2 * rr) * qr, B[3], B[4], B[5])
+    L = e.L
+    return d1 + d2 + d3 + [-L[i] * (x[18 + i] + L[i] * x[6 + i] + F[i]) for i in range(6)]
+
+
+@pytest.mark.parametrize("errors", [
+    (0.001, -0.002, 0.003, -0.004, 0.005, -0.006),     # all linear: the shortcut
+    (0.001, -0.002, 0.003, -0.004, 0.005, 0.2),        # one channel outside
+    (0.3, -0.5, 0.02, -1.0, 2.0, -0.011),              # most outside, both signs
+    (0.0, 0.0, 2 * math.pi + 0.004, 0.0, 0.0, 0.0),    # psi across the wrap, linear
+    (0.0, 0.0, -2 * math.pi - 0.5, 0.0, 0.0, 0.0),     # psi across the wrap, outside
+])
+def test_estimator_eq2_shortcut_and_channels(errors):
+    e = Estimator()
+    meas = [0.1, -0.05, 3.0, -4.0, 1.0, 2.0]
+    u = meas + [121.0, 0.3, -0.2, 0.1, 1.0 / 12.5]
+    x = ([m + d for m, d in zip(meas, errors)] + [0.2, -0.1, 0.05, 0.3, -0.4, 0.6]
+         + [1.0, -2.0, 0.5, -0.3, 0.2, 0.1] + [-0.5, 0.4, -0.3, 0.2, -0.1, 0.05])
+    assert e.derivatives(0.0, x, u) == pytest.approx(reference_estimator_derivatives(e, x, u),
+                                                     rel=1e-15, abs=1e-12)
+
+
+def test_plant_output_follows_inputs_changed_in_place():
+    plant = Plant()
+    st = BlockStepper(plant)
+    st.initialize()
+    st.step(0.0, 1e-3)
+    y1 = st.outputs()
+    st.u[0] = 500.0                      # above thrust_max: saturated
+    st.u[4] = 3.0                        # a force: a disturbance
+    y2 = st.outputs()
+    assert y2 == Plant().output(st.t, st.x, st.u) and y2 != y1
+    assert y2[18] == plant.p.thrust_max and y2[26] == 3.0 / st.u[10]
