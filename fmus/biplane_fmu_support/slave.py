@@ -283,28 +283,23 @@ def resources_dir(resources: str | None) -> Path | None:
 #: The FMU's GUID, written into its ``resources/`` when the build writes the model description
 #: (hosts such as fmpy's ``simulate_fmu`` extract only ``resources/`` and ``binaries/``).
 GUID_NAME = "fmu_guid.txt"
-_GUIDS: dict[tuple, str] = {}
 
 
 def fmu_guid(resources: Path) -> tuple[str, Path]:
     """The FMU's own GUID and where it was read: ``resources/fmu_guid.txt``, else the
-    ``modelDescription.xml`` beside ``resources`` (cached per file version); raises OSError or
-    ValueError if neither can be read."""
+    ``modelDescription.xml`` beside ``resources`` (read at every instantiation: no cache that
+    grows with the folders FMUs are extracted to); raises OSError or ValueError."""
     path = resources / GUID_NAME
-    if not path.is_file():
+    if path.is_file():
+        guid = path.read_text(encoding="utf-8").strip()
+    else:
         path = resources.parent / "modelDescription.xml"
-    st = path.stat()
-    key = (str(path), st.st_mtime_ns, st.st_size)
-    if key not in _GUIDS:
-        if path.name == GUID_NAME:
-            guid = path.read_text(encoding="utf-8").strip()
-        else:
-            _event, element = next(iter(ElementTree.iterparse(path, events=("start",))))
-            guid = element.get("guid") if element.tag == "fmiModelDescription" else None
-        if not guid:
-            raise ValueError(f"{path} holds no GUID")
-        _GUIDS[key] = guid
-    return _GUIDS[key], path
+        with open(path, "rb") as f:
+            _event, element = next(iter(ElementTree.iterparse(f, events=("start",))))
+        guid = element.get("guid") if element.tag == "fmiModelDescription" else None
+    if not guid:
+        raise ValueError(f"{path} holds no GUID")
+    return guid, path
 
 
 # -- Ctrl-C ---------------------------------------------------------------------------------------
@@ -381,36 +376,77 @@ def _same_class_body(existing: type, namespace: dict) -> bool:
         return False
 
 
+class _StandInMeta(type):
+    """Metaclass of the stand-ins of :class:`_SlaveMeta`: a two-entry ``__mro__`` and a repr
+    made once (pythonfmu keeps a copy of both per instantiation)."""
+
+    @property
+    def __mro__(cls) -> tuple:             # type: ignore[override]
+        return cls.short_mro
+
+    def __repr__(cls) -> str:
+        return cls.repr_text
+
+
+_STAND_INS: dict[type, type] = {}
+#: What stands for ``Fmi2Slave`` in the stand-ins' ``__mro__`` (the same repr, made once).
+_FMI2SLAVE_ENTRY = _StandInMeta("Fmi2Slave", (), {"__module__": Fmi2Slave.__module__})
+_FMI2SLAVE_ENTRY.short_mro = (_FMI2SLAVE_ENTRY,)
+_FMI2SLAVE_ENTRY.repr_text = type.__repr__(Fmi2Slave)
+
+
+def _stand_in(real: type) -> type:
+    """The class pythonfmu's ``findClass`` sees for ``real`` when it executes the script again
+    (made once per FMU class): its ``__mro__`` is (itself, an entry whose repr is Fmi2Slave's),
+    just what ``findClass`` looks for, and its name is the real class's, which ``findClass`` then
+    takes from the module."""
+    if real not in _STAND_INS:
+        stand_in = _StandInMeta(real.__name__, (), {"__module__": real.__module__,
+                                                    "__qualname__": real.__qualname__})
+        stand_in.short_mro = (stand_in, _FMI2SLAVE_ENTRY)
+        stand_in.repr_text = type.__repr__(real)
+        _STAND_INS[real] = stand_in
+    return _STAND_INS[real]
+
+
 class _SlaveMeta(ABCMeta):
-    """Metaclass of :class:`BlockSlave`: works around two defects of pythonfmu 0.7.0.
+    """Metaclass of :class:`BlockSlave`: works around three defects of pythonfmu 0.7.0.
 
     For every instantiation pythonfmu's C layer executes the FMU script again in its module's
-    namespace (``findClass``), looks the class up on the module (so always uses the class made
-    at import), and then
+    namespace with fresh locals (``findClass``), walks the ``__mro__`` of every class it finds
+    in those locals for ``Fmi2Slave``, takes the class of that name from the module (so always
+    the class made at import), and
 
     * releases one reference to the module's ``__dict__`` it never owned: a script that defines
       no function holds no other reference, so the second instantiation in a process crashed
       (measured: "Failed to instantiate model", then a segmentation fault). Each execution of the
       class statement compensates with one reference that is never given back (``Py_IncRef``:
       nothing grows; the dict's reference count stays constant, measured by the tests);
-    * leaks a list of each class's MRO, which kept every re-made class alive (one class object,
-      a few kB, per instantiation). So a class statement that defines exactly what the module's
-      class already holds gives that class back instead of making a new one.
+    * never frees the list it makes of each ``__mro__``, nor the ``repr`` of each entry and its
+      UTF-8 bytes: with a new class per execution, one class object and about 1 kB per
+      instantiation stayed (measured);
+    * so when the class statement runs again like that and defines exactly what the module's
+      class holds, it gives a stand-in (:func:`_stand_in`, made once) instead of a new class:
+      what pythonfmu keeps per instantiation is then a two-entry list and three small bytes
+      objects (with the resources path it inserts into ``sys.path``: about 0.4 kB, measured by
+      ``benchmarks/soak_fmus.py``).
     """
 
     def __new__(mcls, name: str, bases: tuple, namespace: dict, **kwargs: Any):
         module = sys.modules.get(namespace.get("__module__", ""))
+        frame = sys._getframe(1)
         # executed in the namespace of the module imported under that name (pythonfmu's case)
-        in_module = module is not None and sys._getframe(1).f_globals is vars(module)
-        existing = getattr(module, name, None) if in_module else None
-        if (isinstance(existing, mcls) and existing.__qualname__ == namespace.get("__qualname__")
-                and existing.__bases__ == bases and _same_class_body(existing, namespace)):
-            cls = existing
-        else:
-            cls = super().__new__(mcls, name, bases, namespace, **kwargs)
-        if in_module and any(isinstance(b, _SlaveMeta) for b in bases):
+        in_module = module is not None and frame.f_globals is vars(module)
+        script_class = in_module and any(isinstance(b, _SlaveMeta) for b in bases)
+        if script_class:
             _compensate_module_dict_release(vars(module))
-        return cls
+            existing = getattr(module, name, None)
+            if (isinstance(existing, mcls) and existing.__bases__ == bases
+                    and existing.__qualname__ == namespace.get("__qualname__")
+                    and _same_class_body(existing, namespace)
+                    and frame.f_locals is not frame.f_globals):     # fresh locals: findClass
+                return _stand_in(existing)
+        return super().__new__(mcls, name, bases, namespace, **kwargs)
 
 
 _TYPES = {"Boolean": Boolean, "String": String}
@@ -615,15 +651,16 @@ class BlockSlave(Fmi2Slave, metaclass=_SlaveMeta):
 
     # -- variables -------------------------------------------------------------------------------
     def _make_variable(self, spec: VarSpec):
-        vr = spec.vr
+        # pythonfmu wants a getter and a setter per variable (get_real etc. are overridden, so
+        # only Fmi2Slave's defaults would call them); they hold the slave weakly, so that no
+        # reference cycle keeps a freed instance alive until the cyclic collector comes by
+        vr, slave = spec.vr, weakref.ref(self)
 
         def getter(vr: int = vr) -> Any:
-            if self._stale and self._y0 <= vr < self._p0:
-                self._refresh_outputs()
-            return self._values[vr]
+            return slave().get_real([vr])[0] if spec.kind == "Real" else slave()._values[vr]
 
         def setter(value: Any, vr: int = vr) -> None:
-            self._set_value(vr, value, spec.kind)
+            slave()._set_value(vr, value, spec.kind)
 
         common = dict(description=spec.description, getter=getter, setter=setter)
         if spec.causality == "input":

@@ -99,18 +99,34 @@ def test_missing_stamp_fails_instantiation(tmp_path):
 
 def test_every_script_execution_holds_one_more_reference_to_its_module_dict():
     """As pythonfmu's findClass does it: the script executed again in its module's namespace
-    (with fresh locals) gives the module's class back and holds one more reference to the
-    module's dict, without keeping anything per execution."""
+    with fresh locals gives, instead of a new class, one stand-in made once, whose ``__mro__``
+    has two entries (pythonfmu keeps a copy per instantiation), and holds one more reference to
+    the module's dict, without storing anything per execution."""
     module = sys.modules["biplane_plant"]
     namespace = vars(module)
     source = Path(module.__file__).read_text()
     before, held = sys.getrefcount(namespace), len(slave_module._HELD_MODULE_DICTS)
+    seen = set()
     for k in range(1, 4):
         found = {}
         exec(compile(source, "biplane_plant", "exec"), namespace, found)
-        assert found["BiplanePlant"] is module.BiplanePlant     # not a new class object
+        stand_in = found["BiplanePlant"]
+        seen.add(id(stand_in))
+        assert stand_in is not module.BiplanePlant and isinstance(stand_in, type)
+        assert len(stand_in.__mro__) == 2 and repr(stand_in) == repr(module.BiplanePlant)
+        assert repr(stand_in.__mro__[1]) == "<class 'pythonfmu.fmi2slave.Fmi2Slave'>"
         assert sys.getrefcount(namespace) == before + k
+    assert len(seen) == 1                                       # one stand-in, made once
     assert len(slave_module._HELD_MODULE_DICTS) == held        # nothing kept per execution
+    assert module.BiplanePlant.__mro__[1] is support.BlockSlave   # the real class is intact
+
+
+def test_a_class_statement_elsewhere_makes_a_class_as_always():
+    namespace: dict = {"__name__": "elsewhere", "BlockSlave": support.BlockSlave,
+                       "Plant": BiplanePlant.block_class}
+    exec("class BiplanePlant(BlockSlave):\n    block_class = Plant\n", namespace, namespace)
+    cls = namespace["BiplanePlant"]
+    assert cls is not BiplanePlant and cls.__mro__[1] is support.BlockSlave
 
 
 @pytest.mark.parametrize("unit,exps,factor", [
