@@ -10,7 +10,7 @@ Modules, from the system description to the command line (the layering of FMPy):
   :mod:`~orchestration.project`: this project's (the ``components`` models, built on demand);
 - :mod:`~orchestration.interface`: a model's variables, from an FMU's model description;
 - :mod:`~orchestration.ordering`: the Gauss-Seidel order from the connection graph;
-- :mod:`~orchestration.fmu_unit` / :mod:`~orchestration.block_unit`: one instance through FMI
+- :mod:`~orchestration.fmu_instance` / :mod:`~orchestration.block_instance`: one instance through FMI
   (fmpy's low-level calls) or in-process (the same block without FMI);
 - :mod:`~orchestration.master`: the master algorithm (Jacobi / Gauss-Seidel, multi-rate);
 - :mod:`~orchestration.results` and :mod:`~orchestration.plots`: CSV + metadata, figures;

@@ -1,9 +1,10 @@
 """The in-process backend: a ``components`` block stepped like an FMU, without FMI.
 
-:class:`BlockUnit` has the interface of :class:`~orchestration.fmu_unit.FmuUnit` (bind buffers,
-set inputs, do a step, get outputs) over :class:`components.stepping.BlockStepper`, the stepper
-the FMU wrappers use. The master runs either backend with the same loop, so a scenario run both
-ways measures the FMI overhead, and the results of the two must agree.
+:class:`BlockInstance` is a :class:`orchestration.algorithm.Simulator` like
+:class:`~orchestration.fmu_instance.FmuInstance` (bind buffers, set inputs, do a step, get
+outputs) over :class:`components.stepping.BlockStepper`, the stepper the FMU wrappers use. The
+master runs either backend with the same loop, so a scenario run both ways measures the FMI
+overhead, and the results of the two must agree.
 """
 from __future__ import annotations
 
@@ -16,11 +17,11 @@ from components.catalog import block_class
 from components.parameters import ParameterError, with_overrides
 from components.stepping import BlockStepper
 
-from .fmu_unit import UnitError
+from .fmu_instance import InstanceError
 from .interface import Interface
 
 
-class BlockUnit:
+class BlockInstance:
     """A block of ``components`` (by model name) with the scenario's parameters.
 
     Parameters
@@ -48,7 +49,7 @@ class BlockUnit:
 
     def _fail(self, function: str, exc: BaseException) -> None:
         self.log.append("".join(traceback.format_exception(exc)).rstrip())
-        raise UnitError(self.name, function, None, self.log, f"{type(exc).__name__}: {exc}")
+        raise InstanceError(self.name, function, None, self.log, f"{type(exc).__name__}: {exc}")
 
     # -- life cycle ------------------------------------------------------------------------------
     def instantiate(self, start: float, stop: float) -> None:

@@ -1,11 +1,12 @@
 """One FMI 2.0 co-simulation instance, driven through fmpy's low-level calls.
 
-:class:`FmuUnit` is the master's view of an FMU instance. Per step it makes exactly three C calls,
+:class:`FmuInstance` is the master's view of an FMU instance (an
+:class:`orchestration.algorithm.Simulator`). Per step it makes exactly three C calls,
 ``fmi2SetReal`` (the connected inputs), ``fmi2DoStep`` and ``fmi2GetReal`` (the outputs read by
 connections or the recorder), on value-reference arrays resolved once and on preallocated buffers
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.
 
-Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`UnitError` naming
+Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`InstanceError` naming
 the instance, the FMI function and carrying the FMU's own log lines, captured by a logger
 callback installed per instance (messages are kept verbatim: fmpy's default logger treats them
 as printf formats). After Error the instance is only freed; after Fatal it is never called again
@@ -32,7 +33,7 @@ _OK_MAX = 1   # OK and Warning let the run go on
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
-class UnitError(RuntimeError):
+class InstanceError(RuntimeError):
     """An FMI call (or a component step) failed.
 
     Attributes
@@ -56,7 +57,7 @@ class UnitError(RuntimeError):
                          + (f": {detail}" if detail else ""))
 
 
-class FmuUnit:
+class FmuInstance:
     """An instance of an extracted FMI 2.0 co-simulation FMU.
 
     Parameters
@@ -108,10 +109,10 @@ class FmuUnit:
             self.fatal = True
         elif status == 3:
             self.errored = True
-        raise UnitError(self.name, function, status, list(self.log), detail)
+        raise InstanceError(self.name, function, status, list(self.log), detail)
 
     def _once(self, function: str, call: Any, *args: Any) -> Any:
-        """A one-time fmpy call, its FMICallException turned into a UnitError."""
+        """A one-time fmpy call, its FMICallException turned into a InstanceError."""
         try:
             return call(*args)
         except FMICallException as e:
@@ -128,7 +129,7 @@ class FmuUnit:
                                       fmi2False, fmi2True)
         if not c:
             self.fatal = True   # nothing to free
-            raise UnitError(self.name, "fmi2Instantiate", None, list(self.log),
+            raise InstanceError(self.name, "fmi2Instantiate", None, list(self.log),
                             "the FMU returned no instance")
         self._fmu.component = c
         self._c = c

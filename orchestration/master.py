@@ -16,13 +16,13 @@ mode the outputs are propagated to the connected inputs in Gauss-Seidel order, s
 nothing changes (at most ``init_sweeps`` sweeps); after exiting initialisation mode one more
 propagation (also to a fixed point) gives consistent values at the start time.
 
-Data layout (set up once): every output read by a connection or the recorder has one slot of a
-float64 array ``Y`` (each instance's slots contiguous, so its ``fmi2GetReal`` writes directly into
-them); time-table values and constants have slots after them. Every instance's driven inputs are
-one contiguous block of a second array ``U``, gathered from ``Y`` by a precomputed index array
-(``numpy.take(..., out=...)``) and set with one ``fmi2SetReal``; the recorder reads outputs from
-``Y`` and inputs, as the instances hold them, from ``U``. Nothing is looked up by name and nothing
-is allocated per step.
+Responsibilities: :mod:`orchestration.algorithm` lays the data out and steps (numpy only, the
+hot loop); this module owns the life cycle around it (creating, initialising, terminating and
+freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
+the observers: the recorders (:class:`~orchestration.results.ResultsWriter`,
+:class:`~orchestration.results.MemoryRecorder`) at every recording instant, ``progress`` every
+:data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
+when the run starts and ends).
 
 Parameters and bound inputs are set before entering initialisation mode (allowed for every
 non-constant parameter, whatever its ``initial``), so the FMUs see them when they set up.
@@ -59,16 +59,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .fmu_unit import STATUS, UnitError
-from .ordering import gauss_seidel_order
+from .algorithm import Algorithm, NonFinite, Simulator
+from .fmu_instance import STATUS, InstanceError
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
 from .results import MemoryRecorder, OutputError, ResultsWriter, describe_os_error
 from .scenario import Scenario
 
 #: How many base steps run between two progress reports and flushes.
 CHUNK_STEPS = 1000
-#: Largest number of base steps in the multi-rate cycle that is precomputed.
-_MAX_PLAN = 10000
 #: FMU log lines quoted in an error message.
 LOG_LINES_IN_MESSAGE = 20
 
@@ -158,27 +156,6 @@ class RunSummary:
         return self.steps / self.loop_time if self.loop_time > 0 else math.nan
 
 
-class _NonFinite(Exception):
-    def __init__(self, unit: Any, index: int):
-        self.unit = unit
-        self.index = index
-
-
-@dataclass
-class _Entry:
-    """One instance in the stepping loop."""
-
-    unit: Any
-    name: str
-    ratio: int
-    step: float
-    take: np.ndarray | None        # slots of Y feeding the inputs (None: no inputs set)
-    in_buf: np.ndarray
-    out: np.ndarray                # view of Y the outputs are read into
-    zeros: np.ndarray
-    out_names: list[str]
-
-
 class Master:
     """Runs one validated :class:`~orchestration.scenario.Scenario`.
 
@@ -218,125 +195,19 @@ class Master:
         self._stop = [0]
         sim = scenario.simulation
         self.t0, self.h, self.n_total = sim.start, sim.base_step, sim.n_steps
-        self.notes: list[str] = []
-        self.order = self._order()
-        self._layout()
+        #: the stepping algorithm: data layout, plan, base steps, propagation
+        self.algorithm = Algorithm(scenario)
+        self.order = self.algorithm.order
+        self.notes: list[str] = self.algorithm.notes
 
     # -- set-up ----------------------------------------------------------------------------------
-    def _order(self) -> list[str]:
-        sc = self.sc
-        if sc.simulation.order is not None:
-            return list(sc.simulation.order)
-        links = [(c.src, s, c.dst, d) for c in sc.connections
-                 for s, d in zip(c.src_vars, c.dst_vars)]
-        order, notes = gauss_seidel_order(
-            list(sc.instances), links,
-            lambda inst, out: sc.instances[inst].interface.depends_on(out))
-        self.notes += notes
-        return order
-
-    def _layout(self) -> None:
-        """Slots of Y, input gathers, recording indices: everything the loop needs."""
-        sc = self.sc
-        reads: dict[str, list[str]] = {n: [] for n in sc.instances}
-
-        def need(inst: str, var: str) -> None:
-            if var not in reads[inst]:
-                reads[inst].append(var)
-
-        for c in sc.connections:
-            for s in c.src_vars:
-                need(c.src, s)
-        for inst, var in sc.recording.signals:
-            if sc.instances[inst].interface.variables[var].causality == "output":
-                need(inst, var)
-        # keep each instance's outputs in model order (one contiguous block of Y each)
-        for n, inst in sc.instances.items():
-            pos = {name: i for i, name in enumerate(inst.interface.variables)}
-            reads[n].sort(key=pos.__getitem__)
-        slot: dict[tuple[str, str], int] = {}
-        blocks: dict[str, tuple[int, int]] = {}
-        off = 0
-        for n in sc.instances:
-            blocks[n] = (off, off + len(reads[n]))
-            for var in reads[n]:
-                slot[(n, var)] = off
-                off += 1
-        source_slot: dict[tuple[str, str], int] = {}
-        for (dst, dvar), src in sc.sources().items():
-            source_slot[(dst, dvar)] = slot[src]
-        self.tables: list[tuple[int, Callable[[float], float]]] = []
-        for tt in sc.timetables:
-            source_slot[(tt.target, tt.variable)] = off
-            self.tables.append((off, tt.value))
-            off += 1
-        # every instance's driven inputs: one contiguous block of U (its input buffer)
-        u_off = 0
-        self._in_blocks: dict[str, tuple[int, int, list[Any]]] = {}
-        u_slot: dict[tuple[str, str], int] = {}
-        for n, inst in sc.instances.items():
-            inputs = [v for v in inst.interface.of_causality("input")
-                      if (n, v.name) in source_slot]
-            self._in_blocks[n] = (u_off, u_off + len(inputs), inputs)
-            for v in inputs:
-                u_slot[(n, v.name)] = u_off
-                u_off += 1
-        self.constants: list[tuple[int, float]] = []
-        rec_y, rec_u, pos_y, pos_u = [], [], [], []
-        for col, (inst, var) in enumerate(sc.recording.signals):
-            v = sc.instances[inst].interface.variables[var]
-            if v.causality == "output":
-                rec_y.append(slot[(inst, var)])
-                pos_y.append(col)
-            elif (inst, var) in u_slot:     # the value the instance holds
-                rec_u.append(u_slot[(inst, var)])
-                pos_u.append(col)
-            else:   # an input with no source: its bound or start value
-                value = sc.instances[inst].parameters.get(var, v.start)
-                self.constants.append((off, float(value) if value is not None else 0.0))
-                rec_y.append(off)
-                pos_y.append(col)
-                off += 1
-        self.Y = np.zeros(off)
-        self.U = np.zeros(u_off)
-        n_rec = len(sc.recording.signals)
-        self.rec_row = np.zeros(n_rec)
-        self._rec = (np.array(rec_y, dtype=np.intp), np.array(pos_y, dtype=np.intp),
-                     np.zeros(len(rec_y)), np.array(rec_u, dtype=np.intp),
-                     np.array(pos_u, dtype=np.intp), np.zeros(len(rec_u)))
-        self._rec_simple = not rec_u and pos_y == list(range(n_rec))
-        self._reads, self._blocks, self._source_slot = reads, blocks, source_slot
-
     def _record(self, t: float) -> None:
-        """Gather the recorded columns (outputs from Y, held inputs from U) and write a row."""
-        ry, py, by, ru, pu, bu = self._rec
-        if self._rec_simple:
-            np.take(self.Y, ry, out=self.rec_row)
-        else:
-            np.take(self.Y, ry, out=by)
-            np.take(self.U, ru, out=bu)
-            self.rec_row[py] = by
-            self.rec_row[pu] = bu
+        """The recorded row at time ``t`` (s) to every recorder (the CSV writer, memory)."""
+        row = self.algorithm.row()
         for sink in self._sinks:
-            sink.write(t, self.rec_row)
+            sink.write(t, row)
 
-    def _entries(self, units: dict[str, Any]) -> dict[str, _Entry]:
-        out = {}
-        for name, inst in self.sc.instances.items():
-            iface = inst.interface
-            ua, ub, inputs = self._in_blocks[name]
-            take = np.array([self._source_slot[(name, v.name)] for v in inputs], dtype=np.intp)
-            in_buf = self.U[ua:ub]
-            a, b = self._blocks[name]
-            view = self.Y[a:b]
-            units[name].bind([v.vr for v in inputs], in_buf,
-                             [iface.variables[n].vr for n in self._reads[name]], view)
-            out[name] = _Entry(units[name], name, inst.ratio, inst.step,
-                               take if len(inputs) else None, in_buf, view, np.zeros(b - a),
-                               list(self._reads[name]))
-        return out
-
-    # -- units -----------------------------------------------------------------------------------
+    # -- simulators ------------------------------------------------------------------------------
     def _check_fmus(self) -> dict[str, Any]:
         """The resolver's check of the run's FMUs before anything is instantiated (this
         project's: their build stamps); per FMU file what the metadata says about it."""
@@ -346,16 +217,16 @@ class Master:
             return {}
         return self.sc.resolver.check_fmus(paths)
 
-    def _make_units(self, tmp: Path, units: dict[str, Any]) -> None:
-        """Create every instance's unit into ``units`` (filled as it goes, so that the ones
+    def _make_simulators(self, tmp: Path, sims: dict[str, Simulator]) -> None:
+        """Create every instance's simulator into ``sims`` (filled as it goes, so that the ones
         loaded before a failure are still freed)."""
         if self.sc.backend == "inprocess":
             for name, inst in self.sc.instances.items():
-                units[name] = self.sc.resolver.block_instance(name, inst.interface)
+                sims[name] = self.sc.resolver.block_instance(name, inst.interface)
             return
         from fmpy import extract
 
-        from .fmu_unit import FmuUnit
+        from .fmu_instance import FmuInstance
         _import_installed_pythonfmu()
         unzipped: dict[Path, Path] = {}
         from .interface import check_archive
@@ -367,11 +238,11 @@ class Master:
                     unzipped[inst.path] = Path(extract(str(inst.path),
                                                        unzipdir=tmp / f"{len(unzipped)}_{safe}"))
                 except Exception as e:   # fmpy raises plain Exceptions, zipfile its own
-                    raise UnitError(name, "extracting the FMU", None, [], str(e)) from None
+                    raise InstanceError(name, "extracting the FMU", None, [], str(e)) from None
             try:
-                units[name] = FmuUnit(name, inst.interface, unzipped[inst.path])
+                sims[name] = FmuInstance(name, inst.interface, unzipped[inst.path])
             except Exception as e:  # fmpy raises plain Exceptions when a library does not load
-                raise UnitError(name, "loading the FMU's shared library", None, [],
+                raise InstanceError(name, "loading the FMU's shared library", None, [],
                                 str(e)) from None
 
     # -- the run ---------------------------------------------------------------------------------
@@ -439,13 +310,13 @@ class Master:
             raise
         self.writer = writer
         self._sinks = [s for s in (writer, self.recorder) if s is not None]
-        units: dict[str, Any] = {}
+        sims: dict[str, Simulator] = {}
         status, error, steps_done, loop_time = "ok", None, 0, 0.0
         self._n_done = 0
         self._phase = "instantiation"
         try:
-            self._make_units(tmp, units)
-            self._initialise(units)
+            self._make_simulators(tmp, sims)
+            self._initialise(sims)
             loop0 = time.perf_counter()
             try:
                 steps_done = self._loop()
@@ -453,9 +324,9 @@ class Master:
                 loop_time = time.perf_counter() - loop0
             if self._stop[0]:
                 status = "interrupted"
-        except UnitError as e:
-            status, error = "failed", self._unit_error(e)
-        except _NonFinite as e:
+        except InstanceError as e:
+            status, error = "failed", self._instance_error(e)
+        except NonFinite as e:
             status, error = "failed", self._non_finite_error(e)
         except OutputError as e:
             status = "failed"
@@ -470,7 +341,7 @@ class Master:
             error = SimulationError(f"{type(e).__name__}: {e}")
             raise
         finally:
-            cleanup_notes = self._cleanup(units, tmp)
+            cleanup_notes = self._cleanup(sims, tmp)
             self.notes += cleanup_notes
             if status != "ok":
                 steps_done = self._n_done
@@ -489,7 +360,7 @@ class Master:
                 wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
                 time_reached=t_reached, steps_per_second=summary.steps_per_second,
                 notes=self.notes, failure=failure, interrupted=interrupted,
-                fmu_log={n: list(u.log)[-50:] for n, u in units.items() if u.log})
+                fmu_log={n: list(u.log)[-50:] for n, u in sims.items() if u.log})
             self.metadata.update(outcome, status=status, error=str(error) if error else None)
             if writer is not None:
                 problems = writer.close(status, str(error) if error else None, **outcome)
@@ -506,122 +377,54 @@ class Master:
             raise RunInterrupted(self._stop[0], t_reached, summary)
         return summary
 
-    def _initialise(self, units: dict[str, Any]) -> None:
+    def _initialise(self, sims: dict[str, Simulator]) -> None:
         sc = self.sc
-        self.entries = self._entries(units)
-        for u in units.values():
+        self.algorithm.bind(sims)
+        for u in sims.values():
             u.instantiate(sc.simulation.start, sc.simulation.stop)
         self._phase = "initialisation"
-        for name, u in units.items():
+        for name, u in sims.items():
             if sc.instances[name].parameters:
                 u.set_values(sc.instances[name].parameters)
-        for u in units.values():
+        for u in sims.values():
             u.enter_initialization()
-        for slot, value in self.tables:
-            self.Y[slot] = value(self.t0)
-        for slot, value in self.constants:
-            self.Y[slot] = value
+        self.algorithm.start()
         self._propagate("in initialisation mode")
         for name in self.order:
-            units[name].exit_initialization()
+            sims[name].exit_initialization()
         self._propagate("after initialisation")
         self._phase = "stepping"
         if self._sinks:
             self._record(self.t0)
 
     def _propagate(self, when: str) -> None:
-        """Outputs to connected inputs in Gauss-Seidel order, until nothing changes."""
-        Y = self.Y
-        ordered = [self.entries[n] for n in self.order]
-        for _ in range(self.init_sweeps):
-            before = Y.copy()
-            for e in ordered:
-                if e.take is not None:
-                    np.take(Y, e.take, out=e.in_buf, mode="clip")
-                    e.unit.set_inputs()
-                e.unit.get_outputs()
-                if not math.isfinite(float(np.dot(e.out, e.zeros))):
-                    raise _NonFinite(e, -1)
-            if np.array_equal(Y, before):
-                return
-        self.notes.append(f"initialisation ({when}) did not reach a fixed point in "
-                          f"{self.init_sweeps} sweeps (an algebraic loop?)")
-
-    def _plan(self) -> list[list[_Entry]] | None:
-        ratios = [e.ratio for e in self.entries.values()]
-        cycle = math.lcm(*ratios)
-        if cycle > _MAX_PLAN:
-            return None
-        ordered = [self.entries[n] for n in self.order]
-        return [[e for e in ordered if p % e.ratio == 0] for p in range(cycle)]
+        """Outputs to connected inputs until nothing changes; a note if they never settle."""
+        if not self.algorithm.propagate(self.init_sweeps):
+            self.notes.append(f"initialisation ({when}) did not reach a fixed point in "
+                              f"{self.init_sweeps} sweeps (an algebraic loop?)")
 
     def _loop(self) -> int:
         """Step to the stop time or to the first step boundary after a signal; returns the
         number of base steps done."""
         n, total = 0, self.n_total
         writer = self.writer
-        plan = self._plan()
+        algorithm = self.algorithm
+        plan = algorithm.plan()
         stop = self._stop
+        record = self._record if self._sinks else None
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
-            n = self._advance(n, end, plan)
+            try:
+                n = algorithm.advance(n, end, plan, stop, record)
+            except Exception:
+                self._n_done = algorithm.n_done
+                raise
             self._n_done = n
             if writer is not None:
                 writer.flush()
             if self.progress is not None:
                 self.progress(n, total)
         return n
-
-    def _advance(self, n0: int, n1: int, plan: list[list[_Entry]] | None) -> int:
-        """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
-        which a signal was seen)."""
-        Y, t0, h, total = self.Y, self.t0, self.h, self.n_total
-        stop = self._stop
-        tables = self.tables
-        gauss_seidel = self.sc.simulation.algorithm == "gauss-seidel"
-        take, dot, isfinite = np.take, np.dot, math.isfinite
-        rec_every = self.sc.recording.ratio if self._sinks else 0
-        record = self._record
-        ordered = [self.entries[name] for name in self.order]
-        cycle = len(plan) if plan is not None else 0
-        n = n0
-        try:
-            for n in range(n0, n1):
-                if stop[0]:
-                    return n
-                t = t0 + n * h
-                for slot, value in tables:
-                    Y[slot] = value(t)
-                due = plan[n % cycle] if plan is not None else [e for e in ordered
-                                                                 if n % e.ratio == 0]
-                if gauss_seidel:
-                    for e in due:
-                        u = e.unit
-                        if e.take is not None:
-                            take(Y, e.take, out=e.in_buf, mode="clip")
-                            u.set_inputs()
-                        u.do_step(t, e.step if n + e.ratio <= total else (total - n) * h)
-                        u.get_outputs()
-                        if not isfinite(dot(e.out, e.zeros)):
-                            raise _NonFinite(e, n)
-                else:
-                    for e in due:
-                        if e.take is not None:
-                            take(Y, e.take, out=e.in_buf, mode="clip")
-                            e.unit.set_inputs()
-                    for e in due:
-                        e.unit.do_step(t, e.step if n + e.ratio <= total else (total - n) * h)
-                    for e in due:
-                        e.unit.get_outputs()
-                        if not isfinite(dot(e.out, e.zeros)):
-                            raise _NonFinite(e, n)
-                if rec_every and (n + 1) % rec_every == 0:
-                    record(t0 + (n + 1) * h)
-        except (UnitError, _NonFinite, OutputError) as exc:
-            exc.n = n
-            self._n_done = n
-            raise
-        return n1
 
     # -- failures and the way out ----------------------------------------------------------------
     def _time_of(self, exc: Any) -> float:
@@ -640,7 +443,7 @@ class Master:
                 else f"\nLog of '{name}':")
         return head + "".join("\n  " + line.replace("\n", "\n  ") for line in tail)
 
-    def _unit_error(self, e: UnitError) -> SimulationError:
+    def _instance_error(self, e: InstanceError) -> SimulationError:
         t = self._time_of(e)
         status = STATUS[e.status] if e.status is not None and 0 <= e.status < 6 else None
         what = f"returned {status}" if status else "failed"
@@ -654,8 +457,8 @@ class Master:
         msg += self._quote_log(e.instance, e.log)
         return SimulationError(msg, e.instance, e.function, t, status, e.log)
 
-    def _non_finite_error(self, e: _NonFinite) -> SimulationError:
-        entry: _Entry = e.unit
+    def _non_finite_error(self, e: NonFinite) -> SimulationError:
+        entry = e.entry
         n = getattr(e, "n", None)
         bad = [i for i, v in enumerate(entry.out.tolist()) if not math.isfinite(v)]
         i = bad[0] if bad else 0
@@ -670,22 +473,22 @@ class Master:
             t_out = self.t0
             when = f"at t = {t_out:.9g} s (read by fmi2GetReal during {self._phase})"
         others = f" ({len(bad)} non-finite outputs)" if len(bad) > 1 else ""
-        log = list(entry.unit.log)
+        log = list(entry.sim.log)
         msg = (f"{self._describe(entry.name)}: output '{entry.out_names[i]}' is {kind} "
                f"{when}{others}" + self._quote_log(entry.name, log))
         return SimulationError(msg, entry.name, "fmi2GetReal", t_out, None, log)
 
-    def _cleanup(self, units: dict[str, Any], tmp: Path) -> list[str]:
+    def _cleanup(self, sims: dict[str, Simulator], tmp: Path) -> list[str]:
         """Terminate and free every instance that may still be called; never raises."""
         notes = []
-        for name, u in units.items():
+        for name, u in sims.items():
             try:
                 u.terminate()
-            except UnitError as e:
+            except InstanceError as e:
                 notes.append(f"{name}: {e}")
             except Exception as e:
                 notes.append(f"{name}: terminate raised {type(e).__name__}: {e}")
-        for name, u in units.items():
+        for name, u in sims.items():
             try:
                 u.free()
             except Exception as e:

@@ -4,7 +4,7 @@
 (:class:`orchestration.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built by
 :mod:`orchestration.build` into ``fmu_dir`` (default ``fmus/build/``, built on demand when the
 loader may build, else reported missing); in-process it is the block of ``components`` itself
-(:func:`block_interface`, :class:`orchestration.block_unit.BlockUnit`). Values are checked by the
+(:func:`block_interface`, :class:`orchestration.block_instance.BlockInstance`). Values are checked by the
 blocks' own rules (a parameter's declared range and choices, the block's set-up checks such as
 the estimator's RK4 stability, an input signal's range), and a run's FMUs by their build stamps:
 all from one build of ``components``, the one this process runs.
@@ -100,8 +100,8 @@ class ProjectResolver:
         return block_interface(model)
 
     def block_instance(self, name: str, interface: Interface) -> Any:
-        from .block_unit import BlockUnit
-        return BlockUnit(name, interface)
+        from .block_instance import BlockInstance
+        return BlockInstance(name, interface)
 
     def input_range_problem(self, owner: str, model: str, variable: str,
                             value: float) -> str | None:

@@ -1,7 +1,7 @@
 """How a project plugs its models into the generic core: the :class:`Resolver` protocol.
 
 The generic core (:mod:`~orchestration.interface`, :mod:`~orchestration.ordering`,
-:mod:`~orchestration.fmu_unit`, :mod:`~orchestration.master`, :mod:`~orchestration.scenario`,
+:mod:`~orchestration.fmu_instance`, :mod:`~orchestration.master`, :mod:`~orchestration.scenario`,
 :mod:`~orchestration.loader`, :mod:`~orchestration.results`) runs any FMI 2.0 co-simulation FMU
 given by its path, and knows nothing of this project's ``components``, ``fmus`` or build. A
 scenario may also name a *model* (``fmu = "BiplanePlant"``): a resolver turns model names into
@@ -53,7 +53,7 @@ class Resolver(Protocol):
         ...
 
     def block_instance(self, name: str, interface: Interface) -> Any:
-        """An in-process instance (:class:`orchestration.master.Instance` protocol)."""
+        """An in-process instance (an :class:`orchestration.algorithm.Simulator`)."""
         ...
 
     def input_range_problem(self, owner: str, model: str, variable: str,

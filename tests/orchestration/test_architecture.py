@@ -11,7 +11,7 @@ PACKAGE = ROOT / "orchestration"
 #: Project packages named in the table besides the modules of orchestration/.
 PROJECT_PACKAGES = {"components", "fmus", "biplane_fmu_support"}
 #: What the generic core must never reach.
-PROJECT = PROJECT_PACKAGES | {"build", "project", "block_unit", "native_loader", "paper"}
+PROJECT = PROJECT_PACKAGES | {"build", "project", "block_instance", "native_loader", "paper"}
 
 
 def imports(path: Path, top_level_only: bool = False) -> set[str]:
@@ -64,7 +64,7 @@ def test_the_imports_table_of_the_architecture_doc_is_what_the_code_imports():
 def test_the_generic_core_reaches_no_project_module():
     rows = table()
     core = {name for name, (is_core, _) in rows.items() if is_core}
-    assert {"interface", "ordering", "fmu_unit", "master", "scenario", "loader",
+    assert {"interface", "ordering", "fmu_instance", "master", "scenario", "loader",
             "results"} <= core
     for name in sorted(core):
         seen, todo = set(), [name]

@@ -246,10 +246,10 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, mo
     fmi2DoStep and one fmi2GetReal (all inputs / outputs in one call each)."""
     from collections import Counter
 
-    from orchestration.fmu_unit import FmuUnit
+    from orchestration.fmu_instance import FmuInstance
 
     calls: Counter = Counter()
-    bind = FmuUnit.bind
+    bind = FmuInstance.bind
 
     def counting_bind(self, *args):
         bind(self, *args)
@@ -261,7 +261,7 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, mo
                 return f(*a)
             setattr(self, attr, counted)
 
-    monkeypatch.setattr(FmuUnit, "bind", counting_bind)
+    monkeypatch.setattr(FmuInstance, "bind", counting_bind)
     h = 0.01
     run_coupled(test_fmus, h, "gauss-seidel", stop=1.0, step_b=2 * h)
     init_a = calls[("a", "_set_real")] - calls[("a", "_do_step")]
