@@ -344,10 +344,13 @@ class Estimator(Block):
 
     def disturbance_estimate(self, x: Sequence[float]) -> list[float]:
         """d^_i = n_i + L_i zeta2_i (eq. 21), or zeros when the DO is off."""
-        if not self.p.do_enabled:
+        if not self._do:
             return [0.0] * 6
-        L = self.L
-        return [x[18 + i] + L[i] * x[6 + i] for i in range(6)]
+        L_att, L_pos = self.L[0], self.L[3]
+        return [x[18] + L_att * x[6], x[19] + L_att * x[7], x[20] + L_att * x[8],
+                x[21] + L_pos * x[9], x[22] + L_pos * x[10], x[23] + L_pos * x[11]]
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        return list(x[0:18]) + self.disturbance_estimate(x)
+        out = list(x[0:18])
+        out += self.disturbance_estimate(x)
+        return out

@@ -176,11 +176,14 @@ class BlockStepper:
         if not x or span <= 0.0:
             return x
         b = self.block
-        n = max(1, math.ceil(span / b.max_step - 1e-9))
-        h = span / n
+        n = math.ceil(span / b.max_step - 1e-9)
         f = b.held_derivatives(self.u)       # the inputs are held over the whole span
         rk4 = rk4_unrolled(len(x))
         post_step = self._post_step
+        if n <= 1:                           # the usual case: one RK4 step over the span
+            x = rk4(f, t, x, span)
+            return x if post_step is None else post_step(x)
+        h = span / n
         for i in range(n):
             x = rk4(f, t + i * h, x, h)
             if post_step is not None:

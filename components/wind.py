@@ -274,6 +274,35 @@ def _stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> 
     return _cholesky(P)
 
 
+def _von_karman_coefficients(forms: tuple, Ts: float, T_u: float, T_v: float, T_w: float,
+                             s_u: float, s_v: float, s_w: float) -> tuple[float, ...]:
+    """:meth:`Wind.coefficients` of the von Karman filters (orders 2, 3, 3), written out: per
+    axis 1/T, d_j/(d_n T) (j < n), sqrt(k T/Ts)/(d_n T), s c_j; ``forms`` is per axis
+    (k, N, D without d_n, d_n)."""
+    (k_u, c_u, d_u, dn_u), (k_v, c_v, d_v, dn_v), (k_w, c_w, d_w, dn_w) = forms
+    i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
+    sqrt = math.sqrt
+    return (1.0 / T_u, d_u[0] * i_u, d_u[1] * i_u, sqrt(k_u * T_u / Ts) * i_u,
+            s_u * c_u[0], s_u * c_u[1],
+            1.0 / T_v, d_v[0] * i_v, d_v[1] * i_v, d_v[2] * i_v, sqrt(k_v * T_v / Ts) * i_v,
+            s_v * c_v[0], s_v * c_v[1], s_v * c_v[2],
+            1.0 / T_w, d_w[0] * i_w, d_w[1] * i_w, d_w[2] * i_w, sqrt(k_w * T_w / Ts) * i_w,
+            s_w * c_w[0], s_w * c_w[1], s_w * c_w[2])
+
+
+def _dryden_coefficients(forms: tuple, Ts: float, T_u: float, T_v: float, T_w: float,
+                         s_u: float, s_v: float, s_w: float) -> tuple[float, ...]:
+    """:func:`_von_karman_coefficients` for the Dryden filters (orders 1, 2, 2)."""
+    (k_u, c_u, d_u, dn_u), (k_v, c_v, d_v, dn_v), (k_w, c_w, d_w, dn_w) = forms
+    i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
+    sqrt = math.sqrt
+    return (1.0 / T_u, d_u[0] * i_u, sqrt(k_u * T_u / Ts) * i_u, s_u * c_u[0],
+            1.0 / T_v, d_v[0] * i_v, d_v[1] * i_v, sqrt(k_v * T_v / Ts) * i_v,
+            s_v * c_v[0], s_v * c_v[1],
+            1.0 / T_w, d_w[0] * i_w, d_w[1] * i_w, sqrt(k_w * T_w / Ts) * i_w,
+            s_w * c_w[0], s_w * c_w[1])
+
+
 @dataclass(frozen=True)
 class WindParams:
     """Parameters of the wind block (model.md 'Disturbance: wind'; P = proposal)."""
@@ -382,6 +411,7 @@ class Wind(HeldNoise, Block):
         self.chol = ([_stationary_factor(*f) for f in self.filters] if self.turbulent else [])
         # per axis (k, N, d_0..d_(n-1), d_n): the filters as coefficients() reads them
         self._forms = tuple((k, num, den[:-1], den[-1]) for k, num, den in self.filters or ())
+        self._axes = _dryden_coefficients if self.dryden else _von_karman_coefficients
         self._key: tuple | None = None
         self._coef: tuple = ()
 
@@ -415,20 +445,15 @@ class Wind(HeldNoise, Block):
         if key == self._key:
             return self._coef
         V = self.airspeed(u)
-        out: list[float] = []
         if self.turbulent:
             sc = self.scales(-u[2])
-            Ts = self.p.sample_period
-            for T, sigma, (k, num, den_low, d_n) in zip(self.time_scales(sc, V), sc[3:],
-                                                         self._forms):
-                inv = 1.0 / (d_n * T)
-                out.append(1.0 / T)
-                out.extend(map(inv.__mul__, den_low))           # d_j / (d_n T)
-                out.append(math.sqrt(k * T / Ts) * inv)
-                out.extend(map(sigma.__mul__, num))             # s c_j
-        out.append(V)
-        self._key, self._coef = key, tuple(out)
-        return self._coef
+            T_u, T_v, T_w = self.time_scales(sc, V)
+            coef = self._axes(self._forms, self.p.sample_period, T_u, T_v, T_w, sc.sigma_u,
+                              sc.sigma_v, sc.sigma_w) + (V,)
+        else:
+            coef = (V,)
+        self._key, self._coef = key, coef
+        return coef
 
     # -- the block -----------------------------------------------------------------------------
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:

@@ -161,10 +161,13 @@ class ITSMCChannels:
         (ed0, ed1, ed2), (di0, di1, di2) = prepared
         nabla, eps, inv_phi = self.nabla, self.eps, self.inv_phi
         s0, s1, s2 = ed0 + s[0], ed1 + s[1], ed2 + s[2]
-        return ([di0 + nabla * s0 + eps * sat(s0 * inv_phi),
-                 di1 + nabla * s1 + eps * sat(s1 * inv_phi),
-                 di2 + nabla * s2 + eps * sat(s2 * inv_phi)],
-                [s0, s1, s2], [di0, di1, di2])
+        q0, q1, q2 = s0 * inv_phi, s1 * inv_phi, s2 * inv_phi
+        # sat(S/Phi), inline
+        q0 = -1.0 if q0 < -1.0 else 1.0 if q0 > 1.0 else q0
+        q1 = -1.0 if q1 < -1.0 else 1.0 if q1 > 1.0 else q1
+        q2 = -1.0 if q2 < -1.0 else 1.0 if q2 > 1.0 else q2
+        return ([di0 + nabla * s0 + eps * q0, di1 + nabla * s1 + eps * q1,
+                 di2 + nabla * s2 + eps * q2], [s0, s1, s2], [di0, di1, di2])
 
     def evaluate(self, e: Sequence[float], ed: Sequence[float], s: Sequence[float]
                  ) -> tuple[list[float], list[float], list[float]]:
