@@ -25,7 +25,6 @@ than :data:`~orchestration.scenario.MAX_STEPS` base steps needs ``Overrides.forc
 from __future__ import annotations
 
 import copy
-import difflib
 import math
 import re
 
@@ -38,6 +37,7 @@ from typing import Any, Iterable
 
 from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
 from .interface import Interface, InterfaceError, Variable, fmu_interface
+from .names import suggest
 from .resolver import Resolver, default_resolver
 from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, MAX_STEPS, Connection, Instance,
                        Overrides, Recording, Scenario, ScenarioError, Simulation, TimeTable)
@@ -61,19 +61,6 @@ _RECORDING_KEYS = _TABLES["[recording]"]
 _NAME = re.compile(r"^[A-Za-z_]\w*$")
 #: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
 _INT_MIN, _INT_MAX = -2 ** 31, 2 ** 31 - 1
-
-
-def suggest(name: str, known: Iterable[str]) -> str:
-    """``"; did you mean 'a', 'b'?"`` for the nearest names, or the list of names if short."""
-    known = list(known)
-    near = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
-    if near:
-        return "; did you mean " + ", ".join(f"'{n}'" for n in near) + "?"
-    if not known:
-        return ""
-    if len(known) <= 8:
-        return "; known: " + ", ".join(known)
-    return ""
 
 
 def _is_number(v: Any) -> bool:

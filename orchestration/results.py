@@ -32,6 +32,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .names import suggest
+
 try:
     import fcntl
 except ImportError:          # Windows: the lock file names the run, but excludes nothing
@@ -481,9 +483,7 @@ class Results:
         try:
             return self.signals[name]
         except KeyError:
-            import difflib
-            near = difflib.get_close_matches(name, list(self.signals), n=3)
-            hint = f"; did you mean {', '.join(near)}?" if near else ""
+            hint = suggest(name, self.signals, list_known=False)
             raise KeyError(f"signal '{name}' was not recorded{hint}") from None
 
     def __contains__(self, name: str) -> bool:

@@ -23,7 +23,6 @@ annotation, else every output at the base step (the loader's default).
 """
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import tempfile
@@ -35,6 +34,7 @@ from urllib.parse import unquote, urlsplit
 
 from . import ssp
 from .interface import Interface, InterfaceError, fmu_interface
+from .names import suggest
 from .scenario import Overrides, Scenario, ScenarioError
 
 #: Base step when neither the SSD nor any FMU's DefaultExperiment gives one, s.
@@ -108,9 +108,9 @@ def _under(el: Any, *steps: str) -> list[Any]:
     return found
 
 
-def _suggest(name: str, known: Iterable[str]) -> str:
-    near = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
-    return "; did you mean " + ", ".join(f"'{n}'" for n in near) + "?" if near else ""
+def _near(name: str, known: Iterable[str]) -> str:
+    """The nearest names only (an SSP's lists are long)."""
+    return suggest(name, known, list_known=False)
 
 
 def _double(text: str | None) -> float | None:
@@ -373,7 +373,7 @@ class _Reader:
             if not dot or component not in self.components:
                 self.problem(where, f"system parameter '{component}{dot}{name}': expected "
                                     f"component.variable with a component of the system"
-                                    f"{_suggest(component, self.components)}")
+                                    f"{_near(component, self.components)}")
                 return
         values = _children(el)
         kind = _local(values[0]) if values else ""
@@ -419,13 +419,13 @@ class _Reader:
             if comp is None:
                 if elem not in self.skipped:
                     self.problem(where, f"{what}: no component '{elem}' in the system"
-                                        f"{_suggest(elem, self.components)}")
+                                        f"{_near(elem, self.components)}")
                 return
             c = comp.connectors.get(conn)
             if c is None:
                 self.problem(where, f"{what}: component '{elem}' declares no connector '{conn}' "
                                     f"(a connection needs the connectors of both ends)"
-                                    f"{_suggest(conn, comp.connectors)}")
+                                    f"{_near(conn, comp.connectors)}")
                 return
             ends.append((comp, c))
         (a, ca), (b, cb) = ends
@@ -466,7 +466,7 @@ class _Reader:
         for key in el.attrib:
             if key not in allowed:
                 self.problem(self.at(el), f"{what}: unknown attribute '{key}'"
-                                          f"{_suggest(key, allowed)}")
+                                          f"{_near(key, allowed)}")
 
     def numbers(self, el: Any, attr: str, what: str) -> list[float] | None:
         words = (el.get(attr) or "").split()
@@ -547,7 +547,7 @@ class _Reader:
                 if var is None:
                     self.problem(c.where, f"component '{comp.name}': connector '{c.name}': the "
                                           f"FMU ({comp.iface.model_name}) has no such variable"
-                                          f"{_suggest(c.name, variables)}")
+                                          f"{_near(c.name, variables)}")
                     continue
                 if c.kind != var.causality:
                     self.problem(c.where, f"component '{comp.name}': connector '{c.name}' of "

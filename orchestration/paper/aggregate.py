@@ -12,7 +12,6 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .analysis import flatten
 
 
 def stats(values: Sequence[float]) -> dict[str, Any]:
@@ -24,11 +23,6 @@ def stats(values: Sequence[float]) -> dict[str, Any]:
             "std": float(np.std(f, ddof=1)) if f.size > 1 else (0.0 if f.size else nan),
             "min": float(np.min(f)) if f.size else nan, "max": float(np.max(f)) if f.size else nan,
             "n": int(f.size), "n_nan": int(v.size - f.size), "values": [float(x) for x in v]}
-
-
-def per_seed_flat(per_seed: Mapping[str, Sequence[dict]]) -> dict[str, list[dict[str, float]]]:
-    """Each run's per-seed metrics flattened to dotted keys."""
-    return {run: [flatten(m) for m in ms] for run, ms in per_seed.items()}
 
 
 def aggregate(flat: Mapping[str, Sequence[Mapping[str, float]]]) -> dict[str, dict[str, dict]]:

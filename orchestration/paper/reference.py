@@ -12,7 +12,6 @@ evaluates all outputs at every RK4 stage. The difference is O(h): halving the st
 """
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -106,12 +105,3 @@ def run_reference(sc: Any, step: float | None = None, interval: float | None = N
             v = sc.instances[inst].interface.variables[var]
             signals[col] = np.full(t.shape, float(sc.instances[inst].parameters.get(var, v.start)))
     return t, signals
-
-
-def load_reference(path: str | Path, overrides: Any = None, step: float | None = None,
-                   interval: float | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Read a scenario file (in-process interfaces, no FMU needed) and run its reference."""
-    from orchestration.loader import load_scenario
-
-    sc = load_scenario(path, overrides, backend="inprocess")
-    return run_reference(sc, step, interval)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import multiprocessing
 import os
 import sys
@@ -34,6 +33,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..results import json_safe
 from .manifest import Manifest, ManifestError, load_manifest
 
 DEFAULT_SEEDS = 10
@@ -129,7 +129,7 @@ def run_task(task: Task) -> Outcome:
                            str(out))
         res = read_results(out)
         m = run_metrics(res)
-        (out / "metrics.json").write_text(json.dumps(_clean(m), indent=1) + "\n")
+        (out / "metrics.json").write_text(json.dumps(json_safe(m), indent=1) + "\n")
         np.savez_compressed(out / "traces.npz", **traces(res))
         return Outcome(task.run, task.seed, "ok", time.perf_counter() - t0, m, None, str(out))
     except Exception as e:   # reported, not raised: one bad run must not kill the pool
@@ -193,19 +193,6 @@ def _verify_items(man: Manifest, names: Sequence[str], outcomes: Sequence[Outcom
     ok = {(o.run, o.seed): o for o in outcomes if o.status == "ok"}
     return [(r, str(man.runs[r].scenario), ok[(r, 1)].out_dir, stop) for r in VERIFY_RUNS
             if r in names and (r, 1) in ok]
-
-
-def _clean(o: Any) -> Any:
-    """JSON-safe copy: NaN and inf become None."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.generic):
-        return _clean(o.item())
-    return o
 
 
 # -- the study ------------------------------------------------------------------------------------
@@ -301,7 +288,7 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
     runs_time = time.perf_counter() - t_runs
     say(f"paper: runs done in {runs_time:.0f} s")
     outcomes.sort(key=lambda o: (names.index(o.run), o.seed))
-    (out / RUNS_NAME).write_text(json.dumps(_clean({
+    (out / RUNS_NAME).write_text(json.dumps(json_safe({
         "runs": names, "seeds": seeds, "stop": stop, "backend": backend, "workers": n_workers,
         "runs_time_s": runs_time, "verification": verification, "outcomes": [
             {"run": o.run, "seed": o.seed, "status": o.status, "wall_time_s": o.wall_time,
@@ -348,7 +335,7 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
         if o.status == "ok":
             res = read_results(o.out_dir)
             o.metrics = run_metrics(res)
-            (Path(o.out_dir) / "metrics.json").write_text(json.dumps(_clean(o.metrics), indent=1)
+            (Path(o.out_dir) / "metrics.json").write_text(json.dumps(json_safe(o.metrics), indent=1)
                                                           + "\n")
             np.savez_compressed(Path(o.out_dir) / "traces.npz", **traces(res))
         outcomes.append(o)
@@ -364,7 +351,7 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
         else:
             verification = [verify_task(i) for i in items]
         info["verification"] = verification
-        (out / RUNS_NAME).write_text(json.dumps(_clean(info), indent=1) + "\n")
+        (out / RUNS_NAME).write_text(json.dumps(json_safe(info), indent=1) + "\n")
     files = report.write_all(man, info["runs"], outcomes, out, seeds=info["seeds"],
                              stop=info["stop"], backend=info["backend"], workers=info["workers"],
                              runs_time=info["runs_time_s"], wall0=wall0, say=say,
