@@ -76,7 +76,7 @@ def main() -> None:
 
     pos, ref = position(results), results.vector("trajectory.pos", 3)
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for ax, (j, axis) in zip(axes, enumerate("xyz")):
+    for ax, (j, axis) in zip(axes, enumerate("xyz"), strict=False):
         ax.plot(results.time, ref[:, j], "k--", lw=1, label="reference")
         ax.plot(results.time, pos[:, j], lw=1.2, label="flown")
         ax.set_ylabel(f"{axis} (m, NED)")

@@ -115,7 +115,7 @@ class Algorithm:
         if sc.simulation.order is not None:
             return list(sc.simulation.order)
         links = [(c.src, s, c.dst, d) for c in sc.connections
-                 for s, d in zip(c.src_vars, c.dst_vars)]
+                 for s, d in zip(c.src_vars, c.dst_vars, strict=False)]
         order, notes = gauss_seidel_order(
             list(sc.instances), links,
             lambda inst, out: sc.instances[inst].interface.depends_on(out))
@@ -134,9 +134,9 @@ class Algorithm:
         for c in sc.connections:
             for s in c.src_vars:
                 need(c.src, s)
-        for inst, var in sc.recording.signals:
-            if sc.instances[inst].interface.variables[var].causality == "output":
-                need(inst, var)
+        for iname, var in sc.recording.signals:
+            if sc.instances[iname].interface.variables[var].causality == "output":
+                need(iname, var)
         # keep each instance's outputs in model order (one contiguous block of Y each)
         for n, inst in sc.instances.items():
             pos = {name: i for i, name in enumerate(inst.interface.variables)}
@@ -171,16 +171,16 @@ class Algorithm:
                 u_off += 1
         self.constants: list[tuple[int, float]] = []
         rec_y, rec_u, pos_y, pos_u = [], [], [], []
-        for col, (inst, var) in enumerate(sc.recording.signals):
-            v = sc.instances[inst].interface.variables[var]
+        for col, (iname, var) in enumerate(sc.recording.signals):
+            v = sc.instances[iname].interface.variables[var]
             if v.causality == "output":
-                rec_y.append(slot[(inst, var)])
+                rec_y.append(slot[(iname, var)])
                 pos_y.append(col)
-            elif (inst, var) in u_slot:     # the value the instance holds
-                rec_u.append(u_slot[(inst, var)])
+            elif (iname, var) in u_slot:     # the value the instance holds
+                rec_u.append(u_slot[(iname, var)])
                 pos_u.append(col)
             else:   # an input with no source: its bound or start value
-                value = sc.instances[inst].parameters.get(var, v.start)
+                value = sc.instances[iname].parameters.get(var, v.start)
                 self.constants.append((off, float(value) if value is not None else 0.0))
                 rec_y.append(off)
                 pos_y.append(col)
@@ -229,8 +229,8 @@ class Algorithm:
         """Time-table values and constants at the start time, into their slots of Y."""
         for slot, value in self.tables:
             self.Y[slot] = value(self.t0)
-        for slot, value in self.constants:
-            self.Y[slot] = value
+        for slot, constant in self.constants:
+            self.Y[slot] = constant
 
     def propagate(self, sweeps: int) -> bool:
         """Outputs to connected inputs in Gauss-Seidel order, until nothing changes (at most
@@ -272,6 +272,7 @@ class Algorithm:
         gauss_seidel = self.gauss_seidel
         take, dot, isfinite = np.take, np.dot, math.isfinite
         rec_every = self.sc.recording.ratio if record is not None else 0
+        on_record = record if record is not None else _skip
         ordered = [self.entries[name] for name in self.order]
         cycle = len(plan) if plan is not None else 0
         n = n0
@@ -306,9 +307,13 @@ class Algorithm:
                         if not isfinite(dot(e.out, e.zeros)):
                             raise NonFinite(e, n)
                 if rec_every and (n + 1) % rec_every == 0:
-                    record(t0 + (n + 1) * h)
+                    on_record(t0 + (n + 1) * h)
         except Exception as exc:    # InstanceError, NonFinite, a recorder's OutputError
             exc.n = n   # type: ignore[attr-defined]
             self.n_done = n
             raise
         return n1
+
+
+def _skip(t: float) -> None:
+    """No recorder: never called (the recording ratio is then 0)."""

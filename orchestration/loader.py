@@ -306,7 +306,7 @@ class _Loader:
                                  f"{len(elems)} elements; expected a list of {len(elems)} values, "
                                  f"got {value!r}")
                     continue
-                pairs = [(iface.variables[e], v) for e, v in zip(elems, value)]
+                pairs = [(iface.variables[e], v) for e, v in zip(elems, value, strict=False)]
             else:
                 self.problem(f"instance '{name}': unknown parameter '{key}' (model "
                              f"'{iface.model_name}'){suggest(key, settable)}")
@@ -507,7 +507,7 @@ class _Loader:
                          values: list) -> bool:
         """Whether every value of a time table is in the range of input ``v``; reports the
         first that is not (one problem per table)."""
-        for t, x in zip(times, values):
+        for t, x in zip(times, values, strict=False):
             problem = self.input_range_problem(inst.name, inst.interface, v, float(x))
             if problem:
                 self.problem(f"{where}: value at t = {t!r} s: {problem}")
@@ -616,7 +616,7 @@ def connection_problems(src: tuple[str, list[Variable]], dst: tuple[str, list[Va
     if len(s_vars) != len(d_vars):
         out.append(f"{len(s_vars)} source elements ('{src_text}') for {len(d_vars)} "
                    f"destination elements ('{dst_text}')")
-    for sv, dv in zip(s_vars, d_vars):
+    for sv, dv in zip(s_vars, d_vars, strict=False):
         if sv.type != dv.type:
             out.append(f"type mismatch: '{s_inst}.{sv.name}' is {sv.type}, '{d_inst}.{dv.name}' "
                        f"is {dv.type}")
@@ -641,7 +641,7 @@ def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
         out.append(f"{which} must be finite numbers; got {bad!r}")
     elif len(times) != len(values):
         out.append(f"{len(times)} times for {len(values)} values")
-    elif any(b < a for a, b in zip(times, times[1:])):
+    elif any(b < a for a, b in zip(times, times[1:], strict=False)):
         out.append("'times' must not decrease")
     if interpolation not in INTERPOLATIONS:
         out.append(f"interpolation {interpolation!r}; expected one of {', '.join(INTERPOLATIONS)}")

@@ -4,10 +4,10 @@
 (:class:`orchestration.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built by
 :mod:`orchestration.build` into ``fmu_dir`` (default ``fmus/build/``, built on demand when the
 loader may build, else reported missing); in-process it is the block of ``components`` itself
-(:func:`block_interface`, :class:`orchestration.block_instance.BlockInstance`). Values are checked by the
-blocks' own rules (a parameter's declared range and choices, the block's set-up checks such as
-the estimator's RK4 stability, an input signal's range), and a run's FMUs by their build stamps:
-all from one build of ``components``, the one this process runs.
+(:func:`block_interface`, :class:`orchestration.block_instance.BlockInstance`). Values are
+checked by the blocks' own rules (a parameter's declared range and choices, the block's set-up
+checks such as the estimator's RK4 stability, an input signal's range), and a run's FMUs by their
+build stamps: all from one build of ``components``, the one this process runs.
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def block_interface(model_name: str) -> Interface:
     from components.catalog import block_class
     from components.parameters import describe
 
-    cls = block_class(model_name)
+    cls: Any = block_class(model_name)
     variables: dict[str, Variable] = {}
 
     def add(**kw: Any) -> None:
@@ -79,7 +79,7 @@ class ProjectResolver:
 
         if build:
             paths = builder.ensure_built(self.fmu_dir, models)
-            return dict(zip(models, (Path(p) for p in paths))), []
+            return dict(zip(models, (Path(p) for p in paths), strict=False)), []
         out, problems = {}, []
         for m in models:
             p = Path(builder.fmu_path(m, self.fmu_dir))
@@ -108,7 +108,8 @@ class ProjectResolver:
         """The block's declared range of the input (the same rule and wording as the FMU's)."""
         from components.catalog import block_class
 
-        for sig in block_class(model).inputs:
+        cls: Any = block_class(model)
+        for sig in cls.inputs:
             names = sig.element_names()
             if variable in names:
                 return sig.check(f"{owner} ({model})", names.index(variable), value)
@@ -122,7 +123,7 @@ class ProjectResolver:
         from components.parameters import ParameterError, with_overrides
 
         who = f"{owner} ({model})"
-        cls = block_class(model)
+        cls: Any = block_class(model)
         try:
             checked = with_overrides(cls.Params, dict(values), who)
         except ParameterError as e:
@@ -155,7 +156,8 @@ class ProjectResolver:
             params = {k: v for k, v in inst.parameters.items()
                       if iface.variables[k].causality == "parameter"}
             try:
-                p = with_overrides(block_class("BiplanePlant").Params, params, inst.name)
+                plant: Any = block_class("BiplanePlant")
+                p = with_overrides(plant.Params, params, inst.name)
             except Exception:      # noqa: BLE001 - already reported
                 continue
             masses: list[tuple[float, float | None]] = []
@@ -163,7 +165,7 @@ class ProjectResolver:
                 masses.append((float(inst.parameters["mass"]), None))
             masses += [(m, t) for tt in timetables
                        if (tt.target, tt.variable) == (inst.name, "mass")
-                       for t, m in zip(tt.times, tt.values)]
+                       for t, m in zip(tt.times, tt.values, strict=False)]
             if not masses and (inst.name, "mass") not in driven and "mass" in iface.variables:
                 start = iface.variables["mass"].start
                 if start is not None:

@@ -195,7 +195,7 @@ class Scenario:
         """(dst instance, input) -> (src instance, output), for every connected input element."""
         out = {}
         for c in self.connections:
-            for s, d in zip(c.src_vars, c.dst_vars):
+            for s, d in zip(c.src_vars, c.dst_vars, strict=False):
                 out[(c.dst, d)] = (c.src, s)
         return out
 
