@@ -73,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{s.loop_time:7.2f} s   {s.steps_per_second:6.0f} steps/s   "
               f"{1e6 * s.loop_time / n:6.1f} us/step")
     print(f"  FMU / in-process ratio: wall time {f['wall'] / p['wall']:.2f}, CPU time "
-          f"{f['cpu'] / p['cpu']:.2f}, stepping {f['summary'].loop_time / p['summary'].loop_time:.2f}"
+          f"{f['cpu'] / p['cpu']:.2f}, stepping "
+          f"{f['summary'].loop_time / p['summary'].loop_time:.2f}"
           f"; FMI overhead {1e6 * (f['summary'].loop_time - p['summary'].loop_time) / n:.1f} us "
           f"per base step")
     return 0

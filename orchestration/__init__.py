@@ -10,8 +10,8 @@ Modules, from the system description to the command line (the layering of FMPy):
   :mod:`~orchestration.project`: this project's (the ``components`` models, built on demand);
 - :mod:`~orchestration.interface`: a model's variables, from an FMU's model description;
 - :mod:`~orchestration.ordering`: the Gauss-Seidel order from the connection graph;
-- :mod:`~orchestration.fmu_instance` / :mod:`~orchestration.block_instance`: one instance through FMI
-  (fmpy's low-level calls) or in-process (the same block without FMI);
+- :mod:`~orchestration.fmu_instance` / :mod:`~orchestration.block_instance`: one instance
+  through FMI (fmpy's low-level calls) or in-process (the same block without FMI);
 - :mod:`~orchestration.master`: the master algorithm (Jacobi / Gauss-Seidel, multi-rate);
 - :mod:`~orchestration.results` and :mod:`~orchestration.plots`: CSV + metadata, figures;
 - :mod:`~orchestration.build`: building the project's FMUs;
@@ -21,8 +21,16 @@ The Python API (:mod:`~orchestration.api`) is re-exported here: :class:`System`,
 :func:`simulate`, :func:`load_scenario`, :func:`read_results`, :class:`Results`,
 :class:`Scenario`, :class:`ScenarioError` and :class:`SimulationError`.
 """
-from .api import (Results, Scenario, ScenarioError, SimulationError, System, load_scenario,
-                  read_results, simulate)
+from .api import (
+                  Results,
+                  Scenario,
+                  ScenarioError,
+                  SimulationError,
+                  System,
+                  load_scenario,
+                  read_results,
+                  simulate,
+)
 from .project import ProjectResolver
 from .resolver import set_default_resolver
 

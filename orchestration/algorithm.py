@@ -22,8 +22,9 @@ the outputs at ``t_n`` before stepping any, Gauss-Seidel steps them one after th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -169,6 +170,17 @@ class Algorithm:
             for v in inputs:
                 u_slot[(n, v.name)] = u_off
                 u_off += 1
+        off = self._layout_recording(slot, u_slot, off)
+        self.Y = np.zeros(off)
+        self.U = np.zeros(u_off)
+        self._reads, self._blocks, self._source_slot = reads, blocks, source_slot
+
+    def _layout_recording(self, slot: dict[tuple[str, str], int],
+                          u_slot: dict[tuple[str, str], int], off: int) -> int:
+        """Where each recorded column comes from: an output's slot of Y, a driven input's slot
+        of U, or (an input with no source) a constant slot of Y from ``off`` on; returns the size
+        of Y."""
+        sc = self.sc
         self.constants: list[tuple[int, float]] = []
         rec_y, rec_u, pos_y, pos_u = [], [], [], []
         for col, (iname, var) in enumerate(sc.recording.signals):
@@ -185,15 +197,13 @@ class Algorithm:
                 rec_y.append(off)
                 pos_y.append(col)
                 off += 1
-        self.Y = np.zeros(off)
-        self.U = np.zeros(u_off)
         n_rec = len(sc.recording.signals)
         self.rec_row = np.zeros(n_rec)
         self._rec = (np.array(rec_y, dtype=np.intp), np.array(pos_y, dtype=np.intp),
                      np.zeros(len(rec_y)), np.array(rec_u, dtype=np.intp),
                      np.array(pos_u, dtype=np.intp), np.zeros(len(rec_u)))
         self._rec_simple = not rec_u and pos_y == list(range(n_rec))
-        self._reads, self._blocks, self._source_slot = reads, blocks, source_slot
+        return off
 
     def row(self) -> np.ndarray:
         """The recorded columns now (outputs from Y, held inputs from U), in recording order:

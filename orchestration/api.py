@@ -25,9 +25,10 @@ A plant hovering at its start point, stepped in-process (no FMU is built):
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 from .loader import from_tables, load_scenario, step_count
 from .master import Master, RunInterrupted, SimulationError

@@ -23,8 +23,9 @@ import shutil
 import sys
 import tempfile
 import zipfile
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any
 
 from . import native_loader
 
@@ -199,8 +200,9 @@ def _copy_package(src: Path, dest: Path) -> Path:
 
 def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | None) -> Path:
     from pythonfmu.builder import FmuBuilder
-    from components.catalog import block_class
+
     from biplane_fmu_support.documentation import write_documentation
+    from components.catalog import block_class
 
     script = script_path(name)
     if not script.is_file():

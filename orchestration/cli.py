@@ -26,8 +26,9 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_RESULTS = Path("results")
@@ -73,21 +74,27 @@ def cmd_build(args: argparse.Namespace) -> int:
     return main_build(args)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from .master import Master, RunInterrupted, SimulationError, VersionMismatch
-    from .plots import plot_results
+def _check_out_folder(out: Path, overwrite: bool) -> None:
+    """Refuse a results folder in use, or holding earlier results without ``--overwrite``: said
+    before loading (which may build FMUs); the writer checks again under its lock."""
     from .results import FolderInUse, ResultsExist, folder_holder, previous_results
 
-    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
-    # said before loading (which may build FMUs); the writer checks again under its lock
     holder = folder_holder(out) if out.is_dir() else None
     if holder is not None:
         raise FolderInUse(errno.EBUSY, f"{out} is in use by another run (pid {holder.get('pid')}, "
                               f"started {holder.get('started')}); wait for it to end or choose "
                               f"another --out")
-    if not args.overwrite and out.is_dir() and previous_results(out) is not None:
-        raise ResultsExist(errno.EEXIST, f"{out} holds the results of an earlier run; pass --overwrite to "
-                               f"replace them, or choose another --out")
+    if not overwrite and out.is_dir() and previous_results(out) is not None:
+        raise ResultsExist(errno.EEXIST, f"{out} holds the results of an earlier run; pass "
+                                         f"--overwrite to replace them, or choose another --out")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .master import Master, RunInterrupted, SimulationError, VersionMismatch
+    from .plots import plot_results
+
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
+    _check_out_folder(out, args.overwrite)
     sc = _load(args)
     _print_warnings(sc, args.quiet)
     bar = None

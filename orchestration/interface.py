@@ -5,8 +5,9 @@ co-simulation FMU) or given by a resolver for the in-process backend (this proje
 :func:`orchestration.project.block_interface`, with the same variable names the FMU wrappers
 register: ``name`` for a scalar signal, ``name[1]`` .. ``name[n]`` for a vector).
 
-FMI's structured naming gives vectors as scalar variables ``v[1]`` .. ``v[n]``; :meth:`Interface.vector`
-groups them back so a connection can name ``plant.meas`` or ``plant.meas[2:4]``.
+FMI's structured naming gives vectors as scalar variables ``v[1]`` .. ``v[n]``;
+:meth:`Interface.vector` groups them back so a connection can name ``plant.meas`` or
+``plant.meas[2:4]``.
 """
 from __future__ import annotations
 
@@ -191,7 +192,8 @@ def fmu_interface(path: Path) -> Interface:
             variability=v.variability or "continuous", start=_convert_start(v.type, v.start),
             unit=v.unit or getattr(v.declaredType, "unit", None) or "",
             description=v.description or "",
-            min=_bound(v.type, getattr(v, "min", None)), max=_bound(v.type, getattr(v, "max", None)))
+            min=_bound(v.type, getattr(v, "min", None)),
+            max=_bound(v.type, getattr(v, "max", None)))
     depends: dict[str, frozenset[str] | None] = {}
     for unknown in md.outputs:
         if unknown.dependencies is None:

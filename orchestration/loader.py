@@ -32,15 +32,28 @@ try:
     import tomllib
 except ImportError:          # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
 from .interface import Interface, InterfaceError, Variable, fmu_interface
 from .names import suggest
 from .resolver import Resolver, default_resolver
-from .scenario import (ALGORITHMS, BACKENDS, INTERPOLATIONS, MAX_STEPS, Connection, Instance,
-                       Overrides, Recording, Scenario, ScenarioError, Simulation, TimeTable)
+from .scenario import (
+    ALGORITHMS,
+    BACKENDS,
+    INTERPOLATIONS,
+    MAX_STEPS,
+    Connection,
+    Instance,
+    Overrides,
+    Recording,
+    Scenario,
+    ScenarioError,
+    Simulation,
+    TimeTable,
+)
 
 #: Stage 1, the structure: the keys each table of a scenario may hold.
 _TABLES = {

@@ -53,9 +53,10 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -117,7 +118,7 @@ class RunInterrupted(KeyboardInterrupt):
     summary : RunSummary
     """
 
-    def __init__(self, signum: int, time: float, summary: "RunSummary"):
+    def __init__(self, signum: int, time: float, summary: RunSummary):
         self.signum = signum
         self.time = time
         self.summary = summary
@@ -290,7 +291,9 @@ class Master:
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
-    def _run(self) -> RunSummary:
+    # C901: the life cycle (set-up, the loop, each outcome, clean-up) reads best in the order it
+    # runs; the stepping itself is apart (algorithm.py).
+    def _run(self) -> RunSummary:  # noqa: C901
         sc = self.sc
         wall0 = time.perf_counter()
         stamps = self._check_fmus() if sc.backend == "fmu" else {}

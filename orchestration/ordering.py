@@ -10,7 +10,7 @@ an algebraic loop: it is broken at its first-declared instance (a one-step delay
 """
 from __future__ import annotations
 
-from typing import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 
 def gauss_seidel_order(names: Sequence[str],

@@ -11,8 +11,9 @@ build stamps: all from one build of ``components``, the one this process runs.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from .interface import Interface, Variable
 from .resolver import VersionMismatch

@@ -17,8 +17,9 @@ same one. :func:`default_resolver` gives the one the package registered with
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Protocol, Sequence
+from typing import Any, Protocol
 
 from .interface import Interface
 from .scenario import Instance, TimeTable

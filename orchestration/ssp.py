@@ -19,7 +19,7 @@ other SSP readers make of our files. :mod:`orchestration.ssp_export` writes, and
 """
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +69,7 @@ def schema_dir() -> Path:
     return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 
 
-@lru_cache(maxsize=None)
+@cache
 def _schema(name: str) -> Any:
     from lxml import etree
 

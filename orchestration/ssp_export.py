@@ -6,8 +6,9 @@ The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under 
 - one ``ssd:Component`` per instance (in the scenario's order), with a connector for every output
   and every connected input of its FMU (in the model's order; kind, type, unit and description
   from the model description: an input bound to a value, driven by a time table or left free has
-  none, so that readers which drive every input connector leave it alone), its parameter values as one inline ``ssv:ParameterSet`` named
-  :data:`~orchestration.ssp.PARAMETER_SET`, and its communication step as an
+  none, so that readers which drive every input connector leave it alone), its parameter values
+  as one inline ``ssv:ParameterSet`` named :data:`~orchestration.ssp.PARAMETER_SET`, and its
+  communication step as an
   ``osp:StepSizeHint`` when it is not the base step;
 - one ``ssd:Connection`` per connected element, in the scenario's order (``plant.meas[1:6] ->
   estimator.meas[1:6]`` is six connections);
@@ -28,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from . import ssp
-from .scenario import Scenario
+from .scenario import Instance, Scenario
 from .toml_export import ExportError, signal_texts
 
 #: Timestamp of every archive member (zipfile's earliest), for reproducible archives.
@@ -78,6 +79,71 @@ def _unit_definitions(sc: Scenario) -> dict[str, Any]:
     return units
 
 
+def _connectors(comp: Any, iname: str, inst: Instance, connected: set[tuple[str, str]],
+                defined: dict[str, Any], used: list[str]) -> None:
+    """``ssd:Connectors`` of one component: every output and every connected input; the units
+    they use are appended to ``used`` (first use first)."""
+    from lxml import etree
+
+    E = ssp.q
+    connectors = etree.SubElement(comp, E("ssd", "Connectors"))
+    for v in inst.interface.of_causality("input", "output"):
+        if v.causality == "input" and (iname, v.name) not in connected:
+            continue        # an input bound to a value, driven by a time table, or free
+        c = etree.SubElement(connectors, E("ssd", "Connector"), name=v.name, kind=v.causality)
+        if v.description:
+            c.set("description", v.description)
+        if v.type == "Enumeration":
+            continue        # ssc:Enumeration needs the type's name; the type is optional
+        t = etree.SubElement(c, E("ssc", v.type))
+        if v.type == "Real" and v.unit in defined:
+            t.set("unit", v.unit)
+            if v.unit not in used:
+                used.append(v.unit)
+
+
+def _parameter_binding(comp: Any, inst: Instance) -> None:
+    """One inline ``ssv:ParameterSet`` with the parameter values of a component."""
+    from lxml import etree
+
+    E = ssp.q
+    binding = etree.SubElement(etree.SubElement(comp, E("ssd", "ParameterBindings")),
+                               E("ssd", "ParameterBinding"))
+    pset = etree.SubElement(etree.SubElement(binding, E("ssd", "ParameterValues")),
+                            E("ssv", "ParameterSet"), version="1.0", name=ssp.PARAMETER_SET)
+    params = etree.SubElement(pset, E("ssv", "Parameters"))
+    for pname, value in inst.parameters.items():
+        var = inst.interface.variables[pname]
+        p = etree.SubElement(params, E("ssv", "Parameter"), name=pname)
+        if var.type == "Real":
+            etree.SubElement(p, E("ssv", "Real"), value=_num(value))
+        elif var.type in ("Integer", "Enumeration"):
+            etree.SubElement(p, E("ssv", "Integer"), value=str(int(value)))
+        elif var.type == "Boolean":
+            etree.SubElement(p, E("ssv", "Boolean"), value="true" if value else "false")
+        else:
+            etree.SubElement(p, E("ssv", "String"), value=str(value))
+
+
+def _units(root: Any, used: list[str], defined: dict[str, Any]) -> None:
+    """``ssd:Units``: the definition of every unit in ``used``."""
+    from lxml import etree
+
+    E = ssp.q
+    units = etree.SubElement(root, E("ssd", "Units"))
+    for uname in used:
+        bu = defined[uname]
+        u = etree.SubElement(units, E("ssc", "Unit"), name=uname)
+        base = etree.SubElement(u, E("ssc", "BaseUnit"))
+        for attr in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+            if getattr(bu, attr, 0):
+                base.set(attr, str(getattr(bu, attr)))
+        if getattr(bu, "factor", 1.0) != 1.0:
+            base.set("factor", _num(bu.factor))
+        if getattr(bu, "offset", 0.0) != 0.0:
+            base.set("offset", _num(bu.offset))
+
+
 def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
     """The lxml tree of the ``SystemStructure.ssd`` of ``sc``; ``sources[instance]`` is the URI
     of its FMU relative to the SSD."""
@@ -99,38 +165,9 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
         comp = etree.SubElement(elements, E("ssd", "Component"), name=iname,
                                 type=ssp.FMU_TYPE, source=sources[iname],
                                 implementation="CoSimulation")
-        connectors = etree.SubElement(comp, E("ssd", "Connectors"))
-        for v in inst.interface.of_causality("input", "output"):
-            if v.causality == "input" and (iname, v.name) not in connected:
-                continue        # an input bound to a value, driven by a time table, or free
-            c = etree.SubElement(connectors, E("ssd", "Connector"), name=v.name, kind=v.causality)
-            if v.description:
-                c.set("description", v.description)
-            if v.type == "Enumeration":
-                continue        # ssc:Enumeration needs the type's name; the type is optional
-            t = etree.SubElement(c, E("ssc", v.type))
-            if v.type == "Real" and v.unit in defined:
-                t.set("unit", v.unit)
-                if v.unit not in used:
-                    used.append(v.unit)
+        _connectors(comp, iname, inst, connected, defined, used)
         if inst.parameters:
-            binding = etree.SubElement(etree.SubElement(comp, E("ssd", "ParameterBindings")),
-                                       E("ssd", "ParameterBinding"))
-            pset = etree.SubElement(etree.SubElement(binding, E("ssd", "ParameterValues")),
-                                    E("ssv", "ParameterSet"), version="1.0",
-                                    name=ssp.PARAMETER_SET)
-            params = etree.SubElement(pset, E("ssv", "Parameters"))
-            for pname, value in inst.parameters.items():
-                var = inst.interface.variables[pname]
-                p = etree.SubElement(params, E("ssv", "Parameter"), name=pname)
-                if var.type == "Real":
-                    etree.SubElement(p, E("ssv", "Real"), value=_num(value))
-                elif var.type in ("Integer", "Enumeration"):
-                    etree.SubElement(p, E("ssv", "Integer"), value=str(int(value)))
-                elif var.type == "Boolean":
-                    etree.SubElement(p, E("ssv", "Boolean"), value="true" if value else "false")
-                else:
-                    etree.SubElement(p, E("ssv", "String"), value=str(value))
+            _parameter_binding(comp, inst)
         if inst.ratio != 1:
             ann = etree.SubElement(etree.SubElement(comp, E("ssd", "Annotations")),
                                    E("ssc", "Annotation"), type=ssp.OSP_ANNOTATION)
@@ -142,18 +179,7 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
             etree.SubElement(connections, E("ssd", "Connection"), startElement=src,
                              startConnector=s, endElement=dst, endConnector=d)
     if used:
-        units = etree.SubElement(root, E("ssd", "Units"))
-        for uname in used:
-            bu = defined[uname]
-            u = etree.SubElement(units, E("ssc", "Unit"), name=uname)
-            base = etree.SubElement(u, E("ssc", "BaseUnit"))
-            for attr in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
-                if getattr(bu, attr, 0):
-                    base.set(attr, str(getattr(bu, attr)))
-            if getattr(bu, "factor", 1.0) != 1.0:
-                base.set("factor", _num(bu.factor))
-            if getattr(bu, "offset", 0.0) != 0.0:
-                base.set("offset", _num(bu.offset))
+        _units(root, used, defined)
     ex = etree.SubElement(root, E("ssd", "DefaultExperiment"), startTime=_num(sim.start),
                           stopTime=_num(sim.stop))
     ann = etree.SubElement(etree.SubElement(ex, E("ssd", "Annotations")), E("ssc", "Annotation"),

@@ -27,9 +27,10 @@ import math
 import re
 import tempfile
 import zipfile
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 from urllib.parse import unquote, urlsplit
 
 from . import ssp
@@ -559,7 +560,7 @@ class _Reader:
                     self.problem(c.where, f"component '{comp.name}': connector '{c.name}' in "
                                           f"'{c.unit}', the FMU's variable in '{var.unit}': unit "
                                           f"conversion is not supported")
-            for name, (value, unit, where) in self.parameters[comp.name].items():
+            for name, (_, unit, where) in self.parameters[comp.name].items():
                 var = variables.get(name)
                 if var is not None and not self.same_unit(unit, var.unit):
                     self.problem(where, f"parameter '{name}' of component '{comp.name}' in "
@@ -654,21 +655,7 @@ class _Reader:
                               places.get(("instance", m.group(1)), Where(self.label)))
         m = re.match(r"^instance '(\w+)'", text)
         if m:
-            inst = m.group(1)
-            if text.startswith(f"instance '{inst}': step "):
-                return places.get(("step", inst), places.get(("instance", inst),
-                                                             Where(self.label)))
-            v = re.match(r"^instance '\w+'[^']*'([^']+)'", text)
-            if v:
-                var = v.group(1)
-                for key in (("parameter", inst, var), ("connector", inst, var)):
-                    if key in places:
-                        return places[key]
-                for key, w in places.items():
-                    if key[0] in ("parameter", "connector") and key[1] == inst and \
-                            key[2].startswith(f"{var}["):
-                        return w
-            return places.get(("instance", inst), Where(self.label))
+            return self._locate_instance(m.group(1), text)
         if text.startswith("[simulation]"):
             if "order" in text or "algorithm" in text:
                 return places.get(("simulation", "algorithm"), places[("simulation", "time")])
@@ -686,6 +673,24 @@ class _Reader:
         if text.startswith("no instances"):
             return places[("system",)]
         return Where(self.label)
+
+    def _locate_instance(self, inst: str, text: str) -> Where:
+        """Where the subject of a problem ``text`` about instance ``inst`` is: its step, the
+        parameter or connector named (or an element of it), else the component."""
+        places = self.places
+        if text.startswith(f"instance '{inst}': step "):
+            return places.get(("step", inst), places.get(("instance", inst), Where(self.label)))
+        v = re.match(r"^instance '\w+'[^']*'([^']+)'", text)
+        if v:
+            var = v.group(1)
+            for key in (("parameter", inst, var), ("connector", inst, var)):
+                if key in places:
+                    return places[key]
+            for key, w in places.items():
+                if key[0] in ("parameter", "connector") and key[1] == inst and \
+                        key[2].startswith(f"{var}["):
+                    return w
+        return places.get(("instance", inst), Where(self.label))
 
     def placed(self, messages: list[str], tmp: Path | None) -> list[tuple[Where, str]]:
         """Loader messages (``"<path>: text"``) with their place, extraction paths shown as

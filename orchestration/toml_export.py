@@ -18,8 +18,9 @@ import json
 import os
 import re
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from .interface import Interface
 from .scenario import Scenario
@@ -34,7 +35,7 @@ class ExportError(ValueError):
     """A scenario that cannot be written (an FMU that cannot be referenced or copied)."""
 
 
-# -- regrouping elements into vectors and slices ----------------------------------------------------
+# -- regrouping elements into vectors and slices ---------------------------------------------------
 def _element(iface: Interface, name: str) -> tuple[str, int, int] | None:
     """``(vector, index, size)`` if ``name`` is element ``index`` (1-based) of a whole vector."""
     m = _ELEMENT.match(name)

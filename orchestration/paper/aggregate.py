@@ -8,10 +8,10 @@ key (``rmse.3d``, ``leg_summary.x.overshoot_max_m``) and summarised as mean, sta
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
-
 
 
 def stats(values: Sequence[float]) -> dict[str, Any]:

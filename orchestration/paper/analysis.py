@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from components.trajectory import TrajectoryParams, parse_segments
 from components.plant import PlantParams
+from components.trajectory import TrajectoryParams, parse_segments
 
 from . import metrics
 

@@ -11,8 +11,9 @@ reference is each run's own desired angle, the left column draws the first run's
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -13,6 +13,7 @@ except ImportError:          # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 #: The manifest shipped with the project.
 MANIFEST = Path(__file__).resolve().parent.parent / "scenarios" / "paper" / "paper.toml"
@@ -55,6 +56,32 @@ class Manifest:
     path: Path
 
 
+def _figure(i: int, entry: dict[str, Any], runs: dict[str, RunSpec],
+            problems: list[str]) -> FigureSpec:
+    """The ``[[figure]]`` table number ``i``; its problems are appended to ``problems``."""
+    where = f"[[figure]] #{i}"
+    fid = entry.get("id", f"figure{i}")
+    unknown = set(entry) - {"id", "title", "runs", "panels", "marks"}
+    if unknown:
+        problems.append(f"{where} ('{fid}'): unknown key(s) {', '.join(sorted(unknown))}")
+    fruns = tuple(entry.get("runs") or ())
+    panels = tuple(entry.get("panels") or ())
+    marks = entry.get("marks", "")
+    for r in fruns:
+        if r not in runs:
+            problems.append(f"{where} ('{fid}'): unknown run '{r}'; runs: {', '.join(runs)}")
+    for p in panels:
+        if p not in PANELS:
+            problems.append(f"{where} ('{fid}'): unknown panel '{p}'; expected one of "
+                            f"{', '.join(PANELS)}")
+    if not fruns or not panels:
+        problems.append(f"{where} ('{fid}'): needs non-empty 'runs' and 'panels'")
+    if marks not in MARKS:
+        problems.append(f"{where} ('{fid}'): marks = {marks!r}; expected one of "
+                        f"{', '.join(repr(m) for m in MARKS)}")
+    return FigureSpec(str(fid), str(entry.get("title", fid)), fruns, panels, marks)
+
+
 def load_manifest(path: str | Path | None = None) -> Manifest:
     """Read the manifest (default :data:`MANIFEST`).
 
@@ -85,29 +112,8 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
         runs[name] = RunSpec(name, scen, str(entry.get("label", name)))
     if not runs:
         problems.append("no [runs.NAME] tables")
-    figures = []
-    for i, entry in enumerate(raw.get("figure") or [], start=1):
-        where = f"[[figure]] #{i}"
-        fid = entry.get("id", f"figure{i}")
-        unknown = set(entry) - {"id", "title", "runs", "panels", "marks"}
-        if unknown:
-            problems.append(f"{where} ('{fid}'): unknown key(s) {', '.join(sorted(unknown))}")
-        fruns = tuple(entry.get("runs") or ())
-        panels = tuple(entry.get("panels") or ())
-        marks = entry.get("marks", "")
-        for r in fruns:
-            if r not in runs:
-                problems.append(f"{where} ('{fid}'): unknown run '{r}'; runs: {', '.join(runs)}")
-        for p in panels:
-            if p not in PANELS:
-                problems.append(f"{where} ('{fid}'): unknown panel '{p}'; expected one of "
-                                f"{', '.join(PANELS)}")
-        if not fruns or not panels:
-            problems.append(f"{where} ('{fid}'): needs non-empty 'runs' and 'panels'")
-        if marks not in MARKS:
-            problems.append(f"{where} ('{fid}'): marks = {marks!r}; expected one of "
-                            f"{', '.join(repr(m) for m in MARKS)}")
-        figures.append(FigureSpec(str(fid), str(entry.get("title", fid)), fruns, panels, marks))
+    figures = [_figure(i, entry, runs, problems)
+               for i, entry in enumerate(raw.get("figure") or [], start=1)]
     if problems:
         raise ManifestError(f"{path}: {len(problems)} problem(s) in the paper manifest:\n"
                             + "\n".join(f"  - {p}" for p in problems))

@@ -18,7 +18,7 @@ Definitions (used in the metrics tables and the claims of ``orchestration.paper`
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -158,7 +158,7 @@ def steady_windows(segments: Sequence, axis: str, events: Sequence[float], stop_
                 start = b
         start += skip
         end = t_next
-        for a, b in moves:
+        for a, _ in moves:
             if a >= start:
                 end = min(end, a)
                 break

@@ -11,15 +11,16 @@ import json
 import math
 import platform
 import shutil
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from . import claims as claims_mod
 from ..results import json_safe
+from . import claims as claims_mod
 from .aggregate import add_derived, aggregate, metrics_markdown
-from .analysis import POSITION_BAND, HEADING_BAND, STEADY_SKIP, PEAK_WINDOW, flatten
+from .analysis import HEADING_BAND, PEAK_WINDOW, POSITION_BAND, STEADY_SKIP, flatten
 from .figures import draw_figure
 from .manifest import Manifest
 

@@ -27,9 +27,10 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -109,9 +110,9 @@ def run_task(task: Task) -> Outcome:
 
     Never raises: a failure is an :class:`Outcome` with status "failed" and the error text.
     """
+    from orchestration.loader import load_scenario
     from orchestration.master import Master, SimulationError
     from orchestration.results import read_results
-    from orchestration.loader import load_scenario
     from orchestration.scenario import Overrides
 
     from .analysis import run_metrics
@@ -150,8 +151,8 @@ def verify_task(item: tuple[str, str, str, float | None]) -> dict[str, Any]:
     Never raises (an error is returned in ``error``).
     """
     from components.trajectory import minimum_jerk_peaks
-    from orchestration.results import read_results
     from orchestration.loader import load_scenario
+    from orchestration.results import read_results
     from orchestration.scenario import Overrides
 
     from .analysis import segments_of

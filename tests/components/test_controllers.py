@@ -33,7 +33,7 @@ ITSMC_POSITION = ["ITSMC", "HC", "AHC"]
 BSC_POSITION = ["BSC", "ABSC"]
 
 
-# -- helpers ----------------------------------------------------------------------------------------
+# -- helpers ---------------------------------------------------------------------------------------
 def make(name: str, **overrides):
     cls = CONTROLLERS[name]
     return cls(with_overrides(cls.Params, overrides, cls.model_name))
@@ -77,7 +77,7 @@ RECORD = ["plant.state", "trajectory.pos", "controller.att_des", "controller.lam
           "controller.cmd"]
 
 
-# -- contract ---------------------------------------------------------------------------------------
+# -- contract --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ALL)
 def test_contract(name):
     ctrl = make(name)
@@ -108,7 +108,7 @@ def test_only_the_used_gains_are_parameters():
     assert "mass" not in fields["ABSC"] | fields["AHC"]
 
 
-# -- elementary functions ----------------------------------------------------------------------------
+# -- elementary functions --------------------------------------------------------------------------
 def test_sig_and_sat():
     assert sig(-8.0, 1.0 / 3.0) == pytest.approx(-2.0)
     assert sig(0.25, 0.5) == pytest.approx(0.5)
@@ -140,7 +140,7 @@ def test_desired_attitude_clips_the_tilt():
     assert clipped and phi == pytest.approx(-math.radians(30.0)) and theta == 0.0
 
 
-# -- the laws at and near hover ----------------------------------------------------------------------
+# -- the laws at and near hover --------------------------------------------------------------------
 @pytest.mark.parametrize("name", ALL)
 @pytest.mark.parametrize("psi", [0.0, 0.7, -3.0])
 def test_hover_equilibrium(name, psi):
@@ -274,7 +274,7 @@ def test_psi_error_is_wrapped(name):
     assert across[3] == pytest.approx(near[3], rel=1e-9)
 
 
-# -- saturation and anti-windup ---------------------------------------------------------------------
+# -- saturation and anti-windup --------------------------------------------------------------------
 @pytest.mark.parametrize("name", ITSMC_POSITION)
 def test_thrust_saturation_freezes_the_z_integral(name):
     ctrl = make(name)
@@ -314,7 +314,7 @@ def test_commands_are_clipped_to_the_limits(name):
     assert cmd == [150.0, -2.0, 3.0, -1.0]
 
 
-# -- adaptive law and projection ----------------------------------------------------------------------
+# -- adaptive law and projection -------------------------------------------------------------------
 @pytest.mark.parametrize("name", ADAPTIVE)
 def test_adaptive_law_direction_and_projection(name):
     """Sinking (e_z, e_z' > 0: the thrust is too low, the assumed mass too small) makes
@@ -345,7 +345,7 @@ def test_non_adaptive_post_step_is_identity():
     assert ctrl.post_step(list(x)) == x
 
 
-# -- evaluation cache -----------------------------------------------------------------------------------
+# -- evaluation cache ------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ALL)
 def test_cached_evaluation_follows_in_place_changes(name):
     """The stepper overwrites its input list in place: the cache must notice."""
@@ -361,7 +361,7 @@ def test_cached_evaluation_follows_in_place_changes(name):
     assert y2 != y1
 
 
-# -- bad parameters ----------------------------------------------------------------------------------
+# -- bad parameters --------------------------------------------------------------------------------
 @pytest.mark.parametrize("name, overrides, names", [
     ("ITSMC", {"pos_b": 6.0}, ["pos_a", "pos_b"]),
     ("HC", {"pos_b": 5.0}, ["pos_a", "pos_b"]),
@@ -392,7 +392,7 @@ def test_bad_parameters_raise(name, overrides, names):
         assert f"'{n}'" in msg
 
 
-# -- closed loops around the component plant ------------------------------------------------------------
+# -- closed loops around the component plant -------------------------------------------------------
 def _fly(name, stop, **kw):
     res = paper_loop(controller=name, **kw).run(stop_time=stop, step=0.001, record=RECORD,
                                                 interval=0.01)
@@ -475,7 +475,7 @@ def test_adaptive_observer_wind_mass_change_compressed(name):
     assert rmse_3d(err) < 0.03 and np.abs(err).max() < 0.15
 
 
-# -- full flights (slow) --------------------------------------------------------------------------------
+# -- full flights (slow) ---------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ALL)
 def test_true_state_full_flight(name):

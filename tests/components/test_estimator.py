@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 
 from components.airframe import b_constants, wrap_angle
-from components.estimator import (STATE_NAMES, Estimator, EstimatorParams, _cubic_roots,
-                                  _rk4_radius)
+from components.estimator import STATE_NAMES, Estimator, EstimatorParams, _cubic_roots, _rk4_radius
 from components.parameters import ParameterError, with_overrides
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper
@@ -170,7 +169,8 @@ def test_eso_converges_to_true_state(h):
 
 
 def total_unknown(s, d, b):
-    """What zeta3 estimates: d plus, for the attitude channels, the gyroscopic terms (true state)."""
+    """What zeta3 estimates: d plus, for the attitude channels, the gyroscopic terms (true
+    state)."""
     p, q, r = s[:, 1], s[:, 3], s[:, 5]
     f = d.copy()
     f[:, 0] += (b.b1 * r + b.b2 * p) * q
@@ -234,7 +234,8 @@ def linear_cascade_step(tau, w0, L, c=(3.0, 3.0, 1.0), h=1e-4):
         k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)])
         k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)])
         k4 = f([a + h * b for a, b in zip(s, k3)])
-        s = [a + h / 6.0 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+        s = [a + h / 6.0 * (b1 + 2.0 * (b2 + b3) + b4)
+             for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
         out.append(s[5])
     return np.interp(tau, np.arange(n + 1) * h, out)
 
@@ -311,7 +312,9 @@ def test_measured_psi_jumping_across_pi_does_not_upset_the_eso():
     """The plant yaws through +pi; fed the measurement wrapped to (-pi, pi] (a jump of -2 pi),
     the ESO gives the same estimates as fed the continuous one, and zeta1_psi stays continuous."""
     plant_p = with_overrides(PlantParams, {"initial_attitude": (0.0, 0.0, math.pi - 0.01)}, "plant")
-    yaw = lambda t: (HOVER_T, 0.0, 0.0, 0.3)   # N = 0.3 N m: r' = b9 N = 0.083 rad/s2
+    def yaw(t):
+        return (HOVER_T, 0.0, 0.0, 0.3)   # N = 0.3 N m: r' = b9 N = 0.083 rad/s2
+
     plain = fly(1.0, cmd=yaw, plant=Plant(plant_p))
     wrapped = fly(1.0, cmd=yaw, plant=Plant(plant_p), wrap_psi=True)
     psi_true = wrapped["state"][:, 4]

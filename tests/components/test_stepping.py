@@ -99,7 +99,9 @@ class Clocked(Block):
 
 # -- RK4 -------------------------------------------------------------------------------------------
 def test_rk4_is_fourth_order_on_exponential_decay():
-    f = lambda t, x, u: [-x[0]]
+    def f(t, x, u):
+        return [-x[0]]
+
     errors = []
     for n in (10, 20, 40, 80):
         h, x = 1.0 / n, [1.0]

@@ -8,8 +8,15 @@ import pytest
 
 from components.parameters import ParameterError, with_overrides
 from components.stepping import BlockStepper
-from components.trajectory import (PAPER_SEGMENTS, Segment, Trajectory, TrajectoryParams,
-                                   minimum_jerk_peaks, parse_segments, quintic)
+from components.trajectory import (
+    PAPER_SEGMENTS,
+    Segment,
+    Trajectory,
+    TrajectoryParams,
+    minimum_jerk_peaks,
+    parse_segments,
+    quintic,
+)
 
 POS, VEL, ACC, YAW = (Trajectory.output_index(n) for n in ("pos", "vel", "acc", "yaw"))
 

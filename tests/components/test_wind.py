@@ -113,8 +113,10 @@ def model_md_filters(model: str, sc, V: float, s: np.ndarray):
     if model == "dryden":
         Tu, Tv, Tw = sc.L_u / V, sc.L_v / V, sc.L_w / V
         Hu = sc.sigma_u * np.sqrt(2 * sc.L_u / (np.pi * V)) / (1 + Tu * s)
-        Hv = sc.sigma_v * np.sqrt(sc.L_v / (np.pi * V)) * (1 + np.sqrt(3) * Tv * s) / (1 + Tv * s) ** 2
-        Hw = sc.sigma_w * np.sqrt(sc.L_w / (np.pi * V)) * (1 + np.sqrt(3) * Tw * s) / (1 + Tw * s) ** 2
+        Hv = (sc.sigma_v * np.sqrt(sc.L_v / (np.pi * V)) * (1 + np.sqrt(3) * Tv * s)
+              / (1 + Tv * s) ** 2)
+        Hw = (sc.sigma_w * np.sqrt(sc.L_w / (np.pi * V)) * (1 + np.sqrt(3) * Tw * s)
+              / (1 + Tw * s) ** 2)
         return Hu, Hv, Hw
     m = 2.0 if model == "von_karman_1797" else 1.0
     Tu = sc.L_u / V
@@ -330,11 +332,13 @@ def test_turbulence_spectrum_follows_the_analytic_spectrum(runs, model):
     for axis in range(3):
         x, Ts, nseg = axis_record(runs, model, axis)
         T = (m if axis else 1.0) * sc[axis] / V_RUN
-        e = band_log_errors(x, Ts, T, lambda om: analytic_psd(model, sc, V_RUN, om, axis), nseg)
+        e = band_log_errors(x, Ts, T,
+                            lambda om, axis=axis: analytic_psd(model, sc, V_RUN, om, axis), nseg)
         assert np.abs(e).mean() < 0.10, (axis, e)
         assert np.abs(e).max() < 0.30, (axis, e)
         own_err.append(np.abs(e).mean())
-        o = band_log_errors(x, Ts, T, lambda om: analytic_psd(other, sc_other, V_RUN, om, axis),
+        o = band_log_errors(x, Ts, T,
+                            lambda om, axis=axis: analytic_psd(other, sc_other, V_RUN, om, axis),
                             nseg)
         other_err.append(np.abs(o).mean())
     assert np.mean(own_err) < np.mean(other_err)

@@ -6,9 +6,8 @@ from pathlib import Path
 import pytest
 
 from components.catalog import MODELS, block_class
-from orchestration.build import build_fmus
-
 from fmu_host import Extracted, Logger
+from orchestration.build import build_fmus
 
 
 def _importable(model: str) -> bool:

@@ -6,17 +6,23 @@ every message per instance, so tests can assert what reached the host.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       free)
-
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
 
 from components.parameters import with_overrides
 from components.stepping import BlockStepper
@@ -67,7 +73,7 @@ class Extracted:
     vr: dict[str, int] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, path: Path) -> "Extracted":
+    def of(cls, path: Path) -> Extracted:
         md = read_model_description(str(path))
         return cls(Path(path), extract(str(path)), md,
                    {v.name: v.valueReference for v in md.modelVariables})

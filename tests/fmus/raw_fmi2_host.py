@@ -15,12 +15,12 @@ import sys
 
 sys.modules["numpy"] = None          # before anything else: no code below may import numpy
 
-import ctypes                         # noqa: E402
-import math                           # noqa: E402
-import os                             # noqa: E402
-import xml.etree.ElementTree as ET    # noqa: E402
-import zipfile                        # noqa: E402
-from pathlib import Path              # noqa: E402
+import ctypes  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import xml.etree.ElementTree as ET  # noqa: E402
+import zipfile  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 STEPS, H = 20, 1e-3                   # 20 ms: the wind's noise is sampled at 0 and 10 ms
 OK, CO_SIMULATION = 0, 1

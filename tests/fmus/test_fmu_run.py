@@ -5,17 +5,27 @@ from __future__ import annotations
 import math
 import re
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import components
 from components.catalog import MODELS, block_class
+from fmu_host import (
+    DISCARD,
+    ERROR,
+    OK,
+    Extracted,
+    Logger,
+    input_sequence,
+    run_fmu,
+    run_reference,
+    set_parameters,
+    slave_status,
+    status_of,
+    steps,
+)
 from orchestration import build
-
-from fmu_host import (DISCARD, ERROR, OK, Extracted, Logger, input_sequence, run_fmu,
-                      run_reference, set_parameters, slave_status, status_of, steps)
 
 H = 0.01          # communication step, s
 N_STEPS = 100

@@ -13,9 +13,8 @@ import sys
 
 import pytest
 
-from orchestration import build
-
 from fmu_host import ERROR, OK, slave_status, status_of, steps
+from orchestration import build
 
 sys.path.insert(0, str(build.FMUS_DIR))
 from biplane_fmu_support import state_format  # noqa: E402
@@ -119,7 +118,7 @@ def test_bytes_that_are_not_a_state_of_this_build_are_rejected(blob, text):
     assert text in str(info.value), str(info.value)
 
 
-# -- through the FMUs -------------------------------------------------------------------------------
+# -- through the FMUs ------------------------------------------------------------------------------
 @pytest.fixture
 def wind(extracted):
     ex = extracted("BiplaneWind")

@@ -93,7 +93,7 @@ def test_a_call_out_of_order_is_an_error(plant, logger, state, call, args, text)
         fmu.freeInstance()
 
 
-# -- bad arguments ----------------------------------------------------------------------------------
+# -- bad arguments ---------------------------------------------------------------------------------
 BAD_ARGUMENTS = [
     # (state, call, args, text); value references of BiplanePlant: inputs 0-10 (cmd[1] 0, mass
     # 10), outputs 11-38 (meas[1] 11), parameters 39-59 (Ixx 40, noise_seed 58 an Integer)
@@ -185,7 +185,7 @@ def test_small_drift_of_the_communication_point_is_accepted(plant, logger):
     fmu = started(plant, logger, "drift", "step")
     try:
         t = H
-        for k in range(200):
+        for _ in range(200):
             fmu.doStep(t, H)
             t += H                                  # accumulates rounding, 1e-16 per step
         fmu.doStep(t * (1 + 5e-10), H)              # 5e-10 relative: accepted
@@ -217,7 +217,7 @@ def test_the_start_time_is_where_the_first_step_starts(plant, logger):
     assert logger.errors("start2") == []
 
 
-# -- the error state --------------------------------------------------------------------------------
+# -- the error state -------------------------------------------------------------------------------
 def test_after_an_error_only_getters_state_functions_reset_terminate_and_free_work(plant, logger):
     fmu = started(plant, logger, "err", "step")
     try:
@@ -315,7 +315,7 @@ def test_a_good_run_logs_no_error(plant, logger):
     assert logger.errors() == []
 
 
-# -- the GUID ---------------------------------------------------------------------------------------
+# -- the GUID --------------------------------------------------------------------------------------
 def _instantiate_raw(ex, logger, guid: bytes | None):
     """fmi2Instantiate with ``guid`` (None: a NULL pointer); returns the fmpy object and the
     instance pointer (None for NULL)."""

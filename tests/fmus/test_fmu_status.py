@@ -9,9 +9,8 @@ import sys
 import pytest
 
 from components.catalog import MODELS
+from fmu_host import DISCARD, ERROR, OK, STATUS_VR, set_parameters, slave_status, status_of
 from orchestration import build
-
-from fmu_host import (DISCARD, ERROR, OK, STATUS_VR, set_parameters, slave_status, status_of)
 
 H = 0.01
 
@@ -19,7 +18,8 @@ H = 0.01
 def test_the_channel_is_the_slaves_constant_and_not_a_declared_variable(extracted):
     sys.path.insert(0, str(build.FMUS_DIR))
     try:
-        from biplane_fmu_support.slave import STATUS_OK, STATUS_ERROR, STATUS_VR as SLAVE_VR
+        from biplane_fmu_support.slave import STATUS_ERROR, STATUS_OK
+        from biplane_fmu_support.slave import STATUS_VR as SLAVE_VR
     finally:
         sys.path.remove(str(build.FMUS_DIR))
     assert (SLAVE_VR, STATUS_OK, STATUS_ERROR) == (STATUS_VR, OK, ERROR) == (2**31 - 1, 0, 3)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import random
-import tomllib
 import zipfile
 from dataclasses import fields
 from pathlib import Path
@@ -13,15 +12,15 @@ from typing import Any
 
 import numpy as np
 import pytest
+import tomllib
 from fmpy import read_model_description
 
 from components.catalog import MODELS, block_class
 from components.parameters import in_range
 from components.stepping import BlockStepper
 from components.wiring import parse_connection
+from fmu_host import OK, Extracted, set_parameters, slave_status
 from orchestration import build
-
-from fmu_host import OK, Extracted, Logger, set_parameters, slave_status
 
 DEFAULT_SCENARIO = build.FMUS_DIR.parent / "orchestration" / "scenarios" / "default.toml"
 #: What an FMU writes as min for a bound "> 0" (the smallest positive normal double).

@@ -12,11 +12,11 @@ import components
 from orchestration import build
 
 sys.path.insert(0, str(build.FMUS_DIR))   # the FMU scripts import the top-level support package
-import biplane_fmu_support as support                       # noqa: E402
-from biplane_fmu_support import slave as slave_module       # noqa: E402
-from biplane_fmu_support.variables import base_unit          # noqa: E402
-from biplane_plant import BiplanePlant                       # noqa: E402
-from biplane_wind import BiplaneWind                         # noqa: E402
+import biplane_fmu_support as support  # noqa: E402
+from biplane_fmu_support import slave as slave_module  # noqa: E402
+from biplane_fmu_support.variables import base_unit  # noqa: E402
+from biplane_plant import BiplanePlant  # noqa: E402
+from biplane_wind import BiplaneWind  # noqa: E402
 
 
 @pytest.fixture

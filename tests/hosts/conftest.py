@@ -11,10 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import host_common as hc
 from components.catalog import MODELS, block_class
 from orchestration.build import build_fmus
-
-import host_common as hc
 
 sys.path.insert(0, str(hc.REPO / "tests" / "fmus"))
 import fmu_host  # noqa: E402  (tests/fmus/fmu_host.py: our fmpy host)

@@ -65,7 +65,7 @@ def executable_copy(src: Path, dest_dir: Path) -> Path:
     return dest
 
 
-# -- our own run, the reference ---------------------------------------------------------------------
+# -- our own run, the reference --------------------------------------------------------------------
 def load(path: Path, fmu_dir: Path, **overrides: Any) -> Scenario:
     """A scenario validated against the FMUs in ``fmu_dir`` (nothing is built)."""
     return load_scenario(path, Overrides(**overrides), fmu_dir=fmu_dir, build=False)
@@ -83,7 +83,7 @@ def positions(rows: dict[str, np.ndarray], instance: str = "plant") -> np.ndarra
     return np.column_stack([rows[f"{instance}.{v}"] for v in POSITION])
 
 
-# -- any host ---------------------------------------------------------------------------------------
+# -- any host --------------------------------------------------------------------------------------
 class Host(Protocol):
     def set_initial(self, instance: str, variable: str, value: Any) -> None: ...
     def set_input(self, instance: str, variable: str, value: float) -> None: ...

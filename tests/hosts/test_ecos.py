@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import os
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +37,9 @@ except OSError as e:   # its native library is loaded at import
 
 from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure  # noqa: E402
 
-from components.catalog import MODELS  # noqa: E402
-
 import fmu_host  # noqa: E402
 import host_common as hc  # noqa: E402
+from components.catalog import MODELS  # noqa: E402
 
 STEP = 1e-3
 STEPS = 1000
@@ -50,7 +50,8 @@ class Ecos:
     """A simulation of one model per instance; the :class:`host_common.Host` calls."""
 
     def __init__(self, base_step: float, models: dict[str, str], start: float = 0.0,
-                 links: list[tuple[str, str, str, str]] = (), steps: dict[str, float] | None = None):
+                 links: Sequence[tuple[str, str, str, str]] = (),
+                 steps: dict[str, float] | None = None):
         EcosLib.set_log_level("warn")
         self.start = start
         self.structure = EcosSimulationStructure()
@@ -144,7 +145,8 @@ def test_default_loop_matches_our_jacobi_run(name, loop_scenarios, jacobi_refere
     hc.report(f"ecos {name} loop, 20 s, largest position difference vs our Jacobi run", diff)
     assert diff < 1e-9
     if name == "variant":   # the bindings and the table matter: ignoring them would show
-        effect = hc.largest_difference(hc.positions(ours), hc.positions(jacobi_reference("default")))
+        effect = hc.largest_difference(hc.positions(ours),
+                                       hc.positions(jacobi_reference("default")))
         hc.report("variant vs default loop, largest position difference (our Jacobi runs)", effect)
         assert effect > 1e-3
 

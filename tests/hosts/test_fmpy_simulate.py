@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from components.catalog import MODELS
-
 import host_common as hc
+from components.catalog import MODELS
 
 STEP = 1e-3
 STEPS = 1000

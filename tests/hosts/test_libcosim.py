@@ -23,17 +23,16 @@ import pytest
 libcosimpy = pytest.importorskip(
     "libcosimpy", reason="libcosimpy is not installed (pip install libcosimpy==0.0.6)")
 
+from libcosimpy._internal import get_last_error_message  # noqa: E402
 from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType  # noqa: E402
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimManipulator import CosimManipulator  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
-from libcosimpy._internal import get_last_error_message  # noqa: E402
-
-from components.catalog import MODELS  # noqa: E402
 
 import host_common as hc  # noqa: E402
+from components.catalog import MODELS  # noqa: E402
 
 STEP = 1e-3            # s, the base step of the single-FMU runs
 STEPS = 1000           # 1 s
@@ -112,8 +111,8 @@ def test_each_fmu_alone_matches_our_fmpy_host(model, host_fmu_dir, fmpy_referenc
     want = np.array([expected[n] for n in outputs])
     assert np.isfinite(got).all(), dict(zip(outputs, got))
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=model)
-    hc.report(f"libcosim {model} alone, largest output difference", hc.largest_difference(got, want),
-              "")
+    hc.report(f"libcosim {model} alone, largest output difference",
+              hc.largest_difference(got, want), "")
 
 
 def _fly(sc) -> dict[str, np.ndarray]:

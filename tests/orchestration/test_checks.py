@@ -2,8 +2,13 @@
 from __future__ import annotations
 
 from orchestration.interface import Interface, Variable
-from orchestration.loader import (connection_problems, order_problems, range_problem,
-                                  table_problems, unconnected_warnings)
+from orchestration.loader import (
+    connection_problems,
+    order_problems,
+    range_problem,
+    table_problems,
+    unconnected_warnings,
+)
 
 
 def var(name, causality, type_="Real", **kw):

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
+from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.master import Master, SimulationError
 from orchestration.results import LOCK_NAME, read_results
-from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

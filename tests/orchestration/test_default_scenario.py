@@ -11,10 +11,10 @@ import json
 import numpy as np
 import pytest
 
+from orchestration import load_scenario
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.master import Master
 from orchestration.results import read_results
-from orchestration import load_scenario
 from orchestration.scenario import Overrides
 
 pytestmark = pytest.mark.slow

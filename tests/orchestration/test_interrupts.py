@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
+from orchestration import load_scenario
 from orchestration.master import Master, RunInterrupted
 from orchestration.results import LOCK_NAME, read_results
-from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

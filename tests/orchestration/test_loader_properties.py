@@ -96,7 +96,7 @@ def toml_document(doc: dict, sections: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-# -- strategies --------------------------------------------------------------------------------------
+# -- strategies ------------------------------------------------------------------------------------
 floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                    st.sampled_from([0.0, -0.0, 1e-300, 1e300, 0.001, 0.01, 0.1, 1.0, 12.0, 180.0,
                                     1e12, -1.0, 5e-324]))
@@ -244,7 +244,7 @@ overrides = st.builds(
     force=st.booleans())
 
 
-# -- the properties ------------------------------------------------------------------------------------
+# -- the properties --------------------------------------------------------------------------------
 def load_only_scenario_error(path: Path, ov: Overrides, backend: str, fmu_dir: Path) -> None:
     try:
         sc = load_scenario(path, ov, backend=backend, fmu_dir=fmu_dir, build=False)

@@ -12,9 +12,15 @@ import math
 import numpy as np
 import pytest
 
-from orchestration import ScenarioError, SimulationError, System, read_results, simulate
+from orchestration import (
+    ScenarioError,
+    SimulationError,
+    System,
+    load_scenario,
+    read_results,
+    simulate,
+)
 from orchestration.master import Master
-from orchestration import load_scenario
 from orchestration.scenario import Overrides
 
 A1, K1, A2, K2 = 1.0, 0.5, 2.0, 1.0

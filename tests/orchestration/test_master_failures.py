@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.master import Master, SimulationError, VersionMismatch
 from orchestration.results import read_results
-from orchestration import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

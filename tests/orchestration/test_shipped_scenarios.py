@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from orchestration.cli import SCENARIO_DIR
 from orchestration import load_scenario
+from orchestration.cli import SCENARIO_DIR
 
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
 

@@ -18,21 +18,20 @@ from __future__ import annotations
 import copy
 import gc
 import tempfile
-import tomllib
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from lxml import etree
 
-from orchestration import ssp
 from components.catalog import MODELS
+from orchestration import load_scenario, ssp
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.master import Master
 from orchestration.results import read_results
-from orchestration import load_scenario
 from orchestration.scenario import Overrides, ScenarioError
 from orchestration.ssp_export import write_ssp
 from orchestration.toml_export import write_toml
@@ -106,7 +105,7 @@ def positions(r) -> np.ndarray:
     return np.column_stack([r[f"plant.{v}"] for v in POSITION])
 
 
-# -- export: schema, fmpy's reader, and back --------------------------------------------------------
+# -- export: schema, fmpy's reader, and back -------------------------------------------------------
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_shipped_scenario_exports_a_valid_ssp_that_imports_as_the_same_scenario(path, tmp_path,
                                                                                 fmu_dir):

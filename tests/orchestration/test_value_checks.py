@@ -5,11 +5,10 @@ weight above the thrust limit is a warning. ``validate`` of the shipped default 
 one bad value each."""
 from __future__ import annotations
 
-
 import pytest
 
-from orchestration.cli import SCENARIO_DIR, main
 from orchestration import load_scenario
+from orchestration.cli import SCENARIO_DIR, main
 from orchestration.scenario import MAX_STEPS, Overrides, ScenarioError
 
 DEFAULT = SCENARIO_DIR / "default.toml"

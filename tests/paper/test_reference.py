@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 
 from components.trajectory import minimum_jerk_peaks
+from orchestration import load_scenario
 from orchestration.master import Master
 from orchestration.paper.manifest import load_manifest
 from orchestration.paper.reference import reference_loop, run_reference
 from orchestration.results import read_results
-from orchestration import load_scenario
 from orchestration.scenario import Overrides
 
 pytestmark = pytest.mark.slow
