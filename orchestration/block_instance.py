@@ -42,7 +42,9 @@ class BlockInstance:
         self.log: list[str] = []
         self.fatal = self.errored = False
         self.n_u = sum(s.size for s in self.cls.inputs)
-        self.stepper: BlockStepper | None = None
+        #: made by enter_initialization, released by free (declared, not set: the per-step
+        #: calls use it without a check)
+        self.stepper: BlockStepper
         self._params: dict[str, Any] = {}
         self._input_values: dict[int, float] = {}
         self._start = 0.0
@@ -120,4 +122,4 @@ class BlockInstance:
         pass
 
     def free(self) -> None:
-        self.stepper = None
+        self.__dict__.pop("stepper", None)

@@ -233,7 +233,9 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | No
         if loader is not None:
             native_loader.install(built, loader)
         target = fmu_path(name, out_dir)
-        tmp_target = target.with_suffix(".fmu.tmp")
+        # one temporary name per process: two builds of the same folder at once (two test
+        # workers, two shells) must not write into each other's file
+        tmp_target = target.with_name(f"{target.name}.{os.getpid()}.tmp")
         shutil.copy2(built, tmp_target)
         os.replace(tmp_target, target)        # never leave a half-written FMU behind
     return target

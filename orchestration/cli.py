@@ -26,7 +26,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -90,7 +90,7 @@ def _check_out_folder(out: Path, overwrite: bool) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .master import Master, RunInterrupted, SimulationError, VersionMismatch
+    from .master import Master, RunInterrupted, RunSummary, SimulationError, VersionMismatch
     from .plots import plot_results
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
@@ -98,16 +98,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = _load(args)
     _print_warnings(sc, args.quiet)
     bar = None
-    progress = None
+    progress: Callable[[int, int], None] | None = None
     if not args.quiet:
         from tqdm import tqdm
-        bar = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True, mininterval=0.5,
-                   desc=scenario_file(args.scenario).stem, file=sys.stderr)
+        bar = shown = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True,
+                           mininterval=0.5, desc=scenario_file(args.scenario).stem,
+                           file=sys.stderr)
 
         def progress(done: int, total: int) -> None:
-            bar.update(done - bar.n)
+            shown.update(done - shown.n)
     master = Master(sc, out, progress, overwrite=args.overwrite)
     failed: SimulationError | None = None
+    summary: RunSummary | None
     try:
         summary = master.run()
     except SimulationError as e:

@@ -27,10 +27,11 @@ from __future__ import annotations
 import copy
 import math
 import re
+import sys
 
-try:
+if sys.version_info >= (3, 11):
     import tomllib
-except ImportError:          # Python 3.10 (pyproject installs tomli there)
+else:                        # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 from collections.abc import Iterable
 from pathlib import Path
@@ -306,7 +307,7 @@ class _Loader:
             return {}
         settable = [n for n in iface.names()
                     if all(iface.variables[e].causality in ("parameter", "input")
-                           for e in iface.vector(n))]
+                           for e in iface.vector(n) or ())]
         own_rules = iface.model_name in self.models
         out: dict[str, Any] = {}
         for key, value in raw.items():

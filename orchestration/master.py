@@ -103,7 +103,7 @@ class SimulationError(RuntimeError):
 
 
 #: Exit status of a command stopped by a signal (128 + its number, as shells report it).
-SIGNAL_EXIT_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
+SIGNAL_EXIT_STATUS: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -232,6 +232,7 @@ class Master:
         unzipped: dict[Path, Path] = {}
         from .interface import check_archive
         for name, inst in self.sc.instances.items():
+            assert inst.path is not None     # the fmu backend: the loader resolved every FMU
             if inst.path not in unzipped:
                 safe = re.sub(r"[^A-Za-z0-9_.-]", "_", inst.path.stem)   # any FMU file name
                 try:
@@ -278,7 +279,7 @@ class Master:
             if not stop[0]:
                 stop[0] = signum
 
-        previous = {}
+        previous: dict[int, Any] = {}
         for sig in SIGNAL_EXIT_STATUS:
             try:
                 previous[sig] = signal.signal(sig, on_signal)

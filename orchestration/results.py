@@ -174,7 +174,7 @@ class FolderLock:
             if same:
                 break
             os.close(fd)
-        self.fd = fd
+        self.fd: int | None = fd
         previous = self._read(fd)
         if previous:
             self.taken_over = previous   # a lock file whose holder died (its flock is gone)

@@ -69,7 +69,7 @@ def _unit_definitions(sc: Scenario) -> dict[str, Any]:
     units: dict[str, Any] = {}
     seen: set[Path] = set()
     for inst in sc.instances.values():
-        if inst.path in seen:
+        if inst.path is None or inst.path in seen:
             continue
         seen.add(inst.path)
         md = read_model_description(str(inst.path), validate=False)
@@ -217,7 +217,11 @@ def write_ssp(sc: Scenario, dest: str | Path) -> Path:
         raise ExportError(f"{dest}: an SSP archive's name ends in .ssp")
     sources = resources(sc)
     data = ssd_bytes(sc, sources)
-    files = {member: sc.instances[name].path for name, member in sources.items()}
+    files: dict[str, Path] = {}
+    for name, member in sources.items():
+        path = sc.instances[name].path
+        assert path is not None         # resources() refuses an instance without an FMU file
+        files[member] = path
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(dest.name + ".part")
     with zipfile.ZipFile(tmp, "w") as zf:

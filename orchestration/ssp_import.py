@@ -90,7 +90,7 @@ def _children(el: Any, prefix: str | None = None, name: str | None = None) -> li
     from lxml import etree
 
     kids = list(el.iterchildren(etree.Element))
-    if name is not None:
+    if prefix is not None and name is not None:
         kids = [k for k in kids if k.tag == ssp.q(prefix, name)]
     return kids
 
@@ -516,8 +516,8 @@ class _Reader:
                 self.attributes(el, _RECORDING_ATTRS, "bcs:Recording")
                 rec: dict[str, Any] = {}
                 if el.get("interval") is not None:
-                    v = _double(el.get("interval"))
-                    rec["interval"] = v if v is not None else el.get("interval")
+                    interval = _double(el.get("interval"))
+                    rec["interval"] = interval if interval is not None else el.get("interval")
                 if el.get("signals") is not None:
                     rec["signals"] = el.get("signals").split()
                 self.recording_table = rec
@@ -818,6 +818,7 @@ def load_ssp(path: Path, overrides: Overrides | None = None, *, resolver: Any = 
             warnings += reader.placed(e.warnings, tmp_path)
         if problems:
             raise ScenarioError(_messages(problems), _messages(warnings))
+        assert sc is not None       # no problems: from_tables returned a scenario
         sc.warnings = _messages(warnings)
         sc.workdir = tmp
         return sc

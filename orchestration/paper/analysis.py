@@ -142,7 +142,7 @@ def run_metrics(res: Any) -> dict[str, Any]:
         times, vals = table
         events = [tc for tc, v0, v1 in zip(times[1:], vals, vals[1:]) if v1 != v0 and tc < stop]
         out["mass_changes"] = events
-        sse = []
+        sse: list[dict[str, Any]] = []
         for axis in ("x", "y", "z"):
             for tc, a, b in metrics.steady_windows(segs, axis, events, stop, STEADY_SKIP):
                 sse.append({"axis": axis, "event": tc, "t_from": a, "t_to": b,

@@ -53,7 +53,7 @@ class Less:
     def per_seed(self, flat: Mapping[str, Sequence[Mapping[str, float]]]) -> list[bool | None]:
         va, vb = _values(flat, self.a, self.key), _values(flat, self.b, self.key)
         tol = ABS_TOL.get(self.unit, 0.0)
-        out = []
+        out: list[bool | None] = []
         for x, y in zip(va, vb):
             if not (math.isfinite(x) and math.isfinite(y)):
                 out.append(None)

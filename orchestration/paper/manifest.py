@@ -7,9 +7,11 @@ it; every problem is reported at once.
 """
 from __future__ import annotations
 
-try:
+import sys
+
+if sys.version_info >= (3, 11):
     import tomllib
-except ImportError:          # Python 3.10 (pyproject installs tomli there)
+else:                        # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 from dataclasses import dataclass
 from pathlib import Path

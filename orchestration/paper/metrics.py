@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypedDict
 
 import numpy as np
 
@@ -108,8 +109,19 @@ def saturation_fraction(cmd: np.ndarray, applied: np.ndarray, tol: float = 1e-9)
 POSITION_AXES = ("x", "y", "z")
 
 
+class Leg(TypedDict):
+    """One leg of the trajectory (:func:`trajectory_legs`)."""
+
+    axis: str
+    t0: float
+    t1: float
+    t_end: float
+    initial: float
+    target: float
+
+
 def trajectory_legs(segments: Sequence, start: dict[str, float], stop_time: float
-                    ) -> list[dict[str, float | str]]:
+                    ) -> list[Leg]:
     """The legs of a segment table (``components.trajectory.parse_segments`` output).
 
     ``start`` gives each axis' value before its first segment (m, rad). A position leg is judged
@@ -119,7 +131,7 @@ def trajectory_legs(segments: Sequence, start: dict[str, float], stop_time: floa
     """
     segs = sorted(segments, key=lambda s: (s.t_start, s.axis))
     value = dict(start)
-    legs = []
+    legs: list[Leg] = []
     for s in segs:
         initial = value.get(s.axis, 0.0)
         value[s.axis] = s.target

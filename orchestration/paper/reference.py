@@ -75,7 +75,8 @@ def run_reference(sc: Any, step: float | None = None, interval: float | None = N
     loop = reference_loop(sc)
     sources = sc.sources()
     tables = {(t.target, t.variable): t for t in sc.timetables}
-    record, columns = [], {}
+    record: list[str] = []
+    columns: dict[str, str | None] = {}
     for inst, var in sc.recording.signals:
         v = sc.instances[inst].interface.variables[var]
         if v.causality == "output":
@@ -94,9 +95,9 @@ def run_reference(sc: Any, step: float | None = None, interval: float | None = N
                    start_time=sim.start)
     t = np.asarray(out["time"], float)
     signals = {}
-    for col, name in columns.items():
-        if name is not None:
-            signals[col] = np.asarray(out[name], float)
+    for col, src_name in columns.items():
+        if src_name is not None:
+            signals[col] = np.asarray(out[src_name], float)
             continue
         inst, var = col.split(".", 1)
         if (inst, var) in tables:

@@ -55,7 +55,7 @@ def write_all(man: Manifest, names: Sequence[str], outcomes: Sequence[Any], out:
     files: list[Path] = []
     (out / "metrics.json").write_text(json.dumps(json_safe(
         {"seeds": seeds, "labels": labels, "runs": agg}), indent=1) + "\n")
-    legs = next((o.metrics["legs"] for o in outcomes if o.metrics), [])
+    legs: list[dict[str, Any]] = next((o.metrics["legs"] for o in outcomes if o.metrics), [])
     mtext = metrics_markdown(agg, labels, seeds, legs)
     (out / "metrics.md").write_text("# Metrics\n\n" + mtext + "\n")
     files += [out / "metrics.json", out / "metrics.md"]

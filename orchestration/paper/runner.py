@@ -131,7 +131,8 @@ def run_task(task: Task) -> Outcome:
         res = read_results(out)
         m = run_metrics(res)
         (out / "metrics.json").write_text(json.dumps(json_safe(m), indent=1) + "\n")
-        np.savez_compressed(out / "traces.npz", **traces(res))
+        # numpy's stubs type **kwds against the allow_pickle keyword
+        np.savez_compressed(out / "traces.npz", **traces(res))  # type: ignore[arg-type]
         return Outcome(task.run, task.seed, "ok", time.perf_counter() - t0, m, None, str(out))
     except Exception as e:   # reported, not raised: one bad run must not kill the pool
         text = "".join(traceback.format_exception(e))
@@ -338,7 +339,9 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
             o.metrics = run_metrics(res)
             (Path(o.out_dir) / "metrics.json").write_text(json.dumps(json_safe(o.metrics), indent=1)
                                                           + "\n")
-            np.savez_compressed(Path(o.out_dir) / "traces.npz", **traces(res))
+            # numpy's stubs type **kwds against the allow_pickle keyword
+            np.savez_compressed(Path(o.out_dir) / "traces.npz",
+                                **traces(res))  # type: ignore[arg-type]
         outcomes.append(o)
     say(f"paper: metrics of {len(outcomes)} runs recomputed")
     verification = info.get("verification") or []
