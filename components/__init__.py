@@ -1,7 +1,8 @@
 """Pure-Python models of the biplane quadrotor co-simulation (no FMI in here).
 
 Every simulation component of the paper (Dalwadi, Deb, Rathore, "Dual Observer Based Adaptive
-Controller for Hybrid Drones", Drones 2023, 7, 48) lives here once, as a :class:`~components.block.Block`:
+Controller for Hybrid Drones", Drones 2023, 7, 48) lives here once, as a
+:class:`~components.block.Block`:
 a continuous-time system ``x' = f(t, x, u)``, ``y = g(t, x, u)`` with optional sampled (discrete)
 updates. The FMUs in ``fmus/`` are thin pythonfmu wrappers over these blocks, and the in-process
 reference of ``orchestration`` runs them without FMI.
@@ -11,7 +12,7 @@ This package never imports pythonfmu or fmpy.
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 __version__ = "0.1.0"
@@ -32,7 +33,7 @@ def tree_digest(root: Path) -> str:
     return h.hexdigest()[:16]
 
 
-@lru_cache(maxsize=None)
+@cache
 def source_digest() -> str:
     """:func:`tree_digest` of this package as loaded.
 

@@ -14,8 +14,9 @@ jointly with the other blocks as one closed loop (``components.closed_loop``).
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Sequence
+from typing import Any, ClassVar
 
 from .parameters import range_problem, range_text, validate
 

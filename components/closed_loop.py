@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 from .block import Block, offsets
 from .wiring import Endpoint, WiringError, parse_connection, parse_endpoint
@@ -82,7 +82,8 @@ class ClosedLoop:
     # -- set-up ----------------------------------------------------------------------------------
     def _resolve(self, ep: Endpoint, outputs: bool) -> tuple[int, list[int]]:
         if ep.instance not in self._index:
-            raise WiringError(f"'{ep}': unknown block '{ep.instance}'; blocks: {', '.join(self.names)}")
+            raise WiringError(f"'{ep}': unknown block '{ep.instance}'; blocks: "
+                              f"{', '.join(self.names)}")
         b = self._index[ep.instance]
         table = self._out_off[b] if outputs else self._in_off[b]
         if ep.variable not in table:
@@ -123,7 +124,8 @@ class ClosedLoop:
         return order
 
     # -- evaluation ------------------------------------------------------------------------------
-    def _propagate(self, t: float, xs: list[list[float]], us: list[list[float]]) -> list[list[float]]:
+    def _propagate(self, t: float, xs: list[list[float]],
+                   us: list[list[float]]) -> list[list[float]]:
         """All outputs at (t, xs); leaves every connected input in ``us`` up to date."""
         blocks, links = self.blocks, self._links
         ys: list[list[float]] = [[] for _ in blocks]
@@ -141,11 +143,13 @@ class ClosedLoop:
                 u[d] = ys[sb][s]
         return ys
 
-    def _derivatives(self, t: float, xs: list[list[float]], us: list[list[float]]) -> list[list[float]]:
+    def _derivatives(self, t: float, xs: list[list[float]],
+                     us: list[list[float]]) -> list[list[float]]:
         self._propagate(t, xs, us)
         return [b.derivatives(t, x, u) if x else [] for b, x, u in zip(self.blocks, xs, us)]
 
-    def _rk4(self, t: float, xs: list[list[float]], us: list[list[float]], h: float) -> list[list[float]]:
+    def _rk4(self, t: float, xs: list[list[float]], us: list[list[float]],
+             h: float) -> list[list[float]]:
         f = self._derivatives
         hh, h6 = 0.5 * h, h / 6.0
 

@@ -63,8 +63,8 @@ from __future__ import annotations
 
 import cmath
 import math
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Iterable, Sequence
 
 from .airframe import AirframeParams, b_constants, wrap_angle
 from .block import Block, Signal
@@ -195,7 +195,8 @@ class Estimator(Block):
         try:
             self.b = b_constants(p.Ixx, p.Iyy, p.Izz, p.Ixz)
         except ValueError as exc:
-            raise ParameterError(f"{self.model_name}: parameters 'Ixx', 'Izz', 'Ixz': {exc}") from None
+            raise ParameterError(f"{self.model_name}: parameters 'Ixx', 'Izz', 'Ixz': "
+                                 f"{exc}") from None
         self.max_step = p.max_step
         mu, chi1, chi2 = p.mu, p.chi1, p.chi2
         # per channel: (eta1, eta2, eta3, eta2 mu^(chi1-1), eta3 mu^(chi2-1))

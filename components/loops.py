@@ -7,8 +7,9 @@ plant state -> wind -> plant (force, moment).
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any, Sequence
+from typing import Any
 
 from .catalog import block_class
 from .closed_loop import ClosedLoop

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, dataclass, field, fields, replace
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 
 class ParameterError(ValueError):
@@ -58,8 +59,18 @@ def range_text(m: Mapping[str, Any]) -> str:
     ``one of 'a', 'b'``."""
     if m.get("choices"):
         return "one of " + ", ".join(repr(c) for c in m["choices"])
-    lo = "(" + repr(m["gt"]) if m.get("gt") is not None else ("[" + repr(m["ge"]) if m.get("ge") is not None else "(-inf")
-    hi = repr(m["lt"]) + ")" if m.get("lt") is not None else (repr(m["le"]) + "]" if m.get("le") is not None else "inf)")
+    if m.get("gt") is not None:
+        lo = "(" + repr(m["gt"])
+    elif m.get("ge") is not None:
+        lo = "[" + repr(m["ge"])
+    else:
+        lo = "(-inf"
+    if m.get("lt") is not None:
+        hi = repr(m["lt"]) + ")"
+    elif m.get("le") is not None:
+        hi = repr(m["le"]) + "]"
+    else:
+        hi = "inf)"
     return f"{lo}, {hi}"
 
 

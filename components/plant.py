@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from .airframe import AirframeParams, LimitParams, b_constants, clip
 from .block import Block, HeldNoise, Signal

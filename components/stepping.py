@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import copy
 import math
-from functools import lru_cache
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from functools import cache
+from typing import Any
 
 from .block import Block
 
@@ -54,7 +55,7 @@ def rk4_{n}(f, t, x, h):
 """
 
 
-@lru_cache(maxsize=None)
+@cache
 def rk4_unrolled(n: int) -> Callable[[Callable[[float, Sequence[float]], Sequence[float]], float,
                                       Sequence[float], float], list[float]]:
     """One classical RK4 step ``step(f, t, x, h)`` of ``x' = f(t, x)`` over ``n`` states.

@@ -8,8 +8,20 @@ the disturbance estimates ``dhat`` and the reference ``pos``, ``vel``, ``acc``, 
 """
 from __future__ import annotations
 
-from .assembled import (ABSC, AHC, BSC, CONTROLLERS, HC, ITSMC, ABSCParams, AHCParams, BSCParams,
-                        ControllerBlock, HCParams, ITSMCParams)
+from .assembled import (
+                        ABSC,
+                        AHC,
+                        BSC,
+                        CONTROLLERS,
+                        HC,
+                        ITSMC,
+                        ABSCParams,
+                        AHCParams,
+                        BSCParams,
+                        ControllerBlock,
+                        HCParams,
+                        ITSMCParams,
+)
 
 __all__ = ["ABSC", "AHC", "BSC", "CONTROLLERS", "HC", "ITSMC", "ABSCParams", "AHCParams",
            "BSCParams", "ControllerBlock", "HCParams", "ITSMCParams"]

@@ -39,8 +39,9 @@ once. The outputs evaluate steps 1-4 once, when they are read.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Sequence
+from typing import ClassVar
 
 from ..airframe import b_constants, wrap_angle
 from ..block import Block, Signal
@@ -50,18 +51,35 @@ from ..trajectory import REFERENCE_SIGNALS
 from . import attitude as _attitude
 from . import common as _common
 from . import position as _position
-from .attitude import BSCAttitude, BSCAttitudeGains, ITSMCAttitude, ITSMCAttitudeGains, \
-    moment_command
-from .common import ControllerCommonParams, NominalMassParams, check_ratio, desired_roll_pitch, \
-    filter_accel
-from .position import AdaptiveParams, BSCPosition, BSCPositionGains, ITSMCPosition, \
-    ITSMCPositionGains, adaptive_rate, thrust_command
+from .attitude import (
+    BSCAttitude,
+    BSCAttitudeGains,
+    ITSMCAttitude,
+    ITSMCAttitudeGains,
+    moment_command,
+)
+from .common import (
+    ControllerCommonParams,
+    NominalMassParams,
+    check_ratio,
+    desired_roll_pitch,
+    filter_accel,
+)
+from .position import (
+    AdaptiveParams,
+    BSCPosition,
+    BSCPositionGains,
+    ITSMCPosition,
+    ITSMCPositionGains,
+    adaptive_rate,
+    thrust_command,
+)
 
 FILTER_STATES = ("phi_d", "phi_d_dot", "theta_d", "theta_d_dot")
 ANGLE_UNITS = ("rad", "rad", "rad", "m", "m", "m")
 
 
-# -- parameter sets of the five controllers -----------------------------------------------------------
+# -- parameter sets of the five controllers --------------------------------------------------------
 @dataclass(frozen=True)
 class BSCParams(BSCAttitudeGains, BSCPositionGains, NominalMassParams, ControllerCommonParams):
     """Parameters of the BSC (eqs. 25-30)."""
@@ -88,7 +106,7 @@ class AHCParams(BSCAttitudeGains, ITSMCPositionGains, AdaptiveParams, Controller
     """Parameters of the adaptive hybrid controller (eqs. 49-56, attitude 25-27)."""
 
 
-# -- the common Block ----------------------------------------------------------------------------------
+# -- the common Block ------------------------------------------------------------------------------
 class ControllerBlock(Block):
     """A controller made of one position law and one attitude law (module doc).
 
@@ -233,7 +251,7 @@ class ControllerBlock(Block):
                 x[-1] = lo if lam < lo else hi
         return x
 
-    # -- the law -------------------------------------------------------------------------------------
+    # -- the law -----------------------------------------------------------------------------------
     def _input_terms(self, u: Sequence[float]) -> tuple:
         """The terms of the law that depend on the inputs only: the position law's prepared
         terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
@@ -305,7 +323,7 @@ def _equations(title: str) -> str:
                         "Attitude laws\n\n" + _attitude.__doc__])
 
 
-# -- the five controllers -------------------------------------------------------------------------------
+# -- the five controllers --------------------------------------------------------------------------
 class BSC(ControllerBlock):
     """Backstepping controller (eqs. 25-30): BSC position and BSC attitude laws."""
 

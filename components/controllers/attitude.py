@@ -22,8 +22,8 @@ e_psi = wrap(psi^ - psi_d) to (-pi, pi].
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from ..airframe import BConstants, solve_roll_yaw
 from ..parameters import param

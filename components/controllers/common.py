@@ -30,8 +30,8 @@ The adaptive laws (46), (53) use ``e_b`` (BSC) or ``S`` (ITSMC) as their error s
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from ..airframe import AirframeParams, LimitParams
 from ..parameters import ParameterError, param

@@ -78,7 +78,8 @@ class AdaptiveParams:
 
 
 class BSCPosition(BSCChannels):
-    """Backstepping position law (28)-(30): channels z, x, y with (k7, k8), (k9, k10), (k11, k12)."""
+    """Backstepping position law (28)-(30): channels z, x, y with (k7, k8), (k9, k10),
+    (k11, k12)."""
 
     def __init__(self, p):
         super().__init__((p.k7, p.k9, p.k11), (p.k8, p.k10, p.k12))

@@ -122,6 +122,7 @@ def html_page(block_class: type, stamp: dict[str, Any]) -> str:
         f"<td>{e(s.description)}</td></tr>"
         for s, start in _rows(block_class))
     notes = "\n".join(f"<p>{e(n)}</p>" for n in _notes(block_class))
+    feedthrough = ", ".join(sorted(block_class.feedthrough_signals())) or "none"
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head><meta charset="utf-8"><title>{e(block_class.model_name)}</title>
@@ -137,7 +138,7 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto}}</style></head>
 <code>{e(str(stamp.get('support_digest')))}</code>, built {e(str(stamp.get('build_time')))}).
 The FMU needs a CPython 3.10+ and its standard library only. Inputs are held over each
 communication step; the block is integrated by RK4 with sub-steps of at most
-<code>max_step</code>. Direct feedthrough outputs: {e(', '.join(sorted(block_class.feedthrough_signals())) or 'none')}.</p>
+<code>max_step</code>. Direct feedthrough outputs: {e(feedthrough)}.</p>
 {notes}
 <h2>Variables</h2>
 <table>

@@ -21,9 +21,10 @@ What is published, and how it is known:
   initialisation, so it costs a host nothing): perturbation finds most parameter dependencies
   but misses interactions (a random check at other points found the HC's ``cmd[2]`` moving with
   ``k5``, the BSC's ``cmd[3]`` with ``tilt_max``, the trajectory's ``yaw[1]`` with ``omega``,
-  none of which the build's points had shown), and a short list would be a lie. So a feedthrough output, which depends on every input and
-  every parameter, carries no ``dependencies`` attribute at all; a non-feedthrough one lists all
-  parameters and only the inputs found.
+  none of which the build's points had shown), and a short list would be a lie. So a
+  feedthrough output, which depends on every input and every parameter, carries no
+  ``dependencies`` attribute at all; a non-feedthrough one lists all parameters and only the
+  inputs found.
 
 The perturbation. The initialisation-mode outputs are computed as the FMU computes them (a fresh
 :class:`~components.stepping.BlockStepper`: ``Block.initialize`` with the inputs and the sample
@@ -45,8 +46,9 @@ from __future__ import annotations
 import functools
 import math
 import random
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Sequence
+from typing import Any
 
 from components.parameters import in_range
 from components.stepping import BlockStepper
@@ -201,7 +203,7 @@ class _Probe:
         return base
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def initial_analysis(block_class: type) -> InitialAnalysis:
     """The initial outputs of ``block_class`` at its defaults and their dependencies (module
     documentation)."""

@@ -140,8 +140,9 @@ import threading
 import traceback
 import weakref
 from abc import ABCMeta
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, ClassVar, Iterator
+from typing import Any, ClassVar
 from urllib.parse import unquote, urlparse
 from xml.etree import ElementTree
 from xml.etree.ElementTree import SubElement
@@ -159,8 +160,14 @@ from . import state_format
 from .initial import initial_analysis
 from .stamp import STAMP_NAME, StampMismatch, check_stamp, loaded_versions, read_stamp_file
 from .state_format import StateFormatError
-from .variables import (BoundedInteger, UnitReal, VarSpec, params_from_values, unit_definitions,
-                        variable_specs)
+from .variables import (
+    BoundedInteger,
+    UnitReal,
+    VarSpec,
+    params_from_values,
+    unit_definitions,
+    variable_specs,
+)
 
 STATUS_VR = 2147483647
 """Value reference of the private status channel (INT32_MAX; not in the model description).
@@ -187,7 +194,7 @@ DEFAULT_START_TIME = 0.0
 DEFAULT_STOP_TIME = 180.0
 DEFAULT_STEP_SIZE = 0.001
 
-# -- the FMI 2.0 co-simulation states ---------------------------------------------------------------
+# -- the FMI 2.0 co-simulation states --------------------------------------------------------------
 INSTANTIATED = "instantiated"
 INITIALIZATION = "initializationMode"
 STEP_COMPLETE = "stepComplete"

@@ -28,7 +28,8 @@ from __future__ import annotations
 import json
 import math
 import struct
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 #: The ``format`` field of every serialised state.
 FORMAT = "biplane-cosim FMU state"
