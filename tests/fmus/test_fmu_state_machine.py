@@ -372,3 +372,30 @@ def test_unsupported_functions_are_errors(plant, logger, call, args):
         assert any("not supported" in m for m in logger.errors("unsupported"))
     finally:
         fmu.freeInstance()
+
+
+def test_without_its_guid_file_the_fmu_reads_its_guid_from_the_model_description(
+        plant, logger, tmp_path):
+    import shutil
+    from types import SimpleNamespace
+    folder = tmp_path / "plant"
+    shutil.copytree(plant.directory, folder)
+    (folder / "resources" / "fmu_guid.txt").unlink()
+    ex = SimpleNamespace(md=plant.md, directory=str(folder))
+    fmu, c = _instantiate_raw(ex, logger, b"{wrong}")
+    fmu.freeLibrary()
+    assert not c
+    assert f"is not this FMU's GUID {plant.md.guid!r} ({folder / 'modelDescription.xml'})" \
+        in logger.errors("guid")[-1]
+    fmu, c = _instantiate_raw(ex, logger, plant.md.guid.encode())
+    assert c
+    fmu.fmi2FreeInstance(c)
+    fmu.freeLibrary()
+    # neither: the GUID cannot be checked, which is said (a warning), and the FMU runs
+    (folder / "modelDescription.xml").unlink()
+    fmu, c = _instantiate_raw(ex, logger, b"{anything}")
+    assert c
+    fmu.fmi2FreeInstance(c)
+    fmu.freeLibrary()
+    [warning] = [r.message for r in logger.records if r.status == 1]
+    assert "cannot read the FMU's own GUID to check the host's" in warning
