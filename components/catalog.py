@@ -6,6 +6,10 @@ Used by the FMU build (which script wraps which block), by the in-process backen
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .block import Block
 
 #: model name -> "module:Class" inside ``components`` (imported lazily).
 MODELS: dict[str, str] = {
@@ -21,7 +25,7 @@ MODELS: dict[str, str] = {
 }
 
 
-def block_class(model_name: str) -> type:
+def block_class(model_name: str) -> type[Block]:
     """The block class of ``model_name``; raises KeyError listing the known names."""
     try:
         target = MODELS[model_name]

@@ -181,7 +181,7 @@ class ClosedLoop:
         if every < 1 or not math.isclose(every * step, interval or step, rel_tol=1e-9):
             raise ValueError(f"closed loop: record interval {interval} s is not a whole multiple "
                              f"of the step {step} s")
-        periods = []
+        periods: list[int | None] = []
         for b in self.blocks:
             if b.sample_period is None:
                 periods.append(None)
@@ -220,9 +220,9 @@ class ClosedLoop:
         for n in range(1, n_steps + 1):
             xs = self._rk4(t, xs, us, step)
             t = start_time + n * step
-            for i, k in enumerate(periods):
-                if k is not None and n % k == 0:
-                    xs[i] = list(self.blocks[i].sample(n // k, t, xs[i]))
+            for i, period in enumerate(periods):
+                if period is not None and n % period == 0:
+                    xs[i] = list(self.blocks[i].sample(n // period, t, xs[i]))
             self._apply_tables(t, us)
             if n % every == 0:
                 sample_row(t)

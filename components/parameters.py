@@ -78,7 +78,12 @@ def describe(params_cls: type) -> list[ParamInfo]:
     """List the parameters of a parameter dataclass with defaults, units and ranges."""
     out = []
     for f in fields(params_cls):
-        default = f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
+        if f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f"{params_cls.__name__}.{f.name}: a parameter needs a default")
         if isinstance(default, tuple):
             kind, size = type(default[0]), len(default)
         else:

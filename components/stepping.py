@@ -157,13 +157,12 @@ class BlockStepper:
             seg_end = t_end
             t_sample = self.t0 + self.k_next * ts
             # a sample instant inside (t, t_end) splits the step; one at t_end is taken after
-            if t_sample < t_end - _SAMPLE_TOL * ts:
+            inside = t_sample < t_end - _SAMPLE_TOL * ts
+            if inside:
                 seg_end = t_sample
-            else:
-                t_sample = None
             x = self._integrate(t, x, seg_end - t)
             t = seg_end
-            if t_sample is None:
+            if not inside:
                 break
             x = list(b.sample(self.k_next, t, x))
             self.k_next += 1

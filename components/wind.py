@@ -409,7 +409,8 @@ class Wind(HeldNoise, Block):
         self.gust_on = any(v != 0.0 for v in p.gust_amplitude)
         # filter structure and stationary covariance factors
         self.filters = FILTERS.get(p.model)
-        self.chol = ([_stationary_factor(*f) for f in self.filters] if self.turbulent else [])
+        self.chol = ([_stationary_factor(*f) for f in self.filters or ()] if self.turbulent
+                     else [])
         # per axis (k, N, d_0..d_(n-1), d_n): the filters as coefficients() reads them
         self._forms = tuple((k, num, den[:-1], den[-1]) for k, num, den in self.filters or ())
         self._axes = _dryden_coefficients if self.dryden else _von_karman_coefficients

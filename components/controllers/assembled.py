@@ -310,8 +310,9 @@ class ControllerBlock(Block):
         return L, M, N, d_att
 
 
-def controller_states(position_law: type, attitude_law: type, adaptive: bool
-                      ) -> tuple[str, ...]:
+def controller_states(position_law: type[_common.BSCChannels | _common.ITSMCChannels],
+                      attitude_law: type[_common.BSCChannels | _common.ITSMCChannels],
+                      adaptive: bool) -> tuple[str, ...]:
     """State names of a controller: the command filter, the laws' integrals, lambda^."""
     return (FILTER_STATES + tuple(position_law.state_names) + tuple(attitude_law.state_names)
             + (("lambda_hat",) if adaptive else ()))

@@ -134,6 +134,8 @@ class ITSMCChannels:
         Names of the integrals.
     """
 
+    state_names: tuple[str, ...]
+
     def __init__(self, a: float, b: float, w: float, tau: float, nabla: float, eps: float,
                  Phi: float, state_names: tuple[str, ...]):
         self.a1 = b / a
