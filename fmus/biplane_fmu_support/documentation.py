@@ -13,25 +13,31 @@ from __future__ import annotations
 import html
 import inspect
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .initial import initial_analysis
 from .slave import DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, STATUS_VR
 from .variables import VarSpec, variable_specs
 
+if TYPE_CHECKING:
+    from components.block import Block
 
-def initial_outputs(block_class: type) -> list[float]:
+
+def initial_outputs(block_class: type[Block]) -> list[float]:
     """Outputs of a default block initialised with the input starts at t = 0 (the start values
     of the FMU's exact outputs; for the calculated ones, their values at the defaults)."""
-    return list(initial_analysis(block_class).values)
+    # mypy checks type[Block] against Hashable through Block's own (unbound) __hash__; a class
+    # is hashable
+    return list(initial_analysis(block_class).values)  # type: ignore[arg-type]
 
 
-def _rows(block_class: type) -> list[tuple[VarSpec, str]]:
+def _rows(block_class: type[Block]) -> list[tuple[VarSpec, str]]:
     specs = variable_specs(block_class)
-    analysis = initial_analysis(block_class)
+    analysis = initial_analysis(block_class)  # type: ignore[arg-type]  # as above
     rows = []
     for s in specs:
         if s.causality == "output":
+            assert s.index is not None       # an output element has its flat position
             start = _fmt(analysis.values[s.index])
             if analysis.calculated(s.index):
                 start += " (calculated)"
@@ -58,7 +64,7 @@ def _range(s: VarSpec) -> str:
     return f"{text} (FMI {', '.join(fmi)})" if fmi else text
 
 
-def _notes(block_class: type) -> list[str]:
+def _notes(block_class: type[Block]) -> list[str]:
     """Paragraphs on initial values, ranges, the default experiment and errors (plain text)."""
     return [
         "Outputs marked calculated depend on parameters, inputs or the start time at "
@@ -80,7 +86,7 @@ def _notes(block_class: type) -> list[str]:
     ]
 
 
-def markdown(block_class: type, stamp: dict[str, Any]) -> str:
+def markdown(block_class: type[Block], stamp: dict[str, Any]) -> str:
     """README.md of the FMU."""
     doc = inspect.cleandoc(block_class.__doc__ or "")
     lines = [
@@ -113,7 +119,7 @@ def markdown(block_class: type, stamp: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def html_page(block_class: type, stamp: dict[str, Any]) -> str:
+def html_page(block_class: type[Block], stamp: dict[str, Any]) -> str:
     """index.html of the FMU (the same content as README.md)."""
     e = html.escape
     rows = "\n".join(
@@ -153,7 +159,7 @@ communication step; the block is integrated by RK4 with sub-steps of at most
 """
 
 
-def write_documentation(block_class: type, stamp: dict[str, Any], folder: Path) -> Path:
+def write_documentation(block_class: type[Block], stamp: dict[str, Any], folder: Path) -> Path:
     """Write index.html and README.md for ``block_class`` into ``folder``; returns it."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -48,12 +48,15 @@ import math
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from components.parameters import in_range
 from components.stepping import BlockStepper
 
 from .variables import VarSpec, params_from_values, variable_specs
+
+if TYPE_CHECKING:
+    from components.block import Block
 
 #: Seed of the random base points (fixed: the model description must not change between builds).
 SEED = 20240611
@@ -98,8 +101,9 @@ class InitialAnalysis:
         return self.inputs[i] | self.parameters
 
 
-def _bounds(block_class: type, spec: VarSpec) -> dict[str, Any]:
+def _bounds(block_class: type[Block], spec: VarSpec) -> dict[str, Any]:
     if spec.causality == "input":
+        assert spec.index is not None       # a signal element has its flat position
         flat = 0
         for sig in block_class.inputs:
             if flat <= spec.index < flat + sig.size:
@@ -116,9 +120,10 @@ def _candidates(spec: VarSpec, value: Any, bounds: dict[str, Any], full: bool) -
         return [not value]
     if spec.kind == "String":
         return [c for c in (bounds.get("choices") or ()) if c != value]
+    out: list[float]
     if spec.kind == "Integer":
-        v = int(value)
-        out = [v + 1, v - 1, v + 2, 2 * v + 3, 0] if full else [v + 1, v - 1]
+        n = int(value)
+        out = [n + 1, n - 1, n + 2, 2 * n + 3, 0] if full else [n + 1, n - 1]
     else:
         v = float(value)
         if v != 0.0:
@@ -140,7 +145,7 @@ def _same(a: Sequence[float], b: Sequence[float]) -> list[bool]:
 class _Probe:
     """Evaluates the initialisation-mode outputs of ``block_class`` at given variable values."""
 
-    def __init__(self, block_class: type):
+    def __init__(self, block_class: type[Block]):
         self.cls = block_class
         self.specs = variable_specs(block_class)
         self.inputs = [s for s in self.specs if s.causality == "input"]
@@ -203,8 +208,10 @@ class _Probe:
         return base
 
 
+# C901: one pass of the analysis (module documentation), step by step; split, its shared lists
+# would travel through every helper.
 @functools.cache
-def initial_analysis(block_class: type) -> InitialAnalysis:
+def initial_analysis(block_class: type[Block]) -> InitialAnalysis:  # noqa: C901
     """The initial outputs of ``block_class`` at its defaults and their dependencies (module
     documentation)."""
     probe = _Probe(block_class)
@@ -265,7 +272,7 @@ def initial_analysis(block_class: type) -> InitialAnalysis:
 
     feed = block_class.feedthrough_signals()
     all_inputs = frozenset(s.vr for s in probe.inputs)
-    inputs = []
+    inputs: list[frozenset[int]] = []
     for sig in block_class.outputs:
         for i in range(len(inputs), len(inputs) + sig.size):
             inputs.append(all_inputs if sig.name in feed else frozenset(depends[i] & all_inputs))

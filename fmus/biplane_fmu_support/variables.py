@@ -24,12 +24,15 @@ import re
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu.variables import Integer, Real
 
 from components.parameters import describe
+
+if TYPE_CHECKING:
+    from components.block import Block
 
 #: Element types of FMI 2.0 variables by Python type of a parameter's default.
 FMI_TYPES = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
@@ -64,7 +67,7 @@ def _signal_element_description(sig: Any, i: int, unit: str) -> str:
     return f"{text} [{unit or '1'}]"
 
 
-def variable_specs(block_class: type) -> list[VarSpec]:
+def variable_specs(block_class: type[Block]) -> list[VarSpec]:
     """All FMI variables of ``block_class``: inputs, outputs, then parameters.
 
     Input starts are the signals' declared starts; output starts are placeholders (the slave
@@ -131,7 +134,8 @@ def fmi_bounds(m: Mapping[str, Any], integer: bool = False
     return lo, hi
 
 
-def params_from_values(block_class: type, specs: Sequence[VarSpec], values: Sequence[Any]) -> Any:
+def params_from_values(block_class: type[Block], specs: Sequence[VarSpec],
+                       values: Sequence[Any]) -> Any:
     """The ``Params`` of ``block_class`` from the values of its FMI variables (``values`` indexed
     by value reference, as :func:`variable_specs` numbers them); not validated."""
     kwargs: dict[str, Any] = {}
@@ -139,6 +143,7 @@ def params_from_values(block_class: type, specs: Sequence[VarSpec], values: Sequ
         if spec.causality != "parameter":
             continue
         value = values[spec.vr]
+        assert spec.field is not None       # a parameter names its Params field
         if spec.index is None:
             kwargs[spec.field] = value
         else:
