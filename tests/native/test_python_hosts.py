@@ -62,7 +62,9 @@ def scenario_with_paths(fmus: dict[str, Path], target: Path) -> Path:
     return target
 
 
+# Both 100-run loops keep two processes busy: on one xdist worker, one loop after the other.
 @pytest.mark.slow
+@pytest.mark.xdist_group("two_process_loops")
 def test_fmpy_simulate_fmu_host_exits_cleanly_100_times_in_a_row(host_fmus, host_env):
     paths = [host_fmus[m] for m in DEFAULT_LOOP]
     with ThreadPoolExecutor(2) as pool:
@@ -75,6 +77,7 @@ def test_fmpy_simulate_fmu_host_exits_cleanly_100_times_in_a_row(host_fmus, host
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("two_process_loops")
 def test_cli_run_exits_cleanly_100_times_in_a_row(host_fmus, tmp_path, host_env):
     cli("build", "--out", tmp_path / "fmus", env=host_env)      # built once, reused
     scenario = scenario_with_paths({m: tmp_path / "fmus" / f"{m}.fmu" for m in DEFAULT_LOOP},
