@@ -37,7 +37,8 @@ fmi2Error the simulation cannot go on). The first cause is kept and named by eve
 call or fault                         what the FMU does
 ====================================  =========================================================
 fmi2Instantiate, GUID not this FMU's  NULL; log and stderr: the GUID given and the FMU's own
-                                      (from its ``modelDescription.xml``)
+                                      (``resources/fmu_guid.txt``, written by the build, else
+                                      ``modelDescription.xml``; neither: a warning, unchecked)
 fmi2Instantiate, other build loaded   NULL; log and stderr: both versions (:mod:`.stamp`)
 fmi2SetupExperiment                   only when *instantiated*; a start time that is not finite,
                                       a stop time before it or not finite, a tolerance that is
@@ -93,14 +94,16 @@ the Python instance while the C instance lives on, so any later call on it touch
 so no exception escapes a call. The project's native loader (``fmus/native/``) returns
 ``fmi2Error`` for every call during which the slave logged a message with status Error (it sees
 every message: pythonfmu always logs to it), and asks :data:`STATUS_VR` after
-``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, and a ``fmi2DoStep`` /
-``fmi2SetReal`` that did not return OK. So a refused call costs nothing on the path that
-succeeds. Through pythonfmu's library alone (no C compiler at build time) the refusals are the
-same, but the calls return OK (``fmi2DoStep``: Discard) with the log line.
+``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate``
+(the class method that reads the bytes has no instance to report through: the instance reports
+the rejection when asked) and a ``fmi2DoStep`` / ``fmi2SetReal`` that did not return OK. So a
+refused call costs nothing on the path that succeeds. Through pythonfmu's library alone (no C
+compiler at build time) the refusals are the same, but the calls return OK (``fmi2DoStep``:
+Discard) with the log line.
 
 Instantiation. The loader passes the host's GUID to the new instance with ``fmi2SetString`` of
-:data:`STATUS_VR` (its first call, and again after ``fmi2Reset``); a GUID that is not the one in
-the FMU's ``modelDescription.xml`` is logged and makes ``fmi2Instantiate`` return NULL. At
+:data:`STATUS_VR` (its first call, and again after ``fmi2Reset``); a GUID that is not the FMU's
+own is logged and makes ``fmi2Instantiate`` return NULL. At
 instantiation an exception is safe (the C instance is never created): a version-stamp mismatch
 raises, so ``fmi2Instantiate`` returns NULL. The host's logger gets the message with status
 ``fmi2Fatal`` only if logging is on; it is always written to stderr as well.
@@ -119,7 +122,8 @@ the host is in an FMU call (often the very first bytecode of the slave's method,
   instantiation, raising inside the slave): an idempotent call (getters, setters, set-up, FMU
   state) is done again, an interrupted ``fmi2DoStep`` is abandoned (fmi2Discard; the instance
   is in *stepFailed*: its state may be half-advanced, restore a state saved before, or
-  terminate).
+  terminate). Such a handler can still raise at the very first bytecode of a method, before its
+  ``try``: that one would be fmi2Fatal (with the wrapped handler it cannot happen).
 
 Either way, before returning, the call logs a message with the category
 :data:`INTERRUPT_CATEGORY` (status OK), and the native loader, after the call has returned to
