@@ -44,6 +44,7 @@ raised.
 from __future__ import annotations
 
 import datetime
+import gc
 import math
 import platform
 import re
@@ -501,6 +502,10 @@ class Master:
         # pythonfmu puts each instance's resources folder on sys.path: drop the removed ones
         inside = str(tmp)
         sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
+        # fmpy's FMU2Slave leaves reference cycles per loaded library; collect them now rather
+        # than at the collector's next full pass (1000 runs in one process: +14.5 % RSS
+        # without, +8.3 % with; benchmarks/soak_fmus.py)
+        gc.collect()
         return notes
 
     def _metadata(self, stamps: dict[str, Any]) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import sysconfig
@@ -52,9 +53,19 @@ def compile_loader(out_dir: Path) -> Path:
         raise LoaderUnavailable(f"no C compiler '{cc}' on PATH (set CC)")
     target = Path(out_dir) / "biplane_fmu_loader.so"
     cmd = [cc, *FLAGS, "-o", str(target), str(SOURCE), "-ldl", "-lpthread"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise LoaderUnavailable(f"'{' '.join(cmd)}' failed:\n{done.stderr.strip()}")
+    # The compiler and its children (cc1, as, ld) run in a process group of their own: on an
+    # interruption the whole group is killed and waited for, so nothing writes into out_dir
+    # while its owner removes it.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        _, err = proc.communicate()
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+    if proc.returncode != 0:
+        raise LoaderUnavailable(f"'{' '.join(cmd)}' failed:\n{err.strip()}")
     return target
 
 
