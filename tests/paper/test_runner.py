@@ -16,8 +16,7 @@ def test_short_study_writes_figures_tables_claims_and_report(tmp_path):
     out = tmp_path / "paper"
     docs = tmp_path / "docs"
     status = runner.main(["--out", str(out), "--seeds", "2", "--workers", "2", "--stop", "4",
-                          "--runs", "bsc_do", "bsc", "hc_do", "--publish", str(docs),
-                          "--quiet"])
+                          "--runs", "bsc_do", "bsc", "hc_do", "--publish", str(docs)])
     assert status == 0
     # one folder per run and seed, the seed set through the scenario override
     for run in ("bsc_do", "bsc"):
