@@ -561,7 +561,11 @@ class BlockSlave(Fmi2Slave, metaclass=_SlaveMeta):
 
     def _fail_instantiation(self, error: Exception) -> None:
         """Raise ``error`` from ``__init__`` (fmi2Instantiate returns NULL); the FMI logger sees
-        it only if logging is on, so it goes to stderr too."""
+        it only if logging is on, so it goes to stderr too. The resources folder pythonfmu put
+        on ``sys.path`` goes too: left there, a later ``import components`` of this process or of
+        a process it spawns (which inherits ``sys.path``) finds this FMU's copy first."""
+        if not _BUILDING:
+            self._forget_sys_path_entry()
         print(f"[{self.modelName} '{self.instance_name}'] ERROR: {error}", file=sys.stderr,
               flush=True)
         raise error

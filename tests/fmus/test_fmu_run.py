@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import shutil
+import sys
 
 import numpy as np
 import pytest
@@ -312,6 +313,9 @@ def test_fmu_built_from_another_components_version_fails_clearly(extracted, tmp_
     ex = Extracted.of(path)
     with pytest.raises(Exception, match="Failed to instantiate"):
         ex.instantiate("foreign", logger)
+    # its resources folder is off sys.path again: a process spawned from this one inherits
+    # sys.path and would import the foreign components first
+    assert not [p for p in sys.path if str(p).startswith(str(ex.directory))], sys.path[:3]
     err = capfd.readouterr().err
     [fatal] = [r for r in logger.records if r.status == 4]
     for text in (err, fatal.message):
