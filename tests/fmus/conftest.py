@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from components.catalog import MODELS, block_class
-from fmu_host import Extracted, Logger
+from fmu_host import Extracted, Logger, fmu_file
 from orchestration.build import build_fmus
 
 
@@ -32,14 +32,18 @@ def extracted(fmu_dir):
     cache: dict[str, Extracted] = {}
 
     def get(model: str) -> Extracted:
-        path = fmu_dir / f"{model}.fmu"
-        if not path.is_file():
-            pytest.skip(f"{model}: component not available yet")
+        path = fmu_file(fmu_dir, model)
         if model not in cache:
             cache[model] = Extracted.of(path)
         return cache[model]
 
     return get
+
+
+@pytest.fixture(params=list(MODELS))
+def model(request) -> str:
+    """Each model of the catalog in turn."""
+    return request.param
 
 
 @pytest.fixture

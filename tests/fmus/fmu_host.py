@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
@@ -61,6 +62,14 @@ class Logger:
         """Messages with status error or worse (of ``instance`` if given)."""
         return [r.message for r in self.records
                 if r.status >= 3 and (instance is None or r.instance == instance)]
+
+
+def fmu_file(fmu_dir: Path, model: str) -> Path:
+    """The built FMU of ``model`` in ``fmu_dir``; skips the test when it was not built."""
+    path = Path(fmu_dir) / f"{model}.fmu"
+    if not path.is_file():
+        pytest.skip(f"{model}: component not available yet")
+    return path
 
 
 @dataclass

@@ -14,25 +14,14 @@ from fmpy.validation import validate_fmu
 import components
 from components.catalog import MODELS, block_class
 from components.parameters import describe
+from fmu_host import fmu_file
 from orchestration import build
 
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[[1-9][0-9]*\])?$")
 
 
-@pytest.fixture(params=list(MODELS))
-def model(request) -> str:
-    return request.param
-
-
-def _fmu(fmu_dir: Path, model: str) -> Path:
-    path = fmu_dir / f"{model}.fmu"
-    if not path.is_file():
-        pytest.skip(f"{model}: component not available yet")
-    return path
-
-
 def test_validates_without_problems(fmu_dir, model):
-    path = _fmu(fmu_dir, model)
+    path = fmu_file(fmu_dir, model)
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     assert md.modelName == model
@@ -46,7 +35,7 @@ def test_validates_without_problems(fmu_dir, model):
 
 
 def test_structured_names_and_vectors(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     assert md.variableNamingConvention == "structured"
     names = [v.name for v in md.modelVariables]
     assert len(names) == len(set(names))
@@ -61,7 +50,7 @@ def test_structured_names_and_vectors(fmu_dir, model):
 
 
 def test_every_variable_has_a_description_with_its_unit(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     units = {u.name for u in md.unitDefinitions}
     cls = block_class(model)
     declared = {}
@@ -82,7 +71,7 @@ def test_every_variable_has_a_description_with_its_unit(fmu_dir, model):
 
 
 def test_parameter_starts_are_the_documented_defaults(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     by_name = {v.name: v for v in md.modelVariables}
     infos = describe(block_class(model).Params)
     n_params = 0
@@ -99,7 +88,7 @@ def test_parameter_starts_are_the_documented_defaults(fmu_dir, model):
 
 
 def test_causality_and_output_dependencies(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     cls = block_class(model)
     inputs = [v for v in md.modelVariables if v.causality == "input"]
     outputs = [v for v in md.modelVariables if v.causality == "output"]
@@ -125,7 +114,7 @@ def test_causality_and_output_dependencies(fmu_dir, model):
 
 def test_documentation_page(fmu_dir, model):
     cls = block_class(model)
-    with zipfile.ZipFile(_fmu(fmu_dir, model)) as zf:
+    with zipfile.ZipFile(fmu_file(fmu_dir, model)) as zf:
         index = zf.read("documentation/index.html").decode()
         readme = zf.read("documentation/README.md").decode()
         md_names = {v.name for v in read_model_description(zf.filename).modelVariables}
@@ -140,7 +129,7 @@ def test_documentation_page(fmu_dir, model):
 
 
 def test_bundles_components_without_pycache_and_a_matching_stamp(fmu_dir, model):
-    path = _fmu(fmu_dir, model)
+    path = fmu_file(fmu_dir, model)
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
     assert "resources/components/__init__.py" in names
@@ -196,7 +185,7 @@ def test_ensure_built_rebuilds_stale_and_skips_fresh(fmu_dir, tmp_path, monkeypa
     out = tmp_path / "out"
     out.mkdir()
     for m in ("BiplanePlant", "BiplaneTrajectory"):
-        shutil.copy2(_fmu(fmu_dir, m), out)
+        shutil.copy2(fmu_file(fmu_dir, m), out)
     assert build.stale_or_missing(out, ["BiplanePlant", "BiplaneTrajectory"]) == []
     calls = []
     real_build = build.build_fmus

@@ -7,7 +7,6 @@ import math
 import random
 import zipfile
 from dataclasses import fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,28 +14,16 @@ import pytest
 import tomllib
 from fmpy import read_model_description
 
-from components.catalog import MODELS, block_class
+from components.catalog import block_class
 from components.parameters import in_range
 from components.stepping import BlockStepper
 from components.wiring import parse_connection
-from fmu_host import OK, Extracted, set_parameters, slave_status
+from fmu_host import OK, Extracted, fmu_file, set_parameters, slave_status
 from orchestration import build
 
 DEFAULT_SCENARIO = build.FMUS_DIR.parent / "orchestration" / "scenarios" / "default.toml"
 #: What an FMU writes as min for a bound "> 0" (the smallest positive normal double).
 SMALLEST_NORMAL = 2.2250738585072014e-308
-
-
-@pytest.fixture(params=list(MODELS))
-def model(request) -> str:
-    return request.param
-
-
-def _fmu(fmu_dir: Path, model: str) -> Path:
-    path = fmu_dir / f"{model}.fmu"
-    if not path.is_file():
-        pytest.skip(f"{model}: component not available yet")
-    return path
 
 
 def declared_ranges(cls: type) -> dict[str, dict[str, Any]]:
@@ -75,7 +62,7 @@ def _number(text: Any, kind: str) -> Any:
 
 # -- default experiment and ranges -----------------------------------------------------------------
 def test_default_experiment_is_the_default_scenario(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     sim = tomllib.loads(DEFAULT_SCENARIO.read_text(encoding="utf-8"))["simulation"]
     de = md.defaultExperiment
     assert de is not None
@@ -84,7 +71,7 @@ def test_default_experiment_is_the_default_scenario(fmu_dir, model):
 
 
 def test_inputs_and_parameters_carry_the_ranges_declared_in_components(fmu_dir, model):
-    md = read_model_description(str(_fmu(fmu_dir, model)))
+    md = read_model_description(str(fmu_file(fmu_dir, model)))
     declared = declared_ranges(block_class(model))
     n_bounded = 0
     for v in md.modelVariables:
@@ -195,7 +182,7 @@ def test_initial_unknowns_declare_the_inputs_they_depend_on_and_every_parameter(
         ("BiplaneWind", "gust[1]", None),
         ("BiplaneTrajectory", "pos[1]", set()),
     ]:
-        md = read_model_description(str(_fmu(fmu_dir, model)))
+        md = read_model_description(str(fmu_file(fmu_dir, model)))
         variables = _variables(md)
         params = {v.name for v in md.modelVariables if v.causality == "parameter"}
         [unknown] = [u for u in md.initialUnknowns if u.variable.name == output]
@@ -205,7 +192,7 @@ def test_initial_unknowns_declare_the_inputs_they_depend_on_and_every_parameter(
             assert unknown.dependencies is None, (model, output)
         else:
             assert {d.name for d in unknown.dependencies} == inputs | params, (model, output)
-    plant = _variables(read_model_description(str(_fmu(fmu_dir, "BiplanePlant"))))
+    plant = _variables(read_model_description(str(fmu_file(fmu_dir, "BiplanePlant"))))
     assert plant["state[2]"].initial == "exact"   # the rates start at rest whatever is set
 
 
@@ -320,7 +307,7 @@ def test_exact_outputs_hold_whatever_the_start_time(extracted, logger, model):
 
 def test_documentation_shows_input_ranges_and_calculated_outputs(fmu_dir, model):
     cls = block_class(model)
-    with zipfile.ZipFile(_fmu(fmu_dir, model)) as zf:
+    with zipfile.ZipFile(fmu_file(fmu_dir, model)) as zf:
         readme = zf.read("documentation/README.md").decode()
         md = read_model_description(zf.filename)
     rows = {line.split("|")[1].strip(" `"): line for line in readme.splitlines()
