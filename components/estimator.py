@@ -69,11 +69,11 @@ from dataclasses import dataclass
 from .airframe import AirframeParams, b_constants, wrap_angle
 from .block import Block, Signal
 from .parameters import ParameterError, param
+from .plant import CHANNELS
 
 #: The equations implemented (the module docstring), for the FMU documentation page.
 EQUATIONS = __doc__
 
-CHANNELS = ("phi", "theta", "psi", "z", "x", "y")
 #: Names of the 24 states: zeta1, zeta2, zeta3 and the DO's n, each per channel.
 STATE_NAMES = tuple(f"{group}_{c}" for group in ("zeta1", "zeta2", "zeta3", "n") for c in CHANNELS)
 

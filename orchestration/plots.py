@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from components.plant import CHANNELS
+
 from .results import Results, read_results
 
-CHANNELS = ("phi", "theta", "psi", "z", "x", "y")
 #: plant.state element (1-based) of each channel and of its rate
 STATE_OF = {"phi": 1, "theta": 3, "psi": 5, "z": 7, "x": 9, "y": 11}
 RATE_OF = {"phi": 2, "theta": 4, "psi": 6, "z": 8, "x": 10, "y": 12}

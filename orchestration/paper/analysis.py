@@ -26,12 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from components.plant import PlantParams
+from components.plant import CHANNELS, PlantParams
 from components.trajectory import TrajectoryParams, parse_segments
 
 from . import metrics
 
-CHANNELS = ("phi", "theta", "psi", "z", "x", "y")
 #: plant.state element (1-based) of each channel's angle/position and rate.
 STATE_OF = {"phi": (1, 2), "theta": (3, 4), "psi": (5, 6), "z": (7, 8), "x": (9, 10),
             "y": (11, 12)}
