@@ -9,7 +9,7 @@ is the flat ``u`` and ``y``. Parameters are a frozen dataclass (``Params``) of
 
 The same block is run three ways: inside an FMU (``fmus/``), stepped in-process with its inputs
 held over each communication step (:class:`components.stepping.BlockStepper`), and integrated
-jointly with the other blocks as one closed loop (``components.closed_loop``).
+jointly with the other blocks as one closed loop (``orchestration.paper.closed_loop``).
 """
 from __future__ import annotations
 

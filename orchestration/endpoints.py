@@ -3,9 +3,8 @@
 An endpoint is ``instance.variable`` with an optional 1-based, inclusive element range ``[i]`` or
 ``[i:j]`` (as in Modelica and MATLAB). A whole vector signal is written without brackets.
 
-The generic core's parser (the loader and the SSP importer use it). ``components.wiring`` parses
-the same syntax for the closed-loop reference (``components`` may not import ``orchestration``);
-``tests/orchestration/test_loader_properties.py`` checks that the two agree.
+The one parser of this syntax: the loader, the SSP importer and the monolithic reference
+(:mod:`orchestration.paper.closed_loop`) use it.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The monolithic reference of a scenario: the same ``components``, one closed loop, no FMI.
 
-:func:`reference_loop` builds a :class:`components.closed_loop.ClosedLoop` from a validated
+:func:`reference_loop` builds a :class:`orchestration.paper.closed_loop.ClosedLoop` from a validated
 scenario: each instance's block from its model name (``components.catalog.block_class``) with
 its parameters (``components.parameters.with_overrides``, element-wise FMI names accepted), the
 scenario's connections element by element, its held time tables, and the inputs bound to fixed
@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from components.catalog import block_class
-from components.closed_loop import ClosedLoop
 from components.parameters import with_overrides
+
+from .closed_loop import ClosedLoop
 
 
 def reference_loop(sc: Any) -> ClosedLoop:

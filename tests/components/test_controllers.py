@@ -21,10 +21,10 @@ import pytest
 from components.airframe import b_constants, thrust_direction, wrap_angle
 from components.controllers import CONTROLLERS
 from components.controllers.common import desired_attitude, sat, sig
-from components.loops import PAPER_MASS_TABLE, paper_loop
 from components.parameters import ParameterError, describe, with_overrides
 from components.plant import Plant, PlantParams
 from components.wind import WindParams
+from orchestration.paper.loops import PAPER_MASS_TABLE, paper_loop
 
 G = 9.8
 ALL = list(CONTROLLERS)

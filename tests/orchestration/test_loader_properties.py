@@ -338,19 +338,3 @@ def test_the_endpoint_parser_raises_only_wiring_error(text):
 def test_an_index_of_5000_digits_is_a_wiring_error():
     with pytest.raises(WiringError):
         parse_endpoint("a.b[" + "9" * 5000 + "]")
-
-
-@given(text=st.one_of(endpoint_text, st.text()))
-def test_the_core_and_the_components_parse_endpoints_alike(text):
-    """orchestration.endpoints and components.wiring: the same syntax, the same answers."""
-    from components import wiring
-
-    def outcome(parse, error):
-        try:
-            ep = parse(text)
-        except error as e:
-            return ("error", str(e))
-        return (ep.instance, ep.variable, ep.first, ep.last, str(ep))
-
-    assert outcome(parse_endpoint, WiringError) == outcome(wiring.parse_endpoint,
-                                                           wiring.WiringError)

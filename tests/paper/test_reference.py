@@ -1,9 +1,9 @@
 """Co-simulation against the monolithic reference (``orchestration.paper.reference``).
 
 The co-simulation holds every input over its communication step h (zero-order hold); the
-reference (``components.closed_loop.ClosedLoop``) evaluates every output at every RK4 stage. So
-the co-simulated trajectory differs from the reference by O(h): halving h halves the difference
-(observed order about 1).
+reference (``orchestration.paper.closed_loop.ClosedLoop``) evaluates every output at every RK4
+stage. So the co-simulated trajectory differs from the reference by O(h): halving h halves the
+difference (observed order about 1).
 
 The bound at the default step. Held over a step, the measurement the ESO sees is on average
 h/2 old, so zeta1 lags the true position by about h |v| / 2 (``components.estimator``, "Held

@@ -8,32 +8,20 @@ the step that reaches the sample instant, as :class:`components.stepping.BlockSt
 Co-simulation with zero-order hold between units converges to this reference as its
 communication step shrinks (first order).
 
-Plain Python like every module of this package (the FMUs bundle all of it and need no numpy):
+It lives beside the paper study, not in ``components`` (which the FMUs bundle and which parses no
+connection strings): it parses connections with the generic core's :mod:`orchestration.endpoints`
+and holds its tables with :class:`orchestration.scenario.TimeTable`. Plain Python:
 :meth:`ClosedLoop.run` returns lists; ``numpy.asarray`` turns each into an array.
 """
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Mapping, Sequence
 
-from .block import Block, offsets
-from .wiring import Endpoint, WiringError, parse_connection, parse_endpoint
+from components.block import Block, offsets
 
-
-class TimeTable:
-    """Piecewise-constant input ``value_i`` for ``times_i <= t < times_{i+1}`` (hold)."""
-
-    def __init__(self, points: Sequence[tuple[float, float]]):
-        pts = sorted((float(t), float(v)) for t, v in points)
-        if not pts:
-            raise ValueError("time table: needs at least one (time, value) point")
-        self.times = [t for t, _ in pts]
-        self.values = [v for _, v in pts]
-
-    def __call__(self, t: float) -> float:
-        i = bisect.bisect_right(self.times, t + 1e-12) - 1
-        return self.values[max(i, 0)]
+from ..endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
+from ..scenario import TimeTable
 
 
 class ClosedLoop:
@@ -44,7 +32,7 @@ class ClosedLoop:
     blocks : mapping of str to Block
         Instance name -> block.
     connections : sequence of str
-        ``"src.signal[i:j] -> dst.signal[k:l]"`` (see :mod:`components.wiring`).
+        ``"src.signal[i:j] -> dst.signal[k:l]"`` (see :mod:`orchestration.endpoints`).
     tables : mapping of str to sequence of (float, float), optional
         ``"instance.input[i]"`` -> (time s, value) points, held between points.
     """
@@ -76,7 +64,13 @@ class ClosedLoop:
             ep = parse_endpoint(target)
             b, idx = self._resolve(ep, outputs=False)
             for d in idx:
-                self._tables.append((b, d, TimeTable(points)))
+                pts = sorted((float(t), float(v)) for t, v in points)
+                if not pts:
+                    raise ValueError(f"time table of '{target}': needs at least one (time, "
+                                     f"value) point")
+                self._tables.append((b, d, TimeTable(ep.instance, ep.variable,
+                                                     tuple(t for t, _ in pts),
+                                                     tuple(v for _, v in pts))))
         self.order = self._evaluation_order()
 
     # -- set-up ----------------------------------------------------------------------------------
@@ -230,4 +224,4 @@ class ClosedLoop:
 
     def _apply_tables(self, t: float, us: list[list[float]]) -> None:
         for b, d, table in self._tables:
-            us[b][d] = table(t)
+            us[b][d] = table.value(t)

@@ -11,7 +11,8 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
-from .catalog import block_class
+from components.catalog import block_class
+
 from .closed_loop import ClosedLoop
 
 CONTROLLERS = ("BSC", "ITSMC", "HC", "ABSC", "AHC")
