@@ -15,6 +15,8 @@ import hashlib
 from functools import cache
 from pathlib import Path
 
+#: The project version, once: pyproject.toml reads it (setuptools dynamic attr); FMU build stamps
+#: record it.
 __version__ = "0.1.0"
 
 
