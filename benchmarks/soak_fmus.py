@@ -163,8 +163,9 @@ def master_runs(runs: int, stop: float, fmu_dir: Path | None,
                 collect: bool = False) -> dict[str, Any]:
     """``runs`` runs of the default scenario shortened to ``stop`` s, one scenario loaded once."""
     from orchestration.cli import SCENARIO_DIR
+    from orchestration.loader import load_scenario
     from orchestration.master import Master
-    from orchestration.scenario import Overrides, load_scenario
+    from orchestration.scenario import Overrides
 
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=stop), fmu_dir=fmu_dir)
     done = failures = steps = 0

@@ -25,9 +25,10 @@ import numpy as np
 
 from orchestration.build import FMUS_DIR
 from orchestration.cli import SCENARIO_DIR
+from orchestration.loader import load_scenario
 from orchestration.master import Master
 from orchestration.results import read_results
-from orchestration.scenario import Overrides, Scenario, load_scenario
+from orchestration.scenario import Overrides, Scenario
 
 #: The tree whose code runs (the FMUs are built from it).
 REPO = FMUS_DIR.parent
