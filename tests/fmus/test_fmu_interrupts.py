@@ -69,6 +69,7 @@ while time.monotonic() < end:
                 end = 0.0
     except KeyboardInterrupt:
         interrupts += 1
+        print("interrupt", interrupts, flush=True)   # the sender waits for this to send again
 # the instance is still fine: a few more steps, then the way out
 for k in range(10):
     statuses_after = do_step(c, t, h, fmi2True)
@@ -93,6 +94,14 @@ def _signalled_run(fmu_path, handler: str, n_signals: int, duration: float = 4.0
             time.sleep(rnd.uniform(0.005, 0.04))
             proc.send_signal(signal.SIGINT)
             sent += 1
+            # one signal at a time: the next goes only once the host has had this one, so two
+            # signals never coalesce into one (as they would for any program on a busy machine)
+            line = proc.stdout.readline()
+            if not line.startswith("interrupt"):
+                proc.kill()
+                _, err = proc.communicate(timeout=60)
+                raise AssertionError(f"signal {sent} reached the host as no KeyboardInterrupt "
+                                     f"(host printed {line!r}); stderr: {err[-3000:]}")
         out, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -114,9 +123,8 @@ def test_sigint_into_an_fmu_loop_never_gives_fatal_and_reaches_the_host(extracte
     r = _signalled_run(fmu_dir / f"{model}.fmu", handler, n_signals=60)
     assert r["statuses"] == {}, r                  # every call OK, also after the signals
     assert r["sent"] >= 40 and r["steps"] > 1000
-    # each signal is one KeyboardInterrupt in the host (two signals closer together than the
-    # host takes to handle one are one, as for any Python program)
-    assert r["sent"] - 2 <= r["interrupts"] <= r["sent"], r
+    # each signal is exactly one KeyboardInterrupt in the host
+    assert r["interrupts"] == r["sent"], r
 
 
 # -- a KeyboardInterrupt raised inside the slave's code ------------------------------------------
