@@ -196,11 +196,6 @@ class Block:
         """Slice of output signal ``name`` in the flat output list."""
         return offsets(cls.outputs)[name]
 
-    @classmethod
-    def input_index(cls, name: str) -> slice:
-        """Slice of input signal ``name`` in the flat input list."""
-        return offsets(cls.inputs)[name]
-
 
 class HeldNoise:
     """Mixin for blocks holding seeded white noise between sample instants.

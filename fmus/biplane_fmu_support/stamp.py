@@ -30,11 +30,6 @@ _SUPPORT_DIGEST = tree_digest(Path(__file__).resolve().parent)
 _LOADED: dict[str, str] | None = None
 
 
-def support_digest() -> str:
-    """Digest of this support package as loaded in this process."""
-    return _SUPPORT_DIGEST
-
-
 def _import_whole_package(package: Any) -> None:
     for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
         importlib.import_module(info.name)
