@@ -18,12 +18,21 @@ Time is ``t_n = start + n * base_step`` from the integer step count ``n``, never
 instance with communication step ``k * base_step`` is stepped at every ``n`` with ``n % k == 0``
 (its last step shortened to end at the stop time); Jacobi sets every due instance's inputs from
 the outputs at ``t_n`` before stepping any, Gauss-Seidel steps them one after the other in order.
+
+The hot loop (:meth:`Algorithm.advance`) works on a :class:`Plan` made once before the first
+step: for each base step of the multi-rate cycle, the due instances as tuples of bound callables
+(the gather of their inputs, the simulator's :meth:`Simulator.hot_calls`, the NaN check of their
+outputs) and their step, so that a base step is a few calls per instance with nothing looked up,
+converted or allocated. With ``timed=True`` it also adds the nanoseconds spent in each
+instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the run statistics).
 """
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -59,6 +68,18 @@ class Simulator(Protocol):
 
     def get_outputs(self) -> None: ...
 
+    def hot_calls(self) -> tuple[Callable[[], int] | None, Callable[[float, float, int], int],
+                                 Callable[[], int] | None]:
+        """``(set_inputs, do_step, get_outputs)`` of the stepping loop, each returning an FMI
+        status: ``set_inputs()`` (None: no inputs bound), ``do_step(t, h, 1)``,
+        ``get_outputs()`` (None: no outputs bound)."""
+        ...
+
+    def call_failed(self, function: str, status: int, t: float | None = None,
+                    h: float | None = None) -> None:
+        """Raise the error of a hot call that returned ``status`` > 1 (Discard or worse)."""
+        ...
+
     def terminate(self) -> None: ...
 
     def free(self) -> None: ...
@@ -87,6 +108,44 @@ class Entry:
     out: np.ndarray                # view of Y the outputs are read into
     zeros: np.ndarray
     out_names: list[str]
+    #: with timed stepping: nanoseconds in set_inputs, do_step and get_outputs, and the number
+    #: of steps, summed over the stepping loop
+    acc: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
+
+
+#: One due instance in the hot loop: (gather its inputs into its input buffer, set_inputs,
+#: do_step, get_outputs, its outputs' dot product (NaN if one is not finite), zeros, its step in
+#: s, the entry); the callables None when it has no inputs / no outputs.
+Call = tuple[Any, Any, Any, Any, Any, np.ndarray, float, Entry]
+
+
+class _Due(Sequence[list["Call"]]):
+    """The due instances of base step ``n`` computed at each step (``due[n]``): for a cycle
+    longer than :data:`MAX_PLAN` and for the last steps, where a step is shortened to end at
+    the stop time."""
+
+    def __init__(self, calls: list[Call], total: int, h: float):
+        self.calls, self.total, self.h = calls, total, h
+
+    def __len__(self) -> int:
+        return self.total
+
+    def __getitem__(self, n: int) -> list[Call]:  # type: ignore[override]  # no slices
+        total = self.total
+        return [c if n + c[7].ratio <= total else c[:6] + ((total - n) * self.h, c[7])
+                for c in self.calls if n % c[7].ratio == 0]
+
+
+@dataclass
+class Plan:
+    """What :meth:`Algorithm.advance` steps: ``cycle[n % period]`` are the instances due at base
+    step ``n`` < ``safe`` in stepping order (a list per step of the cycle, or :class:`_Due`);
+    from ``safe`` on (the last steps, where some step ends at the stop time) ``tail[n]``."""
+
+    cycle: Sequence[list[Call]]
+    period: int
+    safe: int
+    tail: _Due
 
 
 class Algorithm:
@@ -106,6 +165,8 @@ class Algorithm:
         self.notes: list[str] = []
         #: base steps done when an exception stopped :meth:`advance`
         self.n_done = 0
+        #: with timed stepping: nanoseconds spent in the recorders
+        self.recording_ns = 0
         self.entries: dict[str, Entry] = {}
         self.order = self._order()
         self._layout()
@@ -260,31 +321,108 @@ class Algorithm:
                 return True
         return False
 
-    def plan(self) -> list[list[Entry]] | None:
-        """The instances due at each base step of the multi-rate cycle (lcm of the ratios), in
-        stepping order; None when the cycle is longer than :data:`MAX_PLAN` steps."""
+    def plan(self) -> Plan:
+        """The stepping plan (after :meth:`bind` and the instances' initialisation: it binds
+        their :meth:`Simulator.hot_calls`): the instances due at each base step of the
+        multi-rate cycle (lcm of the ratios) in stepping order, precomputed when the cycle is at
+        most :data:`MAX_PLAN` steps."""
+        calls: list[Call] = []
+        Y = self.Y
+        for name in self.order:
+            e = self.entries[name]
+            set_in, do, get = e.sim.hot_calls()
+            take = (functools.partial(Y.take, e.take, None, e.in_buf, "clip")
+                    if e.take is not None else None)
+            if take is None:
+                set_in = None
+            calls.append((take, set_in, do, get, e.out.dot, e.zeros, e.step, e))
         ratios = [e.ratio for e in self.entries.values()]
         cycle = math.lcm(*ratios)
+        total = self.n_total
+        tail = _Due(calls, total, self.h)
+        safe = max(0, total - max(ratios) + 1)     # from here on some step may be shortened
         if cycle > MAX_PLAN:
-            return None
-        ordered = [self.entries[n] for n in self.order]
-        return [[e for e in ordered if p % e.ratio == 0] for p in range(cycle)]
+            return Plan(tail, total + 1, safe, tail)
+        return Plan([[c for c in calls if p % c[7].ratio == 0] for p in range(cycle)], cycle,
+                    safe, tail)
 
-    def advance(self, n0: int, n1: int, plan: list[list[Entry]] | None, stop: list[int],
-                record: Callable[[float], None] | None) -> int:
+    def advance(self, n0: int, n1: int, plan: Plan, stop: list[int],
+                record: Callable[[float], None] | None, timed: bool = False) -> int:
         """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
-        which ``stop[0]`` was seen set). ``record(t)`` is called at every recording instant.
+        which ``stop[0]`` was seen set). ``record(t)`` is called at every recording instant;
+        ``timed``: add the time spent in each instance's calls to its :attr:`Entry.acc` and in
+        ``record`` to :attr:`recording_ns`.
 
         An exception raised on the way gets the step it was raised at as ``.n`` (also
         :attr:`n_done`)."""
-        Y, t0, h, total = self.Y, self.t0, self.h, self.n_total
+        body: Callable[[list[Call], float, int], None]
+        if timed:
+            body = _gauss_seidel_timed if self.gauss_seidel else _jacobi_timed
+            if record is not None:
+                record = self._timed_record(record)
+        else:
+            body = _gauss_seidel if self.gauss_seidel else _jacobi
+        try:
+            mid = min(n1, max(n0, plan.safe))
+            n = self._steps(n0, mid, plan.cycle, plan.period, body, stop, record) \
+                if n0 < mid else n0
+            if n == mid < n1:
+                n = self._steps(mid, n1, plan.tail, self.n_total + 1, body, stop, record)
+        except Exception as exc:    # InstanceError, NonFinite, a recorder's OutputError
+            self.n_done = getattr(exc, "n", n0)
+            raise
+        return n
+
+    def statistics(self, steps: int, loop_time: float, timed: bool) -> dict[str, Any]:
+        """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time``
+        s (see :func:`orchestration.results.format_statistics`): per instance its steps and
+        calls (with ``timed``: the time in each kind of call, their sum and its share of the
+        loop), and the master's own time (the loop minus the instances' calls, the recorders
+        included) and share. Without ``timed`` only the counts and the loop time."""
+        instances: dict[str, Any] = {}
+        spent = 0
+        for name in self.order:
+            e = self.entries[name]
+            n = e.acc[3] if timed else -(-steps // e.ratio)
+            has_in, has_out = e.take is not None, len(e.out) > 0
+            row: dict[str, Any] = {"ratio": e.ratio, "steps": n, "calls": {
+                "set_inputs": n if has_in else 0, "do_step": n,
+                "get_outputs": n if has_out else 0}}
+            if timed:
+                set_ns, do_ns, get_ns = e.acc[:3]
+                total = set_ns + do_ns + get_ns
+                spent += total
+                row["time_s"] = {"set_inputs": set_ns * 1e-9, "do_step": do_ns * 1e-9,
+                                 "get_outputs": get_ns * 1e-9, "total": total * 1e-9}
+                row["share"] = total * 1e-9 / loop_time if loop_time > 0 else None
+            instances[name] = row
+        out: dict[str, Any] = {"timed_calls": timed, "steps": steps, "loop_time_s": loop_time,
+                               "instances": instances}
+        if timed:
+            own = loop_time - spent * 1e-9
+            out["master"] = {"time_s": own, "share": own / loop_time if loop_time > 0 else None,
+                             "recording_time_s": self.recording_ns * 1e-9}
+        return out
+
+    def _timed_record(self, record: Callable[[float], None]) -> Callable[[float], None]:
+        ns = time.perf_counter_ns
+
+        def timed_record(t: float) -> None:
+            a = ns()
+            try:
+                record(t)
+            finally:
+                self.recording_ns += ns() - a
+        return timed_record
+
+    def _steps(self, n0: int, n1: int, due_at: Sequence[list[Call]], period: int,
+               body: Callable[[list[Call], float, int], None], stop: list[int],
+               record: Callable[[float], None] | None) -> int:
+        """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)``."""
+        Y, t0, h = self.Y, self.t0, self.h
         tables = self.tables
-        gauss_seidel = self.gauss_seidel
-        take, dot, isfinite = np.take, np.dot, math.isfinite
         rec_every = self.sc.recording.ratio if record is not None else 0
         on_record = record if record is not None else _skip
-        ordered = [self.entries[name] for name in self.order]
-        cycle = len(plan) if plan is not None else 0
         n = n0
         try:
             for n in range(n0, n1):
@@ -293,36 +431,107 @@ class Algorithm:
                 t = t0 + n * h
                 for slot, value in tables:
                     Y[slot] = value(t)
-                due = plan[n % cycle] if plan is not None else [e for e in ordered
-                                                                 if n % e.ratio == 0]
-                if gauss_seidel:
-                    for e in due:
-                        u = e.sim
-                        if e.take is not None:
-                            take(Y, e.take, out=e.in_buf, mode="clip")
-                            u.set_inputs()
-                        u.do_step(t, e.step if n + e.ratio <= total else (total - n) * h)
-                        u.get_outputs()
-                        if not isfinite(dot(e.out, e.zeros)):
-                            raise NonFinite(e, n)
-                else:
-                    for e in due:
-                        if e.take is not None:
-                            take(Y, e.take, out=e.in_buf, mode="clip")
-                            e.sim.set_inputs()
-                    for e in due:
-                        e.sim.do_step(t, e.step if n + e.ratio <= total else (total - n) * h)
-                    for e in due:
-                        e.sim.get_outputs()
-                        if not isfinite(dot(e.out, e.zeros)):
-                            raise NonFinite(e, n)
+                body(due_at[n % period], t, n)
                 if rec_every and (n + 1) % rec_every == 0:
                     on_record(t0 + (n + 1) * h)
-        except Exception as exc:    # InstanceError, NonFinite, a recorder's OutputError
+        except Exception as exc:
             exc.n = n   # type: ignore[attr-defined]
-            self.n_done = n
             raise
         return n1
+
+
+# -- one base step: the due instances (Call tuples) at time t of base step n -------------------
+def _gauss_seidel(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
+    """Each instance in turn: its inputs from the latest outputs, a step, its outputs."""
+    for take, set_in, do, get, check, zeros, step, e in due:
+        if set_in is not None:
+            take()
+            if (s := set_in()) > 1:
+                e.sim.call_failed("fmi2SetReal", s)
+        if (s := do(t, step, 1)) > 1:
+            e.sim.call_failed("fmi2DoStep", s, t, step)
+        if get is not None:
+            if (s := get()) > 1:
+                e.sim.call_failed("fmi2GetReal", s)
+            if not isfinite(check(zeros)):
+                raise NonFinite(e, n)
+
+
+def _jacobi(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
+    """Every instance's inputs from the outputs at t, then every step, then every output."""
+    for take, set_in, _, _, _, _, _, e in due:
+        if set_in is not None:
+            take()
+            if (s := set_in()) > 1:
+                e.sim.call_failed("fmi2SetReal", s)
+    for _, _, do, _, _, _, step, e in due:
+        if (s := do(t, step, 1)) > 1:
+            e.sim.call_failed("fmi2DoStep", s, t, step)
+    for _, _, _, get, check, zeros, _, e in due:
+        if get is not None:
+            if (s := get()) > 1:
+                e.sim.call_failed("fmi2GetReal", s)
+            if not isfinite(check(zeros)):
+                raise NonFinite(e, n)
+
+
+def _gauss_seidel_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
+                        ns: Any = time.perf_counter_ns) -> None:
+    """:func:`_gauss_seidel` with the clock read around each call (into :attr:`Entry.acc`)."""
+    for take, set_in, do, get, check, zeros, step, e in due:
+        acc = e.acc
+        if set_in is not None:
+            take()
+            a = ns()
+            s = set_in()
+            b = ns()
+            acc[0] += b - a
+            if s > 1:
+                e.sim.call_failed("fmi2SetReal", s)
+        else:
+            b = ns()
+        s = do(t, step, 1)
+        c = ns()
+        acc[1] += c - b
+        acc[3] += 1
+        if s > 1:
+            e.sim.call_failed("fmi2DoStep", s, t, step)
+        if get is not None:
+            s = get()
+            acc[2] += ns() - c
+            if s > 1:
+                e.sim.call_failed("fmi2GetReal", s)
+            if not isfinite(check(zeros)):
+                raise NonFinite(e, n)
+
+
+def _jacobi_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
+                  ns: Any = time.perf_counter_ns) -> None:
+    """:func:`_jacobi` with the clock read around each call (into :attr:`Entry.acc`)."""
+    for take, set_in, _, _, _, _, _, e in due:
+        if set_in is not None:
+            take()
+            a = ns()
+            s = set_in()
+            e.acc[0] += ns() - a
+            if s > 1:
+                e.sim.call_failed("fmi2SetReal", s)
+    for _, _, do, _, _, _, step, e in due:
+        a = ns()
+        s = do(t, step, 1)
+        e.acc[1] += ns() - a
+        e.acc[3] += 1
+        if s > 1:
+            e.sim.call_failed("fmi2DoStep", s, t, step)
+    for _, _, _, get, check, zeros, _, e in due:
+        if get is not None:
+            a = ns()
+            s = get()
+            e.acc[2] += ns() - a
+            if s > 1:
+                e.sim.call_failed("fmi2GetReal", s)
+            if not isfinite(check(zeros)):
+                raise NonFinite(e, n)
 
 
 def _skip(t: float) -> None:

@@ -92,21 +92,23 @@ class BlockInstance:
         self._all_out = self._out_idx == list(range(n_y))
 
     # -- per step ----------------------------------------------------------------------------------
-    def set_inputs(self) -> None:
+    def set_inputs(self) -> int:
         u = self.stepper.u
         if self._all_in:
             u[:] = self._in_buf.tolist()
         else:
             for i, v in zip(self._in_idx, self._in_buf.tolist()):
                 u[i] = v
+        return 0
 
-    def do_step(self, t: float, h: float) -> None:
+    def do_step(self, t: float, h: float, new_step: int = 1) -> int:
         try:
             self.stepper.step(t, h)
         except Exception as e:
             self._fail(f"do_step (t = {t:.9g} s, h = {h:.9g} s)", e)
+        return 0
 
-    def get_outputs(self) -> None:
+    def get_outputs(self) -> int:
         st = self.stepper
         try:
             y = st.current_outputs()   # in initialisation mode: as the FMUs show them
@@ -117,6 +119,19 @@ class BlockInstance:
         else:
             idx = self._out_idx
             self._out_buf[:] = [y[i] for i in idx]
+        return 0
+
+    def hot_calls(self) -> tuple[Any, Any, Any]:
+        """``(set_inputs, do_step, get_outputs)`` for the stepping loop (see
+        :meth:`orchestration.fmu_instance.FmuInstance.hot_calls`): the methods, which raise
+        :class:`InstanceError` themselves and otherwise return 0 (OK)."""
+        return (self.set_inputs if self._in_idx else None, self.do_step,
+                self.get_outputs if self._out_idx else None)
+
+    def call_failed(self, function: str, status: int, t: float | None = None,
+                    h: float | None = None) -> None:
+        """Never called: the per-step methods raise their own errors."""
+        raise InstanceError(self.name, function, status, self.log)
 
     def terminate(self) -> None:
         pass

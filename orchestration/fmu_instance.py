@@ -5,6 +5,9 @@
 ``fmi2SetReal`` (the connected inputs), ``fmi2DoStep`` and ``fmi2GetReal`` (the outputs read by
 connections or the recorder), on value-reference arrays resolved once and on preallocated buffers
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.
+The stepping loop calls them through :meth:`FmuInstance.hot_calls`: the three C functions with
+every argument but the time and step bound once as ctypes objects (no ``argtypes`` conversion
+per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status.
 
 Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`InstanceError` naming
 the instance, the FMI function and carrying the FMU's own log lines, captured by a logger
@@ -15,8 +18,10 @@ as printf formats). After Error the instance is only freed; after Fatal it is ne
 from __future__ import annotations
 
 import ctypes
+import functools
 import pathlib
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -187,7 +192,7 @@ class FmuInstance:
         """fmi2DoStep from ``t`` over ``h`` (s)."""
         s = self._do_step(self._c, t, h, fmi2True)
         if s > _OK_MAX:
-            self._fail("fmi2DoStep", s, f"step from t = {t:.9g} s over h = {h:.9g} s")
+            self.call_failed("fmi2DoStep", s, t, h)
 
     def get_outputs(self) -> None:
         """fmi2GetReal of the bound outputs into the output buffer."""
@@ -195,6 +200,42 @@ class FmuInstance:
             s = self._get_real(self._c, self._out_vr, self._n_out, self._out_p)
             if s > _OK_MAX:
                 self._fail("fmi2GetReal", s)
+
+    def hot_calls(self) -> tuple[Callable[[], int] | None, Callable[[float, float, int], int],
+                                 Callable[[], int] | None]:
+        """``(set_inputs, do_step, get_outputs)`` for the stepping loop, after instantiation and
+        :meth:`bind`: ``set_inputs()`` (None without bound inputs), ``do_step(t, h, 1)`` and
+        ``get_outputs()`` (None without bound outputs) make the C call and return its FMI status
+        (> 1: the caller reports it with :meth:`call_failed`).
+
+        ``fmi2SetReal`` and ``fmi2GetReal`` are fresh function objects without ``argtypes``
+        (``dll[name]`` is not fmpy's cached one) called with every argument prebuilt as a ctypes
+        object, which ctypes passes without converting; ``fmi2DoStep`` keeps typed arguments
+        for the time and step (Python floats)."""
+        dll = self._fmu.dll
+        c = ctypes.c_void_p(self._c)
+
+        def untyped(name: str, vr: Any, n: int, buf: np.ndarray) -> Callable[[], int] | None:
+            if not n:
+                return None
+            fn = dll[name]
+            fn.restype = ctypes.c_int
+            return functools.partial(fn, c, ctypes.c_void_p(ctypes.addressof(vr)),
+                                     ctypes.c_size_t(n), ctypes.c_void_p(buf.ctypes.data))
+
+        do = dll["fmi2DoStep"]
+        do.restype = ctypes.c_int
+        do.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+        return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf),
+                functools.partial(do, c),
+                untyped("fmi2GetReal", self._out_vr, self._n_out, self._out_buf))
+
+    def call_failed(self, function: str, status: int, t: float | None = None,
+                    h: float | None = None) -> None:
+        """Raise the :class:`InstanceError` of a per-step call that returned ``status`` (for
+        ``fmi2DoStep``: from ``t`` over ``h``)."""
+        detail = f"step from t = {t:.9g} s over h = {h:.9g} s" if t is not None else ""
+        self._fail(function, status, detail)
 
     # -- the way out -----------------------------------------------------------------------------
     def terminate(self) -> None:

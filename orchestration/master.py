@@ -152,6 +152,9 @@ class RunSummary:
     order: list[str]
     error: str | None = None
     notes: list[str] = field(default_factory=list)
+    #: the stepping loop's statistics (``metadata.json``'s "statistics";
+    #: :func:`orchestration.results.format_statistics`)
+    statistics: dict[str, Any] | None = None
 
     @property
     def steps_per_second(self) -> float:
@@ -177,14 +180,20 @@ class Master:
         Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
     recorder : MemoryRecorder, optional
         Also (or instead of ``out_dir``) keep the recorded rows in memory.
+    time_calls : bool
+        Time every instance's ``fmi2SetReal``, ``fmi2DoStep`` and ``fmi2GetReal`` in the
+        stepping loop (the run statistics then give each instance's time and share of the loop
+        and the master's own; without it only the loop time and the call counts). Costs
+        ``benchmarks/bench_default_scenario.py`` measures (about 2 us per base step of 5 FMUs).
     """
 
     def __init__(self, scenario: Scenario, out_dir: str | Path | None = None,
                  progress: Callable[[int, int], None] | None = None, init_sweeps: int = 10,
                  overwrite: bool = True, handle_signals: bool = True,
-                 recorder: MemoryRecorder | None = None):
+                 recorder: MemoryRecorder | None = None, time_calls: bool = False):
         self.sc = scenario
         self.recorder = recorder
+        self.time_calls = time_calls
         #: What the run wrote into ``metadata.json`` (filled by :meth:`run`).
         self.metadata: dict[str, Any] = {}
         self.out_dir = Path(out_dir) if out_dir is not None else None
@@ -350,9 +359,11 @@ class Master:
             self.notes += cleanup_notes
             if status != "ok":
                 steps_done = self._n_done
+            statistics = (self.algorithm.statistics(steps_done, loop_time, self.time_calls)
+                          if self._phase == "stepping" else None)
             summary = RunSummary(status, self.out_dir, steps_done,
                                  time.perf_counter() - wall0, loop_time, self.order,
-                                 str(error) if error else None, list(self.notes))
+                                 str(error) if error else None, list(self.notes), statistics)
             t_reached = self.t0 + steps_done * self.h
             failure = interrupted = None
             if error is not None:
@@ -365,6 +376,7 @@ class Master:
                 wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
                 time_reached=t_reached, steps_per_second=summary.steps_per_second,
                 notes=self.notes, failure=failure, interrupted=interrupted,
+                statistics=statistics,
                 fmu_log={n: list(u.log)[-50:] for n, u in sims.items() if u.log})
             self.metadata.update(outcome, status=status, error=str(error) if error else None)
             if writer is not None:
@@ -420,7 +432,7 @@ class Master:
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
             try:
-                n = algorithm.advance(n, end, plan, stop, record)
+                n = algorithm.advance(n, end, plan, stop, record, self.time_calls)
             except Exception:
                 self._n_done = algorithm.n_done
                 raise

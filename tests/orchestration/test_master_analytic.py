@@ -255,19 +255,25 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, mo
     from orchestration.fmu_instance import FmuInstance
 
     calls: Counter = Counter()
-    bind = FmuInstance.bind
+    bind, hot_calls = FmuInstance.bind, FmuInstance.hot_calls
 
-    def counting_bind(self, *args):
+    def counting(f, key):
+        def counted(*a):
+            calls[key] += 1
+            return f(*a)
+        return counted
+
+    def counting_bind(self, *args):       # the calls of the initialisation
         bind(self, *args)
         for attr in ("_set_real", "_do_step", "_get_real"):
-            f = getattr(self, attr)
+            setattr(self, attr, counting(getattr(self, attr), (self.name, attr)))
 
-            def counted(*a, f=f, key=(self.name, attr)):
-                calls[key] += 1
-                return f(*a)
-            setattr(self, attr, counted)
+    def counting_hot_calls(self):         # the stepping loop's
+        return tuple(None if f is None else counting(f, (self.name, attr))
+                     for f, attr in zip(hot_calls(self), ("_set_real", "_do_step", "_get_real")))
 
     monkeypatch.setattr(FmuInstance, "bind", counting_bind)
+    monkeypatch.setattr(FmuInstance, "hot_calls", counting_hot_calls)
     h = 0.01
     run_coupled(test_fmus, h, "gauss-seidel", stop=1.0, step_b=2 * h)
     init_a = calls[("a", "_set_real")] - calls[("a", "_do_step")]
