@@ -29,12 +29,17 @@ Output ``lambda_hat`` is lambda^ (adaptive) or 1/mass.
 
 Evaluation cost (issue 11): over a communication step the inputs are held, so the terms that
 depend on them only (the position errors, the ITSMC integrands w sig^a1(e') + tau sig^a2(e),
-c(phi^)c(theta^), the trigonometry of psi_d) are computed once per step
-(:meth:`ControllerBlock.held_derivatives`); at each RK4 stage only what the states change is
-evaluated: steps 1-3 (the position law reads its integrals and lambda^, the filter its states),
-and step 4 only where it has states (the ITSMC attitude integrals). A BSC position law without
-lambda^ has nothing that changes within a step: its thrust and raw desired attitude are computed
-once. The outputs evaluate steps 1-4 once, when they are read.
+c(phi^)c(theta^), the trigonometry of psi_d, the input parts of A_z, A_x, A_y) are computed once
+per step (:meth:`ControllerBlock._input_terms`, kept for the outputs read after the step); at
+each RK4 stage only what the states change is evaluated: steps 1-3 (the position law reads its
+integrals and lambda^, the filter its states), and step 4 only where it has states (the ITSMC
+attitude integrals). The ITSMC position law is written out in one function per step
+(``_held_position_law``, the same operations as the plain functions, checked to the bit by
+``tests/components/test_fast_paths.py``) that keeps its last evaluation: RK4's stages 2 and 3
+reach the same integrals while nothing saturates, so each step evaluates it three times, not
+four. A BSC position law without lambda^ has nothing that changes within a step: its thrust and
+raw desired attitude are computed once. The outputs evaluate steps 1-4 once, when they are read,
+the BSC attitude law written out as well (``_bsc_attitude_law``).
 """
 from __future__ import annotations
 
@@ -63,7 +68,6 @@ from .common import (
     NominalMassParams,
     check_ratio,
     desired_roll_pitch,
-    filter_accel,
 )
 from .position import (
     AdaptiveParams,
@@ -177,6 +181,14 @@ class ControllerBlock(Block):
         self._pos = slice(4, 4 + n_pos)
         self._att = slice(4 + n_pos, 4 + n_pos + n_att)
         self.s_max = math.sin(p.tilt_max)
+        # the BSC attitude law's gains, the b constants, det [b3 b4; b4 b9] and the moment
+        # limits, for _bsc_attitude_law (None: the ITSMC attitude law)
+        b = self.b
+        self._bsc_attitude = (
+            (*self.attitude.ka, *self.attitude.kb, *b, b.b3 * b.b9 - b.b4 * b.b4,
+             *p.torque_max) if isinstance(self.attitude, _common.BSCChannels) else None)
+        self._filter_w2 = p.filter_w * p.filter_w
+        self._filter_c1 = 2.0 * p.filter_zeta * p.filter_w
         self._terms_u: list[float] | None = None     # _input_terms of the last inputs
         self._terms: tuple = ()
 
@@ -190,43 +202,48 @@ class ControllerBlock(Block):
         """Start the command filter at the desired attitude of the initial inputs, at rest."""
         x = list(x)
         lam = x[-1] if self.adaptive else self.inv_mass
-        law = self._position_law(u, self._input_terms(u), x[self._pos], lam)
+        law = self._input_terms(u)[5](x, lam)
         x[0], x[1], x[2], x[3] = law[3], 0.0, law[4], 0.0
         return x
 
     def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  list[float]]:
+                                                                  tuple[float, ...]]:
         """x' = f(t, x) with the inputs ``u`` held: the command filter's derivatives, the laws'
         integrands (zeroed while their command saturates) and lambda^' (module doc)."""
         p = self.p
         terms = self._input_terms(u)
-        cc = terms[1]
+        cc, law = terms[1], terms[5]
         # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' (filter_accel), its
         # constants w^2 and 2 zeta w taken out (the same products, in the same order)
-        w2, c1 = p.filter_w * p.filter_w, 2.0 * p.filter_zeta * p.filter_w
-        pos, adaptive, lam0 = self._pos, self.adaptive, self.inv_mass
-        position_law, attitude_law = self._position_law, self._attitude_law
-        with_attitude_states = bool(self.attitude.state_names)
-        # nothing of the position law changes within the step: evaluate it once
-        fixed = (None if self.position.state_names or adaptive
-                 else position_law(u, terms, (), lam0))
+        w2, c1 = self._filter_w2, self._filter_c1
+        adaptive, lam0 = self.adaptive, self.inv_mass
+        attitude_law = self._attitude_law
 
-        def f(t: float, x: Sequence[float]) -> list[float]:
+        if not adaptive and not self.attitude.state_names:      # BSC, HC
+            def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
+                # steps 1-2: thrust, thrust direction, raw desired attitude (and I')
+                _, _, _, phi_raw, theta_raw, _, d_pos = law(x, lam0)
+                # step 3: the command filter on phi_d, theta_d
+                phi_fd, theta_fd = x[1], x[3]
+                return (phi_fd, w2 * (phi_raw - x[0]) - c1 * phi_fd,
+                        theta_fd, w2 * (theta_raw - x[2]) - c1 * theta_fd) + d_pos
+            return f
+
+        with_attitude_states = bool(self.attitude.state_names)
+
+        def f_general(t: float, x: Sequence[float]) -> tuple[float, ...]:
             lam = x[-1] if adaptive else lam0
-            # steps 1-2: thrust, thrust direction, raw desired attitude
-            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = (
-                fixed if fixed is not None else position_law(u, terms, x[pos], lam))
-            # step 3: the command filter on phi_d, theta_d
+            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = law(x, lam)
             phi_fd, theta_fd = x[1], x[3]
             phi_fdd = w2 * (phi_raw - x[0]) - c1 * phi_fd
             theta_fdd = w2 * (theta_raw - x[2]) - c1 * theta_fd
-            dx = [phi_fd, phi_fdd, theta_fd, theta_fdd] + d_pos
+            dx = (phi_fd, phi_fdd, theta_fd, theta_fdd) + d_pos
             if with_attitude_states:   # step 4, for its integrals and their freezing
-                dx += attitude_law(u, terms, x, phi_fdd, theta_fdd)[3]
+                dx += tuple(attitude_law(u, terms, x, phi_fdd, theta_fdd)[3])
             if adaptive:
-                dx.append(adaptive_rate(p, lam, sigma, thrust, cc, ux, uy))
+                dx += (adaptive_rate(p, lam, sigma, thrust, cc, ux, uy),)
             return dx
-        return f
+        return f_general
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         return list(self.held_derivatives(u)(t, x))
@@ -234,10 +251,9 @@ class ControllerBlock(Block):
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         terms = self._input_terms(u)
         lam = x[-1] if self.adaptive else self.inv_mass
-        thrust, _, _, phi_raw, theta_raw, _, _ = self._position_law(u, terms, x[self._pos], lam)
-        w, zeta = self.p.filter_w, self.p.filter_zeta
-        phi_fdd = filter_accel(phi_raw, x[0], x[1], w, zeta)
-        theta_fdd = filter_accel(theta_raw, x[2], x[3], w, zeta)
+        thrust, _, _, phi_raw, theta_raw, _, _ = terms[5](x, lam)
+        phi_fdd = self._filter_w2 * (phi_raw - x[0]) - self._filter_c1 * x[1]
+        theta_fdd = self._filter_w2 * (theta_raw - x[2]) - self._filter_c1 * x[3]
         L, M, N, _ = self._attitude_law(u, terms, x, phi_fdd, theta_fdd)
         return [thrust, L, M, N, x[0], x[2], terms[2], lam]
 
@@ -255,14 +271,17 @@ class ControllerBlock(Block):
     def _input_terms(self, u: Sequence[float]) -> tuple:
         """The terms of the law that depend on the inputs only: the position law's prepared
         terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
-        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d)."""
+        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d), and the position law
+        at these inputs (:meth:`_held_position_law`)."""
         if u == self._terms_u:     # the outputs after a step read the step's inputs
             return self._terms
         e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
         ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
         psi_d = u[27]
-        terms = (self.position.prepare(e, ed), math.cos(u[0]) * math.cos(u[1]), psi_d,
-                 math.sin(psi_d), math.cos(psi_d))
+        sp, cp = math.sin(psi_d), math.cos(psi_d)
+        cc = math.cos(u[0]) * math.cos(u[1])
+        prepared = self.position.prepare(e, ed)
+        terms = (prepared, cc, psi_d, sp, cp, self._held_position_law(u, prepared, cc, sp, cp))
         self._terms_u, self._terms = list(u), terms
         return terms
 
@@ -271,9 +290,12 @@ class ControllerBlock(Block):
                                            list[float]]:
         """Steps 1 and 2 at the position law's integrals ``s_pos`` and lambda^ ``lam``:
         ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered) desired attitude and
-        the integrands frozen while T or the tilt is clipped."""
+        the integrands frozen while T or the tilt is clipped. The plain composition of
+        :meth:`position.stage <components.controllers.common.ITSMCChannels.stage>`,
+        :func:`thrust_command` and :func:`desired_roll_pitch` that :meth:`_held_position_law`
+        writes out (the reference the tests hold it to)."""
         p = self.p
-        prepared, cc, _, sp, cp = terms
+        prepared, cc, _, sp, cp, _ = terms
         v, sigma, d_pos = self.position.stage(prepared, s_pos)
         thrust, ux, uy, t_sat = thrust_command(v[0], v[1], v[2], u[15], u[16], u[17],
                                                u[26], u[24], u[25], lam, cc, p.g,
@@ -286,6 +308,85 @@ class ControllerBlock(Block):
                 d_pos[1] = d_pos[2] = 0.0
         return thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos
 
+    def _held_position_law(self, u: Sequence[float], prepared: tuple, cc: float, sp: float,
+                           cp: float) -> Callable[[Sequence[float], float], tuple]:
+        """Steps 1 and 2 with the inputs ``u`` held, as ``law(x, lam)`` of the controller state
+        and lambda^ (a non-adaptive law uses its 1/mass): :meth:`_position_law`, with sigma and
+        ``I'`` tuples.
+
+        BSC: v and sigma = e_b depend on the inputs only, so the non-adaptive law is evaluated
+        once, here. ITSMC (the integrals change within a step): the scalar law's ``stage``,
+        :func:`thrust_command` and :func:`desired_roll_pitch` written out, with what depends on
+        the inputs only taken out (the same operations in the same order, so the same
+        numbers), and the last evaluation kept and reused at the same (I, lambda^) (RK4's
+        stages 2 and 3 reach the same integrals while no command saturates)."""
+        if not isinstance(self.position, _common.ITSMCChannels):
+            terms = (prepared, cc, 0.0, sp, cp, None)
+            if not self.adaptive:
+                law = self._position_law(u, terms, (), self.inv_mass)
+                fixed = law[:5] + (tuple(law[5]), ())
+                return lambda x, lam: fixed
+            position_law = self._position_law
+
+            def adaptive_bsc(x: Sequence[float], lam: float) -> tuple:
+                law = position_law(u, terms, (), lam)
+                return law[:5] + (tuple(law[5]), ())
+            return adaptive_bsc
+
+        p = self.p
+        t_min, t_max, s_max = p.thrust_min, p.thrust_max, self.s_max
+        # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y
+        a_z0, a_x0, a_y0 = p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25]
+        asin, cos = math.asin, math.cos
+        adaptive = self.adaptive
+        lam_cc0 = self.inv_mass * cc         # mu^-1 c(phi^) c(theta^), the non-adaptive one
+        pos = self.position
+        (ed_z, ed_x, ed_y), (di_z, di_x, di_y) = prepared
+        nabla, eps, inv_phi = pos.nabla, pos.eps, pos.inv_phi
+        last: list = [None, None]          # (I_z, I_x, I_y, lambda^), its result
+
+        def itsmc(x: Sequence[float], lam: float) -> tuple:
+            key = (x[4], x[5], x[6], lam)
+            if key == last[0]:
+                return last[1]
+            # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
+            s_z, s_x, s_y = ed_z + x[4], ed_x + x[5], ed_y + x[6]
+            q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
+            q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
+            q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
+            q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
+            # thrust_command: T = A_z / (lambda c c) clipped, (Ux, Uy) = (A_x, A_y) / (lambda T)
+            t_raw = ((a_z0 + (di_z + nabla * s_z + eps * q_z)) / (lam * cc if adaptive else lam_cc0)
+                     if cc > 0.0 else t_min)
+            thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
+            if thrust > 0.0:
+                k = 1.0 / (lam * thrust)
+                ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
+                uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
+            else:
+                ux = uy = 0.0
+            # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
+            # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
+            tilt_sat = thrust <= 0.0
+            a = ux * sp - uy * cp
+            if a > s_max:
+                a, tilt_sat = s_max, True
+            elif a < -s_max:
+                a, tilt_sat = -s_max, True
+            phi_raw = asin(a)
+            b = (ux * cp + uy * sp) / cos(phi_raw)
+            if b > s_max:
+                b, tilt_sat = s_max, True
+            elif b < -s_max:
+                b, tilt_sat = -s_max, True
+            # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
+            d_pos = (0.0 if thrust != t_raw else di_z,) + ((0.0, 0.0) if tilt_sat
+                                                           else (di_x, di_y))
+            result = (thrust, ux, uy, phi_raw, asin(b), (s_z, s_x, s_y), d_pos)
+            last[0], last[1] = key, result
+            return result
+        return itsmc
+
     def _attitude_law(self, u: Sequence[float], terms: tuple, x: Sequence[float],
                       phi_fdd: float, theta_fdd: float
                       ) -> tuple[float, float, float, list[float]]:
@@ -294,6 +395,9 @@ class ControllerBlock(Block):
         e_psi = u[2] - terms[2]
         if e_psi > math.pi or e_psi <= -math.pi:
             e_psi = wrap_angle(e_psi)
+        bsc = self._bsc_attitude
+        if bsc is not None:
+            return self._bsc_attitude_law(bsc, u, x, e_psi, phi_fdd, theta_fdd)
         e_a = (u[0] - x[0], u[1] - x[2], e_psi)
         ed_a = (u[6] - x[1], u[7] - x[3], u[8] - u[28])
         v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, x[self._att])
@@ -308,6 +412,34 @@ class ControllerBlock(Block):
             if n_sat:
                 d_att[2] = 0.0
         return L, M, N, d_att
+
+    @staticmethod
+    def _bsc_attitude_law(constants: tuple[float, ...], u: Sequence[float], x: Sequence[float],
+                          e_psi: float, phi_fdd: float, theta_fdd: float
+                          ) -> tuple[float, float, float, list[float]]:
+        """:meth:`_attitude_law` of the BSC attitude law (25)-(27): ``BSCChannels.evaluate``
+        and :func:`moment_command` written out (the same operations in the same order), with
+        the gains, b constants and limits in ``constants`` (``_bsc_attitude``)."""
+        (ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b1, b2, b3, b4, b5, b6, b7, b8, b9,
+         det, l_max, m_max, n_max) = constants
+        # e = (phi^ - phi_d, theta^ - theta_d, wrap(psi^ - psi_d)) and e' (estimates - filter)
+        e_phi, e_theta = u[0] - x[0], u[1] - x[2]
+        ed_phi, ed_theta, ed_psi = u[6] - x[1], u[7] - x[3], u[8] - u[28]
+        # v = e + k_b e_b + k_a e' with e_b = e' + k_a e (the paper's e2, e4, e6)
+        v_phi = e_phi + kb_phi * (ed_phi + ka_phi * e_phi) + ka_phi * ed_phi
+        v_theta = e_theta + kb_theta * (ed_theta + ka_theta * e_theta) + ka_theta * ed_theta
+        v_psi = e_psi + kb_psi * (ed_psi + ka_psi * e_psi) + ka_psi * ed_psi
+        # moment_command: [b3 b4; b4 b9] [L; N] = phi_d'' - F_phi - d^_phi - v_phi, ...,
+        # b7 M = theta_d'' - F_theta - d^_theta - v_theta, at p^, q^, r^ = zeta2
+        p, q, r = u[6], u[7], u[8]
+        rhs_phi = phi_fdd - (b1 * r + b2 * p) * q - u[12] - v_phi
+        rhs_theta = theta_fdd - (b5 * p * r - b6 * (p * p - r * r)) - u[13] - v_theta
+        rhs_psi = u[29] - (b8 * p - b2 * r) * q - u[14] - v_psi
+        l_raw, n_raw = (b9 * rhs_phi - b4 * rhs_psi) / det, (b3 * rhs_psi - b4 * rhs_phi) / det
+        m_raw = rhs_theta / b7
+        return (-l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw,
+                -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw,
+                -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw, [])
 
 
 def controller_states(position_law: type[_common.BSCChannels | _common.ITSMCChannels],

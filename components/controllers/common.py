@@ -151,10 +151,12 @@ class ITSMCChannels:
         """The part of :meth:`evaluate` that depends on ``e`` and ``ed`` only: ``(e', I')``
         with ``I' = w sig^a1(e') + tau sig^a2(e)``."""
         w, tau, a1, a2 = self.w, self.tau, self.a1, self.a2
-        return ((ed[0], ed[1], ed[2]),
-                (w * sig(ed[0], a1) + tau * sig(e[0], a2),
-                 w * sig(ed[1], a1) + tau * sig(e[1], a2),
-                 w * sig(ed[2], a1) + tau * sig(e[2], a2)))
+        ed0, ed1, ed2, e0, e1, e2 = ed[0], ed[1], ed[2], e[0], e[1], e[2]
+        copysign = math.copysign       # sig(e, a) = copysign(|e|^a, e), written out
+        return ((ed0, ed1, ed2),
+                (w * copysign(abs(ed0) ** a1, ed0) + tau * copysign(abs(e0) ** a2, e0),
+                 w * copysign(abs(ed1) ** a1, ed1) + tau * copysign(abs(e1) ** a2, e1),
+                 w * copysign(abs(ed2) ** a1, ed2) + tau * copysign(abs(e2) ** a2, e2)))
 
     def stage(self, prepared: tuple[tuple[float, float, float], tuple[float, float, float]],
               s: Sequence[float]) -> tuple[list[float], list[float], list[float]]:

@@ -6,6 +6,10 @@
 * the estimator's linear-region shortcut and its channel-by-channel ``lf`` give eq. (2) as one
   loop over the channels writes it (the formulation before issue 11), inside and outside the
   linear region and across the psi wrap;
+* the controllers' position law with the inputs held (``_held_position_law``: the ITSMC stage,
+  thrust command and desired attitude written out, the last evaluation reused) and their BSC
+  attitude law written out give the plain composition of the laws' functions, to the bit,
+  with and without saturation;
 * the input terms the plant and the controllers keep for the outputs follow inputs changed in
   place.
 """
@@ -17,6 +21,7 @@ import pytest
 
 from components.airframe import wrap_angle
 from components.catalog import MODELS, block_class
+from components.controllers import CONTROLLERS
 from components.estimator import Estimator
 from components.plant import Plant
 from components.stepping import BlockStepper, rk4_step, rk4_unrolled
@@ -129,3 +134,34 @@ def test_plant_output_follows_inputs_changed_in_place():
     y2 = st.outputs()
     assert y2 == Plant().output(st.t, st.x, st.u) and y2 != y1
     assert y2[18] == plant.p.thrust_max and y2[26] == 3.0 / st.u[10]
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("scale", [0.01, 0.5, 30.0])    # unsaturated .. thrust and tilt clipped
+def test_controller_held_laws_are_the_plain_composition(name, scale):
+    ctrl = CONTROLLERS[name]()
+    seen = set()
+    for k in range(12):
+        u = wobble(ctrl.input_starts(), scale, 0.3 * k)
+        x = wobble(ctrl.initialize(0.0, ctrl.initial_state(), u), 0.2 * scale, k)
+        terms = ctrl._input_terms(u)
+        law = terms[5]
+        # a non-adaptive law reads 1/mass, an adaptive one lambda^
+        for lam in (1.0 / 12.0, 1.0 / 18.0, 1.0 / 7.0) if ctrl.adaptive else (ctrl.inv_mass,):
+            got = law(x, lam)
+            ref = ctrl._position_law(u, terms, x[ctrl._pos], lam)
+            assert got[:5] == ref[:5]
+            assert got[5] == tuple(ref[5]) and got[6] == tuple(ref[6])
+            assert law(list(x), lam) == got              # the kept evaluation
+            seen.add((ref[0] in (ctrl.p.thrust_min, ctrl.p.thrust_max),
+                      abs(ref[3]) == ctrl.p.tilt_max or abs(ref[4]) == ctrl.p.tilt_max))
+        # the BSC attitude law written out against BSCChannels.evaluate + moment_command
+        fast = ctrl._attitude_law(u, terms, x, 0.3 * scale, -0.2 * scale)
+        saved, ctrl._bsc_attitude = ctrl._bsc_attitude, None
+        try:
+            plain = ctrl._attitude_law(u, terms, x, 0.3 * scale, -0.2 * scale)
+        finally:
+            ctrl._bsc_attitude = saved
+        assert fast[:3] == plain[:3] and list(fast[3]) == list(plain[3])
+    if scale == 30.0:
+        assert (True, True) in seen or (False, True) in seen     # the clips were reached
