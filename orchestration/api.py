@@ -196,7 +196,7 @@ def with_stop(scenario: Scenario, stop: float, force: bool = False) -> Scenario:
 def simulate(scenario: Scenario | str | Path, stop: float | None = None,
              out_dir: str | Path | None = None,
              progress: Callable[[int, int], None] | None = None, *, overwrite: bool = False,
-             handle_signals: bool = True) -> Results:
+             handle_signals: bool = True, time_calls: bool = False) -> Results:
     """Run a scenario and return its recorded signals in memory.
 
     Parameters
@@ -216,6 +216,10 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     handle_signals : bool
         Stop at a step boundary on Ctrl-C / SIGTERM (raising ``RunInterrupted`` with
         ``results``) instead of inside an FMU call.
+    time_calls : bool
+        Time every instance's calls in the stepping loop: the run statistics
+        (``results.metadata["statistics"]``, ``results.summary.statistics``) then give each
+        instance's time and share of the loop and the master's own (as ``run --stats``).
 
     Returns
     -------
@@ -247,7 +251,7 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     rows = 1 + scenario.simulation.n_steps // max(1, scenario.recording.ratio)
     recorder = MemoryRecorder(scenario.recording.columns, rows)
     master = Master(scenario, out_dir, progress, overwrite=overwrite,
-                    handle_signals=handle_signals, recorder=recorder)
+                    handle_signals=handle_signals, recorder=recorder, time_calls=time_calls)
     out = Path(out_dir) if out_dir is not None else None
     try:
         summary = master.run()

@@ -4,12 +4,16 @@ Each subcommand maps its arguments onto one library call:
 
 - ``build [--out DIR] [--models M ...]``: :func:`orchestration.build.build_fmus`;
 - ``run SCENARIO [--out DIR] [--stop S] [--step H] [--algorithm A] [--set inst.param=value ...]
-  [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots]``: load (building missing or
-  stale FMUs), :class:`orchestration.master.Master`, then :func:`orchestration.plots.plot_results`;
+  [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
+  missing or stale FMUs), :class:`orchestration.master.Master`, then
+  :func:`orchestration.plots.plot_results`; ``--stats`` times every call and prints the run
+  statistics (:func:`orchestration.results.format_statistics`);
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
 - ``validate SCENARIO [...]``: :func:`orchestration.loader.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
-- ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name).
+- ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name);
+  ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
+  and run statistics (:func:`orchestration.results.describe_results`).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
@@ -107,7 +111,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         def progress(done: int, total: int) -> None:
             shown.update(done - shown.n)
-    master = Master(sc, out, progress, overwrite=args.overwrite)
+    master = Master(sc, out, progress, overwrite=args.overwrite, time_calls=args.stats)
     failed: SimulationError | None = None
     summary: RunSummary | None
     try:
@@ -139,15 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         except Exception as e:   # a failed figure must not hide the run's outcome
             print(f"warning: plotting failed: {type(e).__name__}: {e}", file=sys.stderr)
     if summary is not None:
-        kept = " (rows up to the failure)" if failed is not None else ""
-        print(f"Results: {csv}{kept}")
-        print(f"Metadata: {out / 'metadata.json'}")
-        if plots:
-            print("Plots: " + ", ".join(str(p) for p in plots))
-        if not args.quiet:
-            print(f"{summary.steps} base steps in {summary.loop_time:.2f} s "
-                  f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
-                  file=sys.stderr)
+        _report(args, sc, summary, csv, plots, failed is not None)
     if failed is not None and failed.status == "Fatal":
         # A pythonfmu instance that returned Fatal has released its Python objects while the
         # shared library still refers to them; tearing the interpreter down can then corrupt the
@@ -157,6 +153,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         sys.stderr.flush()
         os._exit(1)
     return 1 if failed is not None else 0
+
+
+def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: list[Path],
+            failed: bool) -> None:
+    """Where a run's results are, its timing and (``--stats``) its run statistics."""
+    print(f"Results: {csv}{' (rows up to the failure)' if failed else ''}")
+    print(f"Metadata: {csv.parent / 'metadata.json'}")
+    if plots:
+        print("Plots: " + ", ".join(str(p) for p in plots))
+    if not args.quiet:
+        print(f"{summary.steps} base steps in {summary.loop_time:.2f} s "
+              f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
+              file=sys.stderr)
+    if args.stats and summary.statistics is not None:
+        from .results import format_statistics
+        print(format_statistics(summary.statistics,
+                                {n: i.model_name for n, i in sc.instances.items()}))
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -194,11 +207,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     from .interface import fmu_interface
+    from .results import METADATA_NAME, describe_results
 
     path = Path(args.fmu)
     if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
         from .ssp_import import inspect_ssp
         return inspect_ssp(path)
+    if (path.is_dir() and (path / METADATA_NAME).is_file()) or \
+            (path.is_file() and path.name == METADATA_NAME):
+        print(describe_results(path))
+        return 0
     if not path.is_file():
         from .project import ProjectResolver
 
@@ -209,8 +227,10 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         else:
             candidate = resolver.find_fmu(args.fmu)
             if candidate is None:
+                folder = (f"; a folder without {METADATA_NAME}, so not a results folder "
+                          f"either" if path.is_dir() else "")
                 print(f"error: {args.fmu} is neither an FMU file nor a model name "
-                      f"({', '.join(models)})", file=sys.stderr)
+                      f"({', '.join(models)}){folder}", file=sys.stderr)
                 return 2
             path = candidate
     iface = fmu_interface(path)
@@ -290,6 +310,10 @@ def parser() -> argparse.ArgumentParser:
                         "metadata and figures); without it such a folder is refused")
     p.add_argument("--quiet", action="store_true", help="no progress bar, warnings or timing")
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    p.add_argument("--stats", action="store_true",
+                   help="time every instance's set, doStep and get calls and print the run "
+                        "statistics (per instance: steps, time per call, share of the stepping "
+                        "loop; the master's own share); also in metadata.json")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a scenario without running it")
@@ -300,8 +324,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("results", type=Path, help="results folder or its results.csv")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("inspect", help="list an FMU's variables, units and start values")
-    p.add_argument("fmu", help="an .fmu file or a model name (BiplanePlant, ...)")
+    p = sub.add_parser("inspect", help="list an FMU's variables, units and start values, or "
+                                       "what a results folder holds (with its run statistics)")
+    p.add_argument("fmu", help="an .fmu file, a model name (BiplanePlant, ...), an SSP file, or "
+                               "a results folder (holding metadata.json)")
     p.add_argument("--fmu-dir", type=Path, default=None)
     p.set_defaults(func=cmd_inspect)
 

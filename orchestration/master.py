@@ -325,17 +325,18 @@ class Master:
         self.writer = writer
         self._sinks = [s for s in (writer, self.recorder) if s is not None]
         sims: dict[str, Simulator] = {}
-        status, error, steps_done, loop_time = "ok", None, 0, 0.0
+        status, error, steps_done, loop_time, loop_cpu = "ok", None, 0, 0.0, 0.0
         self._n_done = 0
         self._phase = "instantiation"
         try:
             self._make_simulators(tmp, sims)
             self._initialise(sims)
-            loop0 = time.perf_counter()
+            loop0, cpu0 = time.perf_counter(), time.process_time()
             try:
                 steps_done = self._loop()
             finally:
                 loop_time = time.perf_counter() - loop0
+                loop_cpu = time.process_time() - cpu0
             if self._stop[0]:
                 status = "interrupted"
         except InstanceError as e:
@@ -359,7 +360,8 @@ class Master:
             self.notes += cleanup_notes
             if status != "ok":
                 steps_done = self._n_done
-            statistics = (self.algorithm.statistics(steps_done, loop_time, self.time_calls)
+            statistics = (dict(self.algorithm.statistics(steps_done, loop_time,
+                                                         self.time_calls), loop_cpu_s=loop_cpu)
                           if self._phase == "stepping" else None)
             summary = RunSummary(status, self.out_dir, steps_done,
                                  time.perf_counter() - wall0, loop_time, self.order,
