@@ -333,6 +333,8 @@ def parser() -> argparse.ArgumentParser:
 
     from .paper.runner import add_parser as add_paper_parser
     add_paper_parser(sub)
+    from .study.cli import add_parser as add_sweep_parser
+    add_sweep_parser(sub)
     from .export import add_parser as add_export_parser
     add_export_parser(sub)
     _debug_option(ap)

@@ -1,0 +1,215 @@
+"""The results table of a study folder, and resuming.
+
+Files in the study folder ``DIR``:
+
+- ``runs.jsonl``: the record, one JSON line per finished run (its key, scenario and content
+  hash, varied values, seed, ``set`` strings, status, message, wall time, worker and every
+  flattened metric), appended and flushed to disk as each run finishes; the latest line of a key
+  counts. A line cut short by a kill is dropped on the next start.
+- ``runs.csv``: one row per run (parameters, seed, status, message, wall time, the study's
+  metrics), rewritten from the record after every run into a temporary file and renamed over
+  the old one, so it is always whole (Ctrl-C, a kill, a full disk leave the previous version).
+- ``runs.parquet``: the same table with every metric, when pyarrow is installed (at the end).
+
+Resuming: a run whose key has an ``ok`` line is skipped; a ``failed`` one only reruns with
+``retry_failed``. Records made from another version of a scenario (same name, another content
+hash) make :meth:`RunTable.check_scenarios` refuse: the old and new results never share a table.
+"""
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import math
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..results import json_safe
+from .plan import Plan, Run
+from .spec import StudyError
+
+RECORD_NAME = "runs.jsonl"
+CSV_NAME = "runs.csv"
+PARQUET_NAME = "runs.parquet"
+BASE_COLUMNS = ("key", "scenario", "seed", "status", "message", "wall_time_s", "worker",
+                "scenario_hash")
+
+
+class RunTable:
+    """The record of the runs in ``out`` (created if needed)."""
+
+    def __init__(self, out: str | Path):
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.records: dict[str, dict[str, Any]] = {}
+        self._load()
+
+    @property
+    def record_path(self) -> Path:
+        return self.out / RECORD_NAME
+
+    def _load(self) -> None:
+        p = self.record_path
+        if not p.is_file():
+            return
+        text = p.read_text(encoding="utf-8")
+        good: list[str] = []
+        for line in text.splitlines():
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:      # the last line of a killed study
+                continue
+            if isinstance(rec, dict) and "key" in rec:
+                self.records[rec["key"]] = rec
+                good.append(line)
+        if len(good) != len([s for s in text.splitlines() if s.strip()]):
+            tmp = p.with_name(p.name + ".tmp")
+            tmp.write_text("".join(g + "\n" for g in good), encoding="utf-8")
+            os.replace(tmp, p)
+
+    # -- resuming ---------------------------------------------------------------------------
+    def check_scenarios(self, plan: Plan) -> None:
+        """Refuse when a scenario of ``plan`` has records made from other contents."""
+        stale: dict[str, set[str]] = {}
+        for rec in self.records.values():
+            name = rec.get("scenario")
+            if name in plan.hashes and rec.get("scenario_hash") != plan.hashes[name]:
+                stale.setdefault(name, set()).add(str(rec.get("scenario_hash")))
+        if stale:
+            lines = [f"scenario '{n}': {len([r for r in self.records.values() if r.get('scenario') == n and r.get('scenario_hash') != plan.hashes[n]])} run(s) "  # noqa: E501
+                     f"recorded with content hash {', '.join(sorted(h))}, the file now has "
+                     f"{plan.hashes[n]}" for n, h in sorted(stale.items())]
+            raise StudyError(
+                f"{self.out} holds results of another version of the scenario(s); they must not "
+                f"mix with new ones in one table:\n" + "\n".join(f"  - {x}" for x in lines)
+                + "\nUse another --out folder (or remove "
+                f"{self.out / RECORD_NAME} and {self.out / CSV_NAME} to start over).")
+
+    def todo(self, plan: Plan, retry_failed: bool = False) -> tuple[list[Run], int, int]:
+        """(runs to do, runs already ok, failed runs skipped)."""
+        todo, ok, failed = [], 0, 0
+        for r in plan.runs:
+            rec = self.records.get(r.key)
+            if rec is None:
+                todo.append(r)
+            elif rec.get("status") == "ok":
+                ok += 1
+            elif retry_failed:
+                todo.append(r)
+            else:
+                failed += 1
+        return todo, ok, failed
+
+    # -- recording ------------------------------------------------------------------------------
+    def add(self, run: Run, outcome: dict[str, Any]) -> dict[str, Any]:
+        """Record a finished run (a line on disk, flushed) and return the record."""
+        rec = {"key": run.key, "scenario": run.scenario, "scenario_hash": run.scenario_hash,
+               "point": dict(run.point), "seed": run.seed, "set": list(run.sets),
+               "stop": run.stop, "status": outcome.get("status", "failed"),
+               "message": outcome.get("message", ""),
+               "wall_time_s": outcome.get("wall_time_s"), "worker": outcome.get("worker", ""),
+               "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(
+                   timespec="seconds"),
+               "metrics": outcome.get("metrics") or {}}
+        line = json.dumps(json_safe(rec), allow_nan=False) + "\n"
+        with open(self.record_path, "a", encoding="utf-8") as f:
+            f.write(line)
+            f.flush()
+            os.fsync(f.fileno())
+        self.records[run.key] = rec
+        return rec
+
+    # -- the tables -----------------------------------------------------------------------------
+    def ordered(self, plan: Plan | None = None) -> list[dict[str, Any]]:
+        """The records, the plan's runs first in plan order, then the others."""
+        keys = [r.key for r in plan.runs if r.key in self.records] if plan else []
+        rest = [k for k in self.records if k not in set(keys)]
+        return [self.records[k] for k in keys + rest]
+
+    def columns(self, plan: Plan | None, metrics: Sequence[str]) -> tuple[list[str], list[str]]:
+        """(parameter columns, metric columns) of the CSV."""
+        params = list(plan.spec.parameters) if plan else []
+        for rec in self.records.values():
+            for p in rec.get("point", {}):
+                if p not in params:
+                    params.append(p)
+        return params, list(metrics)
+
+    def write_csv(self, plan: Plan | None, metrics: Sequence[str]) -> Path:
+        """``runs.csv`` from the record, written whole (temporary file, then renamed)."""
+        params, mcols = self.columns(plan, metrics)
+        path = self.out / CSV_NAME
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(["key", "scenario", *params, "seed", "status", "message", "wall_time_s",
+                        "worker", "scenario_hash", *mcols])
+            for rec in self.ordered(plan):
+                point, m = rec.get("point", {}), rec.get("metrics", {})
+                w.writerow([rec["key"], rec["scenario"], *(_cell(point.get(p)) for p in params),
+                            _cell(rec.get("seed")), rec["status"], rec.get("message", ""),
+                            _cell(rec.get("wall_time_s")), rec.get("worker", ""),
+                            rec.get("scenario_hash", ""), *(_cell(m.get(c)) for c in mcols)])
+        os.replace(tmp, path)
+        return path
+
+    def write_parquet(self, plan: Plan | None) -> Path | None:
+        """``runs.parquet`` with every metric (None without pyarrow)."""
+        try:
+            # pyarrow ships no type stubs
+            import pyarrow as pa  # type: ignore[import-untyped]
+            import pyarrow.parquet as pq  # type: ignore[import-untyped]
+        except ImportError:
+            return None
+        records = self.ordered(plan)
+        params, _ = self.columns(plan, ())
+        mkeys = list(dict.fromkeys(k for r in records for k in r.get("metrics", {})))
+        cols: dict[str, list[Any]] = {c: [] for c in ("key", "scenario", *params, "seed",
+                                                      "status", "message", "wall_time_s",
+                                                      "worker", "scenario_hash", *mkeys)}
+        for rec in records:
+            point, m = rec.get("point", {}), rec.get("metrics", {})
+            cols["key"].append(rec["key"])
+            cols["scenario"].append(rec["scenario"])
+            for p in params:
+                v = point.get(p)
+                cols[p].append(None if v is None else str(v) if isinstance(v, str) else float(v))
+            for c in ("seed", "status", "message", "wall_time_s", "worker", "scenario_hash"):
+                cols[c].append(rec.get(c))
+            for k in mkeys:
+                v = m.get(k)
+                cols[k].append(float(v) if v is not None else None)
+        table = pa.table({k: pa.array(v) for k, v in cols.items()})
+        path = self.out / PARQUET_NAME
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+        return path
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return v
+
+
+def read_records(out: str | Path) -> list[dict[str, Any]]:
+    """The latest record of every run in a study folder (``runs.jsonl``)."""
+    return list(RunTable(out).records.values()) if (Path(out) / RECORD_NAME).is_file() else []
+
+
+def flat_rows(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records as flat dicts (point values and metrics as columns)."""
+    out = []
+    for rec in records:
+        row = {k: v for k, v in rec.items() if k not in ("point", "metrics", "set")}
+        row.update(rec.get("point", {}))
+        row.update(rec.get("metrics", {}))
+        out.append(row)
+    return out

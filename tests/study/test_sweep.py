@@ -1,0 +1,122 @@
+"""``biplane-cosim sweep`` end to end on short in-process flights: the table, resuming, failed
+runs, a changed scenario, Ctrl-C, the summary."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from orchestration.cli import main as cli_main
+from orchestration.study.table import RunTable
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "orchestration" / "scenarios" / "default.toml"
+
+
+def rows(out: Path) -> list[dict[str, str]]:
+    with open(out / "runs.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def sweep(*args: str) -> int:
+    return cli_main(["sweep", *args, "--quiet"])
+
+
+def test_sweep_table_resume_failures_and_retry(tmp_path, capsys):
+    out = tmp_path / "s"
+    base = [str(DEFAULT), "--vary", "wind.mean_speed=3,1e30", "--seeds", "1-2", "--stop", "0.3",
+            "--backend", "inprocess", "--workers", "2", "--out", str(out)]
+    # a wind of 1e30 m/s makes the wind force NaN: those runs fail, the others go on
+    assert sweep(*base) == 1
+    table = rows(out)
+    assert len(table) == 4
+    assert [(r["wind.mean_speed"], r["seed"], r["status"]) for r in table] == [
+        ("3.0", "1", "ok"), ("3.0", "2", "ok"), ("1e+30", "1", "failed"), ("1e+30", "2", "failed")]
+    ok, bad = table[0], table[2]
+    assert float(ok["rmse.3d"]) > 0 and ok["message"] == "" and float(ok["wall_time_s"]) > 0
+    assert "is NaN" in bad["message"] and "wind" in bad["message"] and bad["rmse.3d"] == ""
+    assert table[0]["rmse.3d"] != table[1]["rmse.3d"]              # other seed, other wind
+    assert (out / "runs.parquet").is_file() and (out / "summary.md").is_file()
+    keys = [r["key"] for r in table]
+    # the same command again runs nothing (the failed runs are kept)
+    before = (out / "runs.jsonl").read_text()
+    assert sweep(*base) == 1
+    assert (out / "runs.jsonl").read_text() == before
+    assert [r["key"] for r in rows(out)] == keys
+    # a grid extended by a value runs only the new point
+    assert sweep(*[a if a != "wind.mean_speed=3,1e30" else "wind.mean_speed=3,1e30,1"
+                   for a in base]) == 1
+    lines = (out / "runs.jsonl").read_text().splitlines()
+    assert len(lines) == 6 and len(rows(out)) == 6
+    # --retry-failed reruns the failed ones only (they fail again)
+    assert sweep(*base, "--retry-failed") == 1
+    recs = [json.loads(s) for s in (out / "runs.jsonl").read_text().splitlines()]
+    assert len(recs) == 8 and {r["status"] for r in recs[6:]} == {"failed"}
+    assert len(rows(out)) == 6                   # one row per run: the latest record counts
+    summary = (out / "summary.md").read_text()
+    assert "## Failed runs" in summary and "### `rmse.3d`" in summary
+    assert (out / "figures" / "metrics-vs-wind.mean_speed.png").stat().st_size > 5000
+
+
+def test_a_changed_scenario_never_mixes_into_the_table(tmp_path, capsys):
+    scen = tmp_path / "scenario.toml"
+    scen.write_text(DEFAULT.read_text())
+    out = tmp_path / "s"
+    args = [str(scen), "--vary", "estimator.L_position=5,10", "--stop", "0.2", "--backend",
+            "inprocess", "--workers", "1", "--out", str(out)]
+    assert sweep(*args) == 0
+    before = (out / "runs.csv").read_text()
+    scen.write_text(DEFAULT.read_text().replace("stop = 180.0", "stop = 170.0"))
+    capsys.readouterr()
+    assert sweep(*args) == 2
+    err = capsys.readouterr().err
+    assert "another version of the scenario" in err and "Use another --out" in err
+    assert (out / "runs.csv").read_text() == before
+    assert sweep(*args[:-1], str(tmp_path / "s2")) == 0
+
+
+def test_values_out_of_range_run_nothing(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert sweep(str(DEFAULT), "--vary", "controller.k1=8,-2", "--backend", "inprocess",
+                 "--out", str(out)) == 2
+    err = capsys.readouterr().err
+    assert "'k1' = -2.0" in err and "out of range" in err
+    assert not (out / "runs.csv").exists()
+    assert sweep(str(DEFAULT), "--backend", "inprocess") == 2     # nothing to vary
+    assert "give --vary" in capsys.readouterr().err
+
+
+def test_ctrl_c_leaves_a_consistent_table_and_the_rest_runs_later(tmp_path):
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "orchestration", "sweep", str(DEFAULT), "--vary",
+           "estimator.L_position=2,3,4,5,6,7,8,9", "--stop", "1.5", "--backend", "inprocess",
+           "--workers", "2", "--out", str(out)]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         start_new_session=True)
+    rec = out / "runs.jsonl"
+    deadline = time.time() + 240
+    while time.time() < deadline and p.poll() is None:
+        if rec.is_file() and rec.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGINT)          # as Ctrl-C in a terminal: the whole group
+    _, err = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the study finished before the signal (a very fast machine)")
+    assert p.returncode == 130, err.decode()
+    assert "study interrupted" in err.decode()
+    done = RunTable(out).records
+    table = rows(out)
+    assert 2 <= len(table) < 8 and {r["key"] for r in table} == set(done)
+    assert all(r["status"] == "ok" for r in table)
+    # the same command does the rest
+    r = subprocess.run(cmd + ["--quiet"], cwd=ROOT, capture_output=True, timeout=600)
+    assert r.returncode == 0, r.stderr.decode()
+    assert len(rows(out)) == 8 and len(RunTable(out).records) == 8
