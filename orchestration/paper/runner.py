@@ -5,9 +5,12 @@ Steps:
 
 1. read the manifest (:mod:`orchestration.paper.manifest`) and load every scenario once (this
    validates them all, and builds missing or stale FMUs: once, before any worker starts);
-2. run each (run, seed) pair through :class:`orchestration.master.Master` in a pool of worker
-   processes (multiprocessing, 'spawn' context: pythonfmu FMUs share one interpreter per
-   process, so parallel runs are processes, never threads). Seed k (1..N) sets ``wind.seed = k``,
+2. run each (run, seed) pair through :class:`orchestration.master.Master` on the study engine's
+   executors (:mod:`orchestration.study`): a pool of local worker processes ('spawn' context:
+   pythonfmu FMUs share one interpreter per process, so parallel runs are processes, never
+   threads), or the workers of a Dask cluster with ``--scheduler`` (one thread each; the FMUs
+   are built on each worker on first use, and ``--out`` must be on a file system the workers
+   share). Seed k (1..N) sets ``wind.seed = k``,
    so seed 1 is the scenario file as shipped. Each run writes ``OUT/runs/RUN/seedK/``
    (results.csv, metadata.json from the master; metrics.json and traces.npz from the worker);
 3. aggregate (mean and spread over the seeds), evaluate the claims, draw the figures from seed 1
@@ -22,8 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
 import sys
 import time
 import traceback
@@ -35,6 +36,9 @@ from typing import Any
 import numpy as np
 
 from ..results import json_safe
+from ..study.dask_backend import make_executor
+from ..study.local import LocalExecutor, default_workers
+from ..study.spec import StudyError
 from .manifest import Manifest, ManifestError, load_manifest
 
 DEFAULT_SEEDS = 10
@@ -59,6 +63,8 @@ class Task:
     stop: float | None
     backend: str
     fmu_dir: str | None
+    #: Build missing or stale FMUs first (on a Dask worker: its own, checked by build stamp).
+    build: bool = False
 
 
 @dataclass
@@ -122,7 +128,7 @@ def run_task(task: Task) -> Outcome:
     try:
         ov = Overrides(stop=task.stop, set=[f"wind.seed={task.seed}"])
         sc = load_scenario(task.scenario, ov, backend=task.backend, fmu_dir=task.fmu_dir,
-                           build=False)
+                           build=task.build)
         try:
             Master(sc, out).run()
         except SimulationError as e:
@@ -213,7 +219,8 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
               stop: float | None = None, manifest: str | Path | None = None,
               backend: str = "fmu", fmu_dir: str | Path | None = None,
               runs: Sequence[str] | None = None, publish: str | Path | None = None,
-              log: Callable[[str], None] | None = print, verify: bool = True) -> PaperResult:
+              log: Callable[[str], None] | None = print, verify: bool = True,
+              scheduler: str | None = None, allow_threads: bool = False) -> PaperResult:
     """Run the study and write figures, tables, claims and the report into ``out``.
 
     Parameters
@@ -223,7 +230,7 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
     seeds : int
         Wind seeds 1..seeds per run.
     workers : int, optional
-        Worker processes (default ``os.cpu_count()``); 1 runs in this process.
+        Worker processes (default: the number of cores); 1 runs in this process.
     stop : float, optional
         Shortened stop time, s (tests); default the scenarios' own (180 s).
     manifest : path, optional
@@ -241,6 +248,10 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
     verify : bool
         Also compare seed 1 of :data:`VERIFY_RUNS` with the monolithic reference (in the pool,
         after the runs).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler: the runs (and the reference check) go to its
+        workers (one thread each; ``allow_threads`` only warns about more). The workers need the
+        project installed and ``out`` on a file system they share.
     """
     from . import report
 
@@ -259,11 +270,19 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
     say(f"paper: validating {len(names)} scenarios (building FMUs if needed)")
     prepare(man, names, backend, fmu_dir, stop)
     tasks = [Task(r, k, str(man.runs[r].scenario), str(out / "runs" / r / f"seed{k}"), stop,
-                  backend, str(fmu_dir) if fmu_dir is not None else None)
+                  backend, str(fmu_dir) if fmu_dir is not None else None, bool(scheduler))
              for k in range(1, seeds + 1) for r in names]
-    n_workers = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
-    say(f"paper: {len(tasks)} runs ({len(names)} scenarios x {seeds} seeds) on {n_workers} "
-        f"worker process(es)")
+    if scheduler:
+        try:
+            executor: Any = make_executor(None, scheduler, allow_threads=allow_threads,
+                                          warn=lambda s: say(f"warning: {s}"))
+        except StudyError as e:
+            raise PaperError(f"paper: {e}") from None
+    else:
+        executor = LocalExecutor(max(1, min(workers or default_workers(), len(tasks))))
+    n_workers = executor.workers
+    say(f"paper: {len(tasks)} runs ({len(names)} scenarios x {seeds} seeds) on "
+        f"{executor.description}")
     outcomes: list[Outcome] = []
     t_runs = time.perf_counter()
 
@@ -273,20 +292,19 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
         say(f"  [{len(outcomes)}/{len(tasks)}] {o.run} seed {o.seed}: {o.status} in "
             f"{o.wall_time:.1f} s{extra}")
 
+    def lost(task: Task, e: BaseException) -> Outcome:
+        return Outcome(task.run, task.seed, "failed", 0.0, None,
+                       f"the cluster gave up on this run: {type(e).__name__}: {e}", task.out_dir)
+
     verification: list[dict[str, Any]] = []
-    if n_workers == 1:
-        for t in tasks:
-            done(run_task(t))
+    with executor:
+        for o in executor.imap_unordered(run_task, tasks, on_error=lost):
+            done(o)
         if verify:
-            verification = [verify_task(i) for i in _verify_items(man, names, outcomes, stop)]
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(n_workers, maxtasksperchild=20) as pool:
-            for o in pool.imap_unordered(run_task, tasks):
-                done(o)
-            if verify:
+            items = _verify_items(man, names, outcomes, stop)
+            if items and n_workers > 1:
                 say("paper: checking seed 1 against the monolithic reference")
-                verification = pool.map(verify_task, _verify_items(man, names, outcomes, stop))
+            verification = executor.map(verify_task, items)
     runs_time = time.perf_counter() - t_runs
     say(f"paper: runs done in {runs_time:.0f} s")
     outcomes.sort(key=lambda o: (names.index(o.run), o.seed))
@@ -348,12 +366,8 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
     if verify and not verification:
         items = _verify_items(man, info["runs"], outcomes, info["stop"])
         say(f"paper: checking {len(items)} run(s) against the monolithic reference")
-        if len(items) > 1:
-            with multiprocessing.get_context("spawn").Pool(min(len(items),
-                                                               os.cpu_count() or 1)) as pool:
-                verification = pool.map(verify_task, items)
-        else:
-            verification = [verify_task(i) for i in items]
+        with LocalExecutor(min(len(items), default_workers()) or 1) as executor:
+            verification = executor.map(verify_task, items)
         info["verification"] = verification
         (out / RUNS_NAME).write_text(json.dumps(json_safe(info), indent=1) + "\n")
     files = report.write_all(man, info["runs"], outcomes, out, seeds=info["seeds"],
@@ -378,8 +392,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="output folder (default results/paper)")
     p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS,
                    help=f"wind seeds per run (default {DEFAULT_SEEDS})")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes (default: the number of CPUs)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="worker processes (default: the number of CPUs)")
+    where.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                       help="run on the workers of this Dask scheduler (one thread each; --out "
+                            "on a file system they share)")
+    p.add_argument("--allow-threads", action="store_true",
+                   help="with --scheduler: accept workers with several threads (warn only)")
     p.add_argument("--stop", type=float, default=None,
                    help="shortened stop time, s (default: the scenarios' 180 s)")
     p.add_argument("--runs", nargs="*", default=None,
@@ -423,7 +443,8 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
             res = run_paper(args.out, seeds=args.seeds, workers=args.workers, stop=args.stop,
                             manifest=args.manifest, backend=args.backend, fmu_dir=args.fmu_dir,
                             runs=args.runs, publish=args.publish, log=log,
-                            verify=not args.no_verify)
+                            verify=not args.no_verify, scheduler=args.scheduler,
+                            allow_threads=args.allow_threads)
     except (PaperError, ManifestError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
