@@ -28,6 +28,7 @@ instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the ru
 """
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
 import time
@@ -68,11 +69,14 @@ class Simulator(Protocol):
 
     def get_outputs(self) -> None: ...
 
-    def hot_calls(self) -> tuple[Callable[[], int] | None, Callable[[float, float, int], int],
-                                 Callable[[], int] | None]:
-        """``(set_inputs, do_step, get_outputs)`` of the stepping loop, each returning an FMI
-        status: ``set_inputs()`` (None: no inputs bound), ``do_step(t, h, 1)``,
-        ``get_outputs()`` (None: no outputs bound)."""
+    def hot_calls(self, clock: ctypes.c_double) -> tuple[
+            Callable[[], int] | None, Callable[[float], Callable[[], int]],
+            Callable[[], int] | None]:
+        """``(set_inputs, step_over, get_outputs)`` of the stepping loop, after :meth:`bind`
+        and initialisation: ``set_inputs()`` (None: no inputs bound) and ``get_outputs()``
+        (None: no outputs bound) make the call and return its FMI status; ``step_over(h)``
+        gives ``do_step()``, a step from ``clock.value`` (the time, set by the loop before
+        each base step) over ``h`` s returning the status."""
         ...
 
     def call_failed(self, function: str, status: int, t: float | None = None,
@@ -111,11 +115,13 @@ class Entry:
     #: with timed stepping: nanoseconds in set_inputs, do_step and get_outputs, and the number
     #: of steps, summed over the stepping loop
     acc: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
+    #: ``step_over(h)`` of its :meth:`Simulator.hot_calls` (set by :meth:`Algorithm.plan`)
+    step_over: Any = None
 
 
 #: One due instance in the hot loop: (gather its inputs into its input buffer, set_inputs,
-#: do_step, get_outputs, its outputs' dot product (NaN if one is not finite), zeros, its step in
-#: s, the entry); the callables None when it has no inputs / no outputs.
+#: do_step over its step, get_outputs, its outputs' dot product (NaN if one is not finite),
+#: zeros, its step in s, the entry); the callables None when it has no inputs / no outputs.
 Call = tuple[Any, Any, Any, Any, Any, np.ndarray, float, Entry]
 
 
@@ -132,8 +138,14 @@ class _Due(Sequence[list["Call"]]):
 
     def __getitem__(self, n: int) -> list[Call]:  # type: ignore[override]  # no slices
         total = self.total
-        return [c if n + c[7].ratio <= total else c[:6] + ((total - n) * self.h, c[7])
+        return [c if n + c[7].ratio <= total else _shortened(c, (total - n) * self.h)
                 for c in self.calls if n % c[7].ratio == 0]
+
+
+def _shortened(c: Call, h: float) -> Call:
+    """``c`` stepping over ``h`` s instead of its step."""
+    take, set_in, _, get, check, zeros, _, e = c
+    return (take, set_in, e.step_over(h), get, check, zeros, h, e)
 
 
 @dataclass
@@ -167,6 +179,8 @@ class Algorithm:
         self.n_done = 0
         #: with timed stepping: nanoseconds spent in the recorders
         self.recording_ns = 0
+        #: the time of the base step being done, s (what the instances' do_step reads)
+        self.clock = ctypes.c_double(self.t0)
         self.entries: dict[str, Entry] = {}
         self.order = self._order()
         self._layout()
@@ -330,7 +344,8 @@ class Algorithm:
         Y = self.Y
         for name in self.order:
             e = self.entries[name]
-            set_in, do, get = e.sim.hot_calls()
+            set_in, e.step_over, get = e.sim.hot_calls(self.clock)
+            do = e.step_over(e.step)
             take = (functools.partial(Y.take, e.take, None, e.in_buf, "clip")
                     if e.take is not None else None)
             if take is None:
@@ -423,12 +438,14 @@ class Algorithm:
         tables = self.tables
         rec_every = self.sc.recording.ratio if record is not None else 0
         on_record = record if record is not None else _skip
+        clock = self.clock
         n = n0
         try:
             for n in range(n0, n1):
                 if stop[0]:
                     return n
                 t = t0 + n * h
+                clock.value = t
                 for slot, value in tables:
                     Y[slot] = value(t)
                 body(due_at[n % period], t, n)
@@ -448,7 +465,7 @@ def _gauss_seidel(due: list[Call], t: float, n: int, isfinite: Any = math.isfini
             take()
             if (s := set_in()) > 1:
                 e.sim.call_failed("fmi2SetReal", s)
-        if (s := do(t, step, 1)) > 1:
+        if (s := do()) > 1:
             e.sim.call_failed("fmi2DoStep", s, t, step)
         if get is not None:
             if (s := get()) > 1:
@@ -465,7 +482,7 @@ def _jacobi(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) ->
             if (s := set_in()) > 1:
                 e.sim.call_failed("fmi2SetReal", s)
     for _, _, do, _, _, _, step, e in due:
-        if (s := do(t, step, 1)) > 1:
+        if (s := do()) > 1:
             e.sim.call_failed("fmi2DoStep", s, t, step)
     for _, _, _, get, check, zeros, _, e in due:
         if get is not None:
@@ -490,7 +507,7 @@ def _gauss_seidel_timed(due: list[Call], t: float, n: int, isfinite: Any = math.
                 e.sim.call_failed("fmi2SetReal", s)
         else:
             b = ns()
-        s = do(t, step, 1)
+        s = do()
         c = ns()
         acc[1] += c - b
         acc[3] += 1
@@ -518,7 +535,7 @@ def _jacobi_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfini
                 e.sim.call_failed("fmi2SetReal", s)
     for _, _, do, _, _, _, step, e in due:
         a = ns()
-        s = do(t, step, 1)
+        s = do()
         e.acc[1] += ns() - a
         e.acc[3] += 1
         if s > 1:

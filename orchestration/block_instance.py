@@ -8,6 +8,9 @@ overhead, and the results of the two must agree.
 """
 from __future__ import annotations
 
+import functools
+import operator
+import struct
 import traceback
 from typing import Any
 
@@ -90,6 +93,15 @@ class BlockInstance:
         n_y = sum(s.size for s in self.cls.outputs)
         self._all_in = self._in_idx == list(range(self.n_u))
         self._all_out = self._out_idx == list(range(n_y))
+        # the outputs read are packed into the output buffer as C doubles (bit for bit what
+        # numpy's conversion of the list gives, in a third of the time)
+        self._pack = struct.Struct(f"={len(self._out_idx)}d").pack_into
+        self._out_mem = out_buf.data.cast("B")
+        idx = self._out_idx
+        self._pick: Any = None          # the outputs read, from the block's list
+        if not self._all_out:
+            self._pick = (operator.itemgetter(*idx) if len(idx) > 1 else
+                          (lambda y: (y[idx[0]],)) if idx else (lambda y: ()))
 
     # -- per step ----------------------------------------------------------------------------------
     def set_inputs(self) -> int:
@@ -101,7 +113,7 @@ class BlockInstance:
                 u[i] = v
         return 0
 
-    def do_step(self, t: float, h: float, new_step: int = 1) -> int:
+    def do_step(self, t: float, h: float) -> int:
         try:
             self.stepper.step(t, h)
         except Exception as e:
@@ -114,19 +126,29 @@ class BlockInstance:
             y = st.current_outputs()   # in initialisation mode: as the FMUs show them
         except Exception as e:
             self._fail("outputs", e)
-        if self._all_out:
-            self._out_buf[:] = y
+        if self._pick is None:
+            self._pack(self._out_mem, 0, *y)
         else:
-            idx = self._out_idx
-            self._out_buf[:] = [y[i] for i in idx]
+            self._pack(self._out_mem, 0, *self._pick(y))
         return 0
 
-    def hot_calls(self) -> tuple[Any, Any, Any]:
-        """``(set_inputs, do_step, get_outputs)`` for the stepping loop (see
+    def hot_calls(self, clock: Any) -> tuple[Any, Any, Any]:
+        """``(set_inputs, step_over, get_outputs)`` for the stepping loop (see
         :meth:`orchestration.fmu_instance.FmuInstance.hot_calls`): the methods, which raise
-        :class:`InstanceError` themselves and otherwise return 0 (OK)."""
-        return (self.set_inputs if self._in_idx else None, self.do_step,
+        :class:`InstanceError` themselves and otherwise return 0 (OK); ``step_over(h)()``
+        steps from ``clock.value`` over ``h``."""
+        def step_over(h: float) -> Any:
+            return functools.partial(self._step_from, clock, h)
+        return (self.set_inputs if self._in_idx else None, step_over,
                 self.get_outputs if self._out_idx else None)
+
+    def _step_from(self, clock: Any, h: float) -> int:
+        t = clock.value
+        try:
+            self.stepper.step(t, h)
+        except Exception as e:
+            self._fail(f"do_step (t = {t:.9g} s, h = {h:.9g} s)", e)
+        return 0
 
     def call_failed(self, function: str, status: int, t: float | None = None,
                     h: float | None = None) -> None:

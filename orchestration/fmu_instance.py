@@ -201,33 +201,38 @@ class FmuInstance:
             if s > _OK_MAX:
                 self._fail("fmi2GetReal", s)
 
-    def hot_calls(self) -> tuple[Callable[[], int] | None, Callable[[float, float, int], int],
-                                 Callable[[], int] | None]:
-        """``(set_inputs, do_step, get_outputs)`` for the stepping loop, after instantiation and
-        :meth:`bind`: ``set_inputs()`` (None without bound inputs), ``do_step(t, h, 1)`` and
-        ``get_outputs()`` (None without bound outputs) make the C call and return its FMI status
-        (> 1: the caller reports it with :meth:`call_failed`).
+    def hot_calls(self, clock: ctypes.c_double) -> tuple[
+            Callable[[], int] | None, Callable[[float], Callable[[], int]],
+            Callable[[], int] | None]:
+        """``(set_inputs, step_over, get_outputs)`` for the stepping loop, after instantiation
+        and :meth:`bind`: ``set_inputs()`` (None without bound inputs) and ``get_outputs()``
+        (None without bound outputs) make the C call and return its FMI status (> 1: the caller
+        reports it with :meth:`call_failed`); ``step_over(h)`` gives ``do_step()``, the
+        ``fmi2DoStep`` from ``clock.value`` over ``h`` s.
 
-        ``fmi2SetReal`` and ``fmi2GetReal`` are fresh function objects without ``argtypes``
-        (``dll[name]`` is not fmpy's cached one) called with every argument prebuilt as a ctypes
-        object, which ctypes passes without converting; ``fmi2DoStep`` keeps typed arguments
-        for the time and step (Python floats)."""
+        The functions are fresh ctypes function objects without ``argtypes`` (``dll[name]`` is
+        not fmpy's cached one), called with every argument prebuilt as a ctypes object (the
+        time as ``clock``, which the loop updates), which ctypes passes without converting."""
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
+
+        def function(name: str) -> Any:
+            fn = dll[name]
+            fn.restype = ctypes.c_int
+            return fn
 
         def untyped(name: str, vr: Any, n: int, buf: np.ndarray) -> Callable[[], int] | None:
             if not n:
                 return None
-            fn = dll[name]
-            fn.restype = ctypes.c_int
-            return functools.partial(fn, c, ctypes.c_void_p(ctypes.addressof(vr)),
+            return functools.partial(function(name), c, ctypes.c_void_p(ctypes.addressof(vr)),
                                      ctypes.c_size_t(n), ctypes.c_void_p(buf.ctypes.data))
 
-        do = dll["fmi2DoStep"]
-        do.restype = ctypes.c_int
-        do.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
-        return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf),
-                functools.partial(do, c),
+        do = function("fmi2DoStep")
+
+        def step_over(h: float) -> Callable[[], int]:
+            return functools.partial(do, c, clock, ctypes.c_double(h), ctypes.c_int(fmi2True))
+
+        return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf), step_over,
                 untyped("fmi2GetReal", self._out_vr, self._n_out, self._out_buf))
 
     def call_failed(self, function: str, status: int, t: float | None = None,

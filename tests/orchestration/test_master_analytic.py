@@ -268,9 +268,11 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, mo
         for attr in ("_set_real", "_do_step", "_get_real"):
             setattr(self, attr, counting(getattr(self, attr), (self.name, attr)))
 
-    def counting_hot_calls(self):         # the stepping loop's
-        return tuple(None if f is None else counting(f, (self.name, attr))
-                     for f, attr in zip(hot_calls(self), ("_set_real", "_do_step", "_get_real")))
+    def counting_hot_calls(self, clock):  # the stepping loop's
+        set_in, step_over, get = hot_calls(self, clock)
+        return (counting(set_in, (self.name, "_set_real")),
+                lambda h: counting(step_over(h), (self.name, "_do_step")),
+                counting(get, (self.name, "_get_real")))
 
     monkeypatch.setattr(FmuInstance, "bind", counting_bind)
     monkeypatch.setattr(FmuInstance, "hot_calls", counting_hot_calls)
