@@ -86,6 +86,11 @@ class Plant(HeldNoise, Block):
         self.noise = [0.0] * 6
         self._terms_u: list[float] | None = None     # _input_terms of the last inputs
         self._terms: tuple[float, ...] = ()
+        b = self.b
+        lm, mm, nm = p.torque_max
+        # what _input_terms and held_derivatives read: limits, b constants, g
+        self._limits = (p.thrust_min, p.thrust_max, lm, mm, nm)
+        self._held = (b.b1, b.b2, b.b3, b.b4, b.b5, b.b6, b.b7, b.b8, b.b9, p.g)
 
     def initial_state(self) -> list[float]:
         p = self.p
@@ -118,14 +123,13 @@ class Plant(HeldNoise, Block):
                                                                   tuple[float, ...]]:
         """x' = f(t, x) of eq. (1) with the inputs ``u`` held: the saturated commands, T/m, the
         disturbances and the input parts of p', q', r', z'' are computed once, here."""
-        b, g = self.b, self.p.g
         T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
         a = T / u[10]       # the mass, checked by _input_terms
-        b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
+        b1, b2, b3, b4, b5, b6, b7, b8, b9, g = self._held
         # eq. (1): the moment and disturbance terms of p', q', r' and gravity in z''
-        p_in = b.b3 * L + b.b4 * N + d_phi
-        q_in = b.b7 * M + d_theta
-        r_in = b.b4 * L + b.b9 * N + d_psi
+        p_in = b3 * L + b4 * N + d_phi
+        q_in = b7 * M + d_theta
+        r_in = b4 * L + b9 * N + d_psi
         z_in = g + d_z
         sin, cos = math.sin, math.cos
 
@@ -149,16 +153,25 @@ class Plant(HeldNoise, Block):
         return list(self.held_derivatives(u)(t, x))
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        n = self.noise
-        meas = [x[0] + n[0], x[2] + n[1], x[4] + n[2], x[6] + n[3], x[8] + n[4], x[10] + n[5]]
-        return meas + list(x) + list(self._input_terms(u))
+        n0, n1, n2, n3, n4, n5 = self.noise
+        return [x[0] + n0, x[2] + n1, x[4] + n2, x[6] + n3, x[8] + n4, x[10] + n5, *x,
+                *self._input_terms(u)]
 
     def _input_terms(self, u: Sequence[float]) -> tuple[float, ...]:
         """``saturate(u) + disturbance(u)``: applied T, L, M, N and d_phi .. d_y, kept for the
-        outputs read after a step with the step's inputs."""
+        outputs read after a step with the step's inputs (both written out here)."""
         if u == self._terms_u:
             return self._terms
-        terms = (*self.saturate(u), *self.disturbance(u))
+        t_min, t_max, lm, mm, nm = self._limits
+        _, _, b3, b4, _, _, b7, _, b9, _ = self._held
+        T, L, M, N = u[0], u[1], u[2], u[3]
+        mx, my, mz = u[7], u[8], u[9]
+        m = self._mass(u)
+        terms = (t_min if T < t_min else t_max if T > t_max else T,
+                 -lm if L < -lm else lm if L > lm else L,
+                 -mm if M < -mm else mm if M > mm else M,
+                 -nm if N < -nm else nm if N > nm else N,
+                 b3 * mx + b4 * mz, b7 * my, b4 * mx + b9 * mz, u[6] / m, u[4] / m, u[5] / m)
         self._terms_u, self._terms = list(u), terms
         return terms
 

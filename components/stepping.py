@@ -107,6 +107,9 @@ class BlockStepper:
         # the projection after each RK4 step, None where the block keeps Block's identity
         self._post_step = (None if type(block).post_step is Block.post_step
                            else block.post_step)
+        # the RK4 step for the block's state size, and the last span with its sub-step count
+        self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
+        self._span, self._n_sub = 0.0, 0
 
     # -- FMI-like interface --------------------------------------------------------------------
     def set_inputs(self, values: Sequence[float]) -> None:
@@ -175,10 +178,15 @@ class BlockStepper:
     def _integrate(self, t: float, x: list[float], span: float) -> list[float]:
         if not x or span <= 0.0:
             return x
-        b = self.block
-        n = math.ceil(span / b.max_step - 1e-9)
-        f = b.held_derivatives(self.u)       # the inputs are held over the whole span
-        rk4 = rk4_unrolled(len(x))
+        if span == self._span:               # the usual case: every step spans the same
+            n = self._n_sub
+        else:
+            n = math.ceil(span / self.block.max_step - 1e-9)
+            self._span, self._n_sub = span, n
+        f = self.block.held_derivatives(self.u)   # the inputs are held over the whole span
+        rk4 = self._rk4
+        if rk4 is None or len(x) != len(self.x):  # (a state of another size: not the block's)
+            rk4 = rk4_unrolled(len(x))
         post_step = self._post_step
         if n <= 1:                           # the usual case: one RK4 step over the span
             x = rk4(f, t, x, span)

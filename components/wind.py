@@ -182,6 +182,13 @@ def turbulence_scales(h: float, w20: float, level: str, model: str) -> Turbulenc
         Karman, 1750 ft Dryden) and, for ``"von_karman_1797"``, the halved L_v, L_w of
         MIL-HDBK-1797.
     """
+    return TurbulenceScales(*_scale_values(h, w20, level, model))
+
+
+def _scale_values(h: float, w20: float, level: str, model: str
+                  ) -> tuple[float, float, float, float, float, float]:
+    """:func:`turbulence_scales` as a plain tuple (L_u, L_v, L_w, s_u, s_v, s_w), for the
+    per-step coefficients."""
     h_ft = h / FT
     family = "dryden" if model == "dryden" else "von_karman"
     if h_ft <= 1000.0:
@@ -206,7 +213,7 @@ def turbulence_scales(h: float, w20: float, level: str, model: str) -> Turbulenc
     L_u, L_v, L_w = (L[0] * FT, L[1] * FT, L[2] * FT)
     if model == "von_karman_1797":
         L_v, L_w = 0.5 * L_v, 0.5 * L_w
-    return TurbulenceScales(L_u, L_v, L_w, s[0], s[1], s[2])
+    return L_u, L_v, L_w, s[0], s[1], s[2]
 
 
 def _solve(M: list[list[float]], b: list[float]) -> list[float]:
@@ -406,6 +413,7 @@ class Wind(HeldNoise, Block):
         ax, ay, az = p.area
         q = 0.5 * p.rho * p.drag_coefficient
         self.drag = (q * ax, q * ay, q * az)
+        self._cp_height = p.cp_height
         self.gust_on = any(v != 0.0 for v in p.gust_amplitude)
         # filter structure and stationary covariance factors
         self.filters = FILTERS.get(p.model)
@@ -416,6 +424,10 @@ class Wind(HeldNoise, Block):
         self._axes = _dryden_coefficients if self.dryden else _von_karman_coefficients
         self._key: tuple | None = None
         self._coef: tuple = ()
+        # what coefficients() reads: V_min, h_min, Ts and the factor of L_v, L_w in T_v, T_w
+        self._coef_params = (p.airspeed_min, p.altitude_min, p.sample_period,
+                             2.0 if p.model == "von_karman_1797" else 1.0)
+        self._scale_model = p.model if self.turbulent else "von_karman_8785c"
 
     # -- turbulence parameters from the inputs -------------------------------------------------
     def scales(self, h: float) -> TurbulenceScales:
@@ -446,12 +458,15 @@ class Wind(HeldNoise, Block):
         key = (u[2], u[3], u[4], u[5])
         if key == self._key:
             return self._coef
-        V = self.airspeed(u)
+        # airspeed(u), scales(-z) and time_scales written out (the same operations)
+        (wx, wy), (v_min, h_min, Ts, m) = self.w_mean, self._coef_params
+        dx, dy, dz = u[3] - wx, u[4] - wy, u[5]
+        V = max(math.sqrt(dx * dx + dy * dy + dz * dz), v_min)
         if self.turbulent:
-            sc = self.scales(-u[2])
-            T_u, T_v, T_w = self.time_scales(sc, V)
-            coef = self._axes(self._forms, self.p.sample_period, T_u, T_v, T_w, sc.sigma_u,
-                              sc.sigma_v, sc.sigma_w) + (V,)
+            L_u, L_v, L_w, s_u, s_v, s_w = _scale_values(max(-u[2], h_min), self.w20,
+                                                         self.level, self._scale_model)
+            coef = self._axes(self._forms, Ts, L_u / V, m * L_v / V, m * L_w / V, s_u, s_v,
+                              s_w) + (V,)
         else:
             coef = (V,)
         self._key, self._coef = key, coef
@@ -529,7 +544,16 @@ class Wind(HeldNoise, Block):
         return f * a[0], f * a[1], f * a[2]
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        tu, tv, tw = self.turbulence(x, u)
+        c = self.coefficients(u)
+        # turbulence(x, u), from the coefficients read once
+        if not self.turbulent:
+            tu = tv = tw = 0.0
+        elif self.dryden:
+            tu, tv, tw = c[3] * x[0], c[8] * x[2] + c[9] * x[3], c[14] * x[5] + c[15] * x[6]
+        else:
+            tu = c[4] * x[0] + c[5] * x[1]
+            tv = c[11] * x[2] + c[12] * x[3] + c[13] * x[4]
+            tw = c[19] * x[5] + c[20] * x[6] + c[21] * x[7]
         cu, su = self.e_u
         gx, gy, gz = cu * tu - su * tv, su * tu + cu * tv, tw
         if self.gust_on:
@@ -538,13 +562,13 @@ class Wind(HeldNoise, Block):
         wx, wy = self.w_mean
         rx, ry, rz = u[3] - wx - gx, u[4] - wy - gy, u[5] - gz
         psi = u[8]
-        c, s = math.cos(psi), math.sin(psi)
-        bx, by = c * rx + s * ry, -s * rx + c * ry
+        c_psi, s_psi = math.cos(psi), math.sin(psi)
+        bx, by = c_psi * rx + s_psi * ry, -s_psi * rx + c_psi * ry
         kx, ky, kz = self.drag
         fx, fy, fz = -kx * abs(bx) * bx, -ky * abs(by) * by, -kz * abs(rz) * rz
-        h = self.p.cp_height
-        V = self.coefficients(u)[-1]
-        return [gx, gy, gz, c * fx - s * fy, s * fx + c * fy, fz, h * fy, -h * fx, 0.0, V]
+        h = self._cp_height
+        return [gx, gy, gz, c_psi * fx - s_psi * fy, s_psi * fx + c_psi * fy, fz, h * fy, -h * fx,
+                0.0, c[-1]]
 
     # -- held white noise ----------------------------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:
