@@ -88,7 +88,9 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
     spec = plan.spec
     metrics = list(spec.metrics)
     agg = aggregate(plan, table, metrics)
-    params = spec.parameters
+    # a zipped group is shown by its first parameter (the others move with it)
+    params = [g.parameters[0] for g in spec.groups]
+    heads = [_head(g.parameters) for g in spec.groups]
     recs = [table.records[r.key] for r in plan.runs if r.key in table.records]
     failed = [r for r in recs if r.get("status") != "ok"]
     lines = [f"# {spec.title}", ""]
@@ -112,6 +114,11 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
               f"last pass {wall_time:.0f} s on {executor or 'nothing (all done before)'}",
               f"- written {_now()}",
               ""]
+    idents = sorted({str(r.get("components") or "?") for r in recs})
+    if recs:
+        lines.append(f"- components (version, source digest) of the runs: "
+                     f"{'; '.join(f'`{i}`' for i in idents)}"
+                     + (" (the runs come from different code)" if len(idents) > 1 else ""))
     for scen, skipped in plan.skipped.items():
         if skipped:
             lines.append(f"- `{scen}` has no {', '.join(skipped)}: not varied there (its rows "
@@ -127,7 +134,7 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
     lines += ["", "## Metrics over the seeds", "",
               "Per metric (keys of `orchestration.paper.analysis`, SI units: m, s, deg, N): "
               "mean, standard deviation, min and max over the seeds that ran.", ""]
-    head = ["scenario", *params, "n", "mean", "std", "min", "max"]
+    head = ["scenario", *heads, "n", "mean", "std", "min", "max"]
     for m in metrics:
         if not any(row["metrics"][m]["n"] for row in agg):
             continue
@@ -141,7 +148,7 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
         lines.append("")
     claims = claims_by_point(plan, table) if spec.claims else []
     if claims:
-        lines += claims_markdown(claims, params)
+        lines += claims_markdown(claims, params, heads)
     files = []
     figs = draw_figures(out, plan, agg, metrics)
     if figs:
@@ -161,8 +168,14 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
     return files
 
 
-def claims_markdown(claims: list[dict[str, Any]], params: Sequence[str]) -> list[str]:
-    """The verdict of every claim with data at every point, then where each one holds."""
+def _head(parameters: Sequence[str]) -> str:
+    return parameters[0] + (f" (+{len(parameters) - 1} zipped)" if len(parameters) > 1 else "")
+
+
+def claims_markdown(claims: list[dict[str, Any]], params: Sequence[str],
+                    heads: Sequence[str] | None = None) -> list[str]:
+    """The verdict of every claim with data at every point, then each claim's checks."""
+    heads = list(heads or params)
     ids = [r["id"] for r in claims[0]["claims"]
            if any(c["claims"][j]["verdict"] != "no data" for c in claims
                   for j, x in enumerate(c["claims"]) if x["id"] == r["id"])]
@@ -171,18 +184,26 @@ def claims_markdown(claims: list[dict[str, Any]], params: Sequence[str]) -> list
              ", runs paired by seed; a check holds for >= 80 % of the seeds), evaluated on the "
              "runs of each point: holds / partly / no (does not hold); claims whose runs are not "
              "in the study are left out.", "",
-             "| " + " | ".join([*params, *ids]) + " |", "|" + "---|" * (len(params) + len(ids))]
+             "| " + " | ".join([*heads, *ids]) + " |", "|" + "---|" * (len(params) + len(ids))]
     for c in claims:
         v = {r["id"]: r["verdict"] for r in c["claims"]}
         lines.append("| " + " | ".join([*_point_cell(c["point"], params),
                                         *(_MARK[v[i]] for i in ids)]) + " |")
-    lines += ["", "Share of seeds for which each check holds, per point:", ""]
+    lines += ["", "### The checks", "",
+              "Per claim: the share of the seeds for which each check holds, at every point, "
+              "and the claim's verdict there.", ""]
     for cid in ids:
-        lines.append(f"- **{cid}**: " + "; ".join(
-            ", ".join(_point_cell(c["point"], params)) + ": " + ", ".join(
-                f"{_share(ch.get('share'))}" for r in c["claims"] if r["id"] == cid
-                for ch in r["checks"]) for c in claims))
-    lines.append("")
+        first = next(r for r in claims[0]["claims"] if r["id"] == cid)
+        checks = [ch["check"] for ch in first["checks"]]
+        lines += [f"**{cid}**: {first['claim']}", "",
+                  "| " + " | ".join([*heads, *checks, "verdict"]) + " |",
+                  "|" + "---|" * (len(params) + len(checks) + 1)]
+        for c in claims:
+            r = next(x for x in c["claims"] if x["id"] == cid)
+            lines.append("| " + " | ".join([*_point_cell(c["point"], params),
+                                            *(_share(ch.get("share")) for ch in r["checks"]),
+                                            _MARK[r["verdict"]]]) + " |")
+        lines.append("")
     return lines
 
 

@@ -3,9 +3,10 @@
 Files in the study folder ``DIR``:
 
 - ``runs.jsonl``: the record, one JSON line per finished run (its key, scenario and content
-  hash, varied values, seed, ``set`` strings, status, message, wall time, worker and every
-  flattened metric), appended and flushed to disk as each run finishes; the latest line of a key
-  counts. A line cut short by a kill is dropped on the next start.
+  hash, varied values, seed, ``set`` strings, status, message, wall time, worker, the
+  ``components`` version and source digest the worker ran, and every flattened metric),
+  appended and flushed to disk as each run finishes; the latest line of a key counts. A line
+  cut short by a kill is dropped on the next start.
 - ``runs.csv``: one row per run (parameters, seed, status, message, wall time, the study's
   metrics), rewritten from the record after every run into a temporary file and renamed over
   the old one, so it is always whole (Ctrl-C, a kill, a full disk leave the previous version).
@@ -112,6 +113,7 @@ class RunTable:
                "stop": run.stop, "status": outcome.get("status", "failed"),
                "message": outcome.get("message", ""),
                "wall_time_s": outcome.get("wall_time_s"), "worker": outcome.get("worker", ""),
+               "components": outcome.get("components", ""),
                "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(
                    timespec="seconds"),
                "metrics": outcome.get("metrics") or {}}

@@ -13,6 +13,7 @@ worker's FMU folder); locally they are built once before the pool starts.
 """
 from __future__ import annotations
 
+import functools
 import os
 import socket
 import sys
@@ -49,6 +50,13 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+@functools.lru_cache(maxsize=1)
+def components_identity() -> str:
+    """``VERSION DIGEST`` of the ``components`` this worker runs (recorded with every run)."""
+    import components
+    return f"{components.__version__} {components.source_digest()}"
+
+
 def _scenario_file(task: Task, tmp: str) -> str:
     from .plan import scenario_hash
 
@@ -72,7 +80,8 @@ def metrics_of(res: Any) -> dict[str, float]:
 
 
 def run_task(task: Task) -> dict[str, Any]:
-    """Run one study run; returns ``{key, status, message, wall_time_s, worker, metrics}``.
+    """Run one study run; returns ``{key, status, message, wall_time_s, worker, components,
+    metrics}``.
 
     Status: ``ok``; ``failed`` (the message: the master's error, a scenario problem, or the
     traceback of anything else); ``interrupted`` (Ctrl-C reached the worker: not a result).
@@ -87,6 +96,10 @@ def run_task(task: Task) -> dict[str, Any]:
         print(f"study: run {task.key} started on {worker_name()}", file=sys.stderr, flush=True)
     out: dict[str, Any] = {"key": task.key, "status": "failed", "message": "",
                            "worker": worker_name(), "metrics": {}}
+    try:
+        out["components"] = components_identity()
+    except Exception:          # noqa: BLE001 - provenance only
+        out["components"] = ""
     try:
         with tempfile.TemporaryDirectory(prefix="biplane_study_") as tmp:
             path = _scenario_file(task, tmp)

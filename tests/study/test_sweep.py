@@ -120,3 +120,75 @@ def test_ctrl_c_leaves_a_consistent_table_and_the_rest_runs_later(tmp_path):
     r = subprocess.run(cmd + ["--quiet"], cwd=ROOT, capture_output=True, timeout=600)
     assert r.returncode == 0, r.stderr.decode()
     assert len(rows(out)) == 8 and len(RunTable(out).records) == 8
+
+
+def test_study_file_with_claims_overrides_and_traces(tmp_path):
+    paper = ROOT / "orchestration" / "scenarios" / "paper"
+    study = tmp_path / "study.toml"
+    study.write_text(f"""
+title = "two controllers"
+seeds = "1-3"
+stop = 30.0
+backend = "inprocess"
+claims = true
+metrics = ["rmse.3d", "leg_summary.x.overshoot_max_m", "attitude_rmse_deg.phi"]
+[scenarios]
+bsc_do = "{(paper / 'bsc_do.toml').as_posix()}"
+hc_do = "{(paper / 'hc_do.toml').as_posix()}"
+[[vary]]
+"controller.k1" = [6.0, 8.0]
+[[override]]
+where = {{ scenario = "hc_do", "controller.k1" = 6.0 }}
+set = ["controller.k2=7.0"]
+""")
+    out = tmp_path / "s"
+    # the command line's --seeds and --stop replace the file's
+    assert sweep(str(study), "--seeds", "1-2", "--stop", "0.5", "--workers", "2",
+                 "--keep-traces", "--out", str(out)) == 0
+    table = rows(out)
+    assert len(table) == 8 and list(table[0])[:6] == ["key", "scenario", "controller.k1", "seed",
+                                                    "status", "message"]
+    assert list(table[0])[-3:] == ["rmse.3d", "leg_summary.x.overshoot_max_m",
+                                   "attitude_rmse_deg.phi"]
+    recs = RunTable(out).records.values()
+    hc6 = [r for r in recs if r["scenario"] == "hc_do" and r["point"]["controller.k1"] == 6.0]
+    assert all("controller.k2=7.0" in r["set"] for r in hc6) and len(hc6) == 2
+    for r in recs:                              # --keep-traces: results.csv and metadata.json
+        meta = json.loads((out / "runs" / r["scenario"] / r["key"] / "metadata.json").read_text())
+        assert meta["stop"] == 0.5 and meta["instances"]["wind"]["parameters"]["seed"] == r["seed"]
+        assert meta["instances"]["controller"]["parameters"]["k1"] == r["point"]["controller.k1"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["claims"]) == 2                     # one entry per grid point
+    verdicts = summary["claims"][0]["verdicts"]
+    assert verdicts["C13"] in ("holds", "partly", "does not hold") and verdicts["C1"] == "no data"
+    text = (out / "summary.md").read_text()
+    assert "## The paper's claims at every point" in text and "| controller.k1 | C8 | C10 | C13 | C20 |" in text
+    assert "components (version, source digest)" in text
+
+
+@pytest.mark.slow
+def test_fmu_backend_on_local_workers_builds_once_and_matches_in_process(tmp_path):
+    fmus = tmp_path / "fmus"
+    common = [str(DEFAULT), "--vary", "estimator.L_position=4,6", "--stop", "0.3"]
+    assert sweep(*common, "--workers", "2", "--fmu-dir", str(fmus), "--out",
+                 str(tmp_path / "fmu")) == 0
+    assert len(list(fmus.glob("*.fmu"))) == 5          # the default loop's models only
+    assert sweep(*common, "--workers", "1", "--backend", "inprocess", "--out",
+                 str(tmp_path / "inproc")) == 0
+    a, b = rows(tmp_path / "fmu"), rows(tmp_path / "inproc")
+    assert [r["key"] for r in a] == [r["key"] for r in b]      # the backend is not in the key
+    assert [r["rmse.3d"] for r in a] == [r["rmse.3d"] for r in b]   # bit-identical results
+
+
+def test_a_record_line_cut_short_is_dropped(tmp_path):
+    out = tmp_path / "s"
+    assert sweep(str(DEFAULT), "--vary", "estimator.L_position=4,6", "--stop", "0.2",
+                 "--backend", "inprocess", "--workers", "1", "--out", str(out)) == 0
+    rec = out / "runs.jsonl"
+    lines = rec.read_text().splitlines()
+    rec.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])     # a kill mid-write
+    assert len(RunTable(out).records) == 1
+    assert rec.read_text() == lines[0] + "\n"
+    assert sweep(str(DEFAULT), "--vary", "estimator.L_position=4,6", "--stop", "0.2",
+                 "--backend", "inprocess", "--workers", "1", "--out", str(out)) == 0
+    assert len(rows(out)) == 2
