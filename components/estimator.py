@@ -236,6 +236,12 @@ class Estimator(Block):
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
+        # for held_derivatives: eta1, k2, -k3 (attitude, position); -L, L (attitude, position);
+        # whether Ixz couples the axes (else b2 = b4 = b6 = 0 and their terms are left out)
+        self._linear_gains = (gains[0][0], gains[0][3], -gains[0][4],
+                              gains[3][0], gains[3][3], -gains[3][4])
+        self._do_gains = (-p.L_attitude, p.L_attitude, -p.L_position, p.L_position)
+        self._coupled = p.Ixz != 0.0
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """zeta1 = first measurement (``init_from_measurement``), zeta2 = zeta3 = 0, dhat = 0."""
@@ -261,15 +267,17 @@ class Estimator(Block):
         y_phi, y_theta, y_psi, y_z, y_x, y_y = u[0], u[1], u[2], u[3], u[4], u[5]
         T, Lm, M, Nm = u[6], u[7], u[8], u[9]
         a = lam * T
+        na = -a
         g = self._g
         # known-input terms B_i of the attitude channels (eq. 2): the held moments only
         B_phi, B_theta, B_psi = b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm
         b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
-        eta1_a, _, _, k2_a, k3_a = self.gains[0]
-        eta1_p, _, _, k2_p, k3_p = self.gains[3]
+        coupled = self._coupled
+        # the gains, with eta3 lf = k3 e in the linear region taken negative (zeta3' = -k3 e)
+        eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p = self._linear_gains
         lf_att, lf_pos = self._lf_attitude, self._lf_position
         mu = self._mu
-        L_att, L_pos = self.L[0], self.L[3]
+        nL_att, L_att, nL_pos, L_pos = self._do_gains
         do = self._do
         sin, cos = math.sin, math.cos
 
@@ -284,58 +292,66 @@ class Estimator(Block):
             ss, cs = sin(z1_psi), cos(z1_psi)
             cst = cf * st
             B_z = g - a * cf * ct
-            B_x = -a * (sf * ss + cst * cs)
-            B_y = -a * (cst * ss - sf * cs)
+            B_x = na * (sf * ss + cst * cs)
+            B_y = na * (cst * ss - sf * cs)
             # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
             e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
             e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
             if e_psi > _PI or e_psi <= -_PI:
                 e_psi = wrap_angle(e_psi)
-            # eta2 lf(e, chi1, mu) and eta3 lf(e, chi2, mu): k2 e and k3 e when every channel
-            # is in its linear region |e| <= mu (the usual case), else channel by channel
+            # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu): k2 e and -k3 e when
+            # every channel is in its linear region |e| <= mu (the usual case), else channel
+            # by channel
             if (-mu <= e_phi <= mu and -mu <= e_theta <= mu and -mu <= e_psi <= mu
                     and -mu <= e_z <= mu and -mu <= e_x <= mu and -mu <= e_y <= mu):
-                f2_phi, f3_phi = k2_a * e_phi, k3_a * e_phi
-                f2_theta, f3_theta = k2_a * e_theta, k3_a * e_theta
-                f2_psi, f3_psi = k2_a * e_psi, k3_a * e_psi
-                f2_z, f3_z = k2_p * e_z, k3_p * e_z
-                f2_x, f3_x = k2_p * e_x, k3_p * e_x
-                f2_y, f3_y = k2_p * e_y, k3_p * e_y
+                f2_phi, d3_phi = k2_a * e_phi, nk3_a * e_phi
+                f2_theta, d3_theta = k2_a * e_theta, nk3_a * e_theta
+                f2_psi, d3_psi = k2_a * e_psi, nk3_a * e_psi
+                f2_z, d3_z = k2_p * e_z, nk3_p * e_z
+                f2_x, d3_x = k2_p * e_x, nk3_p * e_x
+                f2_y, d3_y = k2_p * e_y, nk3_p * e_y
             else:
-                f2_phi, f3_phi = lf_att(e_phi)
-                f2_theta, f3_theta = lf_att(e_theta)
-                f2_psi, f3_psi = lf_att(e_psi)
-                f2_z, f3_z = lf_pos(e_z)
-                f2_x, f3_x = lf_pos(e_x)
-                f2_y, f3_y = lf_pos(e_y)
+                f2_phi, d3_phi = lf_att(e_phi)
+                f2_theta, d3_theta = lf_att(e_theta)
+                f2_psi, d3_psi = lf_att(e_psi)
+                f2_z, d3_z = lf_pos(e_z)
+                f2_x, d3_x = lf_pos(e_x)
+                f2_y, d3_y = lf_pos(e_y)
+                d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y = (-d3_phi, -d3_theta, -d3_psi,
+                                                              -d3_z, -d3_x, -d3_y)
             # ESO (eq. 2): zeta1' = zeta2 - eta1 e, zeta2' = zeta3 - eta2 lf + B,
             # zeta3' = -eta3 lf
-            d1_phi, d2_phi, d3_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi, -f3_phi
-            d1_theta, d2_theta, d3_theta = (z2_theta - eta1_a * e_theta,
-                                            z3_theta - f2_theta + B_theta, -f3_theta)
-            d1_psi, d2_psi, d3_psi = z2_psi - eta1_a * e_psi, z3_psi - f2_psi + B_psi, -f3_psi
-            d1_z, d2_z, d3_z = z2_z - eta1_p * e_z, z3_z - f2_z + B_z, -f3_z
-            d1_x, d2_x, d3_x = z2_x - eta1_p * e_x, z3_x - f2_x + B_x, -f3_x
-            d1_y, d2_y, d3_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y, -f3_y
+            d1_phi, d2_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi
+            d1_theta, d2_theta = z2_theta - eta1_a * e_theta, z3_theta - f2_theta + B_theta
+            d1_psi, d2_psi = z2_psi - eta1_a * e_psi, z3_psi - f2_psi + B_psi
+            d1_z, d2_z = z2_z - eta1_p * e_z, z3_z - f2_z + B_z
+            d1_x, d2_x = z2_x - eta1_p * e_x, z3_x - f2_x + B_x
+            d1_y, d2_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y
             if not do:
                 return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
                         d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
                         d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
                         0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             # DO (eqs. 19-21): n' = -L (n + L v + F), v = zeta2, F = B plus the gyroscopic
-            # terms at p^, q^, r^ = zeta2 of phi, theta, psi
-            F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
-            F_theta = B_theta + b5 * z2_phi * z2_psi - b6 * (z2_phi * z2_phi - z2_psi * z2_psi)
-            F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
+            # terms at p^, q^, r^ = zeta2 of phi, theta, psi (Ixz = 0: b2 = b6 = 0)
+            if coupled:
+                F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
+                F_theta = (B_theta + b5 * z2_phi * z2_psi
+                           - b6 * (z2_phi * z2_phi - z2_psi * z2_psi))
+                F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
+            else:
+                F_phi = B_phi + b1 * z2_psi * z2_theta
+                F_theta = B_theta + b5 * z2_phi * z2_psi
+                F_psi = B_psi + b8 * z2_phi * z2_theta
             return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
                     d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
                     d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
-                    -L_att * (n_phi + L_att * z2_phi + F_phi),
-                    -L_att * (n_theta + L_att * z2_theta + F_theta),
-                    -L_att * (n_psi + L_att * z2_psi + F_psi),
-                    -L_pos * (n_z + L_pos * z2_z + B_z),
-                    -L_pos * (n_x + L_pos * z2_x + B_x),
-                    -L_pos * (n_y + L_pos * z2_y + B_y))
+                    nL_att * (n_phi + L_att * z2_phi + F_phi),
+                    nL_att * (n_theta + L_att * z2_theta + F_theta),
+                    nL_att * (n_psi + L_att * z2_psi + F_psi),
+                    nL_pos * (n_z + L_pos * z2_z + B_z),
+                    nL_pos * (n_x + L_pos * z2_x + B_x),
+                    nL_pos * (n_y + L_pos * z2_y + B_y))
         return f
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
