@@ -28,6 +28,7 @@ instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the ru
 """
 from __future__ import annotations
 
+import bisect
 import ctypes
 import functools
 import math
@@ -158,6 +159,10 @@ class Plan:
     period: int
     safe: int
     tail: _Due
+    #: the time tables evaluated at every base step: (slot of Y, value at t)
+    tables: list[tuple[int, Callable[[float], float]]] = field(default_factory=list)
+    #: the held tables' changes: (base step, slot of Y, value from then on), by step
+    changes: list[tuple[int, int, float]] = field(default_factory=list)
 
 
 class Algorithm:
@@ -356,10 +361,42 @@ class Algorithm:
         total = self.n_total
         tail = _Due(calls, total, self.h)
         safe = max(0, total - max(ratios) + 1)     # from here on some step may be shortened
+        tables, changes = self._table_changes()
         if cycle > MAX_PLAN:
-            return Plan(tail, total + 1, safe, tail)
+            return Plan(tail, total + 1, safe, tail, tables, changes)
         return Plan([[c for c in calls if p % c[7].ratio == 0] for p in range(cycle)], cycle,
-                    safe, tail)
+                    safe, tail, tables, changes)
+
+    def _table_changes(self) -> tuple[list[tuple[int, Callable[[float], float]]],
+                                      list[tuple[int, int, float]]]:
+        """The time tables to evaluate at every base step (linear ones), and the base steps
+        at which a held table's value changes, found by evaluating it at the steps around each
+        of its times: a held value is constant between them. A table whose change is not
+        found within a few steps of its time is evaluated at every step."""
+        per_step: list[tuple[int, Callable[[float], float]]] = []
+        changes: list[tuple[int, int, float]] = []
+        t0, h, total = self.t0, self.h, self.n_total
+        for (slot, value), tt in zip(self.tables, self.sc.timetables):
+            if tt.interpolation != "hold":
+                per_step.append((slot, value))
+                continue
+            found = [(0, slot, value(t0))]
+            for when in tt.times[1:]:
+                guess = round((when - t0) / h)
+                lo, hi = max(1, guess - 3), min(total - 1, guess + 3)   # steps, inclusive
+                if lo > hi:
+                    continue                              # after the last step
+                v = [value(t0 + n * h) for n in range(lo - 1, hi + 1)]   # v[i]: step lo-1+i
+                if (lo >= 2 and value(t0 + (lo - 2) * h) != v[0]) or \
+                        (hi + 1 < total and value(t0 + (hi + 1) * h) != v[-1]):
+                    break       # a change outside the window: evaluate at every step
+                found += [(lo - 1 + i, slot, v[i]) for i in range(1, len(v)) if v[i] != v[i - 1]]
+            else:
+                changes += found
+                continue
+            per_step.append((slot, value))
+        changes.sort(key=lambda c: c[0])
+        return per_step, changes
 
     def advance(self, n0: int, n1: int, plan: Plan, stop: list[int],
                 record: Callable[[float], None] | None, timed: bool = False) -> int:
@@ -379,10 +416,10 @@ class Algorithm:
             body = _gauss_seidel if self.gauss_seidel else _jacobi
         try:
             mid = min(n1, max(n0, plan.safe))
-            n = self._steps(n0, mid, plan.cycle, plan.period, body, stop, record) \
+            n = self._steps(n0, mid, plan, plan.cycle, plan.period, body, stop, record) \
                 if n0 < mid else n0
             if n == mid < n1:
-                n = self._steps(mid, n1, plan.tail, self.n_total + 1, body, stop, record)
+                n = self._steps(mid, n1, plan, plan.tail, self.n_total + 1, body, stop, record)
         except Exception as exc:    # InstanceError, NonFinite, a recorder's OutputError
             self.n_done = getattr(exc, "n", n0)
             raise
@@ -430,12 +467,15 @@ class Algorithm:
                 self.recording_ns += ns() - a
         return timed_record
 
-    def _steps(self, n0: int, n1: int, due_at: Sequence[list[Call]], period: int,
+    def _steps(self, n0: int, n1: int, plan: Plan, due_at: Sequence[list[Call]], period: int,
                body: Callable[[list[Call], float, int], None], stop: list[int],
                record: Callable[[float], None] | None) -> int:
-        """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)``."""
+        """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)`` after the time
+        tables' values at t_n."""
         Y, t0, h = self.Y, self.t0, self.h
-        tables = self.tables
+        tables, changes = plan.tables, plan.changes
+        k = bisect.bisect_left(changes, n0, key=lambda c: c[0])
+        next_change = changes[k][0] if k < len(changes) else -1
         rec_every = self.sc.recording.ratio if record is not None else 0
         on_record = record if record is not None else _skip
         clock = self.clock
@@ -448,6 +488,11 @@ class Algorithm:
                 clock.value = t
                 for slot, value in tables:
                     Y[slot] = value(t)
+                if n == next_change:
+                    while k < len(changes) and changes[k][0] == n:
+                        Y[changes[k][1]] = changes[k][2]
+                        k += 1
+                    next_change = changes[k][0] if k < len(changes) else -1
                 body(due_at[n % period], t, n)
                 if rec_every and (n + 1) % rec_every == 0:
                     on_record(t0 + (n + 1) * h)

@@ -177,6 +177,26 @@ def test_time_tables_hold_or_interpolate_and_feed_the_inputs(write_scenario, tmp
     np.testing.assert_allclose(r["ramp.u"], ramp, atol=1e-12)
 
 
+@pytest.mark.parametrize("times, values", [
+    ([0.0, 0.3, 0.6], [1.0, 2.0, 3.0]),                         # on the grid (0.1 * 3 > 0.3)
+    ([0.05, 0.25, 0.3 - 1e-13, 0.65], [4.0, 1.0, 2.0, 1.0]),     # off it, just before it, repeats
+    ([0.0, 0.31, 0.32, 5.0], [1.0, 1.0, 7.0, 9.0]),             # two changes in one step; after
+])
+def test_held_tables_change_at_the_steps_their_values_say(write_scenario, tmp_path, times,
+                                                          values):
+    """The master applies a held table's value only at the steps where it changes; the input
+    the instance holds over each step is the table's value at the step's start, as evaluated
+    at every step."""
+    text = TABLES.replace("times = [0.0, 0.3, 0.6]", f"times = {times}").replace(
+        "values = [1.0, 2.0, 3.0]", f"values = {values}")
+    sc = load_scenario(write_scenario(text))
+    table = next(tt for tt in sc.timetables if tt.target == "hold")
+    Master(sc, tmp_path / "tables").run()
+    r = read_results(tmp_path / "tables")
+    expected = [table.value(0.0)] + [table.value(0.0 + n * 0.1) for n in range(10)]
+    assert r["hold.u"].tolist() == expected
+
+
 CHAIN = """
 connections = ["src.x -> g1.u", "g1.y -> g2.u"]
 [simulation]
