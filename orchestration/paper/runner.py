@@ -38,7 +38,8 @@ import numpy as np
 from ..results import json_safe
 from ..study.dask_backend import make_executor
 from ..study.local import LocalExecutor, default_workers
-from ..study.spec import StudyError
+from ..study.plan import Plan, check, make_plan
+from ..study.spec import StudyError, StudySpec
 from .manifest import Manifest, ManifestError, load_manifest
 
 DEFAULT_SEEDS = 10
@@ -215,6 +216,25 @@ def prepare(manifest: Manifest, runs: Sequence[str], backend: str, fmu_dir: Any,
                       fmu_dir=fmu_dir, build=(backend == "fmu"))
 
 
+def paper_study(man: Manifest, names: Sequence[str], seeds: int,
+                stop: float | None) -> StudySpec:
+    """The paper study as a study of the engine (:mod:`orchestration.study`): the manifest's
+    runs as its scenarios, seeds 1..``seeds`` on ``wind.seed``, the claims evaluated (the same
+    as ``orchestration/scenarios/studies/paper.toml`` for the shipped manifest)."""
+    return StudySpec(title=man.title, scenarios={r: man.runs[r].scenario for r in names},
+                     seeds=tuple(range(1, seeds + 1)), seed_parameter="wind.seed", stop=stop,
+                     claims=True, path=man.path)
+
+
+def paper_plan(man: Manifest, names: Sequence[str], seeds: int, stop: float | None) -> Plan:
+    """The runs of the paper study planned and checked by the study engine (every run's
+    settings validated, both extreme seeds), seed-major as the paper has always run them."""
+    plan = make_plan(paper_study(man, names, seeds, stop))
+    check(plan)
+    plan.runs.sort(key=lambda r: (r.seed or 0, names.index(r.scenario)))
+    return plan
+
+
 def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None = None,
               stop: float | None = None, manifest: str | Path | None = None,
               backend: str = "fmu", fmu_dir: str | Path | None = None,
@@ -269,9 +289,11 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
     out.mkdir(parents=True, exist_ok=True)
     say(f"paper: validating {len(names)} scenarios (building FMUs if needed)")
     prepare(man, names, backend, fmu_dir, stop)
-    tasks = [Task(r, k, str(man.runs[r].scenario), str(out / "runs" / r / f"seed{k}"), stop,
-                  backend, str(fmu_dir) if fmu_dir is not None else None, bool(scheduler))
-             for k in range(1, seeds + 1) for r in names]
+    plan = paper_plan(man, names, seeds, stop)
+    tasks = [Task(r.scenario, r.seed or 1, r.scenario_path,
+                  str(out / "runs" / r.scenario / f"seed{r.seed}"), stop, backend,
+                  str(fmu_dir) if fmu_dir is not None else None, bool(scheduler))
+             for r in plan.runs]
     if scheduler:
         try:
             executor: Any = make_executor(None, scheduler, allow_threads=allow_threads,
@@ -445,7 +467,7 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
                             runs=args.runs, publish=args.publish, log=log,
                             verify=not args.no_verify, scheduler=args.scheduler,
                             allow_threads=args.allow_threads)
-    except (PaperError, ManifestError) as e:
+    except (PaperError, ManifestError, StudyError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except FileNotFoundError as e:

@@ -123,3 +123,8 @@ def test_shipped_study_files_load_and_check():
     man = load_manifest()
     assert paper.scenarios == {name: spec.scenario for name, spec in man.runs.items()}
     assert paper.seeds == tuple(range(1, 11)) and paper.claims
+    # `biplane-cosim paper` runs exactly the runs of this study file (same keys)
+    from orchestration.paper.runner import paper_plan
+    engine = paper_plan(man, list(man.runs), 10, None)
+    assert len(engine.runs) == 90
+    assert {r.key for r in engine.runs} == {r.key for r in plan_mod.make_plan(paper).runs}
