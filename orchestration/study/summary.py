@@ -34,11 +34,13 @@ def _stats(values: Sequence[float | None]) -> dict[str, Any]:
 
 
 def groups_of(plan: Plan) -> list[tuple[str, tuple[tuple[str, Any], ...], list[str]]]:
-    """(scenario, applied point, run keys over the seeds) in plan order."""
+    """(scenario, applied point, run keys over the seeds): by scenario, then in plan order."""
     out: dict[tuple[str, tuple[tuple[str, Any], ...]], list[str]] = {}
     for r in plan.runs:
         out.setdefault((r.scenario, r.point), []).append(r.key)
-    return [(s, p, keys) for (s, p), keys in out.items()]
+    order = list(plan.spec.scenarios)
+    return sorted(((s, p, keys) for (s, p), keys in out.items()),
+                  key=lambda x: order.index(x[0]))
 
 
 def aggregate(plan: Plan, table: RunTable, metrics: Sequence[str]) -> list[dict[str, Any]]:
@@ -102,10 +104,9 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
               f"- study file: `{spec.path}`" if spec.path else "- study from the command line",
               "- scenarios: " + ", ".join(f"`{n}` ({Path(p).name}, hash {plan.hashes[n]})"
                                           for n, p in spec.scenarios.items()),
-              "- varied: " + ("; ".join(", ".join(g.parameters) + " = "
-                                        + " / ".join(",".join(_fmt(v) for v in vals)
-                                                     for vals in zip(*g.values))
-                                        for g in spec.groups) or "nothing"),
+              *([f"- varied (group {i}): " + ", ".join(g.parameters) + " = "
+                 + " / ".join(",".join(_fmt(v) for v in vals) for vals in zip(*g.values))
+                 for i, g in enumerate(spec.groups, start=1)] or ["- varied: nothing"]),
               f"- seeds: {_seed_text(spec.seeds)} (`{spec.seed_parameter}`)" if spec.seeds
               else "- seeds: none (the scenarios' own)",
               f"- stop: {spec.stop:g} s" if spec.stop else "- stop: the scenarios' own",
