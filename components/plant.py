@@ -91,6 +91,7 @@ class Plant(HeldNoise, Block):
         # what _input_terms and held_derivatives read: limits, b constants, g
         self._limits = (p.thrust_min, p.thrust_max, lm, mm, nm)
         self._held = (b.b1, b.b2, b.b3, b.b4, b.b5, b.b6, b.b7, b.b8, b.b9, p.g)
+        self._coupled = p.Ixz != 0.0       # else b2 = b4 = b6 = 0
 
     def initial_state(self) -> list[float]:
         p = self.p
@@ -132,6 +133,7 @@ class Plant(HeldNoise, Block):
         r_in = b4 * L + b9 * N + d_psi
         z_in = g + d_z
         sin, cos = math.sin, math.cos
+        coupled = self._coupled
 
         def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
             phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
@@ -140,9 +142,15 @@ class Plant(HeldNoise, Block):
             st, ct = sin(theta), cos(theta)
             ss, cs = sin(psi), cos(psi)
             cst = cf * st
-            return (p, (b1 * r + b2 * p) * q + p_in,                   # phi' = p,   p'
-                    q, b5 * p * r - b6 * (p * p - r * r) + q_in,       # theta' = q, q'
-                    r, (b8 * p - b2 * r) * q + r_in,                   # psi' = r,   r'
+            if coupled:
+                p_dot = (b1 * r + b2 * p) * q + p_in
+                q_dot = b5 * p * r - b6 * (p * p - r * r) + q_in
+                r_dot = (b8 * p - b2 * r) * q + r_in
+            else:                    # Ixz = 0: b2 = b6 = 0, their products left out
+                p_dot = b1 * r * q + p_in
+                q_dot = b5 * p * r + q_in
+                r_dot = b8 * p * q + r_in
+            return (p, p_dot, q, q_dot, r, r_dot,             # phi' = p, p', theta' = q, ...
                     zd, z_in - a * (cf * ct),                          # z''
                     xd, d_x - a * (sf * ss + cst * cs),                # x'' = -(T/m) Ux + d_x
                     yd, d_y - a * (cst * ss - sf * cs))                # y'' = -(T/m) Uy + d_y
