@@ -601,11 +601,14 @@ def format_statistics(stats: dict[str, Any], models: dict[str, str] | None = Non
     if cpu is not None:
         head += f", CPU {_num(cpu, '.3f')} s"
     insts: dict[str, Any] = stats.get("instances") or {}
+    if not isinstance(insts, dict):
+        insts = {}
     names = [f"{n} ({models[n]})" if models.get(n) else n for n in insts]
     width = max([len("master (loop minus the instances)"), *map(len, names)])
     lines = [head, f"  {'instance':<{width}}  {'steps':>8}  {'set us':>8}  {'step us':>8}  "
                    f"{'get us':>8}  {'total s':>8}  {'share':>7}"]
     for label, row in zip(names, insts.values()):
+        row = row if isinstance(row, dict) else {}
         calls, times = row.get("calls") or {}, row.get("time_s") or {}
         per = []
         for kind in ("set_inputs", "do_step", "get_outputs"):
@@ -653,7 +656,11 @@ def describe_results(path: str | Path) -> str:
         raise OutputError(errno.EINVAL, f"cannot read {meta_path}: {e}") from None
     if not isinstance(meta, dict):
         raise OutputError(errno.EINVAL, f"{meta_path} is not the metadata of a run")
-    scenario = meta.get("scenario") or {}
+    def part(key: str, kind: type) -> Any:
+        value = meta.get(key)
+        return value if isinstance(value, kind) else kind()
+
+    scenario = part("scenario", dict)
     lines = [f"{folder}  (results of a run: {METADATA_NAME})"]
     if scenario.get("title") or scenario.get("file"):
         lines.append(f"  {scenario.get('title') or '-'}  (scenario {scenario.get('file') or '-'})")
@@ -671,12 +678,13 @@ def describe_results(path: str | Path) -> str:
     lines.append(done)
     if meta.get("error"):
         lines.append("  error: " + str(meta["error"]).split("\n")[0])
-    instances = meta.get("instances") or {}
+    instances = part("instances", dict)
     if instances:
-        lines.append("\ninstances (in stepping order: " + " -> ".join(meta.get("order") or [])
-                     + "):")
+        lines.append("\ninstances (in stepping order: "
+                     + " -> ".join(map(str, part("order", list))) + "):")
         width = max(map(len, instances))
         for name, info in instances.items():
+            info = info if isinstance(info, dict) else {}
             lines.append(f"  {name:<{width}}  {info.get('model') or '-'}, step "
                          f"{info.get('step')} s, {info.get('fmu') or '(in-process)'}")
     stats = meta.get("statistics")

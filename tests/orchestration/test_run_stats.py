@@ -159,3 +159,22 @@ def test_inspect_of_a_folder_without_metadata_is_an_error(tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert "neither an FMU file nor a model name" in err and "not a results folder" in err
+
+
+@pytest.mark.parametrize("meta", [
+    {},                                                              # nothing known
+    {"instances": [1], "order": "ab", "statistics": {"instances": [2]}},   # wrong types
+    {"scenario": 3, "instances": {"a": 5}, "statistics": {"instances": {"a": 1}, "steps": "x"}},
+    {"status": "running", "instances": {"a": {"model": "M"}}},       # a run still going
+])
+def test_inspect_shows_any_metadata_without_a_traceback(tmp_path, capsys, meta):
+    (tmp_path / "metadata.json").write_text(json.dumps(meta))
+    assert main(["inspect", str(tmp_path)]) == 0
+    shown = capsys.readouterr().out
+    assert shown.startswith(f"{tmp_path}  (results of a run: metadata.json)")
+
+
+def test_inspect_of_metadata_that_is_not_json_is_a_message(tmp_path, capsys):
+    (tmp_path / "metadata.json").write_text("{not json")
+    assert main(["inspect", str(tmp_path)]) == 1
+    assert "cannot read" in capsys.readouterr().err
