@@ -347,8 +347,10 @@ class Algorithm:
         most :data:`MAX_PLAN` steps."""
         calls: list[Call] = []
         Y = self.Y
+        self.recording_ns = 0
         for name in self.order:
             e = self.entries[name]
+            e.acc[:] = [0, 0, 0, 0]
             set_in, e.step_over, get = e.sim.hot_calls(self.clock)
             do = e.step_over(e.step)
             take = (functools.partial(Y.take, e.take, None, e.in_buf, "clip")
