@@ -628,6 +628,11 @@ def format_statistics(stats: dict[str, Any], models: dict[str, str] | None = Non
         if rec is not None and isinstance(loop, (int, float)) and loop > 0:
             lines.append(f"  {'  of which recording':<{width}}  {'':>8}  {'':>8}  {'':>8}  "
                          f"{'':>8}  {_num(rec, '.3f'):>8}  {_num(100 * rec / loop, '.1f'):>5} %")
+        own = master.get("time_s")
+        if isinstance(steps, int) and steps > 0 and isinstance(own, (int, float)):
+            lines.append(f"  the master's own time: {1e6 * own / steps:.2f} us per base step"
+                         + (f" ({1e6 * rec / steps:.2f} us recording)"
+                            if isinstance(rec, (int, float)) else ""))
     else:
         lines.append("  (calls not timed: run with --stats for the time of each call)")
     return "\n".join(lines)
