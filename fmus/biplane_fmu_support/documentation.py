@@ -26,14 +26,12 @@ if TYPE_CHECKING:
 def initial_outputs(block_class: type[Block]) -> list[float]:
     """Outputs of a default block initialised with the input starts at t = 0 (the start values
     of the FMU's exact outputs; for the calculated ones, their values at the defaults)."""
-    # mypy checks type[Block] against Hashable through Block's own (unbound) __hash__; a class
-    # is hashable
-    return list(initial_analysis(block_class).values)  # type: ignore[arg-type]
+    return list(initial_analysis(block_class).values)
 
 
 def _rows(block_class: type[Block]) -> list[tuple[VarSpec, str]]:
     specs = variable_specs(block_class)
-    analysis = initial_analysis(block_class)  # type: ignore[arg-type]  # as above
+    analysis = initial_analysis(block_class)
     rows = []
     for s in specs:
         if s.causality == "output":

@@ -43,7 +43,6 @@ reproducible; the FMU tests check the result at other random points through the 
 """
 from __future__ import annotations
 
-import functools
 import math
 import random
 from collections.abc import Sequence
@@ -208,12 +207,24 @@ class _Probe:
         return base
 
 
+#: :func:`initial_analysis` by block class (not ``functools.cache``: mypy checks a cached
+#: function's ``type[Block]`` argument against Hashable through Block's unbound ``__hash__``).
+_ANALYSES: dict[type[Block], InitialAnalysis] = {}
+
+
+def initial_analysis(block_class: type[Block]) -> InitialAnalysis:
+    """The initial outputs of ``block_class`` at its defaults and their dependencies (module
+    documentation); worked out once per class."""
+    analysis = _ANALYSES.get(block_class)
+    if analysis is None:
+        analysis = _ANALYSES[block_class] = _analyse(block_class)
+    return analysis
+
+
 # C901: one pass of the analysis (module documentation), step by step; split, its shared lists
 # would travel through every helper.
-@functools.cache
-def initial_analysis(block_class: type[Block]) -> InitialAnalysis:  # noqa: C901
-    """The initial outputs of ``block_class`` at its defaults and their dependencies (module
-    documentation)."""
+def _analyse(block_class: type[Block]) -> InitialAnalysis:  # noqa: C901
+    """What :func:`initial_analysis` gives, computed."""
     probe = _Probe(block_class)
     defaults = [s.start for s in probe.specs]
     n_y = sum(s.size for s in block_class.outputs)
