@@ -220,9 +220,9 @@ def test_after_an_interrupted_step_a_state_saved_before_is_restored(plant, logge
 
 
 @pytest.mark.parametrize("call,file,function", [
-    ("fmi2GetReal", "stepping.py", "current_outputs"),   # the outputs computed after a step
-    ("fmi2SetReal", "slave.py", "_check_vrs"),           # a new list of value references
-    ("fmi2GetInteger", "slave.py", "_status"),           # the status channel
+    ("fmi2GetReal", "plant.py", "output"),               # the outputs computed after a step
+    ("fmi2SetReal", "access.py", "check_vrs"),           # a new list of value references
+    ("fmi2GetInteger", "status.py", "answer"),           # the status channel
     ("fmi2GetFMUstate", "stepping.py", "get_state"),
 ])
 def test_an_interrupted_idempotent_call_is_done_again(plant, logger, call, file, function):

@@ -13,7 +13,7 @@ from orchestration import build
 
 sys.path.insert(0, str(build.FMUS_DIR))   # the FMU scripts import the top-level support package
 import biplane_fmu_support as support  # noqa: E402
-from biplane_fmu_support import slave as slave_module  # noqa: E402
+from biplane_fmu_support import reexecution  # noqa: E402
 from biplane_fmu_support.variables import base_unit  # noqa: E402
 from biplane_plant import BiplanePlant  # noqa: E402
 from biplane_wind import BiplaneWind  # noqa: E402
@@ -105,7 +105,7 @@ def test_every_script_execution_holds_one_more_reference_to_its_module_dict():
     module = sys.modules["biplane_plant"]
     namespace = vars(module)
     source = Path(module.__file__).read_text()
-    before, held = sys.getrefcount(namespace), len(slave_module._HELD_MODULE_DICTS)
+    before, held = sys.getrefcount(namespace), len(reexecution.HELD_MODULE_DICTS)
     seen = set()
     for k in range(1, 4):
         found = {}
@@ -117,7 +117,7 @@ def test_every_script_execution_holds_one_more_reference_to_its_module_dict():
         assert repr(stand_in.__mro__[1]) == "<class 'pythonfmu.fmi2slave.Fmi2Slave'>"
         assert sys.getrefcount(namespace) == before + k
     assert len(seen) == 1                                       # one stand-in, made once
-    assert len(slave_module._HELD_MODULE_DICTS) == held        # nothing kept per execution
+    assert len(reexecution.HELD_MODULE_DICTS) == held        # nothing kept per execution
     assert module.BiplanePlant.__mro__[1] is support.BlockSlave   # the real class is intact
 
 
