@@ -230,6 +230,8 @@ class Algorithm:
             for var in reads[n]:
                 slot[(n, var)] = off
                 off += 1
+        #: the slots of Y before this are the instances' outputs
+        self._n_outputs = off
         source_slot: dict[tuple[str, str], int] = {}
         for (dst, dvar), src in sc.sources().items():
             source_slot[(dst, dvar)] = slot[src]
@@ -410,12 +412,15 @@ class Algorithm:
         An exception raised on the way gets the step it was raised at as ``.n`` (also
         :attr:`n_done`)."""
         body: Callable[[list[Call], float, int], None]
-        if timed:
-            body = _gauss_seidel_timed if self.gauss_seidel else _jacobi_timed
-            if record is not None:
-                record = self._timed_record(record)
-        else:
-            body = _gauss_seidel if self.gauss_seidel else _jacobi
+        if self.gauss_seidel:
+            body = _gauss_seidel_timed if timed else _gauss_seidel
+        else:   # one check of every output after the due instances' gets
+            outputs = self.Y[:self._n_outputs]
+            body = functools.partial(_jacobi_timed if timed else _jacobi,
+                                     check_all=functools.partial(outputs.dot,
+                                                                 np.zeros(len(outputs))))
+        if timed and record is not None:
+            record = self._timed_record(record)
         try:
             mid = min(n1, max(n0, plan.safe))
             n = self._steps(n0, mid, plan, plan.cycle, plan.period, body, stop, record) \
@@ -521,8 +526,13 @@ def _gauss_seidel(due: list[Call], t: float, n: int, isfinite: Any = math.isfini
                 raise NonFinite(e, n)
 
 
-def _jacobi(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
-    """Every instance's inputs from the outputs at t, then every step, then every output."""
+def _jacobi(due: list[Call], t: float, n: int, check_all: Callable[[], Any],
+            isfinite: Any = math.isfinite) -> None:
+    """Every instance's inputs from the outputs at t, then every step, then every output.
+
+    Nothing reads an output before the next base step, so one product over all outputs
+    (``check_all()``: those not read now are as checked before) replaces a check per instance;
+    a failure is still the first, in stepping order, of a non-finite output and a failed get."""
     for take, set_in, _, _, _, _, _, e in due:
         if set_in is not None:
             take()
@@ -531,12 +541,22 @@ def _jacobi(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) ->
     for _, _, do, _, _, _, step, e in due:
         if (s := do()) > 1:
             e.sim.call_failed("fmi2DoStep", s, t, step)
+    for _, _, _, get, _, _, _, e in due:
+        if get is not None and (s := get()) > 1:
+            _raise_non_finite(due, e, n)
+            e.sim.call_failed("fmi2GetReal", s)
+    if not isfinite(check_all()):
+        _raise_non_finite(due, None, n)
+
+
+def _raise_non_finite(due: list[Call], before: Entry | None, n: int) -> None:
+    """Raise :class:`NonFinite` for the first of ``due`` (up to ``before``) whose outputs are
+    not all finite, if there is one."""
     for _, _, _, get, check, zeros, _, e in due:
-        if get is not None:
-            if (s := get()) > 1:
-                e.sim.call_failed("fmi2GetReal", s)
-            if not isfinite(check(zeros)):
-                raise NonFinite(e, n)
+        if e is before:
+            return
+        if get is not None and not math.isfinite(check(zeros)):
+            raise NonFinite(e, n)
 
 
 def _gauss_seidel_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
@@ -569,8 +589,8 @@ def _gauss_seidel_timed(due: list[Call], t: float, n: int, isfinite: Any = math.
                 raise NonFinite(e, n)
 
 
-def _jacobi_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
-                  ns: Any = time.perf_counter_ns) -> None:
+def _jacobi_timed(due: list[Call], t: float, n: int, check_all: Callable[[], Any],
+                  isfinite: Any = math.isfinite, ns: Any = time.perf_counter_ns) -> None:
     """:func:`_jacobi` with the clock read around each call (into :attr:`Entry.acc`)."""
     for take, set_in, _, _, _, _, _, e in due:
         if set_in is not None:
@@ -587,15 +607,16 @@ def _jacobi_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfini
         e.acc[3] += 1
         if s > 1:
             e.sim.call_failed("fmi2DoStep", s, t, step)
-    for _, _, _, get, check, zeros, _, e in due:
+    for _, _, _, get, _, _, _, e in due:
         if get is not None:
             a = ns()
             s = get()
             e.acc[2] += ns() - a
             if s > 1:
+                _raise_non_finite(due, e, n)
                 e.sim.call_failed("fmi2GetReal", s)
-            if not isfinite(check(zeros)):
-                raise NonFinite(e, n)
+    if not isfinite(check_all()):
+        _raise_non_finite(due, None, n)
 
 
 def _skip(t: float) -> None:

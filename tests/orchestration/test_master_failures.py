@@ -83,6 +83,22 @@ def test_a_nan_output_stops_the_run(write_scenario, tmp_path):
     assert marker.read_text() == "terminated"
 
 
+@pytest.mark.parametrize("time_calls", [False, True])
+def test_a_nan_output_stops_a_jacobi_run_the_same_way(write_scenario, tmp_path, time_calls):
+    """Jacobi checks every output with one product after the gets: the same instance, function,
+    time and message as a check per instance."""
+    path, marker = faulty(write_scenario, tmp_path, mode=3)
+    path.write_text(path.read_text().replace("[simulation]", '[simulation]\nalgorithm = "jacobi"'))
+    with pytest.raises(SimulationError) as info:
+        Master(load_scenario(path), tmp_path / "out", time_calls=time_calls).run()
+    err = info.value
+    assert (err.instance, err.function, err.time) == ("f", "fmi2GetReal", pytest.approx(0.5))
+    assert "instance 'f' (model CosimFaulty): output 'y' is NaN at t = 0.5 s (read by " \
+           "fmi2GetReal after fmi2DoStep from t = 0.4 s)" in str(err)
+    assert_rows_kept(tmp_path / "out", 0.4)
+    assert marker.read_text() == "terminated"
+
+
 def test_the_command_line_exits_non_zero_and_says_where_the_results_are(write_scenario,
                                                                         tmp_path, capsys):
     path, _ = faulty(write_scenario, tmp_path, mode=1)
