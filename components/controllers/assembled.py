@@ -380,8 +380,8 @@ class ControllerBlock(Block):
             elif b < -s_max:
                 b, tilt_sat = -s_max, True
             # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
-            d_pos = (0.0 if thrust != t_raw else di_z,) + ((0.0, 0.0) if tilt_sat
-                                                           else (di_x, di_y))
+            d_z = 0.0 if thrust != t_raw else di_z
+            d_pos = (d_z, 0.0, 0.0) if tilt_sat else (d_z, di_x, di_y)
             result = (thrust, ux, uy, phi_raw, asin(b), (s_z, s_x, s_y), d_pos)
             last[0], last[1] = key, result
             return result

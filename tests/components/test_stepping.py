@@ -141,6 +141,23 @@ def test_substeps_are_at_most_max_step_and_evenly_split(h, n_sub):
     assert st.x == x
 
 
+def test_substep_count_follows_the_span_from_step_to_step():
+    """The stepper keeps the sub-step count of the last span: spans that change (a master's
+    variable step, a sample instant splitting a step) get their own count."""
+    block = Decay(DecayParams(max_step=0.1))
+    st = BlockStepper(block)
+    t, x = 0.0, [1.0]
+    for h, n_sub in ((0.25, 3), (0.25, 3), (0.05, 1), (1.0, 10), (0.25, 3)):
+        block.calls = 0
+        st.step(t, h)
+        assert block.calls == 4 * n_sub
+        sub = ((t + h) - t) / n_sub          # the span as the stepper sees it, split evenly
+        for i in range(n_sub):
+            x = rk4_step(block.derivatives, t + i * sub, x, [], sub)
+        t += h
+        assert st.x == x
+
+
 # -- zero-order hold -------------------------------------------------------------------------------
 def test_inputs_are_held_over_the_step_and_read_as_they_are():
     block = Integrator()
