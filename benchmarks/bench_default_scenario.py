@@ -17,14 +17,24 @@ run statistics table (per instance the time per ``fmi2SetReal`` / ``fmi2DoStep``
 ``fmi2GetReal``, its share of the loop, the master's own share) is printed, and its stepping CPU
 time against the untimed FMU run's gives the cost of the timing (``--no-stats`` skips it).
 
+``--master`` measures instead the master's own cost per base step: the default scenario is
+instantiated and initialised through the real FMUs, then every ``fmi2SetReal``,
+``fmi2GetReal`` and ``fmi2DoStep`` of the stepping loop is a C function that returns
+``fmi2OK`` (compiled with ``cc``), and 50,000 base steps (``--steps``) are timed in CPU time,
+best of three: without recording, with the CSV row every 10 steps, and with the calls timed.
+
 Usage::
 
     python benchmarks/bench_default_scenario.py [--stop 180] [--repeat 1] [--fmu-dir DIR]
         [--keep DIR] [--no-stats]
+    python benchmarks/bench_default_scenario.py --master [--steps 50000] [--algorithm A]
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
+import shutil
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -49,6 +59,62 @@ def run(backend: str, stop: float | None, out: Path, fmu_dir: Path | None,
             "models": {n: i.model_name for n, i in sc.instances.items()}}
 
 
+_STUB = """
+#include <stddef.h>
+int fmi2SetReal(void *c, const unsigned *vr, size_t n, const double *v) { return 0; }
+int fmi2GetReal(void *c, const unsigned *vr, size_t n, double *v) { return 0; }
+int fmi2DoStep(void *c, double t, double h, int no_set_state_prior) { return 0; }
+"""
+
+
+def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
+    """Print the master's own CPU time per base step, every FMI call of the loop a stub."""
+    from orchestration.results import ResultsWriter
+
+    if shutil.which("cc") is None:
+        print("--master needs a C compiler (cc) for the stub FMI functions")
+        return 1
+    sc = load_scenario(SCENARIO_DIR / "default.toml",
+                       Overrides(stop=(steps + 1) * 0.001, algorithm=algorithm), fmu_dir=fmu_dir)
+    with tempfile.TemporaryDirectory(prefix="bench_master_") as tmp_name:
+        tmp = Path(tmp_name)
+        (tmp / "stub.c").write_text(_STUB)
+        subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-o", str(tmp / "stub.so"),
+                        str(tmp / "stub.c")], check=True)
+        stub = ctypes.CDLL(str(tmp / "stub.so"))
+        master = Master(sc)
+        master._sinks = []
+        sims: dict = {}
+        master._make_simulators(tmp, sims)       # the master's own set-up, real FMUs
+        try:
+            master._initialise(sims)
+            dlls = {name: sim._fmu.dll for name, sim in sims.items()}
+            for sim in sims.values():            # hot_calls() binds the stub's functions
+                sim._fmu.dll = stub
+            algo = master.algorithm
+            plan = algo.plan()
+            for sim, dll in zip(sims.values(), dlls.values()):
+                sim._fmu.dll = dll
+            writer = ResultsWriter(tmp / "out", sc.recording.columns, {})
+            master._sinks = [writer]
+            print(f"the master's own CPU time per base step of the default scenario "
+                  f"({sc.simulation.algorithm}, 5 instances, every FMI call of the loop a stub "
+                  f"returning fmi2OK; best of 3 x {steps} steps):")
+            for label, record, timed in (("no recording", None, False),
+                                         ("CSV row every 10 steps", master._record, False),
+                                         ("CSV, calls timed (--stats)", master._record, True)):
+                times = []
+                for _ in range(3):
+                    c0 = time.process_time()
+                    algo.advance(0, steps, plan, [0], record, timed)
+                    times.append(time.process_time() - c0)
+                print(f"  {label:<28} {1e6 * min(times) / steps:6.2f} us")
+            writer.close("ok")
+        finally:
+            master._cleanup(sims, tmp)
+    return 0
+
+
 def best(runs: list[dict]) -> dict:
     """The run with the least wall time (the least disturbed by other processes)."""
     return min(runs, key=lambda r: r["wall"])
@@ -63,7 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", type=Path, default=None, help="keep the results in this folder")
     ap.add_argument("--no-stats", action="store_true",
                     help="no third run with every call timed (no statistics table)")
+    ap.add_argument("--master", action="store_true",
+                    help="only the master's own cost per base step (stub FMI calls)")
+    ap.add_argument("--steps", type=int, default=50000, help="base steps of --master")
+    ap.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"), default=None,
+                    help="--master: the algorithm (default: the file's)")
     args = ap.parse_args(argv)
+    if args.master:
+        return master_cost(args.steps, args.algorithm, args.fmu_dir)
 
     # build missing or stale FMUs outside the timed runs
     load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=args.stop), fmu_dir=args.fmu_dir)
