@@ -30,7 +30,7 @@ from components.stepping import BlockStepper
 
 #: FMI 2.0 status codes.
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-#: The private status channel of the slaves (fmus/biplane_fmu_support/slave.py STATUS_VR).
+#: The private status channel of the slaves (fmus/biplane_fmu_support/status.py STATUS_VR).
 STATUS_VR = 2147483647
 
 
