@@ -231,8 +231,7 @@ class Estimator(Block):
                     f"integration of the DO unstable with {name} = {getattr(p, name)!r} 1/s; "
                     f"expected max_step * {name} < 2.78")
         self.gains = tuple(gains)
-        self._lf_attitude = eso_gains_lf(*gains[0][1:], mu, chi1, chi2)
-        self._lf_position = eso_gains_lf(*gains[3][1:], mu, chi1, chi2)
+        self._set_lf()
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
@@ -242,6 +241,22 @@ class Estimator(Block):
                               gains[3][0], gains[3][3], -gains[3][4])
         self._do_gains = (-p.L_attitude, p.L_attitude, -p.L_position, p.L_position)
         self._coupled = p.Ixz != 0.0
+
+    def _set_lf(self) -> None:
+        """The channel functions eta2 lf, eta3 lf of the attitude and position gains."""
+        p = self.p
+        self._lf_attitude = eso_gains_lf(*self.gains[0][1:], p.mu, p.chi1, p.chi2)
+        self._lf_position = eso_gains_lf(*self.gains[3][1:], p.mu, p.chi1, p.chi2)
+
+    def __getstate__(self) -> dict:
+        # the channel functions are closures: made again on unpickling
+        state = dict(self.__dict__)
+        del state["_lf_attitude"], state["_lf_position"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._set_lf()
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """zeta1 = first measurement (``init_from_measurement``), zeta2 = zeta3 = 0, dhat = 0."""

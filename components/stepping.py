@@ -12,7 +12,9 @@ once per step for its derivative function of (t, x) with those inputs
 (:meth:`Block.held_derivatives`, where a block precomputes everything that depends on the inputs
 only), and integrates it with an RK4 step unrolled for the block's state size
 (:func:`rk4_unrolled`): the same arithmetic as :func:`rk4_step`, operation for operation, without
-building lists and zipping them at every stage (measured 2x faster for 8-24 states).
+building lists and zipping them at every stage (measured 2x faster for 8-24 states). The stepper
+keeps that step for the block's state size and the sub-step count of the last span (every step
+of a fixed-step master has the same span).
 """
 from __future__ import annotations
 
@@ -110,6 +112,16 @@ class BlockStepper:
         # the RK4 step for the block's state size, and the last span with its sub-step count
         self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
         self._span, self._n_sub = 0.0, 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the generated RK4 step is looked up again (by state size) on unpickling
+        state = dict(self.__dict__)
+        state["_rk4"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
 
     # -- FMI-like interface --------------------------------------------------------------------
     def set_inputs(self, values: Sequence[float]) -> None:

@@ -192,6 +192,12 @@ class ControllerBlock(Block):
         self._terms_u: list[float] | None = None     # _input_terms of the last inputs
         self._terms: tuple = ()
 
+    def __getstate__(self) -> dict:
+        # the kept input terms hold the held position law, a closure: left out of a pickle
+        state = dict(self.__dict__)
+        state["_terms_u"], state["_terms"] = None, ()
+        return state
+
     def initial_state(self) -> list[float]:
         x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
         if self.adaptive:

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import pytest
 
@@ -165,3 +166,22 @@ def test_controller_held_laws_are_the_plain_composition(name, scale):
         assert fast[:3] == plain[:3] and list(fast[3]) == list(plain[3])
     if scale == 30.0:
         assert (True, True) in seen or (False, True) in seen     # the clips were reached
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_a_stepped_block_pickles_and_steps_on_the_same(model):
+    """The caches a block keeps between calls (the controllers' held law is a closure) do not
+    stop it from being pickled mid-run, and the copy steps on to the same numbers."""
+    st = BlockStepper(block_class(model)())
+    st.initialize()
+    for k in range(5):
+        st.set_inputs(wobble(st.u, 0.01, k))
+        st.step(k * 1e-3, 1e-3)
+        st.outputs()
+    copy = pickle.loads(pickle.dumps(st))
+    for k in range(5, 10):
+        u = wobble(st.u, 0.01, k)
+        for s in (st, copy):
+            s.set_inputs(u)
+            s.step(k * 1e-3, 1e-3)
+        assert copy.outputs() == st.outputs() and copy.x == st.x
