@@ -14,10 +14,17 @@ extracted by ``git archive <commit> components | tar -x -C DIR``) in one run: ea
 in fresh subprocesses that alternate between the two copies, so that both see the same load,
 and the table gives both times and their ratio.
 
+``--instructions`` counts instead of timing: each block's varied-input run is executed under
+valgrind's callgrind twice, with ``--steps`` steps (default 1000 here) and with none, and the
+difference of the instruction counts per step is printed (with ``--compare``, for both copies).
+Counts do not depend on the machine's load, so they compare two versions on a shared machine
+where times scatter by 30 % (the count of one Python bytecode is the same from run to run; a
+C function of libm or the allocator may take another path, so expect a few tenths of a percent).
+
 Usage::
 
     python benchmarks/bench_blocks.py [--steps 20000] [--repeat 5] [--step 0.001]
-        [--only BiplanePlant,BiplaneHC] [--compare DIR]
+        [--only BiplanePlant,BiplaneHC] [--compare DIR] [--instructions]
 """
 from __future__ import annotations
 
@@ -25,6 +32,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -42,14 +50,16 @@ def varied_inputs(starts: list[float], steps: int) -> list[list[float]]:
             for n in range(steps)]
 
 
-def time_block(model: str, steps: int, h: float, with_outputs: bool, vary: bool) -> float:
-    """CPU seconds per step of ``model`` (default parameters, default or varied inputs)."""
+def time_block(model: str, steps: int, h: float, with_outputs: bool, vary: bool,
+               run: int | None = None) -> float:
+    """CPU seconds per step of ``model`` (default parameters, default or varied inputs);
+    ``run`` steps only that many of the ``steps`` prepared (for --instructions)."""
     stepper = BlockStepper(block_class(model)())
     inputs = varied_inputs(stepper.u, steps) if vary and stepper.u else None
     stepper.initialize()
     step, outputs, set_inputs = stepper.step, stepper.outputs, stepper.set_inputs
     t0 = time.process_time()
-    for n in range(steps):
+    for n in range(steps if run is None else run):
         if inputs:
             set_inputs(inputs[n])
         step(n * h, h)
@@ -77,6 +87,52 @@ def _subprocess_times(path: str | None, model: str, args: argparse.Namespace) ->
                           "--steps", str(args.steps), "--step", str(args.step), "--json"],
                          env=env, capture_output=True, text=True, check=True).stdout
     return json.loads(out)[model]
+
+
+def _instructions(path: str | None, model: str, args: argparse.Namespace) -> float:
+    """Instructions per step (step + outputs, varied inputs) of ``model`` under callgrind,
+    ``components`` from ``path`` (None: this one): the count of a run of ``args.steps`` steps
+    minus that of a run of none."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([p for p in (path, root) if p])
+    counts = []
+    for steps in (0, args.steps):        # the same inputs prepared, none or all stepped
+        run = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
+                              sys.executable, __file__, "--only", model, "--steps",
+                              str(args.steps), "--step", str(args.step), "--run", str(steps)],
+                             env=env, capture_output=True, text=True, check=True)
+        line = next(ln for ln in run.stderr.splitlines() if "Collected" in ln)
+        counts.append(int(line.split()[-1]))
+    return (counts[1] - counts[0]) / args.steps
+
+
+def instructions(args: argparse.Namespace, models: list[str]) -> int:
+    """The table of instructions per step (this ``components``, and the copy in
+    ``args.compare`` if given)."""
+    if shutil.which("valgrind") is None:
+        print("--instructions needs valgrind (Debian package valgrind)", file=sys.stderr)
+        return 1
+    other = str(Path(args.compare).resolve()) if args.compare else None
+    print(f"instructions per {args.step * 1e3:g} ms step (step + outputs, varied inputs), "
+          f"callgrind, {args.steps} steps" + (f"; before = {other}/components" if other else ""))
+    print(f"  {'block':<18}" + (f" {'before':>12} {'after':>12} {'ratio':>6}" if other
+                                 else f" {'instructions':>12}"))
+    sums = [0.0, 0.0]
+    for model in models:
+        after = _instructions(None, model, args)
+        sums[1] += after
+        if other is None:
+            print(f"  {model:<18} {after:12,.0f}")
+            continue
+        before = _instructions(other, model, args)
+        sums[0] += before
+        print(f"  {model:<18} {before:12,.0f} {after:12,.0f} {before / after:6.2f}")
+    if other is None:
+        print(f"  {'sum':<18} {sums[1]:12,.0f}")
+    else:
+        print(f"  {'sum':<18} {sums[0]:12,.0f} {sums[1]:12,.0f} {sums[0] / sums[1]:6.2f}")
+    return 0
 
 
 def compare(args: argparse.Namespace, models: list[str]) -> int:
@@ -112,11 +168,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default="", help="comma-separated model names (default: all)")
     ap.add_argument("--compare", metavar="DIR", default=None,
                     help="compare with the components package in DIR (DIR/components)")
+    ap.add_argument("--instructions", action="store_true",
+                    help="count instructions per step under valgrind's callgrind instead of "
+                    "timing (default --steps 1000)")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # for --compare
+    ap.add_argument("--run", type=int, default=None, help=argparse.SUPPRESS)  # --instructions
     args = ap.parse_args(argv)
     models = [m for m in MODELS if not args.only or m in args.only.split(",")]
+    if args.instructions:
+        if args.steps == ap.get_default("steps"):
+            args.steps = 1000
+        return instructions(args, models)
     if args.compare:
         return compare(args, models)
+    if args.run is not None:             # one varied-input run, for --instructions
+        for m in models:
+            time_block(m, args.steps, args.step, True, True, args.run)
+        return 0
     if args.json:
         print(json.dumps({m: measure(m, args) for m in models}))
         return 0
