@@ -235,23 +235,27 @@ class Estimator(Block):
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
-        # for held_derivatives: eta1, k2, -k3 (attitude, position); -L, L (attitude, position);
-        # whether Ixz couples the axes (else b2 = b4 = b6 = 0 and their terms are left out)
-        self._linear_gains = (gains[0][0], gains[0][3], -gains[0][4],
-                              gains[3][0], gains[3][3], -gains[3][4])
-        self._do_gains = (-p.L_attitude, p.L_attitude, -p.L_position, p.L_position)
-        self._coupled = p.Ixz != 0.0
 
     def _set_lf(self) -> None:
-        """The channel functions eta2 lf, eta3 lf of the attitude and position gains."""
-        p = self.p
-        self._lf_attitude = eso_gains_lf(*self.gains[0][1:], p.mu, p.chi1, p.chi2)
-        self._lf_position = eso_gains_lf(*self.gains[3][1:], p.mu, p.chi1, p.chi2)
+        """The channel functions eta2 lf, eta3 lf of the attitude and position gains, and the
+        constants :meth:`held_derivatives` reads: g, b1, b2, b5, b6, b8, whether Ixz couples
+        the axes (else b2 = b4 = b6 = 0 and their terms are left out), eta1, k2 and -k3
+        (attitude, position: zeta3' = -k3 e in the linear region), mu, -L and L (attitude,
+        position), the DO switch, sin and cos."""
+        p, b, gains = self.p, self.b, self.gains
+        self._lf_attitude = eso_gains_lf(*gains[0][1:], p.mu, p.chi1, p.chi2)
+        self._lf_position = eso_gains_lf(*gains[3][1:], p.mu, p.chi1, p.chi2)
+        self._held_constants = (
+            p.g, b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0,
+            gains[0][0], gains[0][3], -gains[0][4], gains[3][0], gains[3][3], -gains[3][4],
+            self._lf_attitude, self._lf_position, p.mu,
+            -p.L_attitude, p.L_attitude, -p.L_position, p.L_position, bool(p.do_enabled),
+            math.sin, math.cos)
 
     def __getstate__(self) -> dict:
         # the channel functions are closures: made again on unpickling
         state = dict(self.__dict__)
-        del state["_lf_attitude"], state["_lf_position"]
+        del state["_lf_attitude"], state["_lf_position"], state["_held_constants"]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -279,24 +283,19 @@ class Estimator(Block):
         if not lam > 0.0:
             raise ValueError(f"{self.model_name}: input 'inv_mass' = {lam!r} 1/kg; expected a "
                              f"value > 0")
-        y_phi, y_theta, y_psi, y_z, y_x, y_y = u[0], u[1], u[2], u[3], u[4], u[5]
         T, Lm, M, Nm = u[6], u[7], u[8], u[9]
         a = lam * T
-        na = -a
-        g = self._g
-        # known-input terms B_i of the attitude channels (eq. 2): the held moments only
-        B_phi, B_theta, B_psi = b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm
-        b1, b2, b5, b6, b8 = b.b1, b.b2, b.b5, b.b6, b.b8
-        coupled = self._coupled
-        # the gains, with eta3 lf = k3 e in the linear region taken negative (zeta3' = -k3 e)
-        eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p = self._linear_gains
-        lf_att, lf_pos = self._lf_attitude, self._lf_position
-        mu = self._mu
-        nL_att, L_att, nL_pos, L_pos = self._do_gains
-        do = self._do
-        sin, cos = math.sin, math.cos
+        # the measurement, lambda T (and its negative) and the known-input terms B_i of the
+        # attitude channels (eq. 2): the held moments only
+        held = (u[0], u[1], u[2], u[3], u[4], u[5], a, -a,
+                b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm)
+        constants = self._held_constants
 
         def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
+            # (two tuples unpacked per call cost less than ~30 closure cells made per step)
+            y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
+            (g, b1, b2, b5, b6, b8, coupled, eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p, lf_att,
+             lf_pos, mu, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
             (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
              z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
              z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,

@@ -91,7 +91,9 @@ class Plant(HeldNoise, Block):
         # what _input_terms and held_derivatives read: limits, b constants, g
         self._limits = (p.thrust_min, p.thrust_max, lm, mm, nm)
         self._held = (b.b1, b.b2, b.b3, b.b4, b.b5, b.b6, b.b7, b.b8, b.b9, p.g)
-        self._coupled = p.Ixz != 0.0       # else b2 = b4 = b6 = 0
+        # what f of held_derivatives reads besides the inputs: b1, b2, b5, b6, b8, whether Ixz
+        # couples the axes (else b2 = b4 = b6 = 0), sin, cos
+        self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0, math.sin, math.cos)
 
     def initial_state(self) -> list[float]:
         p = self.p
@@ -125,17 +127,17 @@ class Plant(HeldNoise, Block):
         """x' = f(t, x) of eq. (1) with the inputs ``u`` held: the saturated commands, T/m, the
         disturbances and the input parts of p', q', r', z'' are computed once, here."""
         T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
-        a = T / u[10]       # the mass, checked by _input_terms
-        b1, b2, b3, b4, b5, b6, b7, b8, b9, g = self._held
-        # eq. (1): the moment and disturbance terms of p', q', r' and gravity in z''
-        p_in = b3 * L + b4 * N + d_phi
-        q_in = b7 * M + d_theta
-        r_in = b4 * L + b9 * N + d_psi
-        z_in = g + d_z
-        sin, cos = math.sin, math.cos
-        coupled = self._coupled
+        _, _, b3, b4, _, _, b7, _, b9, g = self._held
+        # eq. (1): T/m, the moment and disturbance terms of p', q', r', gravity in z''
+        held = (T / u[10],       # the mass, checked by _input_terms
+                b3 * L + b4 * N + d_phi, b7 * M + d_theta, b4 * L + b9 * N + d_psi, g + d_z,
+                d_x, d_y)
+        constants = self._f_constants
 
         def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
+            # (two tuples unpacked per call cost less than ~15 closure cells made per step)
+            a, p_in, q_in, r_in, z_in, d_x, d_y = held
+            b1, b2, b5, b6, b8, coupled, sin, cos = constants
             phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
             # (Ux, Uy, c(phi) c(theta)): thrust_direction(phi, theta, psi), inlined
             sf, cf = sin(phi), cos(phi)

@@ -187,6 +187,12 @@ class ControllerBlock(Block):
         self._bsc_attitude = (
             (*self.attitude.ka, *self.attitude.kb, *b, b.b3 * b.b9 - b.b4 * b.b4,
              *p.torque_max) if isinstance(self.attitude, _common.BSCChannels) else None)
+        # what the held ITSMC position law reads besides the inputs (_held_position_law)
+        pos = self.position
+        self._itsmc_constants: tuple = (
+            (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
+             self.adaptive, math.asin, math.cos)
+            if isinstance(pos, _common.ITSMCChannels) else ())
         self._filter_w2 = p.filter_w * p.filter_w
         self._filter_c1 = 2.0 * p.filter_zeta * p.filter_w
         self._terms_u: list[float] | None = None     # _input_terms of the last inputs
@@ -340,21 +346,21 @@ class ControllerBlock(Block):
             return adaptive_bsc
 
         p = self.p
-        t_min, t_max, s_max = p.thrust_min, p.thrust_max, self.s_max
-        # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y
-        a_z0, a_x0, a_y0 = p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25]
-        asin, cos = math.asin, math.cos
-        adaptive = self.adaptive
-        lam_cc0 = self.inv_mass * cc         # mu^-1 c(phi^) c(theta^), the non-adaptive one
-        pos = self.position
         (ed_z, ed_x, ed_y), (di_z, di_x, di_y) = prepared
-        nabla, eps, inv_phi = pos.nabla, pos.eps, pos.inv_phi
+        # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y;
+        # mu^-1 c(phi^) c(theta^) of the non-adaptive law
+        held = (p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc, sp, cp,
+                ed_z, ed_x, ed_y, di_z, di_x, di_y)
+        constants = self._itsmc_constants
         last: list = [None, None]          # (I_z, I_x, I_y, lambda^), its result
 
         def itsmc(x: Sequence[float], lam: float) -> tuple:
             key = (x[4], x[5], x[6], lam)
             if key == last[0]:
                 return last[1]
+            # (two tuples unpacked per call cost less than ~20 closure cells made per step)
+            a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
+            t_min, t_max, s_max, nabla, eps, inv_phi, adaptive, asin, cos = constants
             # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
             s_z, s_x, s_y = ed_z + x[4], ed_x + x[5], ed_y + x[6]
             q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
