@@ -8,7 +8,9 @@ Usage::
 The study is ``orchestration/scenarios/default.toml`` with ``estimator.L_position`` at --runs
 values, each run ``--stop`` s long. Each configuration runs it into a fresh folder; the Dask
 cluster (``dask scheduler`` and two ``dask worker --nthreads 1 --no-nanny`` subprocesses) is
-started before its timing starts, as an existing cluster would be. Printed per configuration:
+started before its timing starts, as an existing cluster would be; it runs twice, with Dask's
+statistical profiler on (Dask's default) and off (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=
+False`` in the workers' environment). Printed per configuration:
 wall time of the study (planning, checks and summary included), the sum of the runs' own wall
 times, the speed-up over 1 worker, and the overhead per run:
 (wall time x workers - sum of run times) / runs, the time per run a worker is not simulating
@@ -38,8 +40,12 @@ from orchestration.study.table import RunTable  # noqa: E402
 BIN = Path(sys.executable).parent
 
 
-def start_cluster(folder: Path, n: int) -> tuple[str, list[subprocess.Popen]]:
-    """A loopback scheduler and ``n`` one-thread workers; returns (address, processes)."""
+def start_cluster(folder: Path, n: int, profile: bool = True
+                  ) -> tuple[str, list[subprocess.Popen]]:
+    """A loopback scheduler and ``n`` one-thread workers (``profile=False``: without Dask's
+    statistical profiler, which samples the worker thread every 10 ms); returns (address,
+    processes)."""
+    env = dict(os.environ, DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=str(profile))
     sched_file = folder / "scheduler.json"
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
                                "0", "--no-dashboard", "--scheduler-file", str(sched_file)],
@@ -54,7 +60,7 @@ def start_cluster(folder: Path, n: int) -> tuple[str, list[subprocess.Popen]]:
             [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-nanny",
              "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(folder / f"w{i}")],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-            cwd=folder))
+            cwd=folder, env=env))
     from distributed import Client
     with Client(address, set_as_default=False) as c:
         c.wait_for_workers(n, timeout=120)
@@ -68,7 +74,11 @@ def stop_cluster(procs: list[subprocess.Popen]) -> None:
         except ProcessLookupError:
             pass
     for p in procs:
-        p.wait(timeout=30)
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:      # a worker still trying to say goodbye
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
 
 
 def one(spec, out: Path, workers: int, backend: str, scheduler: str | None = None) -> dict:
@@ -103,18 +113,21 @@ def main() -> None:
         t = Path(tmp)
         rows.append(("1 local worker", one(spec, t / "w1", 1, args.backend)))
         rows.append(("2 local workers", one(spec, t / "w2", 2, args.backend)))
-        (t / "cluster").mkdir()
-        address, procs = start_cluster(t / "cluster", 2)
-        try:
-            rows.append(("Dask, 2 workers (loopback)",
-                         one(spec, t / "dask", 2, args.backend, scheduler=address)))
-        finally:
-            stop_cluster(procs)
+        for profile in (True, False):
+            folder = t / f"cluster-{profile}"
+            folder.mkdir()
+            address, procs = start_cluster(folder, 2, profile)
+            try:
+                rows.append((f"Dask, 2 workers{'' if profile else ', no profiler'}",
+                             one(spec, t / f"dask-{profile}", 2, args.backend,
+                                 scheduler=address)))
+            finally:
+                stop_cluster(procs)
     base = rows[0][1]["wall"]
-    print(f"{'configuration':<28} {'wall (s)':>9} {'runs (s)':>9} {'speed-up':>9} "
+    print(f"{'configuration':<32} {'wall (s)':>9} {'runs (s)':>9} {'speed-up':>9} "
           f"{'overhead/run (s)':>17}")
     for name, r in rows:
-        print(f"{name:<28} {r['wall']:>9.2f} {r['busy']:>9.2f} {base / r['wall']:>9.2f} "
+        print(f"{name:<32} {r['wall']:>9.2f} {r['busy']:>9.2f} {base / r['wall']:>9.2f} "
               f"{r['overhead']:>17.3f}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
