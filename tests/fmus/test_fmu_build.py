@@ -221,3 +221,27 @@ def test_fmu_path_and_scripts_follow_the_catalog():
     assert build.fmu_path("BiplaneWind", "/x") == Path("/x/BiplaneWind.fmu")
     assert build.fmu_path("BiplaneWind") == build.DEFAULT_OUT / "BiplaneWind.fmu"
     assert len({build.script_path(m).stem for m in MODELS}) == len(MODELS)
+
+
+def test_the_guid_is_the_build_stamps_so_a_rebuild_of_the_same_code_keeps_it(fmu_dir, tmp_path):
+    """A host reading modelDescription.xml while another process rebuilds the file (two test
+    workers, two shells) still instantiates: same code, same GUID; other code, another GUID."""
+    from biplane_fmu_support.model_description import stamp_guid
+
+    first = fmu_file(fmu_dir, "BiplaneTrajectory")
+    again = build.build_fmus(tmp_path, models=["BiplaneTrajectory"])[0]
+    guids = []
+    for path in (first, again):
+        with zipfile.ZipFile(path) as z:
+            own = z.read("resources/fmu_guid.txt").decode().strip()
+            stamp = json.loads(z.read(build.STAMP_ARCNAME))
+        assert read_model_description(str(path)).guid == own
+        guids.append(own)
+    assert guids[0] == guids[1]
+    assert stamp["build_time"]                 # the build time is not part of the identity
+    changed = {**stamp, "components_digest": "0" * 16}
+    (tmp_path / "a.json").write_text(json.dumps({**stamp, "build_time": "later"}))
+    (tmp_path / "b.json").write_text(json.dumps(changed))
+    assert stamp_guid(tmp_path / "a.json") == guids[0]
+    assert stamp_guid(tmp_path / "b.json") not in (None, guids[0])
+    assert stamp_guid(tmp_path / "missing.json") is None
