@@ -37,7 +37,7 @@
  *     passes the host's GUID to the slave with fmi2SetString of BIPLANE_STATUS_VR; a slave that
  *     refuses it (not its GUID) is freed and fmi2Instantiate returns NULL.
  *  7. Ctrl-C. pythonfmu turns a KeyboardInterrupt escaping the slave into fmi2Fatal, so the slave
- *     keeps it (fmus/biplane_fmu_support/slave.py) and logs a message of the category
+ *     keeps it (fmus/biplane_fmu_support/interrupts.py) and logs a message of the category
  *     BIPLANE_INTERRUPT_CATEGORY; when the call has returned to the loader, the loader raises it
  *     again with PyErr_SetInterrupt(), so the host's Python sees it outside the FMU.
  *
@@ -85,11 +85,11 @@ typedef struct {
 
 #define EXPORT __attribute__((visibility("default")))
 
-/* Value reference of the private status channel (fmus/biplane_fmu_support/slave.py STATUS_VR):
+/* Value reference of the private status channel (fmus/biplane_fmu_support/status.py STATUS_VR):
  * fmi2GetInteger of it returns the slave's worst status (0 OK, 3 Error). Not in the model
  * description; only this loader asks for it. */
 #define BIPLANE_STATUS_VR 2147483647u
-/* Log category of the slave's "a KeyboardInterrupt arrived during this call" (slave.py
+/* Log category of the slave's "a KeyboardInterrupt arrived during this call" (interrupts.py
  * INTERRUPT_CATEGORY). */
 #define BIPLANE_INTERRUPT_CATEGORY "biplaneInterrupt"
 
