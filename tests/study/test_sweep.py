@@ -162,7 +162,8 @@ set = ["controller.k2=7.0"]
     verdicts = summary["claims"][0]["verdicts"]
     assert verdicts["C13"] in ("holds", "partly", "does not hold") and verdicts["C1"] == "no data"
     text = (out / "summary.md").read_text()
-    assert "## The paper's claims at every point" in text and "| controller.k1 | C8 | C10 | C13 | C20 |" in text
+    assert "## The paper's claims at every point" in text
+    assert "| controller.k1 | C8 | C10 | C13 | C20 |" in text
     assert "components (version, source digest)" in text
 
 
