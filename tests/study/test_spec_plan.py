@@ -119,6 +119,9 @@ def test_shipped_study_files_load_and_check():
     gains = plan_mod.make_plan(load_study(STUDIES_DIR / "gains_open_claims.toml"))
     plan_mod.check(gains)
     assert len(gains.points) == 27 and len(gains.runs) == 165
+    fine = plan_mod.make_plan(load_study(STUDIES_DIR / "gains_position_fine.toml"))
+    plan_mod.check(fine)
+    assert len(fine.points) == 4 and len(fine.runs) == 70
     paper = load_study(STUDIES_DIR / "paper.toml")
     man = load_manifest()
     assert paper.scenarios == {name: spec.scenario for name, spec in man.runs.items()}
