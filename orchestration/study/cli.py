@@ -10,7 +10,8 @@
 
 Values: ``V1,V2,...``, ``A:B:N`` (N linearly spaced), ``log:A:B:N`` (log-spaced). Exit status 0
 when every run is ok, 1 when a run failed, 2 for a bad study (values out of range, unknown
-parameters, a scenario changed since the table in ``--out`` was made), 130 on Ctrl-C.
+parameters, a scenario changed since the table in ``--out`` was made), 130 on Ctrl-C (143 on
+SIGTERM).
 
 Public API: :func:`add_parser` (adds ``sweep`` to the CLI's subparsers), :func:`main`.
 """
@@ -125,7 +126,7 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         return 2
     except StudyInterrupted as e:
         print(str(e), file=sys.stderr)
-        return 130
+        return 143 if e.sigterm else 130
     print(f"Study: {res.out / 'runs.csv'}, {res.out / 'summary.md'} ({len(res.plan.runs)} runs, "
           f"{res.ran} run now, {res.n_failed} failed)")
     return 1 if res.n_failed else 0

@@ -21,7 +21,7 @@ from ..results import json_safe
 from .dask_backend import make_executor
 from .plan import Plan, Run, applicable, check, make_plan
 from .spec import StudyError, StudySpec
-from .table import RunTable
+from .table import RunTable, signals_deferred
 from .worker import Task, run_task
 
 STUDY_NAME = "study.json"
@@ -30,8 +30,8 @@ STUDY_NAME = "study.json"
 class StudyInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped the study; the runs finished before are recorded."""
 
-    def __init__(self, done: int, total: int, out: Path):
-        self.done, self.total, self.out = done, total, out
+    def __init__(self, done: int, total: int, out: Path, sigterm: bool = False):
+        self.done, self.total, self.out, self.sigterm = done, total, out, sigterm
         super().__init__(f"study interrupted: {done} of {total} run(s) of this pass recorded "
                          f"in {out}; rerun the same command to do the rest")
 
@@ -187,10 +187,9 @@ def _execute(executor: Any, tasks: list[Task], runs: dict[str, Run], table: RunT
     try:
         with executor:
             for o in executor.imap_unordered(run_task, tasks, on_error=_lost):
-                if o.get("status") == "interrupted":
-                    continue
-                rec = table.add(runs[o["key"]], o)
-                table.write_csv(plan, metrics)
+                with signals_deferred():           # the record and runs.csv together
+                    rec = table.add(runs[o["key"]], o)
+                    table.write_csv(plan, metrics)
                 result.ran += 1
                 if rec["status"] != "ok":
                     result.failed.append(rec)
@@ -205,9 +204,10 @@ def _execute(executor: Any, tasks: list[Task], runs: dict[str, Run], table: RunT
                 if bar is not None:
                     bar.set_postfix(failed=len(result.failed), refresh=False)
                     bar.update(1)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:        # Ctrl-C, or the CLI's SIGTERM (its Terminated)
         table.write_csv(plan, metrics)
-        raise StudyInterrupted(result.ran, len(tasks), table.out) from None
+        raise StudyInterrupted(result.ran, len(tasks), table.out,
+                               sigterm=type(e).__name__ == "Terminated") from None
     finally:
         if bar is not None:
             bar.close()

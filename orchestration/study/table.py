@@ -18,12 +18,15 @@ hash) make :meth:`RunTable.check_scenarios` refuse: the old and new results neve
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime
 import json
 import math
 import os
-from collections.abc import Iterable, Sequence
+import signal
+import threading
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -191,6 +194,33 @@ class RunTable:
         pq.write_table(table, tmp)
         os.replace(tmp, path)
         return path
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while the record and ``runs.csv`` are updated, and acted on
+    (the previous handlers called, or the signal sent again) once both are written, so that
+    Ctrl-C never leaves one without the other. Main thread only (elsewhere: no deferral)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        got.append(signum)
+
+    old = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        for signum in dict.fromkeys(got):
+            handler = old[signal.Signals(signum)]
+            if callable(handler):
+                handler(signum, None)      # default_int_handler raises KeyboardInterrupt
+            elif handler != signal.SIG_IGN:
+                os.kill(os.getpid(), signum)
 
 
 def _cell(v: Any) -> Any:

@@ -83,8 +83,9 @@ def run_task(task: Task) -> dict[str, Any]:
     """Run one study run; returns ``{key, status, message, wall_time_s, worker, components,
     metrics}``.
 
-    Status: ``ok``; ``failed`` (the message: the master's error, a scenario problem, or the
-    traceback of anything else); ``interrupted`` (Ctrl-C reached the worker: not a result).
+    Status: ``ok``, or ``failed`` with the message (the master's error, a scenario problem, or
+    the traceback of anything else). A ``KeyboardInterrupt`` (Ctrl-C, the CLI's SIGTERM: only
+    where the run is in the study's own process; pool workers ignore SIGINT) is raised.
     """
     from orchestration.api import simulate
     from orchestration.loader import load_scenario
@@ -119,9 +120,8 @@ def run_task(task: Task) -> dict[str, Any]:
         out["message"] = str(e)
     except ScenarioError as e:
         out["message"] = str(e)
-    except KeyboardInterrupt:
-        out["status"] = "interrupted"
-        out["message"] = "interrupted"
+    except KeyboardInterrupt:       # Ctrl-C / SIGTERM of a study run in its own process
+        raise
     except Exception as e:          # reported, not raised: one bad run must not stop the others
         out["message"] = "".join(traceback.format_exception(e)).strip()
     out["wall_time_s"] = time.perf_counter() - t0

@@ -193,3 +193,23 @@ def test_a_record_line_cut_short_is_dropped(tmp_path):
     assert sweep(str(DEFAULT), "--vary", "estimator.L_position=4,6", "--stop", "0.2",
                  "--backend", "inprocess", "--workers", "1", "--out", str(out)) == 0
     assert len(rows(out)) == 2
+
+
+def test_sigterm_stops_the_study_with_143_and_a_whole_table(tmp_path):
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "orchestration", "sweep", str(DEFAULT), "--vary",
+           "estimator.L_position=2,3,4,5,6,7", "--stop", "4", "--backend", "inprocess",
+           "--workers", "1", "--out", str(out), "--quiet"]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    rec = out / "runs.jsonl"
+    deadline = time.time() + 240
+    while time.time() < deadline and p.poll() is None:
+        if rec.is_file() and rec.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the study finished before the signal (a very fast machine)")
+    assert p.returncode == 143, err.decode()
+    assert 1 <= len(rows(out)) < 6 and len(rows(out)) == len(RunTable(out).records)
