@@ -9,7 +9,7 @@ gives the same file.
 
 FMUs: an instance named by model keeps its model name; an FMU file keeps its path (relative to the
 new file where possible); an FMU that lives only in an extracted SSP archive is named by model
-when it is one of this project's (built from ``components``, it carries a build stamp), and is
+when it is one of the resolver's models (it carries a build stamp), and is
 otherwise copied into ``resources/`` beside the new file.
 """
 from __future__ import annotations
@@ -199,13 +199,11 @@ def _inside(path: Path, folder: Path) -> bool:
         return False
 
 
-def _project_model(inst: Any) -> bool:
-    """Is the instance's FMU one of this project's models (by name, with a build stamp)?"""
-    from components.catalog import MODELS
-
+def _project_model(sc: Scenario, inst: Any) -> bool:
+    """Is the instance's FMU one of the resolver's models (by name, with a build stamp)?"""
     from .build import BuildError, read_stamp
 
-    if inst.model_name not in MODELS:
+    if inst.model_name not in sc.resolver.models():
         return False
     try:
         read_stamp(inst.path)
@@ -231,7 +229,7 @@ def fmu_references(sc: Scenario, dest_dir: Path) -> tuple[dict[str, str], dict[P
             raise ExportError(f"instance '{name}': FMU {inst.fmu} not resolved (load the "
                               f"scenario with the fmu backend)")
         if workdir is not None and _inside(inst.path, workdir):
-            if _project_model(inst):
+            if _project_model(sc, inst):
                 refs[name] = inst.model_name
                 continue
             target = dest_dir / RESOURCES / inst.path.name
