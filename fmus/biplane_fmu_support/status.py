@@ -33,7 +33,8 @@ thread not yet reported: see :func:`.fmu_state.from_bytes`). The native loader
 (``fmus/native/biplane_fmu_loader.c``, ``BIPLANE_STATUS_VR``) asks after
 ``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate`` and
 any ``fmi2DoStep`` / ``fmi2SetReal`` that did not return OK. ``fmi2SetString`` of it is how the
-loader passes the host's GUID (once, right after instantiation).
+loader passes the host's GUID (once, right after instantiation, and after ``fmi2Reset``); the
+announced slave is then published for the loader (:data:`PUBLISHED`).
 """
 STATUS_OK = 0
 STATUS_ERROR = 3
@@ -41,6 +42,11 @@ STATUS_ERROR = 3
 #: Rejections by ``fmi2DeSerializeFMUstate`` (a class method: no instance to report through)
 #: not yet reported, by thread; the next status query of the thread reports it.
 PENDING_REJECTIONS: dict[int, str] = {}
+
+#: The slave each thread's last announcement came from, until the native loader takes it
+#: (:func:`take_published`, right after the announcement, in the same thread): the loader then
+#: calls the slave's ``set_real`` / ``get_real`` / ``do_step`` itself (its fast path).
+PUBLISHED: dict[int, BlockSlave] = {}
 
 #: The FMU's GUID, written into its ``resources/`` when the build writes the model description
 #: (hosts such as fmpy's ``simulate_fmu`` extract only ``resources/`` and ``binaries/``).
@@ -116,3 +122,10 @@ def announce(slave: BlockSlave, guid: str) -> None:
         errors.failed(slave, "fmi2Instantiate")
     if interrupts.PENDING:
         interrupts.pass_on(slave, "fmi2Instantiate")
+    PUBLISHED[threading.get_ident()] = slave
+
+
+def take_published() -> BlockSlave | None:
+    """The slave that announced itself last in this thread, forgotten here (the native loader
+    calls this right after its announcement, holding the GIL; it keeps the reference)."""
+    return PUBLISHED.pop(threading.get_ident(), None)

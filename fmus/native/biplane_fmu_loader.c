@@ -40,6 +40,14 @@
  *     keeps it (fmus/biplane_fmu_support/interrupts.py) and logs a message of the category
  *     BIPLANE_INTERRUPT_CATEGORY; when the call has returned to the loader, the loader raises it
  *     again with PyErr_SetInterrupt(), so the host's Python sees it outside the FMU.
+ *  8. Speed. pythonfmu's C++ costs 1.3-2.2 us per fmi2SetReal / fmi2GetReal / fmi2DoStep (a
+ *     std::function, a Py_BuildValue per element, a method looked up by a C string). When the
+ *     slave published itself at the GUID handshake (fmus/biplane_fmu_support/status.py
+ *     take_published), the loader calls its set_real / get_real / do_step directly, with interned
+ *     method names and the value-reference list kept while the host passes the same references,
+ *     and forwards the slave's log queue through forward_log exactly as pythonfmu does; statuses
+ *     are pythonfmu's (do_step False: fmi2Discard; a Python exception: fmi2Fatal with pythonfmu's
+ *     message). BIPLANE_FMU_NO_FAST_PATH=1 at instantiation turns it off.
  *
  * Built by orchestration/build.py with the system's C compiler:
  *     cc -std=c11 -O2 -fPIC -shared -fvisibility=hidden -o <id>.so biplane_fmu_loader.c -ldl -lpthread
@@ -49,6 +57,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -100,7 +109,6 @@ typedef struct {
       fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop), \
       (i->real, tolDefined, tol, start, stopDefined, stop)) \
     X(fmi2Terminate, (fmi2Component c), (i->real)) \
-    X(fmi2GetReal, (fmi2Component c, VR, fmi2Real v[]), (i->real, vr, nvr, v)) \
     X(fmi2GetInteger, (fmi2Component c, VR, fmi2Integer v[]), (i->real, vr, nvr, v)) \
     X(fmi2GetBoolean, (fmi2Component c, VR, fmi2Boolean v[]), (i->real, vr, nvr, v)) \
     X(fmi2GetString, (fmi2Component c, VR, fmi2String v[]), (i->real, vr, nvr, v)) \
@@ -122,10 +130,7 @@ typedef struct {
       fmi2Real v[]), (i->real, vr, nvr, order, v)) \
     X(fmi2CancelStep, (fmi2Component c), (i->real)) \
     X(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (i->real, k, v)) \
-    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (i->real, k, v)) \
     X(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), \
-      (i->real, k, v)) \
-    X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), \
       (i->real, k, v)) \
     X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), \
       (i->real, k, v))
@@ -138,6 +143,9 @@ typedef struct {
     X(fmi2EnterInitializationMode, fmi2Status, (fmi2Component)) \
     X(fmi2ExitInitializationMode, fmi2Status, (fmi2Component)) \
     X(fmi2SetReal, fmi2Status, (fmi2Component, VR, const fmi2Real[])) \
+    X(fmi2GetReal, fmi2Status, (fmi2Component, VR, fmi2Real[])) \
+    X(fmi2GetRealStatus, fmi2Status, (fmi2Component, const fmi2StatusKind, fmi2Real *)) \
+    X(fmi2GetBooleanStatus, fmi2Status, (fmi2Component, const fmi2StatusKind, fmi2Boolean *)) \
     X(fmi2DoStep, fmi2Status, (fmi2Component, fmi2Real, fmi2Real, fmi2Boolean)) \
     X(fmi2Reset, fmi2Status, (fmi2Component)) \
     X(fmi2DeSerializeFMUstate, fmi2Status, (fmi2Component, const fmi2Byte[], size_t, \
@@ -163,7 +171,59 @@ typedef struct {
     int call_error;     /* the slave logged a message of status Error or worse during this call */
     int interrupt;      /* ... or said that a KeyboardInterrupt arrived during it */
     char *guid;         /* the host's GUID, passed to the slave again after fmi2Reset */
+    char *name;         /* the instance name (pythonfmu's logger passes it with every message) */
+    /* The fast path (item 8 above): the Python slave and its log queue (strong references,
+     * NULL when pythonfmu does every call), and the value-reference lists last passed. */
+    void *slave, *log_queue;
+    int no_fast_path;   /* BIPLANE_FMU_NO_FAST_PATH=1 at instantiation */
+    struct VrList { void *list; fmi2ValueReference *vr; size_t n; } set_vrs, get_vrs;
+    /* What pythonfmu's fmi2DoStep keeps for fmi2GetRealStatus / fmi2GetBooleanStatus, kept here
+     * (the same way) once a step went the fast path. */
+    int stepped_fast;
+    fmi2Real last_successful_time;
+    int wants_to_terminate;
 } Instance;
+
+/* The Python C API the fast path uses (item 8), resolved in the process once Python is there:
+ * functions only (no macro of Python.h, whose object layout differs between versions). */
+typedef void PyObj;
+#define PY_FUNCTIONS(X) \
+    X(int, PyGILState_Ensure, (void)) \
+    X(void, PyGILState_Release, (int)) \
+    X(int, Py_IsInitialized, (void)) \
+    X(void, Py_IncRef, (PyObj *)) \
+    X(void, Py_DecRef, (PyObj *)) \
+    X(PyObj *, PyUnicode_InternFromString, (const char *)) \
+    X(const char *, PyUnicode_AsUTF8, (PyObj *)) \
+    X(PyObj *, PyImport_GetModule, (PyObj *)) \
+    X(PyObj *, PyObject_GetAttr, (PyObj *, PyObj *)) \
+    X(PyObj *, PyObject_CallObject, (PyObj *, PyObj *)) \
+    X(PyObj *, PyObject_VectorcallMethod, (PyObj *, PyObj *const *, size_t, PyObj *)) \
+    X(PyObj *, PyObject_Repr, (PyObj *)) \
+    X(int, PyObject_IsTrue, (PyObj *)) \
+    X(PyObj *, PyList_New, (ssize_t)) \
+    X(int, PyList_SetItem, (PyObj *, ssize_t, PyObj *)) \
+    X(PyObj *, PyList_GetItem, (PyObj *, ssize_t)) \
+    X(ssize_t, PyList_Size, (PyObj *)) \
+    X(int, PyList_SetSlice, (PyObj *, ssize_t, ssize_t, PyObj *)) \
+    X(PyObj *, PyFloat_FromDouble, (double)) \
+    X(double, PyFloat_AsDouble, (PyObj *)) \
+    X(PyObj *, PyLong_FromLong, (long)) \
+    X(long, PyLong_AsLong, (PyObj *)) \
+    X(PyObj *, PyErr_Occurred, (void)) \
+    X(void, PyErr_Fetch, (PyObj **, PyObj **, PyObj **)) \
+    X(void, PyErr_Clear, (void))
+
+static struct {
+#define PYPOINTER(ret, name, params) ret (*name) params;
+    PY_FUNCTIONS(PYPOINTER)
+    PyObj *none;
+    /* interned names, made once (under the GIL) */
+    PyObj *set_real, *get_real, *do_step, *msg, *category, *status, *get_log_queue,
+          *take_published, *status_module;
+    int resolved;       /* 1: every function found; -1: not (the fast path is off) */
+    int named;
+} py;
 
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static char load_error[2048];
@@ -373,6 +433,11 @@ static int ensure_loaded(void)
 #define WRESOLVE(name, ret, params) pf.name = dlsym(lib, #name); if (!pf.name) goto missing;
     WRAPPED_FUNCTIONS(WRESOLVE)
     pf.set_interrupt = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_SetInterrupt");
+    py.resolved = 1;
+#define PYRESOLVE(ret, name, params) \
+    if (!(*(void **)&py.name = dlsym(RTLD_DEFAULT, #name))) py.resolved = -1;
+    PY_FUNCTIONS(PYRESOLVE)
+    if (!(py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"))) py.resolved = -1;
     if (first && finalize) {
         extern int __cxa_atexit(void (*)(void *), void *, void *);
         /* no DSO handle: runs at exit only, never when this loader is unloaded */
@@ -492,13 +557,290 @@ static fmi2Status finish(Instance *i, fmi2Status s)
     return s;
 }
 
-/* The loader's first call to a new slave: the host's GUID (the slave refuses another FMU's). */
+/* ---- the fast path: the slave's own methods, called without pythonfmu (item 8) ---- */
+
+static int python_usable(void)
+{
+    return py.resolved == 1 && py.Py_IsInitialized();
+}
+
+/* The interned names (GIL held); 0 when made. */
+static int make_names(void)
+{
+    if (py.named) return 0;
+#define NAME(field, text) if (!(py.field = py.PyUnicode_InternFromString(text))) return -1;
+    NAME(set_real, "set_real") NAME(get_real, "get_real") NAME(do_step, "do_step")
+    NAME(msg, "msg") NAME(category, "category") NAME(status, "status")
+    NAME(get_log_queue, "_get_log_queue") NAME(take_published, "take_published")
+    NAME(status_module, "biplane_fmu_support.status")
+    py.named = 1;
+    return 0;
+}
+
+static void decref(PyObj *o)
+{
+    if (o) py.Py_DecRef(o);
+}
+
+/* Forget the slave and its log queue (GIL held). */
+static void release_slave(Instance *i)
+{
+    decref(i->slave);
+    decref(i->log_queue);
+    i->slave = i->log_queue = NULL;
+}
+
+/* ... taking the GIL; with the cached value-reference lists too if `all`. */
+static void drop_slave(Instance *i, int all)
+{
+    int lists = all && (i->set_vrs.list || i->get_vrs.list);
+    if ((i->slave || lists) && python_usable()) {
+        int g = py.PyGILState_Ensure();
+        release_slave(i);
+        if (lists) {
+            decref(i->set_vrs.list);
+            decref(i->get_vrs.list);
+        }
+        py.PyGILState_Release(g);
+    }
+    i->slave = i->log_queue = NULL;
+    if (all) {
+        free(i->set_vrs.vr);
+        free(i->get_vrs.vr);
+        memset(&i->set_vrs, 0, sizeof i->set_vrs);
+        memset(&i->get_vrs, 0, sizeof i->get_vrs);
+    }
+}
+
+/* Right after the announcement: the slave that made it (biplane_fmu_support.status
+ * take_published, which forgets it there), kept if `keep`. An FMU whose support package does not
+ * publish (or any failure here) leaves the fast path off: pythonfmu does every call. */
+static void take_slave(Instance *i, int keep)
+{
+    if (!python_usable()) return;
+    int g = py.PyGILState_Ensure();
+    PyObj *module = NULL, *take = NULL, *slave = NULL, *queue = NULL;
+    if (make_names() == 0 && (module = py.PyImport_GetModule(py.status_module))
+        && (take = py.PyObject_GetAttr(module, py.take_published))
+        && (slave = py.PyObject_CallObject(take, NULL)) && slave != py.none && keep
+        && (queue = py.PyObject_VectorcallMethod(py.get_log_queue, &slave, 1, NULL))
+        && py.PyList_Size(queue) >= 0) {
+        i->slave = slave;
+        i->log_queue = queue;
+        slave = queue = NULL;
+    }
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    decref(queue);
+    decref(slave);
+    decref(take);
+    decref(module);
+    py.PyGILState_Release(g);
+}
+
+/* pythonfmu's clearLogBuffer (GIL held): every message in the slave's log queue, in order, to
+ * forward_log with the instance name, its status and its category (None or "": none); the
+ * queue emptied. */
+static void drain_log(Instance *i)
+{
+    ssize_t n = py.PyList_Size(i->log_queue);
+    for (ssize_t k = 0; k < n; k++) {
+        PyObj *item = py.PyList_GetItem(i->log_queue, k);
+        PyObj *msg = item ? py.PyObject_GetAttr(item, py.msg) : NULL;
+        PyObj *category = item ? py.PyObject_GetAttr(item, py.category) : NULL;
+        PyObj *status = item ? py.PyObject_GetAttr(item, py.status) : NULL;
+        long s = status ? py.PyLong_AsLong(status) : fmi2Error;
+        const char *text = msg ? py.PyUnicode_AsUTF8(msg) : NULL;
+        const char *cat = category && category != py.none ? py.PyUnicode_AsUTF8(category) : NULL;
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        forward_log(i, i->name, (fmi2Status)s, cat && *cat ? cat : NULL,
+                    text ? text : "(a log message that is not text)");
+        decref(msg);
+        decref(category);
+        decref(status);
+    }
+    if (n > 0) py.PyList_SetSlice(i->log_queue, 0, n, NULL);
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+}
+
+/* A Python exception from the slave's method `what` (GIL held): as pythonfmu, the messages
+ * queued are passed on, then "Fatal py exception encountered: <what>\n<repr>" with status
+ * fmi2Fatal; the exception is cleared and the slave forgotten. The caller frees pythonfmu's
+ * instance (its Python objects go, as pythonfmu's own handling does) and returns fmi2Fatal. */
+static void fast_fatal(Instance *i, const char *what, const char *no_exception)
+{
+    PyObj *type = NULL, *value = NULL, *tb = NULL;
+    int raised = py.PyErr_Occurred() != NULL;
+    py.PyErr_Fetch(&type, &value, &tb);
+    PyObj *repr = value ? py.PyObject_Repr(value) : NULL;
+    const char *detail = repr ? py.PyUnicode_AsUTF8(repr) : NULL;
+    if (!detail) detail = raised || !no_exception ? "unknown error" : no_exception;
+    size_t size = strlen(what) + strlen(detail) + 64;
+    char *text = malloc(size);
+    if (text) snprintf(text, size, "Fatal py exception encountered: %s\n%s", what, detail);
+    decref(repr);
+    decref(type);
+    decref(value);
+    decref(tb);
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    drain_log(i);
+    forward_log(i, i->name, fmi2Fatal, NULL, text ? text : what);
+    free(text);
+    release_slave(i);
+}
+
+/* The list of value references `vr` for the slave (GIL held; borrowed, kept in `c` while the
+ * host passes the same references): ints as pythonfmu makes them (Py_BuildValue("i"): the
+ * reference as a C int). NULL on failure (pythonfmu then does the call). */
+static PyObj *vr_list(struct VrList *c, const fmi2ValueReference vr[], size_t n)
+{
+    if (c->list && c->n == n && (n == 0 || memcmp(c->vr, vr, n * sizeof *vr) == 0))
+        return c->list;
+    fmi2ValueReference *copy = malloc(n ? n * sizeof *vr : 1);
+    PyObj *list = copy ? py.PyList_New((ssize_t)n) : NULL;
+    for (size_t k = 0; list && k < n; k++) {
+        PyObj *x = py.PyLong_FromLong((int)vr[k]);
+        if (!x) {
+            py.Py_DecRef(list);
+            list = NULL;
+        } else {
+            py.PyList_SetItem(list, (ssize_t)k, x);
+        }
+    }
+    if (!list) {
+        free(copy);
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        return NULL;
+    }
+    if (n) memcpy(copy, vr, n * sizeof *vr);
+    decref(c->list);
+    free(c->vr);
+    c->list = list;
+    c->vr = copy;
+    c->n = n;
+    return list;
+}
+
+/* A list of new floats, as pythonfmu's Py_BuildValue("d") per element (GIL held). */
+static PyObj *float_list(const fmi2Real v[], size_t n)
+{
+    PyObj *list = py.PyList_New((ssize_t)n);
+    for (size_t k = 0; list && k < n; k++) {
+        PyObj *x = py.PyFloat_FromDouble(v[k]);
+        if (!x) {
+            py.Py_DecRef(list);
+            list = NULL;
+        } else {
+            py.PyList_SetItem(list, (ssize_t)k, x);
+        }
+    }
+    if (!list && py.PyErr_Occurred()) py.PyErr_Clear();
+    return list;
+}
+
+/* After a fast call that ended in fmi2Fatal (GIL released): pythonfmu's instance goes too. */
+static fmi2Status fast_done(Instance *i, fmi2Status s)
+{
+    if (s == fmi2Fatal) pf.fmi2FreeInstance(i->real);
+    return s;
+}
+
+/* The three calls; each returns 0 when it could not even start (pythonfmu then does it). */
+static int fast_set_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2Real v[], fmi2Status *out)
+{
+    int g = py.PyGILState_Ensure();
+    PyObj *vrs = vr_list(&i->set_vrs, vr, nvr), *values = vrs ? float_list(v, nvr) : NULL;
+    if (!values) {
+        py.PyGILState_Release(g);
+        return 0;
+    }
+    PyObj *args[3] = {i->slave, vrs, values};
+    PyObj *r = py.PyObject_VectorcallMethod(py.set_real, args, 3, NULL);
+    py.Py_DecRef(values);
+    fmi2Status s = fmi2OK;
+    if (r) {
+        py.Py_DecRef(r);
+        drain_log(i);
+    } else {
+        fast_fatal(i, "[setReal] PyObject_CallMethod", NULL);
+        s = fmi2Fatal;
+    }
+    py.PyGILState_Release(g);
+    *out = fast_done(i, s);
+    return 1;
+}
+
+static int fast_get_real(Instance *i, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[],
+                         fmi2Status *out)
+{
+    int g = py.PyGILState_Ensure();
+    PyObj *vrs = vr_list(&i->get_vrs, vr, nvr);
+    if (!vrs) {
+        py.PyGILState_Release(g);
+        return 0;
+    }
+    PyObj *args[2] = {i->slave, vrs};
+    PyObj *r = py.PyObject_VectorcallMethod(py.get_real, args, 2, NULL);
+    int ok = r && py.PyList_Size(r) >= (ssize_t)nvr;
+    for (size_t k = 0; ok && k < nvr; k++) {
+        v[k] = py.PyFloat_AsDouble(py.PyList_GetItem(r, (ssize_t)k));
+        if (v[k] == -1.0 && py.PyErr_Occurred()) ok = 0;
+    }
+    decref(r);
+    fmi2Status s = fmi2OK;
+    if (ok) {
+        drain_log(i);
+    } else {
+        fast_fatal(i, "[getReal] PyObject_CallMethod", "get_real did not return a list of "
+                   "numbers, one per value reference");
+        s = fmi2Fatal;
+    }
+    py.PyGILState_Release(g);
+    *out = fast_done(i, s);
+    return 1;
+}
+
+static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
+{
+    int g = py.PyGILState_Ensure();
+    PyObj *args[3] = {i->slave, py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
+    if (!args[1] || !args[2]) {
+        decref(args[1]);
+        decref(args[2]);
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        py.PyGILState_Release(g);
+        return 0;
+    }
+    PyObj *r = py.PyObject_VectorcallMethod(py.do_step, args, 3, NULL);
+    py.Py_DecRef(args[1]);
+    py.Py_DecRef(args[2]);
+    fmi2Status s;
+    if (r) {
+        /* pythonfmu: static_cast<bool>(PyObject_IsTrue(f)), so a failing truth test is true */
+        int ok = py.PyObject_IsTrue(r);
+        if (ok < 0) py.PyErr_Clear();
+        py.Py_DecRef(r);
+        drain_log(i);
+        s = ok ? fmi2OK : fmi2Discard;       /* pythonfmu's fmi2DoStep: false is Discard */
+    } else {
+        fast_fatal(i, "[doStep] PyObject_CallMethod", NULL);
+        s = fmi2Fatal;
+    }
+    py.PyGILState_Release(g);
+    *out = fast_done(i, s);
+    return 1;
+}
+
+/* The loader's first call to a new slave: the host's GUID (the slave refuses another FMU's).
+ * The slave then publishes itself for the fast path. */
 static fmi2Status announce(Instance *i)
 {
     fmi2ValueReference vr = BIPLANE_STATUS_VR;
     fmi2String guid = i->guid;
     begin(i);
-    return finish(i, pf.fmi2SetString(i->real, &vr, 1, &guid));
+    fmi2Status s = finish(i, pf.fmi2SetString(i->real, &vr, 1, &guid));
+    if (!i->dead) take_slave(i, s <= fmi2Warning && !i->no_fast_path);
+    return s;
 }
 
 /* ---- the FMI functions ---- */
@@ -532,11 +874,17 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     resources_path(location, resources, sizeof resources);
     pythonfmu_safe(resources, sizeof resources);
     i->guid = strdup(guid ? guid : "");
-    i->real = i->guid ? pf.fmi2Instantiate(name, type, guid, resources, &i->callbacks, visible,
+    i->name = strdup(name ? name : "");
+    const char *off = getenv("BIPLANE_FMU_NO_FAST_PATH");
+    i->no_fast_path = off && *off && strcmp(off, "0") != 0;
+    i->last_successful_time = NAN;     /* as pythonfmu's, until the first step */
+    i->real = i->guid && i->name ? pf.fmi2Instantiate(name, type, guid, resources, &i->callbacks, visible,
                                            fmi2True) : NULL;
     if (!i->real || announce(i) > fmi2Warning) {
+        drop_slave(i, 1);
         if (i->real && !i->dead) pf.fmi2FreeInstance(i->real);
         free(i->guid);
+        free(i->name);
         free(i);
         return NULL;
     }
@@ -547,8 +895,10 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
 {
     Instance *i = c;
     if (!i) return;
+    drop_slave(i, 1);        /* first: the slave then goes with pythonfmu's instance, as before */
     if (!i->dead) pf.fmi2FreeInstance(i->real);
     free(i->guid);
+    free(i->name);
     free(i);
 }
 
@@ -610,8 +960,19 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, VR, const fmi2Real v[])
     Instance *i = c;
     GUARD(i);
     begin(i);
-    fmi2Status s = pf.fmi2SetReal(i->real, vr, nvr, v);
+    fmi2Status s;
+    if (!i->slave || !fast_set_real(i, vr, nvr, v, &s)) s = pf.fmi2SetReal(i->real, vr, nvr, v);
     return finish(i, s == fmi2OK ? s : with_slave_status(i, s));
+}
+
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, VR, fmi2Real v[])
+{
+    Instance *i = c;
+    GUARD(i);
+    begin(i);
+    fmi2Status s;
+    if (!i->slave || !fast_get_real(i, vr, nvr, v, &s)) s = pf.fmi2GetReal(i->real, vr, nvr, v);
+    return finish(i, s);
 }
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
@@ -619,8 +980,43 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     Instance *i = c;
     GUARD(i);
     begin(i);
-    fmi2Status s = pf.fmi2DoStep(i->real, t, h, noPrior);
+    fmi2Status s;
+    if (i->slave && fast_do_step(i, t, h, &s)) i->stepped_fast = 1;
+    else s = pf.fmi2DoStep(i->real, t, h, noPrior);
+    /* what pythonfmu's fmi2DoStep keeps for the status inquiries below */
+    if (s == fmi2OK) {
+        i->last_successful_time = t + h;
+    } else if (s == fmi2Discard) {
+        i->last_successful_time = t;
+        i->wants_to_terminate = 1;
+    }
     return finish(i, s == fmi2OK ? s : with_slave_status(i, s));
+}
+
+/* pythonfmu answers these two from what its fmi2DoStep kept: after a step of the fast path,
+ * the loader does, the same way. */
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
+{
+    Instance *i = c;
+    GUARD(i);
+    begin(i);
+    if (i->stepped_fast && k == fmi2LastSuccessfulTime) {
+        *v = i->last_successful_time;
+        return finish(i, fmi2OK);
+    }
+    return finish(i, pf.fmi2GetRealStatus(i->real, k, v));
+}
+
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
+{
+    Instance *i = c;
+    GUARD(i);
+    begin(i);
+    if (i->stepped_fast && k == fmi2Terminated) {
+        *v = i->wants_to_terminate ? fmi2True : 0;
+        return finish(i, fmi2OK);
+    }
+    return finish(i, pf.fmi2GetBooleanStatus(i->real, k, v));
 }
 
 /* pythonfmu makes a new Python instance: it gets the GUID again. */
@@ -628,6 +1024,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c)
 {
     Instance *i = c;
     GUARD(i);
+    drop_slave(i, 0);        /* the old Python instance goes inside pythonfmu's reset, as before */
     begin(i);
     fmi2Status s = finish(i, pf.fmi2Reset(i->real));
     return s > fmi2Warning || i->dead ? s : announce(i);
