@@ -61,7 +61,10 @@ def compile_loader(out_dir: Path) -> Path:
     try:
         _, err = proc.communicate()
     except BaseException:
-        os.killpg(proc.pid, signal.SIGKILL)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:       # the compiler had already exited: nothing to kill
+            pass
         proc.wait()
         raise
     if proc.returncode != 0:
