@@ -63,14 +63,13 @@ class ClosedLoop:
         for target, points in (tables or {}).items():
             ep = parse_endpoint(target)
             b, idx = self._resolve(ep, outputs=False)
-            for d in idx:
-                pts = sorted((float(t), float(v)) for t, v in points)
-                if not pts:
-                    raise ValueError(f"time table of '{target}': needs at least one (time, "
-                                     f"value) point")
-                self._tables.append((b, d, TimeTable(ep.instance, ep.variable,
-                                                     tuple(t for t, _ in pts),
-                                                     tuple(v for _, v in pts))))
+            pts = sorted((float(t), float(v)) for t, v in points)
+            if not pts:
+                raise ValueError(f"time table of '{target}': needs at least one (time, value) "
+                                 f"point")
+            table = TimeTable(ep.instance, ep.variable, tuple(t for t, _ in pts),
+                              tuple(v for _, v in pts))
+            self._tables.extend((b, d, table) for d in idx)
         self.order = self._evaluation_order()
 
     # -- set-up ----------------------------------------------------------------------------------
