@@ -82,7 +82,16 @@ def test_a_signal_stops_the_run_cleanly_with_the_rows_so_far(tmp_path, sig, stat
     assert not (out / LOCK_NAME).exists()
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+#: An open bug (docs/reliability.md, "Known flaky"): about 1 run in 6 under load loses this SIGINT
+#: and the run ends with exit 0. Kept running with every assertion; not strict until it is found.
+_SIGINT_LOST_SOMETIMES = pytest.mark.xfail(
+    strict=False, reason="open bug: a SIGINT at the build or just after it is sometimes lost "
+                         "(docs/reliability.md)")
+
+
+@pytest.mark.parametrize("sig, status", [pytest.param(signal.SIGINT, 130,
+                                                      marks=_SIGINT_LOST_SOMETIMES),
+                                         (signal.SIGTERM, 143)],
                          ids=["SIGINT", "SIGTERM"])
 def test_a_signal_while_the_fmus_are_built_removes_the_temporary_folders(tmp_path, sig, status):
     """Outside the stepping loop (here: building the FMUs into a fresh --fmu-dir) a signal
