@@ -211,6 +211,7 @@ typedef void PyObj;
     X(PyObj *, PyLong_FromLong, (long)) \
     X(long, PyLong_AsLong, (PyObj *)) \
     X(PyObj *, PyErr_Occurred, (void)) \
+    X(int, PyErr_ExceptionMatches, (PyObj *)) \
     X(void, PyErr_Fetch, (PyObj **, PyObj **, PyObj **)) \
     X(void, PyErr_Clear, (void))
 
@@ -218,6 +219,7 @@ static struct {
 #define PYPOINTER(ret, name, params) ret (*name) params;
     PY_FUNCTIONS(PYPOINTER)
     PyObj *none;
+    PyObj **keyboard_interrupt;     /* &PyExc_KeyboardInterrupt */
     /* interned names, made once (under the GIL) */
     PyObj *set_real, *get_real, *do_step, *msg, *category, *status, *get_log_queue,
           *take_published, *status_module;
@@ -438,6 +440,8 @@ static int ensure_loaded(void)
     if (!(*(void **)&py.name = dlsym(RTLD_DEFAULT, #name))) py.resolved = -1;
     PY_FUNCTIONS(PYRESOLVE)
     if (!(py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"))) py.resolved = -1;
+    if (!(py.keyboard_interrupt = dlsym(RTLD_DEFAULT, "PyExc_KeyboardInterrupt")))
+        py.resolved = -1;
     if (first && finalize) {
         extern int __cxa_atexit(void (*)(void *), void *, void *);
         /* no DSO handle: runs at exit only, never when this loader is unloaded */
@@ -629,7 +633,12 @@ static void take_slave(Instance *i, int keep)
         i->log_queue = queue;
         slave = queue = NULL;
     }
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    /* take_published is Python: a SIGINT that arrives while it runs (or the one finish() is to
+     * raise again) becomes a KeyboardInterrupt here, to be passed on by finish(), not lost */
+    if (py.PyErr_Occurred()) {
+        if (py.PyErr_ExceptionMatches(*py.keyboard_interrupt)) i->interrupt = 1;
+        py.PyErr_Clear();
+    }
     decref(queue);
     decref(slave);
     decref(take);
@@ -832,15 +841,18 @@ static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
 }
 
 /* The loader's first call to a new slave: the host's GUID (the slave refuses another FMU's).
- * The slave then publishes itself for the fast path. */
+ * The slave then publishes itself for the fast path; it is taken before finish(), which raises
+ * a KeyboardInterrupt the slave passed on again in the host: raised first, the interrupt would
+ * go off inside take_published (Python) and be cleared there with the call's error. */
 static fmi2Status announce(Instance *i)
 {
     fmi2ValueReference vr = BIPLANE_STATUS_VR;
     fmi2String guid = i->guid;
     begin(i);
-    fmi2Status s = finish(i, pf.fmi2SetString(i->real, &vr, 1, &guid));
-    if (!i->dead) take_slave(i, s <= fmi2Warning && !i->no_fast_path);
-    return s;
+    fmi2Status s = pf.fmi2SetString(i->real, &vr, 1, &guid);
+    if (s != fmi2Fatal && !i->dead)
+        take_slave(i, s <= fmi2Warning && !i->call_error && !i->no_fast_path);
+    return finish(i, s);
 }
 
 /* ---- the FMI functions ---- */

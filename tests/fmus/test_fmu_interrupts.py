@@ -322,3 +322,51 @@ def test_a_sigint_during_a_call_is_held_until_the_call_has_returned(plant, logge
     finally:
         fmu.freeInstance()
     assert logger.errors("held") == [] and len(_interrupt_records(logger, "held")) == 1
+
+
+@pytest.mark.parametrize("function", ["fmu_guid", "take_published"])
+def test_a_sigint_during_the_instantiation_reaches_the_host_after_it(plant, logger, function):
+    """A SIGINT while the slave checks the host's GUID (``fmu_guid``, inside the loader's
+    handshake: held by the slave, passed on) or while the loader takes the announced slave
+    (``take_published``, Python called from C after the handshake) reaches the host right
+    after ``fmi2Instantiate``, and the instance works. Both were once lost: the loader raised the
+    passed-on interrupt again before it called ``take_published``, which then raised it and had
+    its error cleared (the flaky SIGINT test of docs/reliability.md)."""
+    first = _started(plant, logger, "first")      # the deferring handler is installed now
+    first.freeInstance()
+    fired = []
+
+    def raise_sigint(frame, event, arg):
+        if event == "call" and frame.f_code.co_name == function \
+                and frame.f_code.co_filename.endswith("status.py"):
+            sys.settrace(None)
+            fired.append(True)
+            signal.raise_signal(signal.SIGINT)
+        return None
+
+    fmu = None
+    try:
+        sys.settrace(raise_sigint)
+        try:
+            fmu = plant.instantiate("handshake", logger)
+            for _ in range(10):                     # a handler runs at the next bytecode
+                pass
+        except KeyboardInterrupt:
+            got = True
+        else:
+            got = False
+        finally:
+            sys.settrace(None)
+        assert fired and got
+        if fmu is None:     # the interrupt came before fmpy kept the instance: make another
+            fmu = plant.instantiate("handshake-2", logger)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, H)
+        fmu.terminate()
+    finally:
+        sys.settrace(None)
+        if fmu is not None:
+            fmu.freeInstance()
+    assert logger.errors("handshake") == []
