@@ -34,6 +34,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from . import interruption
+
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_RESULTS = Path("results")
 
@@ -349,7 +351,13 @@ class Terminated(KeyboardInterrupt):
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
+    interruption.note(signum)
     raise Terminated()
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    interruption.note(signum)
+    raise KeyboardInterrupt
 
 
 def _error_status(e: BaseException) -> tuple[int, str]:
@@ -385,15 +393,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     debug = getattr(args, "debug", False)
     installed = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if installed else None
+    previous = previous_int = None
+    if installed:
+        interruption.clear()
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous_int = signal.signal(signal.SIGINT, _on_sigint)
     try:
-        return args.func(args)
+        status = args.func(args)
+        lost = interruption.take()
+        if lost:        # a library swallowed the KeyboardInterrupt, and no run stopped for it
+            print(f"interrupted by {interruption.name(lost)}", file=sys.stderr)
+            return 128 + lost          # as shells report it: 130, 143
+        return status
     except BrokenPipeError:
         # stdout closed by the reader (``| head``): stop quietly, as a shell tool does
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
     except (Exception, KeyboardInterrupt) as e:
+        interruption.clear()
         status, message = _error_status(e)
         if debug:
             import traceback
@@ -403,3 +422,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if installed:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+            if previous_int is not None:
+                signal.signal(signal.SIGINT, previous_int)

@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from . import interruption
 from .algorithm import Algorithm, NonFinite, Simulator
 from .fmu_instance import STATUS, InstanceError
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
@@ -273,7 +274,9 @@ class Master:
             The results folder cannot be claimed or created, or no temporary folder can be made
             (nothing was run).
         """
-        self._stop[0] = 0
+        # a signal the command line noted while a library swallowed its KeyboardInterrupt
+        # (orchestration.interruption): the run stops at its first step
+        self._stop[0] = interruption.take() if self.handle_signals else 0
         previous = self._install_signal_handlers()
         try:
             return self._run()

@@ -82,16 +82,7 @@ def test_a_signal_stops_the_run_cleanly_with_the_rows_so_far(tmp_path, sig, stat
     assert not (out / LOCK_NAME).exists()
 
 
-#: An open bug (docs/reliability.md, "Known flaky"): about 1 run in 6 under load loses this SIGINT
-#: and the run ends with exit 0. Kept running with every assertion; not strict until it is found.
-_SIGINT_LOST_SOMETIMES = pytest.mark.xfail(
-    strict=False, reason="open bug: a SIGINT at the build or just after it is sometimes lost "
-                         "(docs/reliability.md)")
-
-
-@pytest.mark.parametrize("sig, status", [pytest.param(signal.SIGINT, 130,
-                                                      marks=_SIGINT_LOST_SOMETIMES),
-                                         (signal.SIGTERM, 143)],
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["SIGINT", "SIGTERM"])
 def test_a_signal_while_the_fmus_are_built_removes_the_temporary_folders(tmp_path, sig, status):
     """Outside the stepping loop (here: building the FMUs into a fresh --fmu-dir) a signal
@@ -191,3 +182,48 @@ def test_the_master_api_raises_run_interrupted_and_restores_the_handlers(write_s
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
     meta = strict_json(tmp_path / "out" / "metadata.json")
     assert meta["steps_done"] == e.summary.steps and meta["rows"] == 301
+
+
+# A SIGINT at the first import of pyexpat, as one sent while the FMUs are built can be:
+# ``_elementtree`` imports it through ``PyCapsule_Import``, which turns the KeyboardInterrupt
+# into an ImportError, and ElementTree's ``except ImportError`` swallows it (CPython's, not ours).
+_SWALLOWED = r"""
+import importlib.abc, json, signal, sys
+
+class SignalAtPyexpat(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "pyexpat":
+            sys.meta_path.remove(self)
+            signal.raise_signal(signal.SIGINT)
+        return None
+
+from orchestration import cli
+assert "xml.etree.ElementTree" not in sys.modules and "pyexpat" not in sys.modules
+sys.meta_path.insert(0, SignalAtPyexpat())
+status = cli.main(sys.argv[1:])
+import xml.etree.ElementTree as ET
+print(json.dumps({"swallowed": ET.Element is ET._Element_Py}))
+sys.exit(status)
+"""
+
+
+def test_a_sigint_that_a_library_swallows_still_stops_the_run(tmp_path):
+    """The build imports ElementTree for the first time; the SIGINT raised at that moment is
+    swallowed by it (the C accelerator is then missing), and the command line's note of the
+    signal stops the run at its first step: exit 130, status "interrupted", nothing blamed."""
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), TMPDIR=str(tmpdir))
+    done = subprocess.run(
+        [sys.executable, "-c", _SWALLOWED, "run", "default", "--out", str(out), "--stop", "1",
+         "--no-plots", "--quiet", "--fmu-dir", str(tmp_path / "fmus")],
+        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == {"swallowed": True}, done.stderr
+    assert done.returncode == 130, done.stderr
+    assert "interrupted by SIGINT at t = 0 s (0 of 1000 base steps)" in done.stderr
+    assert "Traceback" not in done.stderr
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "interrupted" and meta["interrupted"]["signal"] == "SIGINT"
+    assert meta["steps_done"] == 0 and meta["failure"] is None
+    assert not list(tmpdir.iterdir())
