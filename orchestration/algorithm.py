@@ -31,10 +31,20 @@ from __future__ import annotations
 import bisect
 import ctypes
 import functools
+import hashlib
 import math
+import os
+import platform
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -44,6 +54,11 @@ from .scenario import Scenario
 
 #: Largest number of base steps in the multi-rate cycle that is precomputed.
 MAX_PLAN = 10000
+#: Most base steps per call of the native stepping loop (it also returns at every recording
+#: instant): the Python side looks at the stop flag between calls at least this often.
+NATIVE_CHUNK = 100
+#: ``BIPLANE_NO_NATIVE_STEPS=1`` steps in Python even where the native loop could.
+NO_NATIVE_ENV = "BIPLANE_NO_NATIVE_STEPS"
 
 
 class Simulator(Protocol):
@@ -88,6 +103,13 @@ class Simulator(Protocol):
     def terminate(self) -> None: ...
 
     def free(self) -> None: ...
+
+
+class StopFlag(Protocol):
+    """The master's stop flag: ``flag[0]`` is nonzero once the run is to stop (a list, or a
+    ctypes array of one C int, which the native loop also reads before every base step)."""
+
+    def __getitem__(self, index: int, /) -> int: ...
 
 
 class NonFinite(Exception):
@@ -163,6 +185,8 @@ class Plan:
     tables: list[tuple[int, Callable[[float], float]]] = field(default_factory=list)
     #: the held tables' changes: (base step, slot of Y, value from then on), by step
     changes: list[tuple[int, int, float]] = field(default_factory=list)
+    #: the native stepping loop over ``cycle`` (None: the Python loop steps)
+    native: _NativeSteps | None = None
 
 
 class Algorithm:
@@ -187,6 +211,10 @@ class Algorithm:
         #: the time of the base step being done, s (what the instances' do_step reads)
         self.clock = ctypes.c_double(self.t0)
         self.entries: dict[str, Entry] = {}
+        #: False: never step natively (None: unless :data:`NO_NATIVE_ENV` says so)
+        self.native: bool | None = None
+        #: how :meth:`plan` steps: "python", "native, GIL held" or "native, GIL released"
+        self.stepping = "python"
         self.order = self._order()
         self._layout()
 
@@ -367,9 +395,33 @@ class Algorithm:
         safe = max(0, total - max(ratios) + 1)     # from here on some step may be shortened
         tables, changes = self._table_changes()
         if cycle > MAX_PLAN:
-            return Plan(tail, total + 1, safe, tail, tables, changes)
-        return Plan([[c for c in calls if p % c[7].ratio == 0] for p in range(cycle)], cycle,
-                    safe, tail, tables, changes)
+            plan = Plan(tail, total + 1, safe, tail, tables, changes)
+        else:
+            plan = Plan([[c for c in calls if p % c[7].ratio == 0] for p in range(cycle)], cycle,
+                        safe, tail, tables, changes)
+        plan.native = self._native_plan(calls, changes)
+        return plan
+
+    def _native_plan(self, calls: list[Call], changes: list[tuple[int, int, float]]
+                     ) -> _NativeSteps | None:
+        """The native stepping loop over ``calls`` when every simulator offers its C calls
+        (``native_calls()``: FMUs, not in-process blocks), it is not switched off
+        (:attr:`native` False, or :data:`NO_NATIVE_ENV`) and its library is there; else None
+        (the Python loop). It holds the GIL only if every simulator may be called so."""
+        self.stepping = "python"
+        if self.native is False or os.environ.get(NO_NATIVE_ENV, "") not in ("", "0"):
+            return None
+        getters = [getattr(c[7].sim, "native_calls", None) for c in calls]
+        if not calls or any(g is None for g in getters):
+            return None
+        run = _native_library()
+        if run is None:
+            return None
+        native = [g() for g in getters]   # type: ignore[misc]  # None excluded above
+        held = all(n.gil_safe for n in native)
+        steps = _NativeSteps(run[0] if held else run[1], calls, native, changes, self)
+        self.stepping = "native, GIL held" if held else "native, GIL released"
+        return steps
 
     def _table_changes(self) -> tuple[list[tuple[int, Callable[[float], float]]],
                                       list[tuple[int, int, float]]]:
@@ -402,7 +454,7 @@ class Algorithm:
         changes.sort(key=lambda c: c[0])
         return per_step, changes
 
-    def advance(self, n0: int, n1: int, plan: Plan, stop: list[int],
+    def advance(self, n0: int, n1: int, plan: Plan, stop: StopFlag,
                 record: Callable[[float], None] | None, timed: bool = False) -> int:
         """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
         which ``stop[0]`` was seen set). ``record(t)`` is called at every recording instant;
@@ -423,8 +475,12 @@ class Algorithm:
             record = self._timed_record(record)
         try:
             mid = min(n1, max(n0, plan.safe))
-            n = self._steps(n0, mid, plan, plan.cycle, plan.period, body, stop, record) \
-                if n0 < mid else n0
+            if n0 >= mid:
+                n = n0
+            elif plan.native is not None and not timed:
+                n = self._native_steps(n0, mid, plan, plan.native, stop, record)
+            else:
+                n = self._steps(n0, mid, plan, plan.cycle, plan.period, body, stop, record)
             if n == mid < n1:
                 n = self._steps(mid, n1, plan, plan.tail, self.n_total + 1, body, stop, record)
         except Exception as exc:    # InstanceError, NonFinite, a recorder's OutputError
@@ -456,6 +512,7 @@ class Algorithm:
                 row["share"] = total * 1e-9 / loop_time if loop_time > 0 else None
             instances[name] = row
         out: dict[str, Any] = {"timed_calls": timed, "steps": steps, "loop_time_s": loop_time,
+                               "stepping": "python" if timed else self.stepping,
                                "instances": instances}
         if timed:
             own = loop_time - spent * 1e-9
@@ -475,7 +532,7 @@ class Algorithm:
         return timed_record
 
     def _steps(self, n0: int, n1: int, plan: Plan, due_at: Sequence[list[Call]], period: int,
-               body: Callable[[list[Call], float, int], None], stop: list[int],
+               body: Callable[[list[Call], float, int], None], stop: StopFlag,
                record: Callable[[float], None] | None) -> int:
         """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)`` after the time
         tables' values at t_n."""
@@ -505,6 +562,46 @@ class Algorithm:
                     on_record(t0 + (n + 1) * h)
         except Exception as exc:
             exc.n = n   # type: ignore[attr-defined]
+            raise
+        return n1
+
+
+    def _native_steps(self, n0: int, n1: int, plan: Plan, native: _NativeSteps,
+                      stop: StopFlag, record: Callable[[float], None] | None) -> int:
+        """:meth:`_steps` over ``plan.cycle`` (n1 <= ``plan.safe``) by the native loop, in
+        chunks that end at every recording instant and after at most :data:`NATIVE_CHUNK`
+        steps (one step each when a time table is evaluated at every step: its value, a
+        Python callable, is written into Y before the step)."""
+        Y, t0, h, tables = self.Y, self.t0, self.h, plan.tables
+        rec_every = self.sc.recording.ratio if record is not None else 0
+        native.watch(stop)
+        run, failure = native.run, native.failure
+        n = at = n0
+        try:
+            while n < n1:
+                at = n
+                if stop[0]:
+                    return n
+                end = min(n1, n + NATIVE_CHUNK)
+                if tables:
+                    end, t = n + 1, t0 + n * h
+                    for slot, value in tables:
+                        Y[slot] = value(t)
+                elif rec_every:
+                    end = min(end, (n // rec_every + 1) * rec_every)
+                m = run(n, end)
+                if m < end:
+                    at = m
+                    if failure.kind == _STOPPED:
+                        return m
+                    native.raise_failure(plan)    # or, if it finds nothing to report: step m
+                    m += 1                        # was done (Jacobi's all-outputs check)
+                n = at = m
+                if rec_every and m % rec_every == 0:
+                    at = m - 1                    # as in _steps: the step before the record
+                    record(t0 + m * h)            # type: ignore[misc]  # rec_every: not None
+        except Exception as exc:
+            exc.n = at   # type: ignore[attr-defined]
             raise
         return n1
 
@@ -621,3 +718,206 @@ def _jacobi_timed(due: list[Call], t: float, n: int, check_all: Callable[[], Any
 
 def _skip(t: float) -> None:
     """No recorder: never called (the recording ratio is then 0)."""
+
+
+# -- the native stepping loop (orchestration/native/steps.c) ----------------------------------
+#: The C source of the native stepping loop.
+NATIVE_SOURCE = Path(__file__).resolve().parent / "native" / "steps.c"
+#: How it is compiled. ``-ffp-contract=off``: ``t0 + n * h`` is never fused into one FMA (what
+#: Python computes is a rounded product, then a rounded sum).
+NATIVE_FLAGS = ["-std=c99", "-O2", "-shared", "-fPIC", "-ffp-contract=off",
+                "-fvisibility=hidden", "-Wall", "-Wextra"]
+_STOPPED, _CALL_FAILED, _NON_FINITE = 1, 2, 3        # bp_failure.kind
+_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")   # bp_failure.call (0, 1, 2)
+_I64, _PTR, _DBL = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+
+
+class _BpEntry(ctypes.Structure):
+    _fields_ = [("component", _PTR), ("set_real", _PTR), ("do_step", _PTR), ("get_real", _PTR),
+                ("in_vr", _PTR), ("n_in", _I64), ("take", _PTR), ("in_buf", _PTR),
+                ("out_vr", _PTR), ("n_out", _I64), ("out", _PTR), ("step", _DBL),
+                ("ratio", _I64)]
+
+
+class _BpPlan(ctypes.Structure):
+    _fields_ = [("entries", _PTR), ("n_entries", _I64), ("jacobi", _I64), ("t0", _DBL),
+                ("h", _DBL), ("Y", _PTR), ("n_outputs", _I64), ("change_step", _PTR),
+                ("change_slot", _PTR), ("change_value", _PTR), ("n_changes", _I64),
+                ("stop", _PTR)]
+
+
+class _BpFailure(ctypes.Structure):
+    _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
+
+
+#: (bp_run called with the GIL held, bp_run releasing it), or the reason it is unavailable;
+#: None until first asked (one compile, or one warning, per process)
+_native: tuple[Any, Any] | str | None = None
+
+
+def _native_library() -> tuple[Any, Any] | None:
+    """``bp_run`` of the native loop's library, ``(through ctypes.PyDLL: the GIL held,
+    through ctypes.CDLL: released)``, compiled into the cache on first use; None (with one
+    warning per process) when it cannot be built or loaded here."""
+    global _native
+    if _native is None:
+        try:
+            path = _compiled_native_library()
+            run = []
+            for kind in (ctypes.PyDLL, ctypes.CDLL):
+                lib = kind(str(path))
+                lib.bp_layout.restype = _I64
+                lib.bp_layout.argtypes = [_I64]
+                sizes = [lib.bp_layout(i) for i in range(3)]
+                want = [ctypes.sizeof(t) for t in (_BpEntry, _BpPlan, _BpFailure)]
+                if sizes != want:
+                    raise OSError(f"{path}: structure sizes {sizes}, expected {want}")
+                fn = lib.bp_run
+                fn.restype = _I64
+                fn.argtypes = [ctypes.POINTER(_BpPlan), _I64, _I64, ctypes.POINTER(_BpFailure)]
+                run.append(fn)
+            _native = (run[0], run[1])
+        except (OSError, RuntimeError) as e:
+            _native = str(e)
+            warnings.warn(f"the native stepping loop is not available ({e}); stepping in "
+                          f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
+    return _native if isinstance(_native, tuple) else None
+
+
+def _cache_dir() -> Path:
+    """Where the compiled loop is kept: the FMU loader's cache folder
+    (``$BIPLANE_FMU_CACHE``, ``$XDG_CACHE_HOME/biplane-cosim``, ``~/.cache/biplane-cosim``),
+    else one in the temporary folder."""
+    env = os.environ
+    if env.get("BIPLANE_FMU_CACHE"):
+        candidates = [Path(env["BIPLANE_FMU_CACHE"])]
+    elif env.get("XDG_CACHE_HOME"):
+        candidates = [Path(env["XDG_CACHE_HOME"]) / "biplane-cosim"]
+    else:
+        candidates = [Path.home() / ".cache" / "biplane-cosim"]
+    candidates.append(Path(tempfile.gettempdir()) / f"biplane-cosim-{os.getuid()}")
+    for folder in candidates:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            if os.access(folder, os.W_OK):
+                return folder
+        except OSError:
+            continue
+    raise OSError(f"no writable cache folder for the native stepping loop ({candidates})")
+
+
+def _compiled_native_library() -> Path:
+    """The library, from the cache or compiled into it: named by a digest of the source, the
+    compiler command and the platform, so a changed source or compiler is a new file. Raises
+    OSError or RuntimeError with the reason (no compiler, a compile error).
+
+    Compiled as ``orchestration/native_loader.py`` compiles the FMUs' loader (not shared with
+    it: this module is the generic core, which reaches no project module): the compiler in a
+    process group of its own, killed and waited for on an interruption, and the result moved
+    into place atomically, so concurrent runs at worst compile it twice."""
+    if not sys.platform.startswith("linux") and sys.platform != "darwin":
+        raise RuntimeError(f"no native stepping loop on {sys.platform}")
+    cc = os.environ.get("CC") or "cc"
+    source = NATIVE_SOURCE.read_bytes().replace(b"\r\n", b"\n")
+    key = "\0".join([cc, *NATIVE_FLAGS, sys.platform, platform.machine()]).encode()
+    digest = hashlib.sha256(source + b"\0" + key).hexdigest()[:16]
+    target = _cache_dir() / f"native-steps-{digest}.so"
+    if target.is_file():
+        return target
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"no C compiler '{cc}' on PATH (set CC)")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    os.close(fd)
+    cmd = [cc, *NATIVE_FLAGS, "-o", tmp, str(NATIVE_SOURCE), "-lm"]
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        try:
+            _, err = proc.communicate()
+        except BaseException:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+            raise
+        if proc.returncode != 0:
+            raise RuntimeError(f"'{' '.join(cmd)}' failed: {err.strip()}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+class _NativeSteps:
+    """The plan's steps as the C loop's structures (``bp_plan``, one ``bp_entry`` per
+    instance in stepping order), with every array they point into kept alive here; ``run(n0,
+    n1)`` steps (returns the step reached), :attr:`failure` says why a chunk stopped early,
+    :meth:`raise_failure` raises what the Python loop would have raised there."""
+
+    def __init__(self, run: Any, calls: list[Call], native: list[Any],
+                 changes: list[tuple[int, int, float]], algorithm: Algorithm):
+        self.calls = calls
+        self.entries = (_BpEntry * len(calls))()
+        self._keep: list[Any] = []
+        for c, n, be in zip(calls, native, self.entries):
+            e = c[7]
+            take = (np.ascontiguousarray(e.take, dtype=np.int64) if e.take is not None
+                    else np.zeros(0, dtype=np.int64))
+            if n.n_in != len(take) or n.n_out != len(e.out):
+                raise AssertionError(f"{e.name}: bound {n.n_in} inputs / {n.n_out} outputs, "
+                                     f"the layout has {len(take)} / {len(e.out)}")
+            self._keep.append(take)
+            be.component, be.set_real, be.do_step, be.get_real = (
+                n.component, n.set_real, n.do_step, n.get_real)
+            be.in_vr, be.n_in, be.take, be.in_buf = (n.in_vr, n.n_in, take.ctypes.data,
+                                                     e.in_buf.ctypes.data)
+            be.out_vr, be.n_out, be.out = n.out_vr, n.n_out, e.out.ctypes.data
+            be.step, be.ratio = c[6], e.ratio
+        steps = np.array([c[0] for c in changes], dtype=np.int64)
+        slots = np.array([c[1] for c in changes], dtype=np.int64)
+        values = np.array([c[2] for c in changes], dtype=np.float64)
+        self._keep += [steps, slots, values]
+        self.algorithm = algorithm
+        self.plan = _BpPlan(ctypes.addressof(self.entries), len(calls),
+                            0 if algorithm.gauss_seidel else 1, algorithm.t0, algorithm.h,
+                            algorithm.Y.ctypes.data, algorithm._n_outputs, steps.ctypes.data,
+                            slots.ctypes.data, values.ctypes.data, len(changes), None)
+        self.failure = _BpFailure()
+        plan_ref, failure_ref = ctypes.byref(self.plan), ctypes.byref(self.failure)
+
+        def steps_(n0: int, n1: int) -> int:
+            return run(plan_ref, n0, n1, failure_ref)
+        self.run = steps_
+        self._stop: Any = None
+
+    def watch(self, stop: StopFlag) -> None:
+        """Let the C loop read the stop flag before every base step when it is C memory (a
+        ctypes array of ints, as the master's); else it is read between chunks only."""
+        if stop is not self._stop:
+            self._stop = stop
+            self.plan.stop = (ctypes.addressof(stop)
+                              if isinstance(stop, ctypes.Array) and stop._type_ is ctypes.c_int
+                              else None)
+
+    def raise_failure(self, plan: Plan) -> None:
+        """Raise what the Python loop raises at the failure the C loop reported (the same
+        :meth:`Simulator.call_failed` or :class:`NonFinite`, checked in the same order); only
+        Jacobi's check of all outputs may find nothing to raise (then it returns)."""
+        f, alg = self.failure, self.algorithm
+        n, status = f.n, f.status
+        if f.kind == _NON_FINITE and f.entry < 0:           # Jacobi: the check of all outputs
+            _raise_non_finite(plan.cycle[n % plan.period], None, n)
+            return
+        c = self.calls[f.entry]
+        e = c[7]
+        if f.kind == _NON_FINITE:                            # Gauss-Seidel: its own outputs
+            raise NonFinite(e, n)
+        if f.call == 1:
+            e.sim.call_failed("fmi2DoStep", status, alg.t0 + n * alg.h, c[6])
+        else:
+            if f.call == 2 and not alg.gauss_seidel:
+                _raise_non_finite(plan.cycle[n % plan.period], e, n)
+            e.sim.call_failed(_FUNCTIONS[f.call], status)
+        raise AssertionError(f"{e.name}: call_failed returned")   # it always raises

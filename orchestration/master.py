@@ -43,6 +43,7 @@ raised.
 """
 from __future__ import annotations
 
+import ctypes
 import datetime
 import gc
 import math
@@ -201,9 +202,10 @@ class Master:
         self.init_sweeps = init_sweeps
         self.overwrite = overwrite
         self.handle_signals = handle_signals
-        #: the number of the signal that asked the run to stop (0: none); a list, so that the
-        #: hot loop reads it through a local name
-        self._stop = [0]
+        #: the number of the signal that asked the run to stop (0: none); one C int, so that
+        #: the hot loop reads it through a local name and the native stepping loop
+        #: (orchestration/native/steps.c) before every base step
+        self._stop = (ctypes.c_int * 1)()
         sim = scenario.simulation
         self.t0, self.h, self.n_total = sim.start, sim.base_step, sim.n_steps
         #: the stepping algorithm: data layout, plan, base steps, propagation
