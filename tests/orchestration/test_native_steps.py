@@ -1,0 +1,312 @@
+"""The native stepping loop (``orchestration/native/steps.c``) gives the Python loop's runs bit
+for bit: the same CSV, the same errors (message, time, rows kept, ``steps_done``), for
+Gauss-Seidel and Jacobi, multi-rate cycles with shortened last steps, held and linear time
+tables, failing and non-finite FMUs; it stops at the base step a signal arrives in; and it is
+off with ``BIPLANE_NO_NATIVE_STEPS=1``, without a compiler (one warning), in-process and with
+timed calls. Real FMUs built with pythonfmu, stepped through fmpy: the project's (their binary
+is the project's loader: the GIL is held) and the test FMUs of ``fmus/`` (plain pythonfmu: the
+GIL is released)."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import warnings
+from pathlib import Path
+
+import pytest
+
+from orchestration import algorithm, load_scenario
+from orchestration.build import build_fmus
+from orchestration.cli import SCENARIO_DIR
+from orchestration.master import Master, RunInterrupted, SimulationError
+from orchestration.scenario import Overrides
+
+ROOT = Path(__file__).resolve().parents[2]
+HELD, RELEASED, PYTHON = "native, GIL held", "native, GIL released", "python"
+MODELS = ["BiplanePlant", "BiplaneWind", "BiplaneTrajectory", "BiplaneEstimator", "BiplaneHC",
+          "BiplaneAHC"]
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory) -> Path:
+    """The project's FMUs of the default and mass-change scenarios, built once from this tree
+    (not fmus/build/, which other runs may rebuild meanwhile)."""
+    out = tmp_path_factory.mktemp("native_fmus")
+    build_fmus(out, MODELS)
+    return out
+
+
+def outcome(path: Path, out: Path, native: bool, overrides: Overrides | None = None,
+            **kw) -> dict:
+    """One run: how it stepped, its CSV bytes, its metadata's outcome and its error text."""
+    sc = load_scenario(path, overrides, **kw)
+    master = Master(sc, out)
+    master.algorithm.native = native
+    error = None
+    try:
+        master.run()
+    except SimulationError as e:
+        error = (str(e), e.instance, e.function, e.time, e.status)
+    meta = json.loads((out / "metadata.json").read_text())
+    return {"stepping": master.algorithm.stepping, "csv": (out / "results.csv").read_bytes(),
+            "error": error, "status": meta["status"], "rows": meta["rows"],
+            "steps_done": meta["steps_done"], "failure": meta["failure"]}
+
+
+def assert_same_run(path: Path, tmp_path: Path, stepping: str,
+                    overrides: Overrides | None = None, **kw) -> dict:
+    """The native and the Python loop's runs of ``path`` are the same, bit for bit."""
+    native = outcome(path, tmp_path / "native", True, overrides, **kw)
+    python = outcome(path, tmp_path / "python", False, overrides, **kw)
+    assert (native["stepping"], python["stepping"]) == (stepping, PYTHON)
+    for key in ("csv", "error", "status", "rows", "steps_done", "failure"):
+        assert native[key] == python[key], key
+    return native
+
+
+def scenario(tmp_path: Path, name: str, *replace: tuple[str, str]) -> Path:
+    """A shipped scenario with text replaced."""
+    text = (SCENARIO_DIR / name).read_text(encoding="utf-8")
+    for old, new in replace:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("algo", ["gauss-seidel", "jacobi"])
+def test_the_default_scenario_is_bit_identical_with_the_gil_held(fmu_dir, tmp_path, algo):
+    r = assert_same_run(SCENARIO_DIR / "default.toml", tmp_path, HELD,
+                        Overrides(stop=2.0, algorithm=algo), fmu_dir=fmu_dir, build=False)
+    assert r["status"] == "ok" and r["steps_done"] == 2000 and r["rows"] == 201
+
+
+MASS_TIMES = ("times = [0.0, 50.0, 80.0]", "times = [0.0, 0.5, 1.2]")
+
+
+@pytest.mark.parametrize("interpolation", ["hold", "linear"])
+def test_the_mass_table_is_applied_at_the_same_steps(fmu_dir, tmp_path, interpolation):
+    """Held: its changes are written by the C loop; linear: evaluated in Python before each
+    base step, the C loop then called one step at a time."""
+    path = scenario(tmp_path, "mass_change_ahc.toml", MASS_TIMES,
+                    ('interpolation = "hold"', f'interpolation = "{interpolation}"'))
+    r = assert_same_run(path, tmp_path, HELD, Overrides(stop=1.5), fmu_dir=fmu_dir,
+                        build=False)
+    assert r["status"] == "ok" and r["steps_done"] == 1500
+    lines = r["csv"].decode().splitlines()
+    col = lines[0].split(",").index("plant.mass")
+    mass = [float(line.split(",")[col]) for line in lines[1:]]
+    assert mass[0] == 18.0 and mass[-1] == 18.0 and min(mass) == pytest.approx(12.0, abs=0.02)
+    assert (mass[25] == 18.0) == (interpolation == "hold")     # t = 0.25 s
+
+
+@pytest.mark.parametrize("algo", ["gauss-seidel", "jacobi"])
+def test_a_failing_plant_gives_the_same_error_and_rows(fmu_dir, tmp_path, algo):
+    """A mass of 1e-12 kg from t = 0.5 s makes the plant's step fail (Gauss-Seidel:
+    fmi2Error) or its outputs NaN (Jacobi)."""
+    path = scenario(tmp_path, "mass_change_ahc.toml", MASS_TIMES,
+                    ("values = [18.0, 12.0, 18.0]", "values = [18.0, 1e-12, 18.0]"))
+    r = assert_same_run(path, tmp_path, HELD, Overrides(stop=2.0, algorithm=algo),
+                        fmu_dir=fmu_dir, build=False)
+    assert r["status"] == "failed" and r["failure"]["instance"] == "plant"
+    assert r["error"][2] == ("fmi2DoStep" if algo == "gauss-seidel" else "fmi2GetReal")
+    assert 500 <= r["steps_done"] < 2000
+    assert r["rows"] == r["steps_done"] // 10 + 1
+
+
+# a <-> b coupled (b every 2 base steps), c free-running (no inputs set, every 3 steps, its last
+# step shortened: stop 0.97 s), g's input from a held time table and no output of g read (no
+# get)
+MULTI_RATE = """
+connections = ["a.x -> b.u", "b.x -> a.u"]
+[simulation]
+stop = 0.97
+base_step = 0.01
+algorithm = "{algorithm}"
+order = ["a", "b", "c", "g"]
+[instances.a]
+fmu = "{{CosimFirstOrder}}"
+parameters = {{ a = 1.0, k = 0.5, x0 = 1.0 }}
+[instances.b]
+fmu = "{{CosimFirstOrder}}"
+step = 0.02
+parameters = {{ a = 2.0, k = 1.0 }}
+[instances.c]
+fmu = "{{CosimFirstOrder}}"
+step = 0.03
+parameters = {{ x0 = 1.0 }}
+[instances.g]
+fmu = "{{CosimGain}}"
+parameters = {{ select = 0 }}
+[[timetable]]
+target = "g.u"
+times = [0.0, 0.3]
+values = [0.0, 1.0]
+interpolation = "hold"
+[recording]
+signals = ["a.x", "b.x", "c.x", "b.steps", "b.last_h", "c.last_time", "g.u"]
+interval = 0.03
+"""
+
+
+@pytest.mark.parametrize("algo", ["gauss-seidel", "jacobi"])
+def test_a_multi_rate_cycle_is_bit_identical_with_the_gil_released(write_scenario, tmp_path,
+                                                                   algo):
+    path = write_scenario(MULTI_RATE.format(algorithm=algo))
+    r = assert_same_run(path, tmp_path, RELEASED)
+    assert r["status"] == "ok" and r["steps_done"] == 97
+
+
+FAULTY = """
+connections = ["f.y -> g.u"]
+[simulation]
+stop = 1.0
+base_step = 0.1
+algorithm = "{algorithm}"
+[instances.f]
+fmu = "{{CosimFaulty}}"
+parameters = {{ mode = {mode}, fail_time = 0.5, u = 0.0 }}
+[instances.g]
+fmu = "{{CosimGain}}"
+[recording]
+signals = ["f.y", "g.y"]
+"""
+
+
+@pytest.mark.parametrize("algo", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("mode, function, status", [(1, "fmi2DoStep", "Discard"),
+                                                    (3, "fmi2GetReal", None)],
+                         ids=["discard", "nan"])
+def test_a_failing_or_non_finite_fmu_gives_the_same_error(write_scenario, tmp_path, algo, mode,
+                                                          function, status):
+    path = write_scenario(FAULTY.format(algorithm=algo, mode=mode))
+    r = assert_same_run(path, tmp_path, RELEASED)
+    message, instance, fn, _, st = r["error"]
+    assert (instance, fn, st) == ("f", function, status)
+    assert r["steps_done"] == 4 and r["rows"] == 5
+    if mode == 3:
+        assert "output 'y' is NaN at t = 0.5 s" in message
+
+
+def test_a_fatal_fmu_gives_the_same_error_in_a_subprocess(write_scenario, tmp_path):
+    """fmi2Fatal (a Python exception in the slave; in a subprocess, as the master's own test of
+    it): the command's output and rows are the same with the native loop switched off."""
+    path = write_scenario(FAULTY.format(algorithm="gauss-seidel", mode=2))
+    runs = []
+    for switch in ("0", "1"):
+        out = tmp_path / f"out{switch}"
+        env = dict(os.environ, PYTHONPATH=str(ROOT), BIPLANE_NO_NATIVE_STEPS=switch)
+        proc = subprocess.run([sys.executable, "-m", "orchestration", "run", str(path),
+                               "--out", str(out), "--quiet", "--no-plots"],
+                              capture_output=True, text=True, env=env, timeout=120)
+        assert proc.returncode == 1, proc.stderr
+        meta = json.loads((out / "metadata.json").read_text())
+        runs.append((proc.stderr.replace(str(out), "OUT"), (out / "results.csv").read_bytes(),
+                     meta["steps_done"], meta["statistics"]["stepping"]))
+    assert "fmi2DoStep returned Fatal at t = 0.4 s" in runs[0][0]
+    assert runs[0][:3] == runs[1][:3]
+    assert (runs[0][3], runs[1][3]) == (RELEASED, PYTHON)
+
+
+TWO_FAULTY = """
+connections = ["f1.y -> g.u"]
+[simulation]
+stop = 1.0
+base_step = 0.1
+algorithm = "{algorithm}"
+order = ["f1", "f2", "g"]
+[instances.f1]
+fmu = "{{CosimFaulty}}"
+parameters = {{ mode = 3, fail_time = 0.5 }}
+[instances.f2]
+fmu = "{{CosimFaulty}}"
+parameters = {{ mode = 1, fail_time = 0.5 }}
+[instances.g]
+fmu = "{{CosimGain}}"
+[recording]
+signals = ["f1.y", "f2.y", "g.y"]
+"""
+
+
+@pytest.mark.parametrize("algo, first", [("gauss-seidel", ("f1", "fmi2GetReal")),
+                                         ("jacobi", ("f2", "fmi2DoStep"))])
+def test_the_first_of_two_failures_in_a_step_is_the_one_reported(write_scenario, tmp_path,
+                                                                 algo, first):
+    """f1's output turns NaN and f2's step fails in the same base step: Gauss-Seidel reads
+    f1's output before stepping f2, Jacobi steps every instance before reading any."""
+    r = assert_same_run(write_scenario(TWO_FAULTY.format(algorithm=algo)), tmp_path, RELEASED)
+    assert r["error"][1:3] == first
+
+
+def test_the_switch_turns_it_off(write_scenario, tmp_path, monkeypatch):
+    path = write_scenario(MULTI_RATE.format(algorithm="gauss-seidel"))
+    native = outcome(path, tmp_path / "native", True)
+    monkeypatch.setenv("BIPLANE_NO_NATIVE_STEPS", "1")
+    switched = outcome(path, tmp_path / "switched", True)
+    assert (native["stepping"], switched["stepping"]) == (RELEASED, PYTHON)
+    assert native["csv"] == switched["csv"]
+    stats = json.loads((tmp_path / "switched" / "metadata.json").read_text())["statistics"]
+    assert stats["stepping"] == PYTHON
+
+
+def test_without_a_compiler_it_warns_once_and_steps_in_python(write_scenario, tmp_path,
+                                                              monkeypatch):
+    path = write_scenario(MULTI_RATE.format(algorithm="jacobi"))
+    reference = outcome(path, tmp_path / "reference", False)
+    monkeypatch.setattr(algorithm, "_native", None)          # not yet compiled in this process
+    monkeypatch.setenv("BIPLANE_FMU_CACHE", str(tmp_path / "empty_cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.warns(RuntimeWarning, match="native stepping loop is not available .*no C "
+                                            "compiler"):
+        first = outcome(path, tmp_path / "first", True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                       # no second warning
+        second = outcome(path, tmp_path / "second", True)
+    assert first["stepping"] == second["stepping"] == PYTHON
+    assert first["csv"] == second["csv"] == reference["csv"]
+
+
+def test_in_process_blocks_and_timed_calls_step_in_python(fmu_dir, tmp_path):
+    sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=0.05), fmu_dir=fmu_dir,
+                       build=False, backend="inprocess")
+    assert Master(sc, tmp_path / "inprocess").run().statistics["stepping"] == PYTHON
+    sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=0.05), fmu_dir=fmu_dir,
+                       build=False)
+    timed = Master(sc, tmp_path / "timed", time_calls=True).run().statistics
+    assert timed["stepping"] == PYTHON and timed["timed_calls"] is True
+
+
+def test_a_signal_stops_it_at_the_next_base_step_inside_a_chunk(write_scenario):
+    """Nothing recorded: a chunk is NATIVE_CHUNK base steps, and the C loop reads the master's
+    stop flag (set by its SIGTERM handler, which runs inside the FMUs' Python) before each
+    step; a run that only looked between chunks would stop on a multiple of NATIVE_CHUNK."""
+    path = write_scenario("""
+        connections = ["a.x -> b.u", "b.x -> a.u"]
+        [simulation]
+        stop = 1000.0
+        base_step = 0.001
+        [instances.a]
+        fmu = "{CosimFirstOrder}"
+        [instances.b]
+        fmu = "{CosimFirstOrder}"
+        """)
+    done = []
+    for _ in range(3):          # 1 in NATIVE_CHUNK stops on a chunk boundary by chance
+        master = Master(load_scenario(path))
+        timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM))
+        timer.start()
+        try:
+            with pytest.raises(RunInterrupted) as info:
+                master.run()
+        finally:
+            timer.cancel()
+        assert master.algorithm.stepping == RELEASED
+        done.append(info.value.summary.steps)
+        if done[-1] % algorithm.NATIVE_CHUNK:
+            break
+    assert done[-1] % algorithm.NATIVE_CHUNK, done
