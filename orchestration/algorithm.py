@@ -42,6 +42,7 @@ import sys
 import tempfile
 import time
 import warnings
+from _ctypes import CFuncPtr
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -404,22 +405,22 @@ class Algorithm:
 
     def _native_plan(self, calls: list[Call], changes: list[tuple[int, int, float]]
                      ) -> _NativeSteps | None:
-        """The native stepping loop over ``calls`` when every simulator offers its C calls
-        (``native_calls()``: FMUs, not in-process blocks), it is not switched off
-        (:attr:`native` False, or :data:`NO_NATIVE_ENV`) and its library is there; else None
-        (the Python loop). It holds the GIL only if every simulator may be called so."""
+        """The native stepping loop over ``calls`` when every hot call is a bound C function
+        (:func:`_c_call`: an FMU's; not an in-process block's, nor an instrumented one), it is
+        not switched off (:attr:`native` False, or :data:`NO_NATIVE_ENV`) and its library is
+        there; else None (the Python loop). It holds the GIL only if every simulator says it
+        may (``gil_safe``)."""
         self.stepping = "python"
         if self.native is False or os.environ.get(NO_NATIVE_ENV, "") not in ("", "0"):
             return None
-        getters = [getattr(c[7].sim, "native_calls", None) for c in calls]
-        if not calls or any(g is None for g in getters):
+        entries = [e for e in (_bp_entry(c, self.clock) for c in calls) if e is not None]
+        if not calls or len(entries) < len(calls):
             return None
         run = _native_library()
         if run is None:
             return None
-        native = [g() for g in getters]   # type: ignore[misc]  # None excluded above
-        held = all(n.gil_safe for n in native)
-        steps = _NativeSteps(run[0] if held else run[1], calls, native, changes, self)
+        held = all(getattr(c[7].sim, "gil_safe", False) for c in calls)
+        steps = _NativeSteps(run[0] if held else run[1], calls, entries, changes, self)
         self.stepping = "native, GIL held" if held else "native, GIL released"
         return steps
 
@@ -850,31 +851,59 @@ def _compiled_native_library() -> Path:
     return target
 
 
+def _c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
+    """``(address, arguments)`` of a hot call that is a C function bound to ``n_args`` ctypes
+    arguments (``functools.partial`` of a ctypes function object, as
+    :meth:`~orchestration.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
+    if (not isinstance(call, functools.partial) or call.keywords or len(call.args) != n_args
+            or not isinstance(call.func, CFuncPtr)):
+        return None
+    return int(ctypes.cast(call.func, ctypes.c_void_p).value or 0), call.args
+
+
+def _bp_entry(c: Call, clock: ctypes.c_double) -> _BpEntry | None:
+    """The C loop's entry for one due instance: exactly the calls its hot calls bound (the
+    same functions, component, value references, buffers and step), or None if they are not
+    plain bound C functions over the layout's buffers (the Python loop then steps)."""
+    _, set_in, do, get, _, _, step, e = c
+    d = _c_call(do, 4)
+    if d is None or d[1][1] is not clock or d[1][2].value != step or d[1][3].value != 1:
+        return None
+    component = d[1][0].value
+    be = _BpEntry(component=component, do_step=d[0], step=step, ratio=e.ratio)
+    for call, buf, count in ((set_in, e.in_buf, len(e.take) if e.take is not None else 0),
+                             (get, e.out, len(e.out))):
+        if call is None:
+            continue
+        f = _c_call(call, 4)
+        if f is None or f[1][0].value != component or f[1][2].value != count or \
+                f[1][3].value != buf.ctypes.data or count == 0:
+            return None
+        if buf is e.in_buf:
+            be.set_real, be.in_vr, be.n_in, be.in_buf = f[0], f[1][1].value, count, f[1][3]
+        else:
+            be.get_real, be.out_vr, be.n_out, be.out = f[0], f[1][1].value, count, f[1][3]
+    if (set_in is None) != (e.take is None) or (get is None) != (len(e.out) == 0):
+        return None
+    return be
+
+
 class _NativeSteps:
     """The plan's steps as the C loop's structures (``bp_plan``, one ``bp_entry`` per
     instance in stepping order), with every array they point into kept alive here; ``run(n0,
     n1)`` steps (returns the step reached), :attr:`failure` says why a chunk stopped early,
     :meth:`raise_failure` raises what the Python loop would have raised there."""
 
-    def __init__(self, run: Any, calls: list[Call], native: list[Any],
+    def __init__(self, run: Any, calls: list[Call], entries: list[_BpEntry],
                  changes: list[tuple[int, int, float]], algorithm: Algorithm):
         self.calls = calls
-        self.entries = (_BpEntry * len(calls))()
+        self.entries = (_BpEntry * len(calls))(*entries)
         self._keep: list[Any] = []
-        for c, n, be in zip(calls, native, self.entries):
-            e = c[7]
-            take = (np.ascontiguousarray(e.take, dtype=np.int64) if e.take is not None
-                    else np.zeros(0, dtype=np.int64))
-            if n.n_in != len(take) or n.n_out != len(e.out):
-                raise AssertionError(f"{e.name}: bound {n.n_in} inputs / {n.n_out} outputs, "
-                                     f"the layout has {len(take)} / {len(e.out)}")
-            self._keep.append(take)
-            be.component, be.set_real, be.do_step, be.get_real = (
-                n.component, n.set_real, n.do_step, n.get_real)
-            be.in_vr, be.n_in, be.take, be.in_buf = (n.in_vr, n.n_in, take.ctypes.data,
-                                                     e.in_buf.ctypes.data)
-            be.out_vr, be.n_out, be.out = n.out_vr, n.n_out, e.out.ctypes.data
-            be.step, be.ratio = c[6], e.ratio
+        for c, be in zip(calls, self.entries):
+            if c[7].take is not None:
+                take = np.ascontiguousarray(c[7].take, dtype=np.int64)
+                self._keep.append(take)
+                be.take = take.ctypes.data
         steps = np.array([c[0] for c in changes], dtype=np.int64)
         slots = np.array([c[1] for c in changes], dtype=np.int64)
         values = np.array([c[2] for c in changes], dtype=np.float64)

@@ -22,7 +22,7 @@ import functools
 import pathlib
 from collections import deque
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from fmpy import calloc, free
@@ -43,21 +43,6 @@ from .interface import Interface
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _OK_MAX = 1   # OK and Warning let the run go on
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
-
-class NativeCalls(NamedTuple):
-    """An instance's FMI calls for the native stepping loop, as C addresses
-    (:meth:`FmuInstance.native_calls`)."""
-
-    component: int
-    set_real: int
-    do_step: int
-    get_real: int
-    in_vr: int          # unsigned int[n_in]
-    n_in: int
-    out_vr: int         # unsigned int[n_out]
-    n_out: int
-    gil_safe: bool      # may be called with the GIL held (this project's loader)
 
 
 class InstanceError(RuntimeError):
@@ -250,29 +235,16 @@ class FmuInstance:
         return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf), step_over,
                 untyped("fmi2GetReal", self._out_vr, self._n_out, self._out_buf))
 
-    def native_calls(self) -> NativeCalls:
-        """What the native stepping loop (``orchestration/native/steps.c``) needs to make this
-        instance's three per-step calls itself, after instantiation and :meth:`bind`: the
-        addresses of the component and of ``fmi2SetReal``, ``fmi2DoStep`` and ``fmi2GetReal`` in
-        the FMU's library (the one fmpy loaded), of the bound value-reference arrays and their
-        lengths, and whether the C loop may call it with the GIL held (:attr:`own_loader`)."""
-        dll = self._fmu.dll
-
-        def address(name: str) -> int:
-            return int(ctypes.cast(dll[name], ctypes.c_void_p).value or 0)
-
-        return NativeCalls(int(self._c), address("fmi2SetReal"), address("fmi2DoStep"),
-                           address("fmi2GetReal"), ctypes.addressof(self._in_vr), self._n_in,
-                           ctypes.addressof(self._out_vr), self._n_out, self.own_loader)
-
     @property
-    def own_loader(self) -> bool:
-        """True when the FMU's Linux binary is this project's native loader
+    def gil_safe(self) -> bool:
+        """May the native stepping loop make this instance's hot calls with the GIL held?
+
+        True when the FMU's Linux binary is this project's native loader
         (``fmus/native/biplane_fmu_loader.c``; the build writes ``biplane_loader.cfg`` beside
         it): a pythonfmu slave that calls back (the logger) only from the calling thread and
-        takes the GIL with ``PyGILState_Ensure``, so that calling it with the GIL held is a
-        cheap re-entry and cannot deadlock. Any other FMU may log from a thread of its own and
-        wait for it inside a call: it is called with the GIL released."""
+        takes the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held. Any other
+        FMU may log from a thread of its own and wait for that thread inside a call, which
+        would deadlock on a held GIL: it is called with the GIL released, as ctypes does."""
         return (self.unzip_dir / "binaries" / "linux64" / "biplane_loader.cfg").is_file()
 
     def call_failed(self, function: str, status: int, t: float | None = None,

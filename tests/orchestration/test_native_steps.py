@@ -8,6 +8,7 @@ is the project's loader: the GIL is held) and the test FMUs of ``fmus/`` (plain 
 GIL is released)."""
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -310,3 +311,50 @@ def test_a_signal_stops_it_at_the_next_base_step_inside_a_chunk(write_scenario):
         if done[-1] % algorithm.NATIVE_CHUNK:
             break
     assert done[-1] % algorithm.NATIVE_CHUNK, done
+
+
+def test_it_makes_exactly_the_hot_calls_one_per_instance_and_step(write_scenario, tmp_path,
+                                                                  monkeypatch):
+    """The C loop calls what FmuInstance.hot_calls bound: here each C function wrapped in a
+    counting C callback (still a bound C function, so the native loop runs it)."""
+    import ctypes
+    from collections import Counter
+
+    from orchestration.fmu_instance import FmuInstance
+
+    calls: Counter = Counter()
+    c = ctypes
+    types = {"set": (c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p),
+             "do": (c.c_void_p, c.c_double, c.c_double, c.c_int),
+             "get": (c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p)}
+    keep = []       # the callbacks, alive while the run goes
+    hot_calls = FmuInstance.hot_calls
+
+    def counting(name, kind, bound):
+        if bound is None:
+            return None
+        real = bound.func
+
+        def forward(*args):
+            calls[(name, kind)] += 1
+            return real(*(t(a) for t, a in zip(types[kind], args)))
+        keep.append(c.CFUNCTYPE(c.c_int, *types[kind])(forward))
+        return functools.partial(keep[-1], *bound.args)
+
+    def counting_hot_calls(self, clock):
+        set_in, step_over, get = hot_calls(self, clock)
+        return (counting(self.name, "set", set_in),
+                lambda h: counting(self.name, "do", step_over(h)),
+                counting(self.name, "get", get))
+
+    path = write_scenario(MULTI_RATE.format(algorithm="gauss-seidel"))
+    reference = outcome(path, tmp_path / "reference", False)
+    monkeypatch.setattr(FmuInstance, "hot_calls", counting_hot_calls)
+    counted = outcome(path, tmp_path / "counted", True)
+    assert counted["stepping"] == RELEASED and counted["csv"] == reference["csv"]
+    # 97 base steps: b every 2nd, c every 3rd (no inputs), g no output read; the last steps
+    # (the tail, from step 95 on) in Python through the same calls
+    expected = {"a": (97, 97, 97), "b": (49, 49, 49), "c": (0, 33, 33), "g": (97, 97, 0)}
+    for name, (n_set, n_do, n_get) in expected.items():
+        assert (calls[(name, "set")], calls[(name, "do")], calls[(name, "get")]) == \
+            (n_set, n_do, n_get), name
