@@ -25,6 +25,15 @@ step: for each base step of the multi-rate cycle, the due instances as tuples of
 outputs) and their step, so that a base step is a few calls per instance with nothing looked up,
 converted or allocated. With ``timed=True`` it also adds the nanoseconds spent in each
 instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the run statistics).
+
+When every hot call is a bound C function (FMUs), the base steps before the shortened tail go
+through the native stepping loop instead (``orchestration/native/steps.c``, compiled with the
+system's C compiler on first use, :func:`_native_library`): the same calls with the same
+doubles in the same order, made from C in chunks that end at every recording instant, so that
+the ~15 ctypes calls per base step become one per chunk; Python keeps the recording, the
+tail, the per-step time tables, timed stepping and the errors (docs/performance.md, "The
+native stepping loop"). ``BIPLANE_NO_NATIVE_STEPS=1`` or :attr:`Algorithm.native` False turns
+it off.
 """
 from __future__ import annotations
 

@@ -7,7 +7,9 @@ connections or the recorder), on value-reference arrays resolved once and on pre
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.
 The stepping loop calls them through :meth:`FmuInstance.hot_calls`: the three C functions with
 every argument but the time and step bound once as ctypes objects (no ``argtypes`` conversion
-per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status.
+per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status; the native stepping
+loop (``orchestration/native/steps.c``) makes the same bound calls from C, with the GIL held
+only when :attr:`FmuInstance.gil_safe` (the FMU's binary is this project's loader).
 
 Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`InstanceError` naming
 the instance, the FMI function and carrying the FMU's own log lines, captured by a logger
@@ -212,7 +214,10 @@ class FmuInstance:
 
         The functions are fresh ctypes function objects without ``argtypes`` (``dll[name]`` is
         not fmpy's cached one), called with every argument prebuilt as a ctypes object (the
-        time as ``clock``, which the loop updates), which ctypes passes without converting."""
+        time as ``clock``, which the loop updates), which ctypes passes without converting.
+        The native stepping loop reads the C calls it makes from these same partials (function
+        address, component, value references, count, buffer; see
+        ``orchestration.algorithm._bp_entry``)."""
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
 
