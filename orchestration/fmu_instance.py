@@ -7,7 +7,9 @@ connections or the recorder), on value-reference arrays resolved once and on pre
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.
 The stepping loop calls them through :meth:`FmuInstance.hot_calls`: the three C functions with
 every argument but the time and step bound once as ctypes objects (no ``argtypes`` conversion
-per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status.
+per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status; the native stepping
+loop (``orchestration/native/steps.c``) makes the same bound calls from C, with the GIL held
+only when :attr:`FmuInstance.gil_safe` (the FMU's binary is this project's loader).
 
 Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`InstanceError` naming
 the instance, the FMI function and carrying the FMU's own log lines, captured by a logger
@@ -212,7 +214,10 @@ class FmuInstance:
 
         The functions are fresh ctypes function objects without ``argtypes`` (``dll[name]`` is
         not fmpy's cached one), called with every argument prebuilt as a ctypes object (the
-        time as ``clock``, which the loop updates), which ctypes passes without converting."""
+        time as ``clock``, which the loop updates), which ctypes passes without converting.
+        The native stepping loop reads the C calls it makes from these same partials (function
+        address, component, value references, count, buffer; see
+        ``orchestration.algorithm._bp_entry``)."""
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
 
@@ -234,6 +239,18 @@ class FmuInstance:
 
         return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf), step_over,
                 untyped("fmi2GetReal", self._out_vr, self._n_out, self._out_buf))
+
+    @property
+    def gil_safe(self) -> bool:
+        """May the native stepping loop make this instance's hot calls with the GIL held?
+
+        True when the FMU's Linux binary is this project's native loader
+        (``fmus/native/biplane_fmu_loader.c``; the build writes ``biplane_loader.cfg`` beside
+        it): a pythonfmu slave that calls back (the logger) only from the calling thread and
+        takes the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held. Any other
+        FMU may log from a thread of its own and wait for that thread inside a call, which
+        would deadlock on a held GIL: it is called with the GIL released, as ctypes does."""
+        return (self.unzip_dir / "binaries" / "linux64" / "biplane_loader.cfg").is_file()
 
     def call_failed(self, function: str, status: int, t: float | None = None,
                     h: float | None = None) -> None:
