@@ -55,9 +55,10 @@ def compile_loader(out_dir: Path) -> Path:
     cmd = [cc, *FLAGS, "-o", str(target), str(SOURCE), "-ldl", "-lpthread"]
     # The compiler and its children (cc1, as, ld) run in a process group of their own: on an
     # interruption the whole group is killed and waited for, so nothing writes into out_dir
-    # while its owner removes it.
+    # while its owner removes it. Their temporary files (cc*.s, which a killed compiler leaves
+    # behind) go into out_dir too, not into the user's temporary folder.
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=dict(os.environ, TMPDIR=str(out_dir)))
     try:
         _, err = proc.communicate()
     except BaseException:
