@@ -1,7 +1,8 @@
 """The native loader of the FMUs on Linux (``fmus/native/biplane_fmu_loader.c``), build side.
 
 pythonfmu writes its own library as ``binaries/linux64/<id>.so``. The build compiles the loader
-once with the system's C compiler (``$CC``, else ``cc``) and rewrites each FMU:
+once with the system's C compiler (``$CC``, else ``cc``; :mod:`orchestration.ccompile`) and
+rewrites each FMU:
 
 * ``binaries/linux64/<id>.so``: the loader (what every host loads);
 * ``binaries/linux64/pythonfmu-export.so``: pythonfmu's library, loaded by the loader;
@@ -16,13 +17,12 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
-import signal
-import subprocess
 import sys
 import sysconfig
 import zipfile
 from pathlib import Path
+
+from .ccompile import CompileError, compile_library
 
 #: The loader's source.
 SOURCE = Path(__file__).resolve().parent.parent / "fmus" / "native" / "biplane_fmu_loader.c"
@@ -44,33 +44,17 @@ def source_digest() -> str:
 
 
 def compile_loader(out_dir: Path) -> Path:
-    """Compile the loader into ``out_dir``; raises LoaderUnavailable with the reason."""
+    """Compile the loader into ``out_dir`` (:func:`orchestration.ccompile.compile_library`: the
+    compiler killed and waited for on an interruption, so nothing writes into ``out_dir`` while
+    its owner removes it); raises LoaderUnavailable with the reason."""
     if not sys.platform.startswith("linux"):
         raise LoaderUnavailable(f"the native loader is built on Linux only (this is "
                                 f"{sys.platform})")
-    cc = os.environ.get("CC") or "cc"
-    if shutil.which(cc) is None:
-        raise LoaderUnavailable(f"no C compiler '{cc}' on PATH (set CC)")
-    target = Path(out_dir) / "biplane_fmu_loader.so"
-    cmd = [cc, *FLAGS, "-o", str(target), str(SOURCE), "-ldl", "-lpthread"]
-    # The compiler and its children (cc1, as, ld) run in a process group of their own: on an
-    # interruption the whole group is killed and waited for, so nothing writes into out_dir
-    # while its owner removes it. Their temporary files (cc*.s, which a killed compiler leaves
-    # behind) go into out_dir too, not into the user's temporary folder.
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env=dict(os.environ, TMPDIR=str(out_dir)))
     try:
-        _, err = proc.communicate()
-    except BaseException:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:       # the compiler had already exited: nothing to kill
-            pass
-        proc.wait()
-        raise
-    if proc.returncode != 0:
-        raise LoaderUnavailable(f"'{' '.join(cmd)}' failed:\n{err.strip()}")
-    return target
+        return compile_library(SOURCE, Path(out_dir) / "biplane_fmu_loader.so", FLAGS,
+                               ["-ldl", "-lpthread"])
+    except CompileError as e:
+        raise LoaderUnavailable(str(e)) from e
 
 
 def libpython() -> str:
