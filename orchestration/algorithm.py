@@ -1,8 +1,9 @@
 """The co-simulation algorithm: data layout, the multi-rate plan, base steps, propagation.
 
-Numpy only: it knows the scenario's structure and drives :class:`Simulator` objects (an FMU
-instance through FMI, :class:`orchestration.fmu_instance.FmuInstance`, or a block in-process),
-and nothing of the results files, signals, error messages or the project; the master
+Python and numpy, plus the native stepping loop in C (:mod:`orchestration.native_steps`, below):
+it knows the scenario's structure and drives :class:`Simulator` objects (an FMU instance through
+FMI, :class:`orchestration.fmu_instance.FmuInstance`, or a block in-process), and nothing of the
+results files, signals, error messages or the project; the master
 (:mod:`orchestration.master`) owns the lifecycle around it, and recorders are observers called
 at every recording instant.
 
@@ -27,38 +28,30 @@ converted or allocated. With ``timed=True`` it also adds the nanoseconds spent i
 instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the run statistics).
 
 When every hot call is a bound C function (FMUs), the base steps before the shortened tail go
-through the native stepping loop instead (``orchestration/native/steps.c``, compiled with the
-system's C compiler on first use, :func:`_native_library`): the same calls with the same
+through the native stepping loop instead (``orchestration/native/steps.c``; its ctypes side,
+compiled on first use, is :mod:`orchestration.native_steps`): the same calls with the same
 doubles in the same order, made from C in chunks that end at every recording instant, so that
-the ~15 ctypes calls per base step become one per chunk; Python keeps the recording, the
-tail, the per-step time tables, timed stepping and the errors (docs/performance.md, "The
-native stepping loop"). ``BIPLANE_NO_NATIVE_STEPS=1`` or :attr:`Algorithm.native` False turns
-it off.
+the ~15 ctypes calls per base step become one per chunk. This module keeps the decision
+(:meth:`Algorithm._native_plan`), the chunks (:meth:`Algorithm._native_steps`), the recording,
+the tail, the per-step time tables, timed stepping and the errors, raised as the Python loop
+raises them (docs/performance.md, "The native stepping loop"). ``BIPLANE_NO_NATIVE_STEPS=1`` or
+:attr:`Algorithm.native` False turns it off.
 """
 from __future__ import annotations
 
 import bisect
 import ctypes
 import functools
-import hashlib
 import math
 import os
-import platform
-import shutil
-import signal
-import subprocess
-import sys
-import tempfile
 import time
-import warnings
-from _ctypes import CFuncPtr
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from . import native_steps
 from .ordering import gauss_seidel_order
 from .scenario import Scenario
 
@@ -67,8 +60,6 @@ MAX_PLAN = 10000
 #: Most base steps per call of the native stepping loop (it also returns at every recording
 #: instant): the Python side looks at the stop flag between calls at least this often.
 NATIVE_CHUNK = 100
-#: ``BIPLANE_NO_NATIVE_STEPS=1`` steps in Python even where the native loop could.
-NO_NATIVE_ENV = "BIPLANE_NO_NATIVE_STEPS"
 
 
 class Simulator(Protocol):
@@ -196,7 +187,7 @@ class Plan:
     #: the held tables' changes: (base step, slot of Y, value from then on), by step
     changes: list[tuple[int, int, float]] = field(default_factory=list)
     #: the native stepping loop over ``cycle`` (None: the Python loop steps)
-    native: _NativeSteps | None = None
+    native: native_steps.NativeSteps | None = None
 
 
 class Algorithm:
@@ -221,7 +212,8 @@ class Algorithm:
         #: the time of the base step being done, s (what the instances' do_step reads)
         self.clock = ctypes.c_double(self.t0)
         self.entries: dict[str, Entry] = {}
-        #: False: never step natively (None: unless :data:`NO_NATIVE_ENV` says so)
+        #: False: never step natively (None: unless
+        #: :data:`~orchestration.native_steps.NO_NATIVE_ENV` says so)
         self.native: bool | None = None
         #: how :meth:`plan` steps: "python", "native, GIL held" or "native, GIL released"
         self.stepping = "python"
@@ -413,23 +405,28 @@ class Algorithm:
         return plan
 
     def _native_plan(self, calls: list[Call], changes: list[tuple[int, int, float]]
-                     ) -> _NativeSteps | None:
+                     ) -> native_steps.NativeSteps | None:
         """The native stepping loop over ``calls`` when every hot call is a bound C function
-        (:func:`_c_call`: an FMU's; not an in-process block's, nor an instrumented one), it is
-        not switched off (:attr:`native` False, or :data:`NO_NATIVE_ENV`) and its library is
-        there; else None (the Python loop). It holds the GIL only if every simulator says it
-        may (``gil_safe``)."""
+        (:func:`~orchestration.native_steps.c_call`: an FMU's; not an in-process block's, nor
+        an instrumented one), it is not switched off (:attr:`native` False, or
+        :data:`~orchestration.native_steps.NO_NATIVE_ENV`) and its library is there; else None
+        (the Python loop). It holds the GIL only if every simulator says it may
+        (``gil_safe``)."""
         self.stepping = "python"
-        if self.native is False or os.environ.get(NO_NATIVE_ENV, "") not in ("", "0"):
+        if self.native is False or \
+                os.environ.get(native_steps.NO_NATIVE_ENV, "") not in ("", "0"):
             return None
-        entries = [e for e in (_bp_entry(c, self.clock) for c in calls) if e is not None]
+        entries = [e for e in (native_steps.bp_entry(c, self.clock) for c in calls)
+                   if e is not None]
         if not calls or len(entries) < len(calls):
             return None
-        run = _native_library()
+        run = native_steps.library()
         if run is None:
             return None
         held = all(getattr(c[7].sim, "gil_safe", False) for c in calls)
-        steps = _NativeSteps(run[0] if held else run[1], calls, entries, changes, self)
+        steps = native_steps.NativeSteps(
+            run[0] if held else run[1], calls, entries, changes, jacobi=not self.gauss_seidel,
+            t0=self.t0, h=self.h, Y=self.Y, n_outputs=self._n_outputs)
         self.stepping = "native, GIL held" if held else "native, GIL released"
         return steps
 
@@ -575,8 +572,7 @@ class Algorithm:
             raise
         return n1
 
-
-    def _native_steps(self, n0: int, n1: int, plan: Plan, native: _NativeSteps,
+    def _native_steps(self, n0: int, n1: int, plan: Plan, native: native_steps.NativeSteps,
                       stop: StopFlag, record: Callable[[float], None] | None) -> int:
         """:meth:`_steps` over ``plan.cycle`` (n1 <= ``plan.safe``) by the native loop, in
         chunks that end at every recording instant and after at most :data:`NATIVE_CHUNK`
@@ -602,10 +598,12 @@ class Algorithm:
                 m = run(n, end)
                 if m < end:
                     at = m
-                    if failure.kind == _STOPPED:
+                    if failure.kind == native_steps.STOPPED:
                         return m
-                    native.raise_failure(plan)    # or, if it finds nothing to report: step m
-                    m += 1                        # was done (Jacobi's all-outputs check)
+                    # raises, or, if it finds nothing to report (Jacobi's all-outputs
+                    # check), step m was done
+                    self._raise_native_failure(plan, native)
+                    m += 1
                 n = at = m
                 if rec_every and m % rec_every == 0:
                     at = m - 1                    # as in _steps: the step before the record
@@ -614,6 +612,28 @@ class Algorithm:
             exc.n = at   # type: ignore[attr-defined]
             raise
         return n1
+
+    def _raise_native_failure(self, plan: Plan, native: native_steps.NativeSteps) -> None:
+        """Raise what the Python loop raises at the failure the C loop reported
+        (``native.failure``: the same :meth:`Simulator.call_failed` or :class:`NonFinite`,
+        checked in the same order); only Jacobi's check of all outputs may find nothing to
+        raise (then it returns)."""
+        f = native.failure
+        n, status = f.n, f.status
+        if f.kind == native_steps.NON_FINITE and f.entry < 0:   # Jacobi: the all-outputs check
+            _raise_non_finite(plan.cycle[n % plan.period], None, n)
+            return
+        c = native.calls[f.entry]
+        e = c[7]
+        if f.kind == native_steps.NON_FINITE:                # Gauss-Seidel: its own outputs
+            raise NonFinite(e, n)
+        if f.call == 1:
+            e.sim.call_failed("fmi2DoStep", status, self.t0 + n * self.h, c[6])
+        else:
+            if f.call == 2 and not self.gauss_seidel:
+                _raise_non_finite(plan.cycle[n % plan.period], e, n)
+            e.sim.call_failed(native_steps.FUNCTIONS[f.call], status)
+        raise AssertionError(f"{e.name}: call_failed returned")   # it always raises
 
 
 # -- one base step: the due instances (Call tuples) at time t of base step n -------------------
@@ -728,234 +748,3 @@ def _jacobi_timed(due: list[Call], t: float, n: int, check_all: Callable[[], Any
 
 def _skip(t: float) -> None:
     """No recorder: never called (the recording ratio is then 0)."""
-
-
-# -- the native stepping loop (orchestration/native/steps.c) ----------------------------------
-#: The C source of the native stepping loop.
-NATIVE_SOURCE = Path(__file__).resolve().parent / "native" / "steps.c"
-#: How it is compiled. ``-ffp-contract=off``: ``t0 + n * h`` is never fused into one FMA (what
-#: Python computes is a rounded product, then a rounded sum).
-NATIVE_FLAGS = ["-std=c99", "-O2", "-shared", "-fPIC", "-ffp-contract=off",
-                "-fvisibility=hidden", "-Wall", "-Wextra"]
-_STOPPED, _CALL_FAILED, _NON_FINITE = 1, 2, 3        # bp_failure.kind
-_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")   # bp_failure.call (0, 1, 2)
-_I64, _PTR, _DBL = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
-
-
-class _BpEntry(ctypes.Structure):
-    _fields_ = [("component", _PTR), ("set_real", _PTR), ("do_step", _PTR), ("get_real", _PTR),
-                ("in_vr", _PTR), ("n_in", _I64), ("take", _PTR), ("in_buf", _PTR),
-                ("out_vr", _PTR), ("n_out", _I64), ("out", _PTR), ("step", _DBL),
-                ("ratio", _I64)]
-
-
-class _BpPlan(ctypes.Structure):
-    _fields_ = [("entries", _PTR), ("n_entries", _I64), ("jacobi", _I64), ("t0", _DBL),
-                ("h", _DBL), ("Y", _PTR), ("n_outputs", _I64), ("change_step", _PTR),
-                ("change_slot", _PTR), ("change_value", _PTR), ("n_changes", _I64),
-                ("stop", _PTR)]
-
-
-class _BpFailure(ctypes.Structure):
-    _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
-
-
-#: (bp_run called with the GIL held, bp_run releasing it), or the reason it is unavailable;
-#: None until first asked (one compile, or one warning, per process)
-_native: tuple[Any, Any] | str | None = None
-
-
-def _native_library() -> tuple[Any, Any] | None:
-    """``bp_run`` of the native loop's library, ``(through ctypes.PyDLL: the GIL held,
-    through ctypes.CDLL: released)``, compiled into the cache on first use; None (with one
-    warning per process) when it cannot be built or loaded here."""
-    global _native
-    if _native is None:
-        try:
-            path = _compiled_native_library()
-            run = []
-            for kind in (ctypes.PyDLL, ctypes.CDLL):
-                lib = kind(str(path))
-                lib.bp_layout.restype = _I64
-                lib.bp_layout.argtypes = [_I64]
-                sizes = [lib.bp_layout(i) for i in range(3)]
-                want = [ctypes.sizeof(t) for t in (_BpEntry, _BpPlan, _BpFailure)]
-                if sizes != want:
-                    raise OSError(f"{path}: structure sizes {sizes}, expected {want}")
-                fn = lib.bp_run
-                fn.restype = _I64
-                fn.argtypes = [ctypes.POINTER(_BpPlan), _I64, _I64, ctypes.POINTER(_BpFailure)]
-                run.append(fn)
-            _native = (run[0], run[1])
-        except (OSError, RuntimeError) as e:
-            _native = str(e)
-            warnings.warn(f"the native stepping loop is not available ({e}); stepping in "
-                          f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
-    return _native if isinstance(_native, tuple) else None
-
-
-def _cache_dir() -> Path:
-    """Where the compiled loop is kept: the FMU loader's cache folder
-    (``$BIPLANE_FMU_CACHE``, ``$XDG_CACHE_HOME/biplane-cosim``, ``~/.cache/biplane-cosim``),
-    else one in the temporary folder."""
-    env = os.environ
-    if env.get("BIPLANE_FMU_CACHE"):
-        candidates = [Path(env["BIPLANE_FMU_CACHE"])]
-    elif env.get("XDG_CACHE_HOME"):
-        candidates = [Path(env["XDG_CACHE_HOME"]) / "biplane-cosim"]
-    else:
-        candidates = [Path.home() / ".cache" / "biplane-cosim"]
-    candidates.append(Path(tempfile.gettempdir()) / f"biplane-cosim-{os.getuid()}")
-    for folder in candidates:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            if os.access(folder, os.W_OK):
-                return folder
-        except OSError:
-            continue
-    raise OSError(f"no writable cache folder for the native stepping loop ({candidates})")
-
-
-def _compiled_native_library() -> Path:
-    """The library, from the cache or compiled into it: named by a digest of the source, the
-    compiler command and the platform, so a changed source or compiler is a new file. Raises
-    OSError or RuntimeError with the reason (no compiler, a compile error).
-
-    Compiled as ``orchestration/native_loader.py`` compiles the FMUs' loader (not shared with
-    it: this module is the generic core, which reaches no project module): the compiler in a
-    process group of its own, killed and waited for on an interruption, and the result moved
-    into place atomically, so concurrent runs at worst compile it twice."""
-    if not sys.platform.startswith("linux") and sys.platform != "darwin":
-        raise RuntimeError(f"no native stepping loop on {sys.platform}")
-    cc = os.environ.get("CC") or "cc"
-    source = NATIVE_SOURCE.read_bytes().replace(b"\r\n", b"\n")
-    key = "\0".join([cc, *NATIVE_FLAGS, sys.platform, platform.machine()]).encode()
-    digest = hashlib.sha256(source + b"\0" + key).hexdigest()[:16]
-    target = _cache_dir() / f"native-steps-{digest}.so"
-    if target.is_file():
-        return target
-    if shutil.which(cc) is None:
-        raise RuntimeError(f"no C compiler '{cc}' on PATH (set CC)")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    os.close(fd)
-    cmd = [cc, *NATIVE_FLAGS, "-o", tmp, str(NATIVE_SOURCE), "-lm"]
-    try:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
-        try:
-            _, err = proc.communicate()
-        except BaseException:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait()
-            raise
-        if proc.returncode != 0:
-            raise RuntimeError(f"'{' '.join(cmd)}' failed: {err.strip()}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target
-
-
-def _c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
-    """``(address, arguments)`` of a hot call that is a C function bound to ``n_args`` ctypes
-    arguments (``functools.partial`` of a ctypes function object, as
-    :meth:`~orchestration.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
-    if (not isinstance(call, functools.partial) or call.keywords or len(call.args) != n_args
-            or not isinstance(call.func, CFuncPtr)):
-        return None
-    return int(ctypes.cast(call.func, ctypes.c_void_p).value or 0), call.args
-
-
-def _bp_entry(c: Call, clock: ctypes.c_double) -> _BpEntry | None:
-    """The C loop's entry for one due instance: exactly the calls its hot calls bound (the
-    same functions, component, value references, buffers and step), or None if they are not
-    plain bound C functions over the layout's buffers (the Python loop then steps)."""
-    _, set_in, do, get, _, _, step, e = c
-    d = _c_call(do, 4)
-    if d is None or d[1][1] is not clock or d[1][2].value != step or d[1][3].value != 1:
-        return None
-    component = d[1][0].value
-    be = _BpEntry(component=component, do_step=d[0], step=step, ratio=e.ratio)
-    for call, buf, count in ((set_in, e.in_buf, len(e.take) if e.take is not None else 0),
-                             (get, e.out, len(e.out))):
-        if call is None:
-            continue
-        f = _c_call(call, 4)
-        if f is None or f[1][0].value != component or f[1][2].value != count or \
-                f[1][3].value != buf.ctypes.data or count == 0:
-            return None
-        if buf is e.in_buf:
-            be.set_real, be.in_vr, be.n_in, be.in_buf = f[0], f[1][1].value, count, f[1][3]
-        else:
-            be.get_real, be.out_vr, be.n_out, be.out = f[0], f[1][1].value, count, f[1][3]
-    if (set_in is None) != (e.take is None) or (get is None) != (len(e.out) == 0):
-        return None
-    return be
-
-
-class _NativeSteps:
-    """The plan's steps as the C loop's structures (``bp_plan``, one ``bp_entry`` per
-    instance in stepping order), with every array they point into kept alive here; ``run(n0,
-    n1)`` steps (returns the step reached), :attr:`failure` says why a chunk stopped early,
-    :meth:`raise_failure` raises what the Python loop would have raised there."""
-
-    def __init__(self, run: Any, calls: list[Call], entries: list[_BpEntry],
-                 changes: list[tuple[int, int, float]], algorithm: Algorithm):
-        self.calls = calls
-        self.entries = (_BpEntry * len(calls))(*entries)
-        self._keep: list[Any] = []
-        for c, be in zip(calls, self.entries):
-            if c[7].take is not None:
-                take = np.ascontiguousarray(c[7].take, dtype=np.int64)
-                self._keep.append(take)
-                be.take = take.ctypes.data
-        steps = np.array([c[0] for c in changes], dtype=np.int64)
-        slots = np.array([c[1] for c in changes], dtype=np.int64)
-        values = np.array([c[2] for c in changes], dtype=np.float64)
-        self._keep += [steps, slots, values]
-        self.algorithm = algorithm
-        self.plan = _BpPlan(ctypes.addressof(self.entries), len(calls),
-                            0 if algorithm.gauss_seidel else 1, algorithm.t0, algorithm.h,
-                            algorithm.Y.ctypes.data, algorithm._n_outputs, steps.ctypes.data,
-                            slots.ctypes.data, values.ctypes.data, len(changes), None)
-        self.failure = _BpFailure()
-        plan_ref, failure_ref = ctypes.byref(self.plan), ctypes.byref(self.failure)
-
-        def steps_(n0: int, n1: int) -> int:
-            return run(plan_ref, n0, n1, failure_ref)
-        self.run = steps_
-        self._stop: Any = None
-
-    def watch(self, stop: StopFlag) -> None:
-        """Let the C loop read the stop flag before every base step when it is C memory (a
-        ctypes array of ints, as the master's); else it is read between chunks only."""
-        if stop is not self._stop:
-            self._stop = stop
-            self.plan.stop = (ctypes.addressof(stop)
-                              if isinstance(stop, ctypes.Array) and stop._type_ is ctypes.c_int
-                              else None)
-
-    def raise_failure(self, plan: Plan) -> None:
-        """Raise what the Python loop raises at the failure the C loop reported (the same
-        :meth:`Simulator.call_failed` or :class:`NonFinite`, checked in the same order); only
-        Jacobi's check of all outputs may find nothing to raise (then it returns)."""
-        f, alg = self.failure, self.algorithm
-        n, status = f.n, f.status
-        if f.kind == _NON_FINITE and f.entry < 0:           # Jacobi: the check of all outputs
-            _raise_non_finite(plan.cycle[n % plan.period], None, n)
-            return
-        c = self.calls[f.entry]
-        e = c[7]
-        if f.kind == _NON_FINITE:                            # Gauss-Seidel: its own outputs
-            raise NonFinite(e, n)
-        if f.call == 1:
-            e.sim.call_failed("fmi2DoStep", status, alg.t0 + n * alg.h, c[6])
-        else:
-            if f.call == 2 and not alg.gauss_seidel:
-                _raise_non_finite(plan.cycle[n % plan.period], e, n)
-            e.sim.call_failed(_FUNCTIONS[f.call], status)
-        raise AssertionError(f"{e.name}: call_failed returned")   # it always raises

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestration import algorithm, load_scenario
+from orchestration import algorithm, load_scenario, native_steps
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR
 from orchestration.master import Master, RunInterrupted, SimulationError
@@ -259,7 +259,7 @@ def test_without_a_compiler_it_warns_once_and_steps_in_python(write_scenario, tm
                                                               monkeypatch):
     path = write_scenario(MULTI_RATE.format(algorithm="jacobi"))
     reference = outcome(path, tmp_path / "reference", False)
-    monkeypatch.setattr(algorithm, "_native", None)          # not yet compiled in this process
+    monkeypatch.setattr(native_steps, "_native", None)       # not yet compiled in this process
     monkeypatch.setenv("BIPLANE_FMU_CACHE", str(tmp_path / "empty_cache"))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     with pytest.warns(RuntimeWarning, match="native stepping loop is not available .*no C "

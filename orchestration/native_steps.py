@@ -1,0 +1,259 @@
+"""The native stepping loop, Python side: ``orchestration/native/steps.c`` through ctypes.
+
+With FMUs, a base step of the Python loop (:mod:`orchestration.algorithm`) is about 15 ctypes
+calls (gather, ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal`` and a check per instance); the C
+loop makes the same calls with the same doubles in the same order for a whole chunk of base
+steps, so that they become one ctypes call per chunk. This module holds what that takes:
+
+* :class:`BpEntry`, :class:`BpPlan`, :class:`BpFailure`: the C structures ``bp_entry``,
+  ``bp_plan``, ``bp_failure`` of ``steps.c`` (their sizes are checked against the library's
+  ``bp_layout``), and the failure kinds and calls it reports (:data:`STOPPED`, ...);
+* :func:`library`: ``bp_run``, compiled with the system's C compiler on first use into the FMU
+  loader's cache folder (:func:`compiled_library`, :mod:`orchestration.ccompile`), or None with
+  one warning per process when it cannot be built or loaded (the Python loop then steps);
+* :func:`bp_entry`: a due instance's C entry, read from the very calls its simulator's
+  ``hot_calls`` bound (:func:`c_call`), or None when they are not plain bound C functions;
+* :class:`NativeSteps`: the plan's entries and the layout's arrays as one ``bp_plan``, and
+  ``run(n0, n1)``.
+
+:class:`orchestration.algorithm.Algorithm` decides whether a plan steps natively, cuts the run
+into chunks (ending at every recording instant), and raises for a reported failure what the
+Python loop raises there; the Python loop stays for the tail, the timed loops and whatever is
+not a bound C function. The design, the GIL and the measurements: docs/performance.md, "The
+native stepping loop". ``BIPLANE_NO_NATIVE_STEPS=1`` (:data:`NO_NATIVE_ENV`) turns it off.
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import sys
+import tempfile
+import warnings
+from _ctypes import CFuncPtr
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .ccompile import compile_library, compiler
+
+if TYPE_CHECKING:
+    from .algorithm import Call, StopFlag
+
+#: The C source of the native stepping loop.
+SOURCE = Path(__file__).resolve().parent / "native" / "steps.c"
+#: How it is compiled. ``-ffp-contract=off``: ``t0 + n * h`` is never fused into one FMA (what
+#: Python computes is a rounded product, then a rounded sum).
+FLAGS = ["-std=c99", "-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fvisibility=hidden",
+         "-Wall", "-Wextra"]
+#: ``BIPLANE_NO_NATIVE_STEPS=1`` steps in Python even where the native loop could.
+NO_NATIVE_ENV = "BIPLANE_NO_NATIVE_STEPS"
+#: Why ``bp_run`` returned before the end of its chunk (``bp_failure.kind``).
+STOPPED, CALL_FAILED, NON_FINITE = 1, 2, 3
+#: The failed call (``bp_failure.call``: 0, 1, 2).
+FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+_I64, _PTR, _DBL = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+
+
+class BpEntry(ctypes.Structure):
+    """``bp_entry``: one instance, its bound calls, buffers, step and ratio."""
+
+    _fields_ = [("component", _PTR), ("set_real", _PTR), ("do_step", _PTR), ("get_real", _PTR),
+                ("in_vr", _PTR), ("n_in", _I64), ("take", _PTR), ("in_buf", _PTR),
+                ("out_vr", _PTR), ("n_out", _I64), ("out", _PTR), ("step", _DBL),
+                ("ratio", _I64)]
+
+
+class BpPlan(ctypes.Structure):
+    """``bp_plan``: the entries in stepping order, the time grid, Y, the held tables' changes
+    and the stop flag."""
+
+    _fields_ = [("entries", _PTR), ("n_entries", _I64), ("jacobi", _I64), ("t0", _DBL),
+                ("h", _DBL), ("Y", _PTR), ("n_outputs", _I64), ("change_step", _PTR),
+                ("change_slot", _PTR), ("change_value", _PTR), ("n_changes", _I64),
+                ("stop", _PTR)]
+
+
+class BpFailure(ctypes.Structure):
+    """``bp_failure``: why and where ``bp_run`` stopped early (entry -1: Jacobi's check of
+    all outputs)."""
+
+    _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
+
+
+#: (bp_run called with the GIL held, bp_run releasing it), or the reason it is unavailable;
+#: None until first asked (one compile, or one warning, per process)
+_native: tuple[Any, Any] | str | None = None
+
+
+def library() -> tuple[Any, Any] | None:
+    """``bp_run`` of the native loop's library, ``(through ctypes.PyDLL: the GIL held,
+    through ctypes.CDLL: released)``, compiled into the cache on first use; None (with one
+    warning per process) when it cannot be built or loaded here."""
+    global _native
+    if _native is None:
+        try:
+            path = compiled_library()
+            run = []
+            for kind in (ctypes.PyDLL, ctypes.CDLL):
+                lib = kind(str(path))
+                lib.bp_layout.restype = _I64
+                lib.bp_layout.argtypes = [_I64]
+                sizes = [lib.bp_layout(i) for i in range(3)]
+                want = [ctypes.sizeof(t) for t in (BpEntry, BpPlan, BpFailure)]
+                if sizes != want:
+                    raise OSError(f"{path}: structure sizes {sizes}, expected {want}")
+                fn = lib.bp_run
+                fn.restype = _I64
+                fn.argtypes = [ctypes.POINTER(BpPlan), _I64, _I64, ctypes.POINTER(BpFailure)]
+                run.append(fn)
+            _native = (run[0], run[1])
+        except (OSError, RuntimeError) as e:
+            _native = str(e)
+            warnings.warn(f"the native stepping loop is not available ({e}); stepping in "
+                          f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
+    return _native if isinstance(_native, tuple) else None
+
+
+def cache_dir() -> Path:
+    """Where the compiled loop is kept: the FMU loader's cache folder
+    (``$BIPLANE_FMU_CACHE``, ``$XDG_CACHE_HOME/biplane-cosim``, ``~/.cache/biplane-cosim``),
+    else one in the temporary folder."""
+    env = os.environ
+    if env.get("BIPLANE_FMU_CACHE"):
+        candidates = [Path(env["BIPLANE_FMU_CACHE"])]
+    elif env.get("XDG_CACHE_HOME"):
+        candidates = [Path(env["XDG_CACHE_HOME"]) / "biplane-cosim"]
+    else:
+        candidates = [Path.home() / ".cache" / "biplane-cosim"]
+    candidates.append(Path(tempfile.gettempdir()) / f"biplane-cosim-{os.getuid()}")
+    for folder in candidates:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            if os.access(folder, os.W_OK):
+                return folder
+        except OSError:
+            continue
+    raise OSError(f"no writable cache folder for the native stepping loop ({candidates})")
+
+
+def compiled_library() -> Path:
+    """The library, from the cache or compiled into it: named by a digest of the source, the
+    compiler command and the platform, so a changed source or compiler is a new file. Raises
+    OSError or RuntimeError (:class:`orchestration.ccompile.CompileError`) with the reason (no
+    compiler, a compile error).
+
+    Compiled by :func:`orchestration.ccompile.compile_library` (the compiler killed and waited
+    for on an interruption) into a temporary file beside the target, then moved into place
+    atomically, so concurrent runs at worst compile it twice."""
+    if not sys.platform.startswith("linux") and sys.platform != "darwin":
+        raise RuntimeError(f"no native stepping loop on {sys.platform}")
+    cc = compiler()
+    source = SOURCE.read_bytes().replace(b"\r\n", b"\n")
+    key = "\0".join([cc, *FLAGS, sys.platform, platform.machine()]).encode()
+    digest = hashlib.sha256(source + b"\0" + key).hexdigest()[:16]
+    target = cache_dir() / f"native-steps-{digest}.so"
+    if target.is_file():
+        return target
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    os.close(fd)
+    try:
+        compile_library(SOURCE, Path(tmp), FLAGS, ["-lm"], cc=cc)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
+    """``(address, arguments)`` of a hot call that is a C function bound to ``n_args`` ctypes
+    arguments (``functools.partial`` of a ctypes function object, as
+    :meth:`~orchestration.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
+    if (not isinstance(call, functools.partial) or call.keywords or len(call.args) != n_args
+            or not isinstance(call.func, CFuncPtr)):
+        return None
+    return int(ctypes.cast(call.func, ctypes.c_void_p).value or 0), call.args
+
+
+def bp_entry(c: Call, clock: ctypes.c_double) -> BpEntry | None:
+    """The C loop's entry for one due instance: exactly the calls its hot calls bound (the
+    same functions, component, value references, buffers and step), or None if they are not
+    plain bound C functions over the layout's buffers (the Python loop then steps)."""
+    _, set_in, do, get, _, _, step, e = c
+    d = c_call(do, 4)
+    if d is None or d[1][1] is not clock or d[1][2].value != step or d[1][3].value != 1:
+        return None
+    component = d[1][0].value
+    be = BpEntry(component=component, do_step=d[0], step=step, ratio=e.ratio)
+    for call, buf, count in ((set_in, e.in_buf, len(e.take) if e.take is not None else 0),
+                             (get, e.out, len(e.out))):
+        if call is None:
+            continue
+        f = c_call(call, 4)
+        if f is None or f[1][0].value != component or f[1][2].value != count or \
+                f[1][3].value != buf.ctypes.data or count == 0:
+            return None
+        if buf is e.in_buf:
+            be.set_real, be.in_vr, be.n_in, be.in_buf = f[0], f[1][1].value, count, f[1][3]
+        else:
+            be.get_real, be.out_vr, be.n_out, be.out = f[0], f[1][1].value, count, f[1][3]
+    if (set_in is None) != (e.take is None) or (get is None) != (len(e.out) == 0):
+        return None
+    return be
+
+
+class NativeSteps:
+    """The plan's steps as the C loop's structures (``bp_plan``, one ``bp_entry`` per
+    instance in stepping order, ``calls[i]`` the plan's call of ``entries[i]``), with the
+    arrays made for them kept alive here (Y and the instances' buffers are the layout's);
+    ``run(n0, n1)`` steps (returns the step reached), :attr:`failure` says why a chunk stopped
+    early.
+
+    Parameters
+    ----------
+    run : the ``bp_run`` of :func:`library` to call (the GIL held or released)
+    calls, entries : the plan's calls in stepping order and their :func:`bp_entry`
+    changes : the held time tables' changes, (base step, slot of Y, value), by step
+    jacobi : Jacobi (else Gauss-Seidel)
+    t0, h : the start time and the base step, s
+    Y : the layout's outputs array (the time tables' slots after the first ``n_outputs``)
+    """
+
+    def __init__(self, run: Any, calls: list[Call], entries: list[BpEntry],
+                 changes: list[tuple[int, int, float]], *, jacobi: bool, t0: float, h: float,
+                 Y: np.ndarray, n_outputs: int):
+        self.calls = calls
+        self.entries = (BpEntry * len(calls))(*entries)
+        self._keep: list[Any] = []
+        for c, be in zip(calls, self.entries):
+            if c[7].take is not None:
+                take = np.ascontiguousarray(c[7].take, dtype=np.int64)
+                self._keep.append(take)
+                be.take = take.ctypes.data
+        steps = np.array([c[0] for c in changes], dtype=np.int64)
+        slots = np.array([c[1] for c in changes], dtype=np.int64)
+        values = np.array([c[2] for c in changes], dtype=np.float64)
+        self._keep += [steps, slots, values]
+        self.plan = BpPlan(ctypes.addressof(self.entries), len(calls), 1 if jacobi else 0, t0,
+                           h, Y.ctypes.data, n_outputs, steps.ctypes.data, slots.ctypes.data,
+                           values.ctypes.data, len(changes), None)
+        self.failure = BpFailure()
+        plan_ref, failure_ref = ctypes.byref(self.plan), ctypes.byref(self.failure)
+
+        def steps_(n0: int, n1: int) -> int:
+            return run(plan_ref, n0, n1, failure_ref)
+        self.run = steps_
+        self._stop: Any = None
+
+    def watch(self, stop: StopFlag) -> None:
+        """Let the C loop read the stop flag before every base step when it is C memory (a
+        ctypes array of ints, as the master's); else it is read between chunks only."""
+        if stop is not self._stop:
+            self._stop = stop
+            self.plan.stop = (ctypes.addressof(stop)
+                              if isinstance(stop, ctypes.Array) and stop._type_ is ctypes.c_int
+                              else None)
