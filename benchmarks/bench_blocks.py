@@ -16,7 +16,9 @@ and the table gives both times and their ratio.
 
 ``--instructions`` counts instead of timing: each block's varied-input run is executed under
 valgrind's callgrind twice, with ``--steps`` steps (default 1000 here) and with none, and the
-difference of the instruction counts per step is printed (with ``--compare``, for both copies).
+difference of the instruction counts per step is printed (with ``--compare``, for both copies;
+both runs step a copy of the block once first, so that one-time work such as generating the
+fused RK4 step is not counted, as in the timings).
 Counts do not depend on the machine's load, so they compare two versions on a shared machine
 where times scatter by 30 % (the count of one Python bytecode is the same from run to run; a
 C function of libm or the allocator may take another path, so expect a few tenths of a percent).
@@ -29,6 +31,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import os
@@ -57,6 +60,9 @@ def time_block(model: str, steps: int, h: float, with_outputs: bool, vary: bool,
     stepper = BlockStepper(block_class(model)())
     inputs = varied_inputs(stepper.u, steps) if vary and stepper.u else None
     stepper.initialize()
+    # one step of a copy first: one-time work (the RK4 step fused with the block's derivative,
+    # generated on a block's first step) is not counted
+    copy.deepcopy(stepper).step(0.0, h)
     step, outputs, set_inputs = stepper.step, stepper.outputs, stepper.set_inputs
     t0 = time.process_time()
     for n in range(steps if run is None else run):

@@ -156,9 +156,26 @@ class Block:
         communication step (it calls this once per step, or per segment between sample
         instants). Blocks override it to compute the terms that depend on the inputs only once
         per step; ``f`` must then give the values :meth:`derivatives` gives, and may return
-        any sequence (a tuple is cheapest). The default calls :meth:`derivatives`."""
+        any sequence (a tuple is cheapest). The default: ``rhs(t, x, *args)`` of
+        :meth:`held_system` if it gives one, else :meth:`derivatives`."""
+        system = self.held_system(u)
+        if system is not None:
+            rhs, args = system
+            return lambda t, x: rhs(t, x, *args)
         derivatives = self.derivatives
         return lambda t, x: derivatives(t, x, u)
+
+    def held_system(self, u: Sequence[float]) -> tuple[Callable[..., Sequence[float]],
+                                                       tuple[Any, ...]] | None:
+        """The state derivative with the inputs held at ``u`` as ``(rhs, args)``: a
+        module-level function ``rhs(t, x, *args)`` and the terms it reads (computed once per
+        step from ``u``), or None (the default: :meth:`held_derivatives` is integrated).
+
+        :class:`components.stepping.BlockStepper` integrates it with the RK4 step fused with
+        ``rhs`` (:func:`components.fusion.rk4_fused`: one generated function per ``rhs`` and
+        state size, the same numbers as integrating ``lambda t, x: rhs(t, x, *args)``), so
+        ``rhs`` is written in the form that module documents."""
+        return None
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """Outputs ``y = g(t, x, u)`` as one flat list (order of ``outputs``)."""

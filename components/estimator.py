@@ -162,6 +162,86 @@ def eso_gains_lf(eta2: float, eta3: float, k2: float, k3: float, mu: float, chi1
     return lf2_lf3
 
 
+def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
+           ) -> tuple[float, ...]:
+    """x' of eqs. (2) and (19)-(21) at the state ``x`` with the inputs held: ``held`` (the
+    measurement, lambda T, -lambda T, B_phi, B_theta, B_psi) from :meth:`Estimator.held_system`,
+    ``constants`` (``Estimator._held_constants``). Written in the form
+    :func:`components.fusion.rk4_fused` fuses with the RK4 step (one return, at the end)."""
+    y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
+    (g, b1, b2, b5, b6, b8, coupled, eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p, lf_att,
+     lf_pos, mu, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
+    (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
+     z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
+     z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
+     n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
+    # known-input terms B_z, B_x, B_y at the estimated angles zeta1 (eq. 2)
+    sf, cf = sin(z1_phi), cos(z1_phi)
+    st, ct = sin(z1_theta), cos(z1_theta)
+    ss, cs = sin(z1_psi), cos(z1_psi)
+    cst = cf * st
+    B_z = g - a * cf * ct
+    B_x = na * (sf * ss + cst * cs)
+    B_y = na * (cst * ss - sf * cs)
+    # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
+    e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
+    e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
+    if e_psi > _PI or e_psi <= -_PI:
+        e_psi = wrap_angle(e_psi)
+    # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu): k2 e and -k3 e when
+    # every channel is in its linear region |e| <= mu (the usual case), else channel
+    # by channel
+    if (-mu <= e_phi <= mu and -mu <= e_theta <= mu and -mu <= e_psi <= mu
+            and -mu <= e_z <= mu and -mu <= e_x <= mu and -mu <= e_y <= mu):
+        f2_phi, d3_phi = k2_a * e_phi, nk3_a * e_phi
+        f2_theta, d3_theta = k2_a * e_theta, nk3_a * e_theta
+        f2_psi, d3_psi = k2_a * e_psi, nk3_a * e_psi
+        f2_z, d3_z = k2_p * e_z, nk3_p * e_z
+        f2_x, d3_x = k2_p * e_x, nk3_p * e_x
+        f2_y, d3_y = k2_p * e_y, nk3_p * e_y
+    else:
+        f2_phi, d3_phi = lf_att(e_phi)
+        f2_theta, d3_theta = lf_att(e_theta)
+        f2_psi, d3_psi = lf_att(e_psi)
+        f2_z, d3_z = lf_pos(e_z)
+        f2_x, d3_x = lf_pos(e_x)
+        f2_y, d3_y = lf_pos(e_y)
+        d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y = (-d3_phi, -d3_theta, -d3_psi,
+                                                      -d3_z, -d3_x, -d3_y)
+    # ESO (eq. 2): zeta1' = zeta2 - eta1 e, zeta2' = zeta3 - eta2 lf + B,
+    # zeta3' = -eta3 lf
+    d1_phi, d2_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi
+    d1_theta, d2_theta = z2_theta - eta1_a * e_theta, z3_theta - f2_theta + B_theta
+    d1_psi, d2_psi = z2_psi - eta1_a * e_psi, z3_psi - f2_psi + B_psi
+    d1_z, d2_z = z2_z - eta1_p * e_z, z3_z - f2_z + B_z
+    d1_x, d2_x = z2_x - eta1_p * e_x, z3_x - f2_x + B_x
+    d1_y, d2_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y
+    if do:
+        # DO (eqs. 19-21): n' = -L (n + L v + F), v = zeta2, F = B plus the gyroscopic
+        # terms at p^, q^, r^ = zeta2 of phi, theta, psi (Ixz = 0: b2 = b6 = 0)
+        if coupled:
+            F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
+            F_theta = (B_theta + b5 * z2_phi * z2_psi
+                       - b6 * (z2_phi * z2_phi - z2_psi * z2_psi))
+            F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
+        else:
+            F_phi = B_phi + b1 * z2_psi * z2_theta
+            F_theta = B_theta + b5 * z2_phi * z2_psi
+            F_psi = B_psi + b8 * z2_phi * z2_theta
+        dn_phi = nL_att * (n_phi + L_att * z2_phi + F_phi)
+        dn_theta = nL_att * (n_theta + L_att * z2_theta + F_theta)
+        dn_psi = nL_att * (n_psi + L_att * z2_psi + F_psi)
+        dn_z = nL_pos * (n_z + L_pos * z2_z + B_z)
+        dn_x = nL_pos * (n_x + L_pos * z2_x + B_x)
+        dn_y = nL_pos * (n_y + L_pos * z2_y + B_y)
+    else:                    # the DO off: n stays
+        dn_phi = dn_theta = dn_psi = dn_z = dn_x = dn_y = 0.0
+    return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
+            d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
+            d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
+            dn_phi, dn_theta, dn_psi, dn_z, dn_x, dn_y)
+
+
 class Estimator(Block):
     """ESO (eq. 2) plus DO (eqs. 19-21), six channels each (model.md; see module doc)."""
 
@@ -273,11 +353,11 @@ class Estimator(Block):
         return x
 
     # -- the model -----------------------------------------------------------------------------
-    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  tuple[float, ...]]:
-        """x' = f(t, x) of eqs. (2) and (19)-(21) with the inputs ``u`` held: the measurement,
-        lambda T and the known-input terms B_phi, B_theta, B_psi (moments only) are computed
-        once, here."""
+    def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
+                                                       tuple[tuple, tuple]]:
+        """x' = :func:`eso_do_rhs` (eqs. 2 and 19-21) with the inputs ``u`` held: the
+        measurement, lambda T and the known-input terms B_phi, B_theta, B_psi (moments only)
+        are computed once, here."""
         b = self.b
         lam = u[10]
         if not lam > 0.0:
@@ -289,88 +369,10 @@ class Estimator(Block):
         # attitude channels (eq. 2): the held moments only
         held = (u[0], u[1], u[2], u[3], u[4], u[5], a, -a,
                 b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm)
-        constants = self._held_constants
-
-        def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
-            # (two tuples unpacked per call cost less than ~30 closure cells made per step)
-            y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
-            (g, b1, b2, b5, b6, b8, coupled, eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p, lf_att,
-             lf_pos, mu, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
-            (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
-             z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
-             z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
-             n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
-            # known-input terms B_z, B_x, B_y at the estimated angles zeta1 (eq. 2)
-            sf, cf = sin(z1_phi), cos(z1_phi)
-            st, ct = sin(z1_theta), cos(z1_theta)
-            ss, cs = sin(z1_psi), cos(z1_psi)
-            cst = cf * st
-            B_z = g - a * cf * ct
-            B_x = na * (sf * ss + cst * cs)
-            B_y = na * (cst * ss - sf * cs)
-            # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
-            e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
-            e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
-            if e_psi > _PI or e_psi <= -_PI:
-                e_psi = wrap_angle(e_psi)
-            # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu): k2 e and -k3 e when
-            # every channel is in its linear region |e| <= mu (the usual case), else channel
-            # by channel
-            if (-mu <= e_phi <= mu and -mu <= e_theta <= mu and -mu <= e_psi <= mu
-                    and -mu <= e_z <= mu and -mu <= e_x <= mu and -mu <= e_y <= mu):
-                f2_phi, d3_phi = k2_a * e_phi, nk3_a * e_phi
-                f2_theta, d3_theta = k2_a * e_theta, nk3_a * e_theta
-                f2_psi, d3_psi = k2_a * e_psi, nk3_a * e_psi
-                f2_z, d3_z = k2_p * e_z, nk3_p * e_z
-                f2_x, d3_x = k2_p * e_x, nk3_p * e_x
-                f2_y, d3_y = k2_p * e_y, nk3_p * e_y
-            else:
-                f2_phi, d3_phi = lf_att(e_phi)
-                f2_theta, d3_theta = lf_att(e_theta)
-                f2_psi, d3_psi = lf_att(e_psi)
-                f2_z, d3_z = lf_pos(e_z)
-                f2_x, d3_x = lf_pos(e_x)
-                f2_y, d3_y = lf_pos(e_y)
-                d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y = (-d3_phi, -d3_theta, -d3_psi,
-                                                              -d3_z, -d3_x, -d3_y)
-            # ESO (eq. 2): zeta1' = zeta2 - eta1 e, zeta2' = zeta3 - eta2 lf + B,
-            # zeta3' = -eta3 lf
-            d1_phi, d2_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi
-            d1_theta, d2_theta = z2_theta - eta1_a * e_theta, z3_theta - f2_theta + B_theta
-            d1_psi, d2_psi = z2_psi - eta1_a * e_psi, z3_psi - f2_psi + B_psi
-            d1_z, d2_z = z2_z - eta1_p * e_z, z3_z - f2_z + B_z
-            d1_x, d2_x = z2_x - eta1_p * e_x, z3_x - f2_x + B_x
-            d1_y, d2_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y
-            if not do:
-                return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
-                        d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
-                        d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
-                        0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            # DO (eqs. 19-21): n' = -L (n + L v + F), v = zeta2, F = B plus the gyroscopic
-            # terms at p^, q^, r^ = zeta2 of phi, theta, psi (Ixz = 0: b2 = b6 = 0)
-            if coupled:
-                F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
-                F_theta = (B_theta + b5 * z2_phi * z2_psi
-                           - b6 * (z2_phi * z2_phi - z2_psi * z2_psi))
-                F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
-            else:
-                F_phi = B_phi + b1 * z2_psi * z2_theta
-                F_theta = B_theta + b5 * z2_phi * z2_psi
-                F_psi = B_psi + b8 * z2_phi * z2_theta
-            return (d1_phi, d1_theta, d1_psi, d1_z, d1_x, d1_y,
-                    d2_phi, d2_theta, d2_psi, d2_z, d2_x, d2_y,
-                    d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y,
-                    nL_att * (n_phi + L_att * z2_phi + F_phi),
-                    nL_att * (n_theta + L_att * z2_theta + F_theta),
-                    nL_att * (n_psi + L_att * z2_psi + F_psi),
-                    nL_pos * (n_z + L_pos * z2_z + B_z),
-                    nL_pos * (n_x + L_pos * z2_x + B_x),
-                    nL_pos * (n_y + L_pos * z2_y + B_y))
-        return f
+        return eso_do_rhs, (held, self._held_constants)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of eqs. (2) and (19)-(21) (module documentation): :meth:`held_derivatives` at
-        ``u``."""
+        """x' of eqs. (2) and (19)-(21) (module documentation): :func:`eso_do_rhs` at ``u``."""
         return list(self.held_derivatives(u)(t, x))
 
     def disturbance_estimate(self, x: Sequence[float]) -> list[float]:

@@ -45,6 +45,33 @@ class PlantParams(LimitParams, AirframeParams):
     max_step: float = param(0.001, "s", "internal RK4 integration step", gt=0.0)
 
 
+def plant_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """x' of eq. (1) at the state ``x`` with the inputs held: ``held`` = (T/m, the moment and
+    disturbance terms of p', q', r', g + d_z, d_x, d_y) from :meth:`Plant.held_system`,
+    ``constants`` = ``Plant._f_constants``. Written in the form
+    :func:`components.fusion.rk4_fused` fuses with the RK4 step."""
+    a, p_in, q_in, r_in, z_in, d_x, d_y = held
+    b1, b2, b5, b6, b8, coupled, sin, cos = constants
+    phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
+    # (Ux, Uy, c(phi) c(theta)): thrust_direction(phi, theta, psi), inlined
+    sf, cf = sin(phi), cos(phi)
+    st, ct = sin(theta), cos(theta)
+    ss, cs = sin(psi), cos(psi)
+    cst = cf * st
+    if coupled:
+        p_dot = (b1 * r + b2 * p) * q + p_in
+        q_dot = b5 * p * r - b6 * (p * p - r * r) + q_in
+        r_dot = (b8 * p - b2 * r) * q + r_in
+    else:                    # Ixz = 0: b2 = b6 = 0, their products left out
+        p_dot = b1 * r * q + p_in
+        q_dot = b5 * p * r + q_in
+        r_dot = b8 * p * q + r_in
+    return (p, p_dot, q, q_dot, r, r_dot,             # phi' = p, p', theta' = q, ...
+            zd, z_in - a * (cf * ct),                          # z''
+            xd, d_x - a * (sf * ss + cst * cs),                # x'' = -(T/m) Ux + d_x
+            yd, d_y - a * (cst * ss - sf * cs))                # y'' = -(T/m) Uy + d_y
+
+
 class Plant(HeldNoise, Block):
     """Biplane quadrotor rigid body, eq. (1) corrected (model.md 'Plant')."""
 
@@ -88,10 +115,10 @@ class Plant(HeldNoise, Block):
         self._terms: tuple[float, ...] = ()
         b = self.b
         lm, mm, nm = p.torque_max
-        # what _input_terms and held_derivatives read: limits, b constants, g
+        # what _input_terms and held_system read: limits, b constants, g
         self._limits = (p.thrust_min, p.thrust_max, lm, mm, nm)
         self._held = (b.b1, b.b2, b.b3, b.b4, b.b5, b.b6, b.b7, b.b8, b.b9, p.g)
-        # what f of held_derivatives reads besides the inputs: b1, b2, b5, b6, b8, whether Ixz
+        # what plant_rhs reads besides the held inputs: b1, b2, b5, b6, b8, whether Ixz
         # couples the axes (else b2 = b4 = b6 = 0), sin, cos
         self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0, math.sin, math.cos)
 
@@ -122,44 +149,20 @@ class Plant(HeldNoise, Block):
         return [b.b3 * mx + b.b4 * mz, b.b7 * my, b.b4 * mx + b.b9 * mz,
                 u[6] / m, u[4] / m, u[5] / m]
 
-    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  tuple[float, ...]]:
-        """x' = f(t, x) of eq. (1) with the inputs ``u`` held: the saturated commands, T/m, the
-        disturbances and the input parts of p', q', r', z'' are computed once, here."""
+    def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
+                                                       tuple[tuple, tuple]]:
+        """x' = :func:`plant_rhs` (eq. 1) with the inputs ``u`` held: the saturated commands,
+        T/m, the disturbances and the input parts of p', q', r', z'' are computed once, here."""
         T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
         _, _, b3, b4, _, _, b7, _, b9, g = self._held
         # eq. (1): T/m, the moment and disturbance terms of p', q', r', gravity in z''
         held = (T / u[10],       # the mass, checked by _input_terms
                 b3 * L + b4 * N + d_phi, b7 * M + d_theta, b4 * L + b9 * N + d_psi, g + d_z,
                 d_x, d_y)
-        constants = self._f_constants
-
-        def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
-            # (two tuples unpacked per call cost less than ~15 closure cells made per step)
-            a, p_in, q_in, r_in, z_in, d_x, d_y = held
-            b1, b2, b5, b6, b8, coupled, sin, cos = constants
-            phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
-            # (Ux, Uy, c(phi) c(theta)): thrust_direction(phi, theta, psi), inlined
-            sf, cf = sin(phi), cos(phi)
-            st, ct = sin(theta), cos(theta)
-            ss, cs = sin(psi), cos(psi)
-            cst = cf * st
-            if coupled:
-                p_dot = (b1 * r + b2 * p) * q + p_in
-                q_dot = b5 * p * r - b6 * (p * p - r * r) + q_in
-                r_dot = (b8 * p - b2 * r) * q + r_in
-            else:                    # Ixz = 0: b2 = b6 = 0, their products left out
-                p_dot = b1 * r * q + p_in
-                q_dot = b5 * p * r + q_in
-                r_dot = b8 * p * q + r_in
-            return (p, p_dot, q, q_dot, r, r_dot,             # phi' = p, p', theta' = q, ...
-                    zd, z_in - a * (cf * ct),                          # z''
-                    xd, d_x - a * (sf * ss + cst * cs),                # x'' = -(T/m) Ux + d_x
-                    yd, d_y - a * (cst * ss - sf * cs))                # y'' = -(T/m) Uy + d_y
-        return f
+        return plant_rhs, (held, self._f_constants)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of eq. (1) (module documentation); :meth:`held_derivatives` at ``u``."""
+        """x' of eq. (1) (module documentation): :func:`plant_rhs` at ``u``."""
         return list(self.held_derivatives(u)(t, x))
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:

@@ -14,7 +14,10 @@ only), and integrates it with an RK4 step unrolled for the block's state size
 (:func:`rk4_unrolled`): the same arithmetic as :func:`rk4_step`, operation for operation, without
 building lists and zipping them at every stage (measured 2x faster for 8-24 states). The stepper
 keeps that step for the block's state size and the sub-step count of the last span (every step
-of a fixed-step master has the same span).
+of a fixed-step master has the same span). A block that gives its derivative as a module-level
+function of (t, x, held terms) (:meth:`Block.held_system`) is integrated by the RK4 step fused
+with that function (:func:`components.fusion.rk4_fused`): no call and no tuple per stage, the
+held terms unpacked once per step; the same numbers again.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ from functools import cache
 from typing import Any
 
 from .block import Block
+from .fusion import rk4_fused
 
 #: A sample instant within this fraction of the sample period of a step's end is taken at the end
 #: of that step (masters that accumulate time drift by ~1e-10 s over a long run).
@@ -112,6 +116,9 @@ class BlockStepper:
         # the RK4 step for the block's state size, and the last span with its sub-step count
         self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
         self._span, self._n_sub = 0.0, 0
+        # the block's held_system, None where it keeps Block's (then held_derivatives)
+        self._held_system = (None if type(block).held_system is Block.held_system
+                             else block.held_system)
 
     def __getstate__(self) -> dict[str, Any]:
         # the generated RK4 step is looked up again (by state size) on unpickling
@@ -195,11 +202,25 @@ class BlockStepper:
         else:
             n = math.ceil(span / self.block.max_step - 1e-9)
             self._span, self._n_sub = span, n
-        f = self.block.held_derivatives(self.u)   # the inputs are held over the whole span
+        post_step = self._post_step
+        # the inputs are held over the whole span
+        system = None if self._held_system is None else self._held_system(self.u)
+        if system is not None:                # the RK4 step fused with the block's rhs
+            rhs, args = system
+            fused = rk4_fused(rhs, len(x))
+            if n <= 1:
+                x = fused(t, x, span, *args)
+                return x if post_step is None else post_step(x)
+            h = span / n
+            for i in range(n):
+                x = fused(t + i * h, x, h, *args)
+                if post_step is not None:
+                    x = post_step(x)
+            return x
+        f = self.block.held_derivatives(self.u)
         rk4 = self._rk4
         if rk4 is None or len(x) != len(self.x):  # (a state of another size: not the block's)
             rk4 = rk4_unrolled(len(x))
-        post_step = self._post_step
         if n <= 1:                           # the usual case: one RK4 step over the span
             x = rk4(f, t, x, span)
             return x if post_step is None else post_step(x)

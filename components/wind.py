@@ -311,6 +311,35 @@ def _dryden_coefficients(forms: tuple, Ts: float, T_u: float, T_v: float, T_w: f
             s_w * c_w[0], s_w * c_w[1])
 
 
+def von_karman_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
+                   gn2: float) -> tuple[float, ...]:
+    """x' of the von Karman forming filters (module documentation, 'Realisation'; orders 2, 3,
+    3) with the coefficients ``c`` (:meth:`Wind.coefficients`) and the held noise terms
+    ``gn`` = noise gain x noise of each axis; in the form :func:`components.fusion.rk4_fused`
+    fuses with the RK4 step."""
+    (iu, au0, au1, _, _, _, iv, av0, av1, av2, _, _, _, _,
+     iw, aw0, aw1, aw2, _, _, _, _, _) = c
+    zu1, zu2, zv1, zv2, zv3, zw1, zw2, zw3 = x
+    return (iu * zu2, gn0 - au0 * zu1 - au1 * zu2,
+            iv * zv2, iv * zv3, gn1 - av0 * zv1 - av1 * zv2 - av2 * zv3,
+            iw * zw2, iw * zw3, gn2 - aw0 * zw1 - aw1 * zw2 - aw2 * zw3)
+
+
+def dryden_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
+               gn2: float) -> tuple[float, ...]:
+    """:func:`von_karman_rhs` of the Dryden filters (orders 1, 2, 2: z_u2, z_v3, z_w3 stay)."""
+    (_, au0, _, _, iv, av0, av1, _, _, _, iw, aw0, aw1, _, _, _, _) = c
+    zu1, _, zv1, zv2, _, zw1, zw2, _ = x
+    return (gn0 - au0 * zu1, 0.0,
+            iv * zv2, gn1 - av0 * zv1 - av1 * zv2, 0.0,
+            iw * zw2, gn2 - aw0 * zw1 - aw1 * zw2, 0.0)
+
+
+def still_rhs(t: float, x: Sequence[float]) -> tuple[float, ...]:
+    """x' without turbulence (model ``none``): the filter states stay."""
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
 @dataclass(frozen=True)
 class WindParams:
     """Parameters of the wind block (model.md 'Disturbance: wind'; P = proposal)."""
@@ -484,36 +513,21 @@ class Wind(HeldNoise, Block):
             x[first:first + len(chol)] = [sum(c * e for c, e in zip(row, xi)) for row in chol]
         return x
 
-    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  tuple[float, ...]]:
-        """x' = f(t, x) of the forming filters (module doc, 'Realisation') with the inputs and
-        the held noise fixed: the coefficients and the noise terms are computed once, here."""
+    def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
+                                                       tuple]:
+        """x' of the forming filters (module doc, 'Realisation'; :func:`von_karman_rhs`,
+        :func:`dryden_rhs`) with the inputs and the held noise fixed: the coefficients and the
+        noise terms are computed once, here."""
         if not self.turbulent:
-            return lambda t, x: (0.0,) * 8
+            return still_rhs, ()
         c = self.coefficients(u)
         n0, n1, n2 = self.noise
         if self.dryden:
-            (iu, au0, gu, _, iv, av0, av1, gv, _, _, iw, aw0, aw1, gw, _, _, _) = c
-            gn0, gn1, gn2 = gu * n0, gv * n1, gw * n2
-
-            def dryden(t: float, x: Sequence[float]) -> tuple[float, ...]:
-                return (gn0 - au0 * x[0], 0.0,
-                        iv * x[3], gn1 - av0 * x[2] - av1 * x[3], 0.0,
-                        iw * x[6], gn2 - aw0 * x[5] - aw1 * x[6], 0.0)
-            return dryden
-        (iu, au0, au1, gu, _, _, iv, av0, av1, av2, gv, _, _, _,
-         iw, aw0, aw1, aw2, gw, _, _, _, _) = c
-        gn0, gn1, gn2 = gu * n0, gv * n1, gw * n2
-
-        def von_karman(t: float, x: Sequence[float]) -> tuple[float, ...]:
-            zu1, zu2, zv1, zv2, zv3, zw1, zw2, zw3 = x
-            return (iu * zu2, gn0 - au0 * zu1 - au1 * zu2,
-                    iv * zv2, iv * zv3, gn1 - av0 * zv1 - av1 * zv2 - av2 * zv3,
-                    iw * zw2, iw * zw3, gn2 - aw0 * zw1 - aw1 * zw2 - aw2 * zw3)
-        return von_karman
+            return dryden_rhs, (c, c[2] * n0, c[7] * n1, c[13] * n2)
+        return von_karman_rhs, (c, c[3] * n0, c[10] * n1, c[18] * n2)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of the forming filters: :meth:`held_derivatives` at ``u``."""
+        """x' of the forming filters: :meth:`held_system` at ``u``."""
         return list(self.held_derivatives(u)(t, x))
 
     def turbulence(self, x: Sequence[float], u: Sequence[float]) -> tuple[float, float, float]:

@@ -1,0 +1,249 @@
+"""One RK4 step fused with a block's derivative function, generated from its one definition.
+
+A block whose derivative is a module-level function ``rhs(t, x, *args)`` (what
+:meth:`Block.held_system <components.block.Block.held_system>` returns, with ``args`` the terms
+held over a step) is integrated by :func:`rk4_fused`: one generated function per ``rhs`` and
+state size that evaluates the four stages of the classical RK4 step inline, with no call, no
+tuple built and unpacked per stage, and the statements of ``rhs`` that read neither ``t`` nor
+``x`` (unpacking the held terms and constants) run once per step, not once per stage.
+
+The equations stay written once, in ``rhs``, readable with their equation numbers: the step is
+made from its syntax tree (``inspect.getsource``, ``ast``)::
+
+    def rhs(t, x, held, constants):          def step(_t, _x, _h, held, constants):
+        a, b = held          # prologue          a, b = held                  # once
+        c = constants                            c = constants
+        z1, z2 = x           # the states        _x0, _x1 = _x
+        e = z1 - a                               _hh = 0.5 * _h
+        return (z2 - c * e, -b * e)              e = _x0 - a                  # stage 1
+                                                 _k1_0 = _x1 - c * e ...
+                                                 z1 = _x0 + _hh * _k1_0       # stage 2 ...
+                                                 ...
+                                                 _k1_0 = _k1_0 + 2.0 * (_k2_0 + _k3_0) ...
+                                                 ...                          # stage 4
+                                                 return [_x0 + _h6 * (_k1_0 + _k4_0), ...]
+
+Each stage is the body of ``rhs`` with the state names bound to the stage's state and its
+``return`` turned into the stage's derivatives (copied to ``_k1_0`` ..: the next stage overwrites
+the body's names, so that its floats are freed and reused, which is what makes the fused step
+faster than the calls; with every stage's names kept apart it was not). The
+arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
+operation (k1 + 2 (k2 + k3) is added before the last stage, k4 after it: the same sums in the same
+order), so the results are the same to the bit (``tests/components/test_fast_paths.py``). The
+generated code keeps the line numbers of ``rhs``: a traceback points into its source.
+
+What ``rhs`` may contain: first the prologue (statements that read neither ``t`` nor ``x``), then
+optionally the unpacking of the state into names (``z1, z2, _ = x``; ``_`` for a state not read),
+then any statements without nested functions, lambdas, comprehensions, ``global``/``nonlocal``
+or ``return`` except the last statement, which returns the derivatives (a tuple display of ``n``
+items, or any expression giving ``n`` floats). Its state names must not be assigned to and its
+local names must not be those of the prologue.
+"""
+from __future__ import annotations
+
+import ast
+import inspect
+import re
+import textwrap
+from collections.abc import Callable, Sequence
+from functools import cache
+from typing import Any, NoReturn
+
+_FORBIDDEN = (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, ast.ListComp,
+              ast.SetComp, ast.DictComp, ast.GeneratorExp, ast.Global, ast.Nonlocal, ast.Return,
+              ast.Yield, ast.YieldFrom, ast.Await, ast.NamedExpr)
+
+
+#: Names the generated step uses for itself, not allowed in ``rhs``.
+_RESERVED = re.compile(r"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)")
+
+
+class FusionError(ValueError):
+    """``rhs`` is not of the form :func:`rk4_fused` can fuse (module documentation)."""
+
+
+def _names(nodes: Sequence[ast.AST], ctx: type) -> set[str]:
+    return {n.id for node in nodes for n in ast.walk(node)
+            if isinstance(n, ast.Name) and isinstance(n.ctx, ctx)}
+
+
+def _statements(source: str, line: int) -> list[ast.stmt]:
+    """``source`` parsed, its statements at line ``line`` (``;``-separated source on one line
+    keeps them all there)."""
+    return ast.parse("\n" * (line - 1) + source).body
+
+
+class _Form:
+    """The parts of ``rhs`` (module documentation), checked: the parameters, the prologue, the
+    state names, the names the stage body assigns and reads, and its line numbers."""
+
+    def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
+        lines, first = inspect.getsourcelines(rhs)
+        self.filename = inspect.getsourcefile(rhs) or "<rk4_fused>"
+        self.source, self.first = textwrap.dedent("".join(lines)), first
+        self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
+        fdef = self.parse()
+        self.line = fdef.lineno
+        a = fdef.args
+        if len(a.args) < 2 or a.vararg or a.kwarg or a.kwonlyargs or a.defaults \
+                or a.posonlyargs or fdef.decorator_list:
+            self.fail("expected a plain function rhs(t, x, *args)")
+        self.params = [p.arg for p in a.args]
+        reserved = sorted(v for v in _names([fdef], ast.Load) | _names([fdef], ast.Store)
+                          | set(self.params) if _RESERVED.fullmatch(v))
+        if reserved:
+            self.fail(f"names {reserved} are reserved for the generated step")
+        t_name, x_name = self.params[:2]
+        body = self.body(fdef)
+        k = 0          # the prologue: the leading statements that read neither t nor x
+        while k < len(body) and not isinstance(body[k], ast.Return) \
+                and not {t_name, x_name} & _names([body[k]], ast.Load):
+            k += 1
+        self.prologue, stage = body[:k], body[k:]
+        if not stage or not isinstance(stage[-1], ast.Return) or stage[-1].value is None:
+            self.fail("expected the derivatives returned by the last statement")
+        self.states: list[str | None] = [None] * n
+        first_stmt = stage[0]
+        self.unpacks = (isinstance(first_stmt, ast.Assign) and len(first_stmt.targets) == 1
+                        and isinstance(first_stmt.targets[0], ast.Tuple)
+                        and isinstance(first_stmt.value, ast.Name)
+                        and first_stmt.value.id == x_name)
+        if isinstance(first_stmt, ast.Assign) and self.unpacks:
+            elts = first_stmt.targets[0].elts               # type: ignore[attr-defined]
+            if len(elts) != n or not all(isinstance(e, ast.Name) for e in elts):
+                self.fail(f"the state unpacking has {len(elts)} targets; expected {n} names")
+            self.states = [None if e.id == "_" else e.id for e in elts]
+        self.skip = k + self.unpacks              # statements before the stage body
+        self.check(body[self.skip:], set(self.params) | _names(self.prologue, ast.Store))
+
+    def check(self, stage: list[ast.stmt], outer: set[str]) -> None:
+        for sub in (s for node in stage for s in ast.walk(node)):
+            if isinstance(sub, _FORBIDDEN) and sub is not stage[-1]:
+                self.fail(f"line {getattr(sub, 'lineno', '?')}: {type(sub).__name__} is not "
+                          f"allowed in the stage body")
+        stored, self.loaded = _names(stage, ast.Store), _names(stage, ast.Load)
+        if self.params[1] in self.loaded | stored:
+            self.fail(f"the state '{self.params[1]}' is read other than by unpacking it")
+        states = {v for v in self.states if v is not None}
+        if stored & states:
+            self.fail(f"state names {sorted(stored & states)} are assigned")
+        if stored & outer:
+            self.fail(f"names {sorted(stored & outer)} of the prologue or parameters are "
+                      f"assigned in the stage body")
+        self.local = stored | states
+
+    def fail(self, message: str) -> NoReturn:
+        raise FusionError(f"{self.where}: {message}")
+
+    def parse(self) -> ast.FunctionDef:
+        """A fresh tree of ``rhs`` at its line numbers (cheaper than copying one)."""
+        fdef = _statements(self.source, self.first)[0]
+        if not isinstance(fdef, ast.FunctionDef):
+            self.fail("expected a function")
+        return fdef
+
+    @staticmethod
+    def body(fdef: ast.FunctionDef) -> list[ast.stmt]:
+        body = list(fdef.body)
+        if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+            body = body[1:]                                          # the docstring
+        return body
+
+
+def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) -> list[str]:
+    """Append stage ``s`` (1-4) of the step to ``out``: its state from the last stage's
+    derivatives ``k_refs[-1]``, the stage body, its derivatives copied; return how the next
+    stages read them (a name, or a float literal)."""
+    n, line = len(form.states), form.line
+    mapping = {form.params[0]: ("_t", "_t_half", "_t_half", "_t_end")[s - 1]}
+    inputs = []
+    for i, name in enumerate(form.states):
+        if name is not None:
+            if s == 1:
+                mapping[name] = f"_x{i}"
+            else:
+                inputs.append(f"{name} = _x{i} + {'_h' if s == 4 else '_hh'} * {k_refs[-1][i]}")
+    if s == 4:            # k1 + 2 (k2 + k3): three stages' derivatives freed before the last
+        a, b, c = k_refs
+        inputs += [f"_k1_{i} = {a[i]} + 2.0 * ({b[i]} + {c[i]})" for i in range(n)]
+        temps = [r for refs in k_refs[1:] for r in refs if r.startswith("_k")]
+        if temps:
+            inputs.append(f"del {', '.join(temps)}")
+        k_refs[0] = [f"_k1_{i}" for i in range(n)]
+    if inputs:
+        out += _statements("; ".join(inputs), line)
+    stage = form.body(form.parse())[form.skip:]
+    for sub in (sub for node in stage for sub in ast.walk(node)):
+        if isinstance(sub, ast.Name) and sub.id in mapping:
+            sub.id = mapping[sub.id]
+    out += stage[:-1]
+    value = stage[-1].value                                       # type: ignore[attr-defined]
+    refs: list[str] = []
+    if isinstance(value, ast.Tuple) and not any(isinstance(e, ast.Starred) for e in value.elts):
+        if len(value.elts) != n:
+            form.fail(f"{len(value.elts)} derivatives returned; expected {n}")
+        copies = []
+        for i, e in enumerate(value.elts):
+            # a name of the stage (overwritten by the next) is copied, an expression computed
+            if (isinstance(e, ast.Name) and e.id not in form.local) or (
+                    isinstance(e, ast.Constant) and isinstance(e.value, float)):
+                refs.append(ast.unparse(e))
+            else:
+                copies.append(ast.copy_location(ast.Assign(
+                    targets=[ast.Name(f"_k{s}_{i}", ast.Store())], value=e), e))
+                refs.append(f"_k{s}_{i}")
+        out += copies
+    else:                                      # any other sequence of n derivatives
+        refs = [f"_k{s}_{i}" for i in range(n)]
+        out.append(ast.copy_location(ast.Assign(
+            targets=[ast.Tuple([ast.Name(r, ast.Store()) for r in refs], ast.Store())],
+            value=value), value))
+    return refs
+
+
+@cache
+def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
+    """The classical RK4 step ``step(t, x, h, *args)`` of ``x' = rhs(t, x, *args)`` over ``n``
+    states, fused with ``rhs`` (module documentation): the numbers of
+    ``rk4_unrolled(n)(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit.
+
+    Raises :class:`FusionError` when ``rhs`` is not of the fusable form; when its source is not
+    available (``OSError`` of ``inspect.getsource``), the step is that unfused call.
+    """
+    if n < 1:
+        raise FusionError(f"rk4_fused: {n} states; expected at least 1")
+    try:
+        form = _Form(rhs, n)
+    except (OSError, TypeError):
+        return _unfused(rhs, n)
+    extra = form.params[2:]
+    head = [f"_x0, {', '.join(f'_x{i}' for i in range(1, n))}, = _x" if n > 1 else "_x0, = _x",
+            "_hh = 0.5 * _h"]
+    if form.params[0] in form.loaded:
+        head += ["_t_half = _t + _hh", "_t_end = _t + _h"]
+    out: list[ast.stmt] = list(form.prologue) + _statements("; ".join(head), form.line)
+    k_refs: list[list[str]] = []
+    for s in range(1, 5):
+        k_refs.append(_stage(form, s, k_refs, out))
+    new = ", ".join(f"_x{i} + _h6 * ({k_refs[0][i]} + {k_refs[3][i]})" for i in range(n))
+    out += _statements(f"_h6 = _h / 6.0; return [{new}]", form.line)
+    name = f"rk4_fused_{rhs.__name__}_{n}"
+    func = _statements(f"def {name}(_t, _x, _h{''.join(', ' + p for p in extra)}): pass",
+                       form.line)[0]
+    func.body = out                                              # type: ignore[attr-defined]
+    module = ast.fix_missing_locations(ast.Module(body=[func], type_ignores=[]))
+    namespace: dict[str, Any] = {}
+    exec(compile(module, form.filename, "exec"), rhs.__globals__, namespace)
+    step = namespace[name]
+    step.__doc__ = f"RK4 step over {n} states fused with {rhs.__qualname__} (components.fusion)."
+    return step
+
+
+def _unfused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
+    """The step :func:`rk4_fused` makes, as a call of ``rhs`` per stage (no source)."""
+    from .stepping import rk4_unrolled
+    rk4 = rk4_unrolled(n)
+
+    def step(t: float, x: Sequence[float], h: float, *args: Any) -> list[float]:
+        return rk4(lambda t, x: rhs(t, x, *args), t, x, h)
+    return step

@@ -1,0 +1,114 @@
+"""The RK4 step fused with a block's derivative (``components.fusion.rk4_fused``) gives the
+numbers of ``rk4_unrolled`` applied to the same derivative, to the bit, for every block that
+gives a ``held_system`` and its variants (wind models, DO off, coupled inertia, the nonlinear
+ESO region, the psi wrap); what it refuses; and the trajectory's window (only the moving axes
+evaluated) is the full evaluation, at every millisecond and at the start and end of each move.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from components.catalog import MODELS, block_class
+from components.estimator import Estimator, EstimatorParams
+from components.fusion import FusionError, rk4_fused
+from components.plant import Plant, PlantParams
+from components.stepping import BlockStepper, rk4_unrolled
+from components.trajectory import Trajectory
+from components.wind import MODELS as WIND_MODELS
+from components.wind import Wind, WindParams
+
+
+def wobble(values, scale, phase=0.0):
+    return [v + scale * (abs(v) or 1.0) * math.sin(1.7 * i + phase) for i, v in enumerate(values)]
+
+
+def blocks():
+    yield from (block_class(m)() for m in MODELS)
+    yield from (Wind(WindParams(model=m)) for m in WIND_MODELS)
+    yield Estimator(EstimatorParams(do_enabled=False))
+    yield Estimator(EstimatorParams(Ixz=0.3))
+    yield Plant(PlantParams(Ixz=0.3))
+
+
+@pytest.mark.parametrize("block", list(blocks()), ids=lambda b: f"{b.model_name}")
+@pytest.mark.parametrize("scale", [0.01, 0.5])      # 0.5: the ESO outside its linear region
+def test_fused_step_is_the_unrolled_step_to_the_bit(block, scale):
+    st = BlockStepper(block)
+    st.set_inputs(wobble(st.u, 0.05))
+    st.initialize()
+    for k in range(30):
+        st.set_inputs(wobble(st.u, 0.01, k))
+        st.step(k * 1e-3, 1e-3)
+    system = block.held_system(st.u)
+    if system is None:
+        return
+    rhs, args = system
+    fused = rk4_fused(rhs, len(st.x))
+    assert rk4_fused(rhs, len(st.x)) is fused               # generated once
+    x = wobble(st.x, scale, 0.5)
+    if isinstance(block, Estimator):
+        x[2] = st.u[2] + 3.5                                # the psi error wraps
+    for h in (1e-3, 0.02):
+        expected = rk4_unrolled(len(x))(block.held_derivatives(st.u), 0.03, x, h)
+        assert fused(0.03, x, h, *args) == expected
+
+
+def rhs_with_time(t, x, k):
+    a, b = x
+    s = math.sin(t)
+    return (b * s, -k * a + t)
+
+
+def test_fusion_reads_the_time_of_each_stage():
+    fused = rk4_fused(rhs_with_time, 2)
+    expected = rk4_unrolled(2)(lambda t, x: rhs_with_time(t, x, 3.0), 0.7, [0.2, -0.1], 0.05)
+    assert fused(0.7, [0.2, -0.1], 0.05, 3.0) == expected
+
+
+def rhs_early_return(t, x):
+    a, = x
+    if a > 0.0:
+        return (a,)
+    return (-a,)
+
+
+def rhs_state_assigned(t, x):
+    a, b = x
+    a = 2.0 * a
+    return (a, b)
+
+
+def rhs_reserved(t, x):
+    _hh = 1.0
+    a, = x
+    return (_hh * a,)
+
+
+def rhs_subscript(t, x):
+    return (x[0],)
+
+
+@pytest.mark.parametrize("rhs, n, match", [
+    (rhs_early_return, 1, "not allowed"),
+    (rhs_state_assigned, 2, "are assigned"),
+    (rhs_reserved, 1, "reserved"),
+    (rhs_subscript, 1, "read other than"),
+    (rhs_with_time, 3, "expected 3"),
+])
+def test_fusion_refuses_what_it_cannot_fuse(rhs, n, match):
+    with pytest.raises(FusionError, match=match):
+        rk4_fused(rhs, n)
+
+
+def test_trajectory_window_is_the_full_evaluation():
+    traj = Trajectory()
+    times = [k * 1e-3 for k in range(180001)]
+    times += [t for _, _, moves in traj._moves for m in moves for t in m[:2]]
+    times += [math.nextafter(t, d) for t in times[180001:] for d in (-math.inf, math.inf)]
+    for t in times:
+        got = traj.output(t)
+        assert got == traj._paper_axes(t), t
+        assert [math.copysign(1.0, v) for v in got] == \
+            [math.copysign(1.0, v) for v in traj._paper_axes(t)]
