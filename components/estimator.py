@@ -384,6 +384,8 @@ class Estimator(Block):
                 x[21] + L_pos * x[9], x[22] + L_pos * x[10], x[23] + L_pos * x[11]]
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        out = list(x[0:18])
-        out += self.disturbance_estimate(x)
-        return out
+        if not self._do:
+            return [*x[0:18], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        L_att, L_pos = self.L[0], self.L[3]      # disturbance_estimate(x), written out
+        return [*x[0:18], x[18] + L_att * x[6], x[19] + L_att * x[7], x[20] + L_att * x[8],
+                x[21] + L_pos * x[9], x[22] + L_pos * x[10], x[23] + L_pos * x[11]]

@@ -119,11 +119,15 @@ class BlockStepper:
         # the block's held_system, None where it keeps Block's (then held_derivatives)
         self._held_system = (None if type(block).held_system is Block.held_system
                              else block.held_system)
+        self._rhs: Any = None                 # the last rhs of held_system and its fused step
+        self._fused: Any = None
+        self._n_fused = 0
 
     def __getstate__(self) -> dict[str, Any]:
         # the generated RK4 step is looked up again (by state size) on unpickling
         state = dict(self.__dict__)
         state["_rk4"] = None
+        state["_rhs"] = state["_fused"] = None
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -207,7 +211,11 @@ class BlockStepper:
         system = None if self._held_system is None else self._held_system(self.u)
         if system is not None:                # the RK4 step fused with the block's rhs
             rhs, args = system
-            fused = rk4_fused(rhs, len(x))
+            if rhs is self._rhs and len(x) == self._n_fused:
+                fused = self._fused
+            else:
+                fused = rk4_fused(rhs, len(x))
+                self._rhs, self._fused, self._n_fused = rhs, fused, len(x)
             if n <= 1:
                 x = fused(t, x, span, *args)
                 return x if post_step is None else post_step(x)
