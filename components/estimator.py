@@ -318,7 +318,7 @@ class Estimator(Block):
 
     def _set_lf(self) -> None:
         """The channel functions eta2 lf, eta3 lf of the attitude and position gains, and the
-        constants :meth:`held_derivatives` reads: g, b1, b2, b5, b6, b8, whether Ixz couples
+        constants :func:`eso_do_rhs` reads: g, b1, b2, b5, b6, b8, whether Ixz couples
         the axes (else b2 = b4 = b6 = 0 and their terms are left out), eta1, k2 and -k3
         (attitude, position: zeta3' = -k3 e in the linear region), mu, -L and L (attitude,
         position), the DO switch, sin and cos."""
