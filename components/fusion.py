@@ -29,8 +29,10 @@ the body's names, so that its floats are freed and reused, which is what makes t
 faster than the calls; with every stage's names kept apart it was not). The
 arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
 operation (k1 + 2 (k2 + k3) is added before the last stage, k4 after it: the same sums in the same
-order), so the results are the same to the bit (``tests/components/test_fast_paths.py``). The
-generated code keeps the line numbers of ``rhs``: a traceback points into its source.
+order), so the results are the same to the bit (``tests/components/test_fusion.py``). The
+generated code keeps the line numbers of ``rhs``: a traceback points into its source. (As the
+stages share names, a name that ``rhs`` reads before any assignment on some path would read the
+last stage's value where ``rhs`` itself raises ``UnboundLocalError``: the tests call both.)
 
 What ``rhs`` may contain: first the prologue (statements that read neither ``t`` nor ``x``), then
 optionally the unpacking of the state into names (``z1, z2, _ = x``; ``_`` for a state not read),
