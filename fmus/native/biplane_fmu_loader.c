@@ -175,6 +175,9 @@ typedef struct {
     /* The fast path (item 8 above): the Python slave and its log queue (strong references,
      * NULL when pythonfmu does every call), and the value-reference lists last passed. */
     void *slave, *log_queue;
+    /* ... and the functions its class holds for set_real, get_real, do_step (looked up once, at
+     * the handshake; called with the slave as the first argument) */
+    void *f_set_real, *f_get_real, *f_do_step;
     int no_fast_path;   /* BIPLANE_FMU_NO_FAST_PATH=1 at instantiation */
     struct VrList { void *list; fmi2ValueReference *vr; size_t n; } set_vrs, get_vrs;
     /* What pythonfmu's fmi2DoStep keeps for fmi2GetRealStatus / fmi2GetBooleanStatus, kept here
@@ -199,6 +202,8 @@ typedef void PyObj;
     X(PyObj *, PyObject_GetAttr, (PyObj *, PyObj *)) \
     X(PyObj *, PyObject_CallObject, (PyObj *, PyObj *)) \
     X(PyObj *, PyObject_VectorcallMethod, (PyObj *, PyObj *const *, size_t, PyObj *)) \
+    X(PyObj *, PyObject_VectorcallDict, (PyObj *, PyObj *const *, size_t, PyObj *)) \
+    X(PyObj *, PyObject_Type, (PyObj *)) \
     X(PyObj *, PyObject_Repr, (PyObj *)) \
     X(int, PyObject_IsTrue, (PyObj *)) \
     X(PyObj *, PyList_New, (ssize_t)) \
@@ -217,6 +222,9 @@ typedef void PyObj;
 static struct {
 #define PYPOINTER(ret, name, params) ret (*name) params;
     PY_FUNCTIONS(PYPOINTER)
+    /* calls a function with positional arguments only: PyObject_Vectorcall (a function from
+     * Python 3.11 on), else PyObject_VectorcallDict with no keywords */
+    PyObj *(*call)(PyObj *, PyObj *const *, size_t, PyObj *);
     PyObj *none;
     /* interned names, made once (under the GIL) */
     PyObj *set_real, *get_real, *do_step, *msg, *category, *status, *get_log_queue,
@@ -438,6 +446,8 @@ static int ensure_loaded(void)
     if (!(*(void **)&py.name = dlsym(RTLD_DEFAULT, #name))) py.resolved = -1;
     PY_FUNCTIONS(PYRESOLVE)
     if (!(py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"))) py.resolved = -1;
+    if (!(*(void **)&py.call = dlsym(RTLD_DEFAULT, "PyObject_Vectorcall")))
+        py.call = py.PyObject_VectorcallDict;
     if (first && finalize) {
         extern int __cxa_atexit(void (*)(void *), void *, void *);
         /* no DSO handle: runs at exit only, never when this loader is unloaded */
@@ -587,7 +597,10 @@ static void release_slave(Instance *i)
 {
     decref(i->slave);
     decref(i->log_queue);
-    i->slave = i->log_queue = NULL;
+    decref(i->f_set_real);
+    decref(i->f_get_real);
+    decref(i->f_do_step);
+    i->slave = i->log_queue = i->f_set_real = i->f_get_real = i->f_do_step = NULL;
 }
 
 /* ... taking the GIL; with the cached value-reference lists too if `all`. */
@@ -603,7 +616,7 @@ static void drop_slave(Instance *i, int all)
         }
         py.PyGILState_Release(g);
     }
-    i->slave = i->log_queue = NULL;
+    i->slave = i->log_queue = i->f_set_real = i->f_get_real = i->f_do_step = NULL;
     if (all) {
         free(i->set_vrs.vr);
         free(i->get_vrs.vr);
@@ -619,17 +632,27 @@ static void take_slave(Instance *i, int keep)
 {
     if (!python_usable()) return;
     int g = py.PyGILState_Ensure();
-    PyObj *module = NULL, *take = NULL, *slave = NULL, *queue = NULL;
+    PyObj *module = NULL, *take = NULL, *slave = NULL, *queue = NULL, *set = NULL, *get = NULL,
+          *step = NULL;
     if (make_names() == 0 && (module = py.PyImport_GetModule(py.status_module))
         && (take = py.PyObject_GetAttr(module, py.take_published))
         && (slave = py.PyObject_CallObject(take, NULL)) && slave != py.none && keep
         && (queue = py.PyObject_VectorcallMethod(py.get_log_queue, &slave, 1, NULL))
-        && py.PyList_Size(queue) >= 0) {
+        && py.PyList_Size(queue) >= 0
+        && (set = py.PyObject_GetAttr(slave, py.set_real))
+        && (get = py.PyObject_GetAttr(slave, py.get_real))
+        && (step = py.PyObject_GetAttr(slave, py.do_step))) {
         i->slave = slave;
         i->log_queue = queue;
-        slave = queue = NULL;
+        i->f_set_real = set;
+        i->f_get_real = get;
+        i->f_do_step = step;
+        slave = queue = set = get = step = NULL;
     }
     if (py.PyErr_Occurred()) py.PyErr_Clear();
+    decref(set);
+    decref(get);
+    decref(step);
     decref(queue);
     decref(slave);
     decref(take);
@@ -744,6 +767,10 @@ static fmi2Status fast_done(Instance *i, fmi2Status s)
     return s;
 }
 
+/* Python's PY_VECTORCALL_ARGUMENTS_OFFSET: the callee may use args[-1] (a bound method puts its
+ * self there instead of copying the arguments). */
+#define ARGUMENTS_OFFSET ((size_t)1 << (8 * sizeof(size_t) - 1))
+
 /* The three calls; each returns 0 when it could not even start (pythonfmu then does it). */
 static int fast_set_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2Real v[], fmi2Status *out)
@@ -754,8 +781,8 @@ static int fast_set_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *args[3] = {i->slave, vrs, values};
-    PyObj *r = py.PyObject_VectorcallMethod(py.set_real, args, 3, NULL);
+    PyObj *args[3] = {NULL, vrs, values};      /* args[0]: free for the bound method's self */
+    PyObj *r = py.call(i->f_set_real, args + 1, 2 | ARGUMENTS_OFFSET, NULL);
     py.Py_DecRef(values);
     fmi2Status s = fmi2OK;
     if (r) {
@@ -779,8 +806,8 @@ static int fast_get_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *args[2] = {i->slave, vrs};
-    PyObj *r = py.PyObject_VectorcallMethod(py.get_real, args, 2, NULL);
+    PyObj *args[2] = {NULL, vrs};
+    PyObj *r = py.call(i->f_get_real, args + 1, 1 | ARGUMENTS_OFFSET, NULL);
     int ok = r && py.PyList_Size(r) >= (ssize_t)nvr;
     for (size_t k = 0; ok && k < nvr; k++) {
         v[k] = py.PyFloat_AsDouble(py.PyList_GetItem(r, (ssize_t)k));
@@ -803,7 +830,7 @@ static int fast_get_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
 static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
 {
     int g = py.PyGILState_Ensure();
-    PyObj *args[3] = {i->slave, py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
+    PyObj *args[3] = {NULL, py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
     if (!args[1] || !args[2]) {
         decref(args[1]);
         decref(args[2]);
@@ -811,7 +838,7 @@ static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *r = py.PyObject_VectorcallMethod(py.do_step, args, 3, NULL);
+    PyObj *r = py.call(i->f_do_step, args + 1, 2 | ARGUMENTS_OFFSET, NULL);
     py.Py_DecRef(args[1]);
     py.Py_DecRef(args[2]);
     fmi2Status s;

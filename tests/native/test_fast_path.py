@@ -36,8 +36,10 @@ def call(what, f, *args):
     except Exception as e:                  # fmpy raises for any status above Warning
         return {"error": str(e)}
 
-s = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
+def new_slave():
+    return FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
+
 messages = []
 
 def logger(env, name, status, category, message):
@@ -48,7 +50,12 @@ callbacks = fmi2CallbackFunctions()
 callbacks.logger = fmi2CallbackLoggerTYPE(logger)
 callbacks.allocateMemory = defaultCallbacks.allocateMemory
 callbacks.freeMemory = defaultCallbacks.freeMemory
+# a first instance imports the FMU's support package (from its resources); the spy is put into
+# the class before the instance that is probed: the loader looks the methods up once, when the
+# slave publishes itself
+s = new_slave()
 s.instantiate(callbacks=callbacks, loggingOn=True)
+s.freeInstance()
 import biplane_fmu_support.slave as bs
 original = bs.BlockSlave.get_real
 
@@ -57,6 +64,8 @@ def spy(self, vrs):
     return original(self, vrs)
 
 bs.BlockSlave.get_real = spy
+s = new_slave()
+s.instantiate(callbacks=callbacks, loggingOn=True)
 out = {}
 s.setupExperiment(startTime=0.0)
 s.enterInitializationMode()
@@ -92,13 +101,11 @@ s.freeInstance()
 def raising(self, vrs):
     raise LookupError("escaped")
 
-bs.BlockSlave.get_real = original      # as the class body has it (pythonfmu runs it again)
-s = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
+bs.BlockSlave.get_real = raising        # before the instance: the loader takes it then
+s = new_slave()
 s.instantiate(callbacks=callbacks, loggingOn=True)
 s.setupExperiment(startTime=0.0)
 s.enterInitializationMode()
-bs.BlockSlave.get_real = raising
 out["fatal"] = call("getReal", s.getReal, outs)
 out["after_fatal"] = call("doStep", s.doStep, 0.0, 0.001)
 s.freeInstance()
