@@ -42,15 +42,27 @@ def get_real(slave: BlockSlave, vrs: list[int]) -> list[float]:
     try:
         if slave._mode is INSTANTIATED and not build_mode.ACTIVE:
             raise Refused(errors.not_now(slave, "fmi2GetReal"))
-        if vrs == slave._last_get[0]:
-            read = slave._last_get[1]
-        else:
+        last_vrs, read = slave._last_get
+        if vrs != last_vrs:
             key = tuple(vrs)
             read = slave._get_plans.get(key) or _real_reader(slave, key)
             slave._last_get = (list(vrs), read)
+        values = slave._values
         if slave._stale:
-            lifecycle.refresh_outputs(slave)
-        values = read(slave._values)
+            if slave._needs_build or slave._error is not None:
+                lifecycle.refresh_outputs(slave)
+                values = slave._values
+            else:               # lifecycle.refresh_outputs without its rare cases, in line
+                st = slave._stepper
+                try:
+                    y = (st.block.output(st.t, st.x, st.u) if st.initialized
+                         else st.current_outputs())
+                    sum(y)      # numbers only
+                    values[slave._outputs] = y
+                except Exception:
+                    lifecycle.outputs_failed(slave)
+                slave._stale = False
+        values = read(values)
     except Refused as e:
         errors.refuse(slave, "fmi2GetReal", e)
         values = [math.nan] * len(vrs)

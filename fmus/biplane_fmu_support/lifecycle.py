@@ -81,12 +81,18 @@ def refresh_outputs(slave: BlockSlave) -> None:
         sum(y)          # numbers only (a float list as the blocks give is taken as it is)
         slave._values[slave._outputs] = y
     except Exception:
-        if build_mode.ACTIVE:       # the defaults must give finite start values
-            raise
-        errors.fail(slave, f"{slave._owner}: cannot compute the outputs at t = {st.t!r} s; "
-                           f"they are NaN:\n{traceback.format_exc()}")
-        slave._values[slave._outputs] = [math.nan] * slave._n_y
+        outputs_failed(slave)
     slave._stale = False
+
+
+def outputs_failed(slave: BlockSlave) -> None:
+    """The block's outputs could not be computed (called while handling the exception; the
+    hot copy of this computation is in :func:`.access.get_real`): NaN, and the error state."""
+    if build_mode.ACTIVE:       # the defaults must give finite start values
+        raise                   # the exception being handled
+    errors.fail(slave, f"{slave._owner}: cannot compute the outputs at t = "
+                       f"{slave._stepper.t!r} s; they are NaN:\n{traceback.format_exc()}")
+    slave._values[slave._outputs] = [math.nan] * slave._n_y
 
 
 def input_problems(slave: BlockSlave) -> str | None:

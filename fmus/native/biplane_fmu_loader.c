@@ -209,6 +209,8 @@ typedef void PyObj;
     X(PyObj *, PyList_New, (ssize_t)) \
     X(int, PyList_SetItem, (PyObj *, ssize_t, PyObj *)) \
     X(PyObj *, PyList_GetItem, (PyObj *, ssize_t)) \
+    X(PyObj *, PyTuple_GetItem, (PyObj *, ssize_t)) \
+    X(ssize_t, PyTuple_Size, (PyObj *)) \
     X(ssize_t, PyList_Size, (PyObj *)) \
     X(int, PyList_SetSlice, (PyObj *, ssize_t, ssize_t, PyObj *)) \
     X(PyObj *, PyFloat_FromDouble, (double)) \
@@ -228,7 +230,7 @@ static struct {
     PyObj *none;
     /* interned names, made once (under the GIL) */
     PyObj *set_real, *get_real, *do_step, *msg, *category, *status, *get_log_queue,
-          *take_published, *status_module;
+          *take_published, *status_module, *fast_path_calls;
     int resolved;       /* 1: every function found; -1: not (the fast path is off) */
     int named;
 } py;
@@ -583,6 +585,7 @@ static int make_names(void)
     NAME(msg, "msg") NAME(category, "category") NAME(status, "status")
     NAME(get_log_queue, "_get_log_queue") NAME(take_published, "take_published")
     NAME(status_module, "biplane_fmu_support.status")
+    NAME(fast_path_calls, "_fast_path_calls")
     py.named = 1;
     return 0;
 }
@@ -625,6 +628,29 @@ static void drop_slave(Instance *i, int all)
     }
 }
 
+/* The callables of the fast path (GIL held; new references, 0 when all three are there): the
+ * slave's _fast_path_calls() (set_real, get_real, do_step bound to it, each a copy made for its
+ * class: slave.py _per_class), else its bound methods of those names. */
+static int slave_calls(PyObj *slave, PyObj **set, PyObj **get, PyObj **step)
+{
+    PyObj *calls = py.PyObject_VectorcallMethod(py.fast_path_calls, &slave, 1, NULL);
+    if (calls && py.PyTuple_Size(calls) == 3) {
+        *set = py.PyTuple_GetItem(calls, 0);
+        *get = py.PyTuple_GetItem(calls, 1);
+        *step = py.PyTuple_GetItem(calls, 2);
+        py.Py_IncRef(*set);
+        py.Py_IncRef(*get);
+        py.Py_IncRef(*step);
+    } else {
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        *set = py.PyObject_GetAttr(slave, py.set_real);
+        *get = *set ? py.PyObject_GetAttr(slave, py.get_real) : NULL;
+        *step = *get ? py.PyObject_GetAttr(slave, py.do_step) : NULL;
+    }
+    decref(calls);
+    return *set && *get && *step ? 0 : -1;
+}
+
 /* Right after the announcement: the slave that made it (biplane_fmu_support.status
  * take_published, which forgets it there), kept if `keep`. An FMU whose support package does not
  * publish (or any failure here) leaves the fast path off: pythonfmu does every call. */
@@ -638,10 +664,7 @@ static void take_slave(Instance *i, int keep)
         && (take = py.PyObject_GetAttr(module, py.take_published))
         && (slave = py.PyObject_CallObject(take, NULL)) && slave != py.none && keep
         && (queue = py.PyObject_VectorcallMethod(py.get_log_queue, &slave, 1, NULL))
-        && py.PyList_Size(queue) >= 0
-        && (set = py.PyObject_GetAttr(slave, py.set_real))
-        && (get = py.PyObject_GetAttr(slave, py.get_real))
-        && (step = py.PyObject_GetAttr(slave, py.do_step))) {
+        && py.PyList_Size(queue) >= 0 && slave_calls(slave, &set, &get, &step) == 0) {
         i->slave = slave;
         i->log_queue = queue;
         i->f_set_real = set;
