@@ -47,22 +47,20 @@ def get_real(slave: BlockSlave, vrs: list[int]) -> list[float]:
             key = tuple(vrs)
             read = slave._get_plans.get(key) or _real_reader(slave, key)
             slave._last_get = (list(vrs), read)
-        values = slave._values
         if slave._stale:
             if slave._needs_build or slave._error is not None:
                 lifecycle.refresh_outputs(slave)
-                values = slave._values
             else:               # lifecycle.refresh_outputs without its rare cases, in line
                 st = slave._stepper
                 try:
                     y = (st.block.output(st.t, st.x, st.u) if st.initialized
                          else st.current_outputs())
                     sum(y)      # numbers only
-                    values[slave._outputs] = y
+                    slave._values[slave._outputs] = y
                 except Exception:
                     lifecycle.outputs_failed(slave)
                 slave._stale = False
-        values = read(values)
+        values = read(slave._values)
     except Refused as e:
         errors.refuse(slave, "fmi2GetReal", e)
         values = [math.nan] * len(vrs)

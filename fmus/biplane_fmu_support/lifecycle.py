@@ -5,7 +5,8 @@ instance through the FMI 2.0 states (:mod:`.states`): ``fmi2SetupExperiment``,
 
 The Block is built from the parameter values when entering and (if a parameter was set since)
 when exiting initialisation mode. Outputs are computed lazily (:func:`refresh_outputs`, when a
-getter finds them stale) and always reflect the current inputs.
+getter finds them stale; :func:`.access.get_real` has its common case in line) and always
+reflect the current inputs.
 
 ``fmi2DoStep`` is on the hot path: the state, step size and time checks are comparisons, and
 the inputs' range check (:func:`.plans.range_check`) runs only when a bounded input was written

@@ -163,7 +163,6 @@ KeyboardInterrupt is raised when the call has completed.
 from __future__ import annotations
 
 import sys
-import types
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 from xml.etree.ElementTree import Element
@@ -212,35 +211,6 @@ def _signal_element(signals: tuple[Signal, ...], index: int) -> tuple[Signal, in
             return sig, index
         index -= sig.size
     raise IndexError(index)
-
-
-#: The per-class copies of the hot entry points (:func:`_per_class`), by class and function.
-_COPIES: dict[tuple[type, Any], Any] = {}
-
-
-def _per_class(cls: type, name: str) -> Any:
-    """The function ``cls`` holds for the entry point ``name``, as a copy of its own for ``cls``.
-
-    All the FMUs of a process share one support package, so every slave class calls the same
-    ``access.get_real``: each ``slave._x`` in it then sees five classes, and Python's
-    specialising interpreter (3.11+), which keeps one type per attribute access, falls back to
-    the generic attribute lookup there. A copy with its own code object (the same code, file
-    and lines, globals and defaults: it behaves the same) sees one class. Made once per class
-    and function; anything but a plain Python function is returned as it is."""
-    function = getattr(cls, name)
-    if not isinstance(function, types.FunctionType):
-        return function
-    copy = _COPIES.get((cls, function))
-    if copy is None:
-        copy = types.FunctionType(function.__code__.replace(), function.__globals__,
-                                  function.__name__, function.__defaults__,
-                                  function.__closure__)
-        copy.__kwdefaults__ = function.__kwdefaults__
-        copy.__qualname__ = function.__qualname__
-        copy.__module__ = function.__module__
-        copy.__doc__ = function.__doc__
-        _COPIES[(cls, function)] = copy
-    return copy
 
 
 class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
@@ -383,9 +353,8 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
 
     def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
         """``set_real``, ``get_real`` and ``do_step`` bound to this instance, for the native
-        loader's fast path (it asks once, at the handshake; :func:`_per_class`)."""
-        return tuple(_per_class(type(self), name).__get__(self)
-                     for name in ("set_real", "get_real", "do_step"))
+        loader's fast path (it asks once, at the handshake, and calls them directly)."""
+        return (self.set_real, self.get_real, self.do_step)
 
     # -- the entry points pythonfmu calls ---------------------------------------------------------
     setup_experiment = lifecycle.setup_experiment

@@ -43,8 +43,9 @@
  *  8. Speed. pythonfmu's C++ costs 1.3-2.2 us per fmi2SetReal / fmi2GetReal / fmi2DoStep (a
  *     std::function, a Py_BuildValue per element, a method looked up by a C string). When the
  *     slave published itself at the GUID handshake (fmus/biplane_fmu_support/status.py
- *     take_published), the loader calls its set_real / get_real / do_step directly, with interned
- *     method names and the value-reference list kept while the host passes the same references,
+ *     take_published), the loader calls its set_real / get_real / do_step directly (taken once
+ *     then, from its _fast_path_calls()), with the value-reference list kept while the host
+ *     passes the same references,
  *     and forwards the slave's log queue through forward_log exactly as pythonfmu does; statuses
  *     are pythonfmu's (do_step False: fmi2Discard; a Python exception: fmi2Fatal with pythonfmu's
  *     message). BIPLANE_FMU_NO_FAST_PATH=1 at instantiation turns it off.
@@ -629,8 +630,8 @@ static void drop_slave(Instance *i, int all)
 }
 
 /* The callables of the fast path (GIL held; new references, 0 when all three are there): the
- * slave's _fast_path_calls() (set_real, get_real, do_step bound to it, each a copy made for its
- * class: slave.py _per_class), else its bound methods of those names. */
+ * slave's _fast_path_calls() (set_real, get_real, do_step bound to it), else its bound methods
+ * of those names. */
 static int slave_calls(PyObj *slave, PyObj **set, PyObj **get, PyObj **step)
 {
     PyObj *calls = py.PyObject_VectorcallMethod(py.fast_path_calls, &slave, 1, NULL);

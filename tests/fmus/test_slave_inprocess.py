@@ -148,3 +148,34 @@ def test_the_first_check_loads_all_of_components_from_one_folder():
     modules = {n: m for n, m in sys.modules.items() if n.split(".")[0] == "components"}
     on_disk = {p for p in folder.rglob("*.py") if "__pycache__" not in p.parts}
     assert {Path(m.__file__).resolve() for m in modules.values()} == on_disk
+
+
+def _stepped(s, calls, steps: int = 300) -> list[str]:
+    """Step the slave ``s`` through ``calls`` (set_real, get_real, do_step) with varying inputs;
+    every output of every step as ``repr``."""
+    set_real, get_real, do_step = calls
+    ins, outs = list(range(s._n_u)), list(range(s._y0, s._p0))
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    u0 = s.get_real(ins)
+    seen = []
+    for k in range(steps):
+        set_real(ins, [x * (1.0 + 0.001 * (k % 7)) for x in u0])
+        assert do_step(k * 1e-3, 1e-3) is True
+        seen.extend(repr(y) for y in get_real(outs))
+    return seen
+
+
+def test_the_fast_path_calls_are_the_bound_entry_points_and_give_the_same_numbers(resources):
+    from biplane_fmu_support.slave import BlockSlave
+
+    plant = BiplanePlant(instance_name="p", resources=resources)
+    fast = plant._fast_path_calls()
+    for call, name in zip(fast, ("set_real", "get_real", "do_step")):
+        assert call.__self__ is plant and call.__func__ is getattr(BlockSlave, name)
+    # what the loader calls computes exactly what the methods compute, step after step (the
+    # outputs computed in line by get_real, as refresh_outputs computes them)
+    other = BiplanePlant(instance_name="r", resources=resources)
+    assert _stepped(plant, fast) == _stepped(other, (other.set_real, other.get_real,
+                                                     other.do_step))
