@@ -217,7 +217,7 @@ class FmuInstance:
         time as ``clock``, which the loop updates), which ctypes passes without converting.
         The native stepping loop reads the C calls it makes from these same partials (function
         address, component, value references, count, buffer; see
-        ``orchestration.algorithm._bp_entry``)."""
+        ``orchestration.native_steps.bp_entry``)."""
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
 

@@ -163,6 +163,7 @@ KeyboardInterrupt is raised when the call has completed.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 from xml.etree.ElementTree import Element
 
@@ -349,6 +350,11 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
 
     def _get_log_queue(self) -> list[Any]:
         return self.log_queue
+
+    def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
+        """``set_real``, ``get_real`` and ``do_step`` bound to this instance, for the native
+        loader's fast path (it asks once, at the handshake, and calls them directly)."""
+        return (self.set_real, self.get_real, self.do_step)
 
     # -- the entry points pythonfmu calls ---------------------------------------------------------
     setup_experiment = lifecycle.setup_experiment

@@ -43,8 +43,9 @@
  *  8. Speed. pythonfmu's C++ costs 1.3-2.2 us per fmi2SetReal / fmi2GetReal / fmi2DoStep (a
  *     std::function, a Py_BuildValue per element, a method looked up by a C string). When the
  *     slave published itself at the GUID handshake (fmus/biplane_fmu_support/status.py
- *     take_published), the loader calls its set_real / get_real / do_step directly, with interned
- *     method names and the value-reference list kept while the host passes the same references,
+ *     take_published), the loader calls its set_real / get_real / do_step directly (taken once
+ *     then, from its _fast_path_calls()), with the value-reference list kept while the host
+ *     passes the same references,
  *     and forwards the slave's log queue through forward_log exactly as pythonfmu does; statuses
  *     are pythonfmu's (do_step False: fmi2Discard; a Python exception: fmi2Fatal with pythonfmu's
  *     message). BIPLANE_FMU_NO_FAST_PATH=1 at instantiation turns it off.
@@ -175,6 +176,9 @@ typedef struct {
     /* The fast path (item 8 above): the Python slave and its log queue (strong references,
      * NULL when pythonfmu does every call), and the value-reference lists last passed. */
     void *slave, *log_queue;
+    /* ... and the functions its class holds for set_real, get_real, do_step (looked up once, at
+     * the handshake; called with the slave as the first argument) */
+    void *f_set_real, *f_get_real, *f_do_step;
     int no_fast_path;   /* BIPLANE_FMU_NO_FAST_PATH=1 at instantiation */
     struct VrList { void *list; fmi2ValueReference *vr; size_t n; } set_vrs, get_vrs;
     /* What pythonfmu's fmi2DoStep keeps for fmi2GetRealStatus / fmi2GetBooleanStatus, kept here
@@ -199,11 +203,15 @@ typedef void PyObj;
     X(PyObj *, PyObject_GetAttr, (PyObj *, PyObj *)) \
     X(PyObj *, PyObject_CallObject, (PyObj *, PyObj *)) \
     X(PyObj *, PyObject_VectorcallMethod, (PyObj *, PyObj *const *, size_t, PyObj *)) \
+    X(PyObj *, PyObject_VectorcallDict, (PyObj *, PyObj *const *, size_t, PyObj *)) \
+    X(PyObj *, PyObject_Type, (PyObj *)) \
     X(PyObj *, PyObject_Repr, (PyObj *)) \
     X(int, PyObject_IsTrue, (PyObj *)) \
     X(PyObj *, PyList_New, (ssize_t)) \
     X(int, PyList_SetItem, (PyObj *, ssize_t, PyObj *)) \
     X(PyObj *, PyList_GetItem, (PyObj *, ssize_t)) \
+    X(PyObj *, PyTuple_GetItem, (PyObj *, ssize_t)) \
+    X(ssize_t, PyTuple_Size, (PyObj *)) \
     X(ssize_t, PyList_Size, (PyObj *)) \
     X(int, PyList_SetSlice, (PyObj *, ssize_t, ssize_t, PyObj *)) \
     X(PyObj *, PyFloat_FromDouble, (double)) \
@@ -218,11 +226,14 @@ typedef void PyObj;
 static struct {
 #define PYPOINTER(ret, name, params) ret (*name) params;
     PY_FUNCTIONS(PYPOINTER)
+    /* calls a function with positional arguments only: PyObject_Vectorcall (a function from
+     * Python 3.11 on), else PyObject_VectorcallDict with no keywords */
+    PyObj *(*call)(PyObj *, PyObj *const *, size_t, PyObj *);
     PyObj *none;
     PyObj **keyboard_interrupt;     /* &PyExc_KeyboardInterrupt */
     /* interned names, made once (under the GIL) */
     PyObj *set_real, *get_real, *do_step, *msg, *category, *status, *get_log_queue,
-          *take_published, *status_module;
+          *take_published, *status_module, *fast_path_calls;
     int resolved;       /* 1: every function found; -1: not (the fast path is off) */
     int named;
 } py;
@@ -442,6 +453,8 @@ static int ensure_loaded(void)
     if (!(py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"))) py.resolved = -1;
     if (!(py.keyboard_interrupt = dlsym(RTLD_DEFAULT, "PyExc_KeyboardInterrupt")))
         py.resolved = -1;
+    if (!(*(void **)&py.call = dlsym(RTLD_DEFAULT, "PyObject_Vectorcall")))
+        py.call = py.PyObject_VectorcallDict;
     if (first && finalize) {
         extern int __cxa_atexit(void (*)(void *), void *, void *);
         /* no DSO handle: runs at exit only, never when this loader is unloaded */
@@ -577,6 +590,7 @@ static int make_names(void)
     NAME(msg, "msg") NAME(category, "category") NAME(status, "status")
     NAME(get_log_queue, "_get_log_queue") NAME(take_published, "take_published")
     NAME(status_module, "biplane_fmu_support.status")
+    NAME(fast_path_calls, "_fast_path_calls")
     py.named = 1;
     return 0;
 }
@@ -591,7 +605,10 @@ static void release_slave(Instance *i)
 {
     decref(i->slave);
     decref(i->log_queue);
-    i->slave = i->log_queue = NULL;
+    decref(i->f_set_real);
+    decref(i->f_get_real);
+    decref(i->f_do_step);
+    i->slave = i->log_queue = i->f_set_real = i->f_get_real = i->f_do_step = NULL;
 }
 
 /* ... taking the GIL; with the cached value-reference lists too if `all`. */
@@ -607,13 +624,47 @@ static void drop_slave(Instance *i, int all)
         }
         py.PyGILState_Release(g);
     }
-    i->slave = i->log_queue = NULL;
+    i->slave = i->log_queue = i->f_set_real = i->f_get_real = i->f_do_step = NULL;
     if (all) {
         free(i->set_vrs.vr);
         free(i->get_vrs.vr);
         memset(&i->set_vrs, 0, sizeof i->set_vrs);
         memset(&i->get_vrs, 0, sizeof i->get_vrs);
     }
+}
+
+/* Clear a Python error of the loader's own calls into Python (GIL held). They run Python code
+ * (take_published, _fast_path_calls), where a SIGINT that arrives meanwhile, or the one finish()
+ * is about to raise again, can go off as a KeyboardInterrupt: that one is noted, so that
+ * finish() passes it on to the host, not lost. */
+static void clear_error(Instance *i)
+{
+    if (!py.PyErr_Occurred()) return;
+    if (py.PyErr_ExceptionMatches(*py.keyboard_interrupt)) i->interrupt = 1;
+    py.PyErr_Clear();
+}
+
+/* The callables of the fast path (GIL held; new references, 0 when all three are there): the
+ * slave's _fast_path_calls() (set_real, get_real, do_step bound to it), else its bound methods
+ * of those names. */
+static int slave_calls(Instance *i, PyObj *slave, PyObj **set, PyObj **get, PyObj **step)
+{
+    PyObj *calls = py.PyObject_VectorcallMethod(py.fast_path_calls, &slave, 1, NULL);
+    if (calls && py.PyTuple_Size(calls) == 3) {
+        *set = py.PyTuple_GetItem(calls, 0);
+        *get = py.PyTuple_GetItem(calls, 1);
+        *step = py.PyTuple_GetItem(calls, 2);
+        py.Py_IncRef(*set);
+        py.Py_IncRef(*get);
+        py.Py_IncRef(*step);
+    } else {
+        clear_error(i);
+        *set = py.PyObject_GetAttr(slave, py.set_real);
+        *get = *set ? py.PyObject_GetAttr(slave, py.get_real) : NULL;
+        *step = *get ? py.PyObject_GetAttr(slave, py.do_step) : NULL;
+    }
+    decref(calls);
+    return *set && *get && *step ? 0 : -1;
 }
 
 /* Right after the announcement: the slave that made it (biplane_fmu_support.status
@@ -623,22 +674,24 @@ static void take_slave(Instance *i, int keep)
 {
     if (!python_usable()) return;
     int g = py.PyGILState_Ensure();
-    PyObj *module = NULL, *take = NULL, *slave = NULL, *queue = NULL;
+    PyObj *module = NULL, *take = NULL, *slave = NULL, *queue = NULL, *set = NULL, *get = NULL,
+          *step = NULL;
     if (make_names() == 0 && (module = py.PyImport_GetModule(py.status_module))
         && (take = py.PyObject_GetAttr(module, py.take_published))
         && (slave = py.PyObject_CallObject(take, NULL)) && slave != py.none && keep
         && (queue = py.PyObject_VectorcallMethod(py.get_log_queue, &slave, 1, NULL))
-        && py.PyList_Size(queue) >= 0) {
+        && py.PyList_Size(queue) >= 0 && slave_calls(i, slave, &set, &get, &step) == 0) {
         i->slave = slave;
         i->log_queue = queue;
-        slave = queue = NULL;
+        i->f_set_real = set;
+        i->f_get_real = get;
+        i->f_do_step = step;
+        slave = queue = set = get = step = NULL;
     }
-    /* take_published is Python: a SIGINT that arrives while it runs (or the one finish() is to
-     * raise again) becomes a KeyboardInterrupt here, to be passed on by finish(), not lost */
-    if (py.PyErr_Occurred()) {
-        if (py.PyErr_ExceptionMatches(*py.keyboard_interrupt)) i->interrupt = 1;
-        py.PyErr_Clear();
-    }
+    clear_error(i);
+    decref(set);
+    decref(get);
+    decref(step);
     decref(queue);
     decref(slave);
     decref(take);
@@ -753,6 +806,10 @@ static fmi2Status fast_done(Instance *i, fmi2Status s)
     return s;
 }
 
+/* Python's PY_VECTORCALL_ARGUMENTS_OFFSET: the callee may use args[-1] (a bound method puts its
+ * self there instead of copying the arguments). */
+#define ARGUMENTS_OFFSET ((size_t)1 << (8 * sizeof(size_t) - 1))
+
 /* The three calls; each returns 0 when it could not even start (pythonfmu then does it). */
 static int fast_set_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2Real v[], fmi2Status *out)
@@ -763,8 +820,8 @@ static int fast_set_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *args[3] = {i->slave, vrs, values};
-    PyObj *r = py.PyObject_VectorcallMethod(py.set_real, args, 3, NULL);
+    PyObj *args[3] = {NULL, vrs, values};      /* args[0]: free for the bound method's self */
+    PyObj *r = py.call(i->f_set_real, args + 1, 2 | ARGUMENTS_OFFSET, NULL);
     py.Py_DecRef(values);
     fmi2Status s = fmi2OK;
     if (r) {
@@ -788,8 +845,8 @@ static int fast_get_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *args[2] = {i->slave, vrs};
-    PyObj *r = py.PyObject_VectorcallMethod(py.get_real, args, 2, NULL);
+    PyObj *args[2] = {NULL, vrs};
+    PyObj *r = py.call(i->f_get_real, args + 1, 1 | ARGUMENTS_OFFSET, NULL);
     int ok = r && py.PyList_Size(r) >= (ssize_t)nvr;
     for (size_t k = 0; ok && k < nvr; k++) {
         v[k] = py.PyFloat_AsDouble(py.PyList_GetItem(r, (ssize_t)k));
@@ -812,7 +869,7 @@ static int fast_get_real(Instance *i, const fmi2ValueReference vr[], size_t nvr,
 static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
 {
     int g = py.PyGILState_Ensure();
-    PyObj *args[3] = {i->slave, py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
+    PyObj *args[3] = {NULL, py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
     if (!args[1] || !args[2]) {
         decref(args[1]);
         decref(args[2]);
@@ -820,7 +877,7 @@ static int fast_do_step(Instance *i, fmi2Real t, fmi2Real h, fmi2Status *out)
         py.PyGILState_Release(g);
         return 0;
     }
-    PyObj *r = py.PyObject_VectorcallMethod(py.do_step, args, 3, NULL);
+    PyObj *r = py.call(i->f_do_step, args + 1, 2 | ARGUMENTS_OFFSET, NULL);
     py.Py_DecRef(args[1]);
     py.Py_DecRef(args[2]);
     fmi2Status s;
