@@ -21,13 +21,12 @@ import json
 import os
 import shutil
 import sys
-import tempfile
 import zipfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from . import native_loader
+from . import interruption, native_loader
 
 #: The ``fmus`` package folder (FMU scripts and ``biplane_fmu_support``).
 FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"
@@ -215,7 +214,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | No
     stamp["build_time"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
     stamp["native_loader"] = loader is not None
-    with tempfile.TemporaryDirectory(prefix=f"biplane_build_{name}_") as tmp:
+    with interruption.temporary_directory(prefix=f"biplane_build_{name}_") as tmp:
         stage = Path(tmp)
         project = [_copy_package(components_dir, stage / "project" / "components"),
                    _copy_package(SUPPORT_DIR, stage / "project" / "biplane_fmu_support")]
@@ -266,7 +265,7 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
     out.mkdir(parents=True, exist_ok=True)
     cdir = Path(components_dir or COMPONENTS_DIR).resolve()
     paths = []
-    with tempfile.TemporaryDirectory(prefix="biplane_loader_") as tmp, _build_context():
+    with interruption.temporary_directory(prefix="biplane_loader_") as tmp, _build_context():
         try:
             loader: Path | None = native_loader.compile_loader(Path(tmp))
         except native_loader.LoaderUnavailable as e:

@@ -17,9 +17,10 @@ import os
 import shutil
 import signal
 import subprocess
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+
+from . import interruption
 
 
 class CompileError(RuntimeError):
@@ -42,8 +43,7 @@ def compile_library(source: Path, output: Path, flags: Sequence[str],
         raise CompileError(f"no C compiler '{cc}' on PATH (set CC)")
     output = Path(output)
     cmd = [cc, *flags, "-o", str(output), str(source), *libraries]
-    tmp = tempfile.mkdtemp(prefix=".cc-", dir=output.parent)
-    try:
+    with interruption.temporary_directory(prefix=".cc-", dir=output.parent) as tmp:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True, env=dict(os.environ, TMPDIR=tmp))
         try:
@@ -55,8 +55,6 @@ def compile_library(source: Path, output: Path, flags: Sequence[str],
                 pass
             proc.wait()
             raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     if proc.returncode != 0:
         raise CompileError(f"'{' '.join(cmd)}' failed:\n{err.strip()}")
     return output

@@ -9,10 +9,18 @@ command line's handlers also note each signal here: a run started afterwards
 (:meth:`orchestration.master.Master.run`) takes the note and stops at its first step, and a
 command that returns with a note left exits as interrupted. API users, who install no such
 handler, never have a note.
+
+Also :func:`temporary_directory`: a temporary folder made with the signals held, so that no
+signal falls between making the folder and the object that removes it.
 """
 from __future__ import annotations
 
+import contextlib
 import signal
+import tempfile
+import threading
+from collections.abc import Iterator
+from typing import Any
 
 #: Signals noted by the command line's handlers and not yet acted upon, in order.
 _NOTED: list[int] = []
@@ -41,3 +49,31 @@ def name(signum: int) -> str:
         return signal.Signals(signum).name
     except ValueError:
         return f"signal {signum}"
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held (blocked in this thread) for the length of the block: one that
+    arrives meanwhile goes off when the block ends. For the statements that make something
+    together with the means to remove it, which a signal must not split (only in the main
+    thread, where Python runs its handlers; elsewhere, and without ``pthread_sigmask``, a
+    plain block)."""
+    if not hasattr(signal, "pthread_sigmask") or \
+            threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def temporary_directory(**kwargs: Any) -> tempfile.TemporaryDirectory[str]:
+    """``tempfile.TemporaryDirectory(**kwargs)`` (with ``ignore_cleanup_errors``) made with the
+    signals held: a KeyboardInterrupt inside its constructor, after the folder was made and
+    before the object that removes it existed, left the folder behind (seen once in ~90 runs
+    of the signal-during-build test). Once made, the object removes the folder when it goes,
+    even if a signal stops the code before its ``with`` block was entered."""
+    with signals_held():
+        return tempfile.TemporaryDirectory(ignore_cleanup_errors=True, **kwargs)

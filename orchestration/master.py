@@ -314,7 +314,9 @@ class Master:
         wall0 = time.perf_counter()
         stamps = self._check_fmus() if sc.backend == "fmu" else {}
         try:
-            tmp = Path(tempfile.mkdtemp(prefix="biplane-cosim-"))
+            # the object removes the folder if a signal comes before the try below is entered
+            scratch = interruption.temporary_directory(prefix="biplane-cosim-")
+            tmp = Path(scratch.name)
         except OSError as e:
             raise OutputError(e.errno, f"cannot create a temporary folder in "
                                        f"{tempfile.gettempdir()}: {describe_os_error(e)} (set "

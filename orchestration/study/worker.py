@@ -17,12 +17,13 @@ import functools
 import os
 import socket
 import sys
-import tempfile
 import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from .. import interruption
 
 
 @dataclass
@@ -102,7 +103,7 @@ def run_task(task: Task) -> dict[str, Any]:
     except Exception:          # noqa: BLE001 - provenance only
         out["components"] = ""
     try:
-        with tempfile.TemporaryDirectory(prefix="biplane_study_") as tmp:
+        with interruption.temporary_directory(prefix="biplane_study_") as tmp:
             path = _scenario_file(task, tmp)
             sc = load_scenario(path, Overrides(stop=task.stop, set=list(task.sets)),
                                backend=task.backend, fmu_dir=task.fmu_dir, build=task.build)
