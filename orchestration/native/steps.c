@@ -19,7 +19,7 @@
  * Python header: whether it runs with the GIL held is the caller's choice (ctypes.PyDLL or
  * ctypes.CDLL). It checks *stop (the master's signal flag, if given) before every base step.
  *
- * Built on first use by orchestration/algorithm.py (_native_library):
+ * Built on first use by orchestration/native_steps.py (library(), with orchestration/ccompile.py):
  *     cc -std=c99 -O2 -shared -fPIC -ffp-contract=off -o steps-<digest>.so steps.c
  */
 #include <math.h>
