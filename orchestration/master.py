@@ -132,10 +132,7 @@ class RunInterrupted(KeyboardInterrupt):
 
     @property
     def signal_name(self) -> str:
-        try:
-            return signal.Signals(self.signum).name
-        except ValueError:
-            return f"signal {self.signum}"
+        return interruption.name(self.signum)
 
     @property
     def exit_status(self) -> int:
