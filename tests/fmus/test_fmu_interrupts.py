@@ -144,6 +144,23 @@ class RaiseIn:
         return None
 
 
+class SigintIn:
+    """A trace function raising SIGINT (``signal.raise_signal``: the handler runs at the next
+    bytecode, as for a real Ctrl-C) when the function ``name`` of a module whose file name ends
+    in ``file`` is called (once)."""
+
+    def __init__(self, file: str, name: str):
+        self.file, self.name, self.fired = file, name, False
+
+    def __call__(self, frame, event, arg):
+        if (event == "call" and not self.fired and frame.f_code.co_name == self.name
+                and frame.f_code.co_filename.endswith(self.file)):
+            sys.settrace(None)
+            self.fired = True
+            signal.raise_signal(signal.SIGINT)
+        return None
+
+
 def _started(ex, logger, name):
     fmu = ex.instantiate(name, logger)
     fmu.setupExperiment(startTime=0.0)
@@ -297,16 +314,8 @@ def test_a_sigint_during_a_call_is_held_until_the_call_has_returned(plant, logge
     status is OK (the step is done)."""
     fmu = _started(plant, logger, "held")
     c, do_step = fmu.component, fmu.dll.fmi2DoStep
-
-    def raise_sigint(frame, event, arg):
-        if event == "call" and frame.f_code.co_name == "step" \
-                and frame.f_code.co_filename.endswith("stepping.py"):
-            sys.settrace(None)
-            signal.raise_signal(signal.SIGINT)
-        return None
-
     try:
-        sys.settrace(raise_sigint)
+        sys.settrace(SigintIn("stepping.py", "step"))
         try:
             do_step(c, 0.0, H, fmi2True)
         except KeyboardInterrupt:
@@ -334,19 +343,10 @@ def test_a_sigint_during_the_instantiation_reaches_the_host_after_it(plant, logg
     its error cleared (the flaky SIGINT test of docs/reliability.md)."""
     first = _started(plant, logger, "first")      # the deferring handler is installed now
     first.freeInstance()
-    fired = []
-
-    def raise_sigint(frame, event, arg):
-        if event == "call" and frame.f_code.co_name == function \
-                and frame.f_code.co_filename.endswith("status.py"):
-            sys.settrace(None)
-            fired.append(True)
-            signal.raise_signal(signal.SIGINT)
-        return None
-
+    tracer = SigintIn("status.py", function)
     fmu = None
     try:
-        sys.settrace(raise_sigint)
+        sys.settrace(tracer)
         try:
             fmu = plant.instantiate("handshake", logger)
             for _ in range(10):                     # a handler runs at the next bytecode
@@ -357,7 +357,7 @@ def test_a_sigint_during_the_instantiation_reaches_the_host_after_it(plant, logg
             got = False
         finally:
             sys.settrace(None)
-        assert fired and got
+        assert tracer.fired and got
         if fmu is None:     # the interrupt came before fmpy kept the instance: make another
             fmu = plant.instantiate("handshake-2", logger)
         fmu.setupExperiment(startTime=0.0)
