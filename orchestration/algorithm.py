@@ -57,9 +57,9 @@ from .scenario import Scenario
 
 #: Largest number of base steps in the multi-rate cycle that is precomputed.
 MAX_PLAN = 10000
-#: Most base steps per call of the native stepping loop (it also returns at every recording
-#: instant): the Python side looks at the stop flag between calls at least this often.
-NATIVE_CHUNK = 100
+#: Most base steps per call of the native stepping loop (it records the rows of its chunk
+#: itself): the Python side looks at the stop flag between calls at least this often.
+NATIVE_CHUNK = 1000
 
 
 class Simulator(Protocol):
@@ -330,6 +330,17 @@ class Algorithm:
             self.rec_row[pu] = bu
         return self.rec_row
 
+    def row_formatter(self) -> tuple[Any, Any] | None:
+        """The native library's writers of the results file's lines
+        (:func:`~orchestration.native_steps.row_formatter`: each number as ``repr`` writes it,
+        from C), or None (``repr`` then writes them) when the native code is switched off
+        (:attr:`native` False, :data:`~orchestration.native_steps.NO_NATIVE_ENV`) or cannot
+        be built here."""
+        if self.native is False or \
+                os.environ.get(native_steps.NO_NATIVE_ENV, "") not in ("", "0"):
+            return None
+        return native_steps.row_formatter()
+
     def bind(self, simulators: Mapping[str, Simulator]) -> None:
         """Bind every instance's simulator to its slots of Y and U (:attr:`entries`)."""
         out = {}
@@ -462,11 +473,15 @@ class Algorithm:
         return per_step, changes
 
     def advance(self, n0: int, n1: int, plan: Plan, stop: StopFlag,
-                record: Callable[[float], None] | None, timed: bool = False) -> int:
+                record: Callable[[float], None] | None, timed: bool = False,
+                record_rows: Callable[[np.ndarray], None] | None = None) -> int:
         """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
         which ``stop[0]`` was seen set). ``record(t)`` is called at every recording instant;
         ``timed``: add the time spent in each instance's calls to its :attr:`Entry.acc` and in
-        ``record`` to :attr:`recording_ns`.
+        ``record`` to :attr:`recording_ns`. ``record_rows(rows)``, if given, is what ``record``
+        does for several instants at once (``rows[i]``: the time, then :meth:`row` at that
+        time): the native loop then records its chunk's rows itself and calls it after the
+        chunk (a failure inside a chunk: after the rows before it).
 
         An exception raised on the way gets the step it was raised at as ``.n`` (also
         :attr:`n_done`)."""
@@ -485,7 +500,7 @@ class Algorithm:
             if n0 >= mid:
                 n = n0
             elif plan.native is not None and not timed:
-                n = self._native_steps(n0, mid, plan, plan.native, stop, record)
+                n = self._native_steps(n0, mid, plan, plan.native, stop, record, record_rows)
             else:
                 n = self._steps(n0, mid, plan, plan.cycle, plan.period, body, stop, record)
             if n == mid < n1:
@@ -573,15 +588,21 @@ class Algorithm:
         return n1
 
     def _native_steps(self, n0: int, n1: int, plan: Plan, native: native_steps.NativeSteps,
-                      stop: StopFlag, record: Callable[[float], None] | None) -> int:
+                      stop: StopFlag, record: Callable[[float], None] | None,
+                      record_rows: Callable[[np.ndarray], None] | None = None) -> int:
         """:meth:`_steps` over ``plan.cycle`` (n1 <= ``plan.safe``) by the native loop, in
-        chunks that end at every recording instant and after at most :data:`NATIVE_CHUNK`
-        steps (one step each when a time table is evaluated at every step: its value, a
-        Python callable, is written into Y before the step)."""
+        chunks of at most :data:`NATIVE_CHUNK` steps (one step each when a time table is
+        evaluated at every step: its value, a Python callable, is written into Y before the
+        step). With ``record_rows`` the C loop copies the recorded rows of a chunk
+        (:meth:`_native_recording`) and they are recorded after it (the rows before a failure
+        too, before it is raised); else the chunks also end at every recording instant, each
+        recorded by ``record``."""
         Y, t0, h, tables = self.Y, self.t0, self.h, plan.tables
         rec_every = self.sc.recording.ratio if record is not None else 0
         native.watch(stop)
-        run, failure = native.run, native.failure
+        batch = rec_every and record_rows is not None
+        native.record(*self._native_recording(rec_every if batch else 0))
+        run, failure, rows, cplan = native.run, native.failure, native.rows, native.plan
         n = at = n0
         try:
             while n < n1:
@@ -593,25 +614,51 @@ class Algorithm:
                     end, t = n + 1, t0 + n * h
                     for slot, value in tables:
                         Y[slot] = value(t)
-                elif rec_every:
+                elif rec_every and not batch:
                     end = min(end, (n // rec_every + 1) * rec_every)
                 m = run(n, end)
+                if batch and cplan.rows_done:
+                    # as in _steps: the step before the (first) record
+                    at = (n // rec_every + 1) * rec_every - 1
+                    record_rows(rows[:cplan.rows_done])   # type: ignore[misc]  # batch
                 if m < end:
                     at = m
-                    if failure.kind == native_steps.STOPPED:
+                    kind = failure.kind
+                    if kind == native_steps.STOPPED:
                         return m
-                    # raises, or, if it finds nothing to report (Jacobi's all-outputs
-                    # check), step m was done
-                    self._raise_native_failure(plan, native)
-                    m += 1
+                    if kind != native_steps.FULL:
+                        # raises, or, if it finds nothing to report (Jacobi's all-outputs
+                        # check), step m was done
+                        self._raise_native_failure(plan, native)
+                        m += 1
+                    n = at = m
+                    if rec_every and m % rec_every == 0:
+                        at = m - 1
+                        record(t0 + m * h)        # type: ignore[misc]  # rec_every: not None
+                    continue
                 n = at = m
-                if rec_every and m % rec_every == 0:
+                if rec_every and not batch and m % rec_every == 0:
                     at = m - 1                    # as in _steps: the step before the record
                     record(t0 + m * h)            # type: ignore[misc]  # rec_every: not None
         except Exception as exc:
             exc.n = at   # type: ignore[attr-defined]
             raise
         return n1
+
+    def _native_recording(self, every: int) -> tuple[int, list[int], int]:
+        """What :meth:`NativeSteps.record` needs to record every ``every`` steps (0: not):
+        the addresses of the recorded columns' slots (in Y or U, as :meth:`row` reads them)
+        and room for the rows of a chunk of :data:`NATIVE_CHUNK` steps."""
+        if not every:
+            return 0, [], 0
+        ry, py, _, ru, pu, _ = self._rec
+        sources = [0] * len(self.rec_row)
+        y, u = self.Y.ctypes.data, self.U.ctypes.data
+        for slot, col in zip(ry.tolist(), py.tolist()):
+            sources[col] = y + 8 * slot
+        for slot, col in zip(ru.tolist(), pu.tolist()):
+            sources[col] = u + 8 * slot
+        return every, sources, NATIVE_CHUNK // every + 1
 
     def _raise_native_failure(self, plan: Plan, native: native_steps.NativeSteps) -> None:
         """Raise what the Python loop raises at the failure the C loop reported

@@ -218,6 +218,12 @@ class Master:
         for sink in self._sinks:
             sink.write(t, row)
 
+    def _record_rows(self, rows: np.ndarray) -> None:
+        """Recorded rows (``rows[i]``: the time in s, then the row at that time), as
+        :meth:`_record` records each, to every recorder (the native loop's chunks)."""
+        for sink in self._sinks:
+            sink.write_rows(rows)
+
     # -- simulators ------------------------------------------------------------------------------
     def _check_fmus(self) -> dict[str, Any]:
         """The resolver's check of the run's FMUs before anything is instantiated (this
@@ -321,7 +327,8 @@ class Master:
         try:
             self.metadata = self._metadata(stamps)
             writer = (ResultsWriter(self.out_dir, sc.recording.columns, self.metadata,
-                                    overwrite=self.overwrite)
+                                    overwrite=self.overwrite,
+                                    formatter=self.algorithm.row_formatter())
                       if self.out_dir is not None else None)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -435,10 +442,11 @@ class Master:
         plan = algorithm.plan()
         stop = self._stop
         record = self._record if self._sinks else None
+        record_rows = self._record_rows if self._sinks else None
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
             try:
-                n = algorithm.advance(n, end, plan, stop, record, self.time_calls)
+                n = algorithm.advance(n, end, plan, stop, record, self.time_calls, record_rows)
             except Exception:
                 self._n_done = algorithm.n_done
                 raise

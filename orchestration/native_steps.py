@@ -51,8 +51,9 @@ FLAGS = ["-std=c99", "-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fvisibili
          "-Wall", "-Wextra"]
 #: ``BIPLANE_NO_NATIVE_STEPS=1`` steps in Python even where the native loop could.
 NO_NATIVE_ENV = "BIPLANE_NO_NATIVE_STEPS"
-#: Why ``bp_run`` returned before the end of its chunk (``bp_failure.kind``).
-STOPPED, CALL_FAILED, NON_FINITE = 1, 2, 3
+#: Why ``bp_run`` returned before the end of its chunk (``bp_failure.kind``; FULL: no room for
+#: the row after step ``n - 1``, which is done, its row not recorded).
+STOPPED, CALL_FAILED, NON_FINITE, FULL = 1, 2, 3, 4
 #: The failed call (``bp_failure.call``: 0, 1, 2).
 FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 _I64, _PTR, _DBL = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
@@ -68,13 +69,15 @@ class BpEntry(ctypes.Structure):
 
 
 class BpPlan(ctypes.Structure):
-    """``bp_plan``: the entries in stepping order, the time grid, Y, the held tables' changes
-    and the stop flag."""
+    """``bp_plan``: the entries in stepping order, the time grid, Y, the held tables' changes,
+    the stop flag and the recording (every ``rec_every`` steps, ``n_rec`` columns from
+    ``rec_src`` into ``rows``)."""
 
     _fields_ = [("entries", _PTR), ("n_entries", _I64), ("jacobi", _I64), ("t0", _DBL),
                 ("h", _DBL), ("Y", _PTR), ("n_outputs", _I64), ("change_step", _PTR),
                 ("change_slot", _PTR), ("change_value", _PTR), ("n_changes", _I64),
-                ("stop", _PTR)]
+                ("stop", _PTR), ("rec_every", _I64), ("n_rec", _I64), ("rec_src", _PTR),
+                ("rows", _PTR), ("rows_cap", _I64), ("rows_done", _I64)]
 
 
 class BpFailure(ctypes.Structure):
@@ -84,20 +87,49 @@ class BpFailure(ctypes.Structure):
     _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
 
 
-#: (bp_run called with the GIL held, bp_run releasing it), or the reason it is unavailable;
-#: None until first asked (one compile, or one warning, per process)
-_native: tuple[Any, Any] | str | None = None
+#: (bp_run called with the GIL held, bp_run releasing it, bp_format_row, bp_format_rows), or
+#: the reason it is unavailable; None until first asked (one compile per process)
+_native: tuple[Any, Any, Any, Any] | str | None = None
+#: the warning that it is unavailable was given (once per process)
+_warned = False
+#: Ryu's tables as the library reads them (kept alive while it may)
+_tables: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def library() -> tuple[Any, Any] | None:
+def library(warn: bool = True) -> tuple[Any, Any] | None:
     """``bp_run`` of the native loop's library, ``(through ctypes.PyDLL: the GIL held,
-    through ctypes.CDLL: released)``, compiled into the cache on first use; None (with one
-    warning per process) when it cannot be built or loaded here."""
-    global _native
+    through ctypes.CDLL: released)``, compiled into the cache on first use; None when it cannot
+    be built or loaded here (with one warning per process, unless ``warn`` is False)."""
+    loaded = _load()
+    if isinstance(loaded, tuple):
+        return loaded[0], loaded[1]
+    global _warned
+    if warn and not _warned:
+        _warned = True
+        warnings.warn(f"the native stepping loop is not available ({loaded}); stepping in "
+                      f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
+    return None
+
+
+def row_formatter() -> tuple[Any, Any] | None:
+    """``(bp_format_row, bp_format_rows)`` of the library (the GIL held): the results file's
+    lines, each double as ``repr`` writes it (``format_row(t, row_address, n, out_address)``
+    and ``format_rows(values_address, n_rows, n_cols, out_address)`` return the bytes written;
+    25 bytes a number at most); None (silently: ``repr`` then writes them) when the library
+    cannot be built or loaded here."""
+    loaded = _load()
+    return (loaded[2], loaded[3]) if isinstance(loaded, tuple) else None
+
+
+def _load() -> tuple[Any, Any, Any, Any] | str:
+    """The library's functions (compiled and loaded on first use), or why not."""
+    global _native, _tables
     if _native is None:
         try:
             path = compiled_library()
             run = []
+            if _tables is None:
+                _tables = ryu_tables()
             for kind in (ctypes.PyDLL, ctypes.CDLL):
                 lib = kind(str(path))
                 lib.bp_layout.restype = _I64
@@ -110,12 +142,38 @@ def library() -> tuple[Any, Any] | None:
                 fn.restype = _I64
                 fn.argtypes = [ctypes.POINTER(BpPlan), _I64, _I64, ctypes.POINTER(BpFailure)]
                 run.append(fn)
-            _native = (run[0], run[1])
+            lib.bp_tables.restype = _I64
+            lib.bp_tables.argtypes = [_PTR, _PTR]
+            if lib.bp_tables(*(t.ctypes.data for t in _tables)) != 326342:
+                raise OSError(f"{path}: unexpected table sizes")
+            held = ctypes.PyDLL(str(path))
+            fmt_row, fmt_rows = held.bp_format_row, held.bp_format_rows
+            fmt_row.restype = fmt_rows.restype = _I64
+            fmt_row.argtypes = [_DBL, _PTR, _I64, _PTR]
+            fmt_rows.argtypes = [_PTR, _I64, _I64, _PTR]
+            _native = (run[0], run[1], fmt_row, fmt_rows)
         except (OSError, RuntimeError) as e:
             _native = str(e)
-            warnings.warn(f"the native stepping loop is not available ({e}); stepping in "
-                          f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
-    return _native if isinstance(_native, tuple) else None
+    return _native
+
+
+def ryu_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Ryu's tables for ``steps.c``'s number formatting, exact (Python integers): ``5**i``
+    to 125 bits (its top 125 bits, or shifted up to 125 bits), i < 326, and
+    ``2**(bits(5**q) - 1 + 125) // 5**q + 1``, q < 342; each row (low 64 bits, high 64 bits)."""
+    mask = (1 << 64) - 1
+    pow5 = np.empty((326, 2), dtype=np.uint64)
+    for i in range(326):
+        p = 5 ** i
+        shift = p.bit_length() - 125
+        v = p >> shift if shift >= 0 else p << -shift
+        pow5[i] = (v & mask, v >> 64)
+    inv = np.empty((342, 2), dtype=np.uint64)
+    for q in range(342):
+        p = 5 ** q
+        v = (1 << (p.bit_length() - 1 + 125)) // p + 1
+        inv[q] = (v & mask, v >> 64)
+    return pow5, inv
 
 
 def cache_dir() -> Path:
@@ -248,6 +306,20 @@ class NativeSteps:
             return run(plan_ref, n0, n1, failure_ref)
         self.run = steps_
         self._stop: Any = None
+        #: the rows ``run`` recorded (:meth:`record`): ``rows[:plan.rows_done]``
+        self.rows = np.empty((0, 1))
+
+    def record(self, every: int, sources: list[int], capacity: int) -> None:
+        """Let ``run`` record a row after every step ``n`` with ``(n + 1) % every == 0`` (0:
+        none) into :attr:`rows`, room for ``capacity`` rows per call: the time, then the values
+        at ``sources`` (the addresses of the recorded columns' slots of Y and U)."""
+        if every and len(self.rows) < capacity:
+            self.rows = np.zeros((capacity, 1 + len(sources)))
+            src = np.array(sources, dtype=np.uintp)
+            self._keep.append(src)
+            self.plan.rec_src, self.plan.n_rec = src.ctypes.data, len(sources)
+            self.plan.rows, self.plan.rows_cap = self.rows.ctypes.data, capacity
+        self.plan.rec_every = every
 
     def watch(self, stop: StopFlag) -> None:
         """Let the C loop read the stop flag before every base step when it is C memory (a

@@ -28,6 +28,7 @@ DIR``).
 """
 from __future__ import annotations
 
+import ctypes
 import datetime
 import errno
 import json
@@ -54,6 +55,8 @@ LOCK_NAME = ".biplane-cosim.lock"
 #: Bytes the lock file reserves on disk while a run goes: freed to write the final metadata when
 #: the disk fills up.
 RESERVE_BYTES = 128 * 1024
+#: Most bytes of one number in ``results.csv`` and its separator (``-2.2250738585072014e-308,``).
+NUMBER_BYTES = 25
 #: The figures :mod:`orchestration.plots` draws into a results folder (replaced with the results).
 FIGURES = ("tracking.png", "attitude.png", "controls.png", "observer.png", "disturbance.png",
            "adaptation.png")
@@ -280,6 +283,10 @@ class ResultsWriter:
     overwrite : bool
         Replace the results of an earlier run in the folder (its CSV, metadata and
         :data:`FIGURES`); if False such a folder raises :class:`ResultsExist`.
+    formatter : (format_row, format_rows), optional
+        C functions writing the lines, each number as ``repr`` writes it
+        (:func:`orchestration.native_steps.row_formatter`, which the master passes); None:
+        ``repr`` writes them (the same bytes, about 10 times the instructions).
 
     Raises
     ------
@@ -288,7 +295,8 @@ class ResultsWriter:
     """
 
     def __init__(self, out_dir: str | Path, columns: Sequence[str], metadata: dict[str, Any],
-                 flush_seconds: float = 1.0, overwrite: bool = True):
+                 flush_seconds: float = 1.0, overwrite: bool = True,
+                 formatter: tuple[Any, Any] | None = None):
         self.dir = Path(out_dir)
         self.csv_path = self.dir / CSV_NAME
         self.metadata_path = self.dir / METADATA_NAME
@@ -297,6 +305,18 @@ class ResultsWriter:
         self.flush_seconds = flush_seconds
         self.write_error: OutputError | None = None
         self._last_flush = time.monotonic()
+        self._format: Any = None
+        self._format_rows: Any = None
+        if formatter is not None:
+            self._format, self._format_rows = formatter
+        self._row: np.ndarray | None = None
+        self._held: np.ndarray | None = None
+        self._block_buffer = ctypes.create_string_buffer(0)
+        self._block = memoryview(self._block_buffer).cast("B")
+        self._row_address = self._n = 0
+        self._buffer = ctypes.create_string_buffer(NUMBER_BYTES * (len(columns) + 1))
+        self._text = memoryview(self._buffer).cast("B")
+        self._text_address = ctypes.addressof(self._buffer)
         make_folder(self.dir, "the results folder")
         self.lock = FolderLock(self.dir)
         try:
@@ -315,10 +335,9 @@ class ResultsWriter:
             self.metadata["replaced_earlier_results"] = earlier is not None
             if self.lock.taken_over:
                 self.metadata["lock_taken_over"] = self.lock.taken_over
-            self._f = self._guard(lambda: open(self.csv_path, "w", encoding="utf-8",
-                                               newline="\n"), self.csv_path)
-            self._guard(lambda: self._f.write(",".join(["time", *columns]) + "\n"),
-                        self.csv_path)
+            self._f = self._guard(lambda: open(self.csv_path, "wb"), self.csv_path)
+            self._guard(lambda: self._f.write((",".join(["time", *columns]) + "\n")
+                                              .encode("utf-8")), self.csv_path)
             self._guard(self._f.flush, self.csv_path)
             self._write_metadata()
         except BaseException:
@@ -342,10 +361,52 @@ class ResultsWriter:
     def write(self, t: float, row: np.ndarray) -> None:
         """Append one row (time ``t`` in s, then the values in column order)."""
         try:
-            self._f.write(repr(t) + "," + ",".join(map(repr, row.tolist())) + "\n")
+            if self._format is not None:
+                if row is not self._row:
+                    self._bind(row)
+                self._f.write(self._text[:self._format(t, self._row_address, self._n,
+                                                       self._text_address)])
+            else:
+                self._f.write((repr(t) + "," + ",".join(map(repr, row.tolist())) + "\n")
+                              .encode("ascii"))
         except OSError as e:
             raise self._failed(e) from None
         self.rows += 1
+
+    def write_rows(self, rows: np.ndarray) -> None:
+        """Append rows: ``rows[i]`` is (time in s, then the values in column order), as
+        :meth:`write` writes them."""
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        try:
+            if self._format is not None and rows.size:
+                n_rows, n_cols = rows.shape
+                if len(self._block) < NUMBER_BYTES * rows.size:
+                    self._block_buffer = ctypes.create_string_buffer(NUMBER_BYTES * rows.size)
+                    self._block = memoryview(self._block_buffer).cast("B")
+                end = self._format_rows(rows.ctypes.data, n_rows, n_cols,
+                                        ctypes.addressof(self._block_buffer))
+                self._f.write(self._block[:end])
+            else:
+                for r in rows.tolist():
+                    self._f.write((",".join(map(repr, r)) + "\n").encode("ascii"))
+        except OSError as e:
+            raise self._failed(e) from None
+        self.rows += len(rows)
+
+    def _bind(self, row: np.ndarray) -> None:
+        """Let :meth:`write` format ``row`` (held, so its address stays valid) from C."""
+        if not (isinstance(row, np.ndarray) and row.dtype == np.float64 and row.ndim == 1
+                and row.flags.c_contiguous):
+            row = np.ascontiguousarray(row, dtype=np.float64).reshape(-1)
+            self._row = None          # a copy: made again at the next call
+        else:
+            self._row = row
+        self._row_address, self._n = row.ctypes.data, len(row)
+        self._held = row
+        if len(self._text) < NUMBER_BYTES * (len(row) + 1):
+            self._buffer = ctypes.create_string_buffer(NUMBER_BYTES * (len(row) + 1))
+            self._text = memoryview(self._buffer).cast("B")
+            self._text_address = ctypes.addressof(self._buffer)
 
     def _failed(self, e: OSError) -> OutputError:
         self.write_error = OutputError(e.errno, f"cannot write {self.csv_path}: "
@@ -444,6 +505,16 @@ class MemoryRecorder:
         self.time[i] = t
         self.data[i] = row
         self.rows = i + 1
+
+    def write_rows(self, rows: np.ndarray) -> None:
+        """Store rows: ``rows[i]`` is (time in s, then the values in column order)."""
+        i, k = self.rows, len(rows)
+        while i + k > len(self.time):   # more rows than planned (never in a run): grow
+            self.time = np.resize(self.time, 2 * len(self.time) + 1)
+            self.data = np.resize(self.data, (len(self.time), len(self.columns)))
+        self.time[i:i + k] = rows[:, 0]
+        self.data[i:i + k] = rows[:, 1:]
+        self.rows = i + k
 
     def results(self, metadata: dict[str, Any] | None = None, path: Path | None = None,
                 summary: Any = None) -> Results:

@@ -358,3 +358,60 @@ def test_it_makes_exactly_the_hot_calls_one_per_instance_and_step(write_scenario
     for name, (n_set, n_do, n_get) in expected.items():
         assert (calls[(name, "set")], calls[(name, "do")], calls[(name, "get")]) == \
             (n_set, n_do, n_get), name
+
+
+def _reprs_of(values) -> tuple[str, str]:
+    """The C formatter's text of ``values`` (one row) and ``repr``'s."""
+    import ctypes
+
+    import numpy as np
+
+    format_row, format_rows = native_steps.row_formatter()
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    out = ctypes.create_string_buffer(25 * (len(values) + 1))
+    n = format_rows(values.ctypes.data, 1, len(values), ctypes.addressof(out))
+    return out.raw[:n].decode("ascii"), ",".join(map(repr, values.tolist())) + "\n"
+
+
+def _diff(got: str, want: str) -> list[tuple[str, str]]:
+    return [(g, w) for g, w in zip(got.split(","), want.split(",")) if g != w][:5]
+
+
+def test_its_numbers_are_what_repr_writes_for_doubles_of_every_kind():
+    """The shortest round-trip digits and Python's layout, compared with ``repr`` on random
+    bit patterns (every exponent, subnormals), powers of 2 and 10 and their neighbours,
+    integers, short decimals at every exponent, binary fractions and the special values.
+    (Once, at the change: 40 million random bit patterns and 7 million of the others.)"""
+    import numpy as np
+
+    rng = np.random.default_rng(11)
+    bits = rng.integers(0, 2**64 - 1, 400_000, dtype=np.uint64, endpoint=True)
+    sub = rng.integers(0, 2**52, 20_000, dtype=np.uint64)           # subnormals
+    p2 = np.array([2.0 ** e for e in range(-1074, 1024)])
+    p10 = np.array([float(f"1e{e}") for e in range(-323, 309)])
+    short = [float(f"{i}e{e}") for i in rng.integers(1, 10**6, 200).tolist()
+             for e in range(-330, 310, 3)]
+    groups = [bits.view(np.float64), sub.view(np.float64), -sub.view(np.float64),
+              p2, np.nextafter(p2, np.inf), np.nextafter(p2, 0.0),
+              p10, np.nextafter(p10, np.inf), np.nextafter(p10, 0.0),
+              np.arange(-20_000.0, 20_000.0), np.array(short),
+              np.array([k / 2.0 ** j for j in range(60) for k in range(1, 64)]),
+              np.array([float(2**e + k) for e in range(50, 70) for k in range(-300, 300, 7)]),
+              np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1e16, 1e-4, 1e-5,
+                        9999999999999998.0, 0.1, 0.3, 1 / 3, 1.7976931348623157e308,
+                        2.2250738585072014e-308, 2.225073858507201e-308, 123.0, -0.00011])]
+    for values in groups:
+        got, want = _reprs_of(values)
+        assert got == want, _diff(got, want)
+
+
+def test_a_row_is_written_as_repr_writes_it():
+    import ctypes
+
+    import numpy as np
+
+    format_row, _ = native_steps.row_formatter()
+    row = np.array([1.5, -2e-7, 1e22, 0.0])
+    out = ctypes.create_string_buffer(25 * 5)
+    n = format_row(0.1 * 3, row.ctypes.data, len(row), ctypes.addressof(out))
+    assert out.raw[:n] == b"0.30000000000000004,1.5,-2e-07,1e+22,0.0\n"

@@ -39,3 +39,41 @@ def test_flushed_rows_survive_a_crash_and_a_cut_line_is_ignored(tmp_path):
     r = read_results(tmp_path)
     assert np.array_equal(r.time, np.arange(5.0)) and np.array_equal(r["s"], 2.0 * np.arange(5))
     assert r.metadata["status"] == "running"
+
+
+def _write_all(folder, formatter, rows, times):
+    w = ResultsWriter(folder, ["a", "b", "c"], {}, formatter=formatter)
+    for t, row in zip(times[:10].tolist(), rows[:10]):
+        w.write(t, row)                        # a new array each time
+    held = np.empty(3)
+    for t, row in zip(times[10:20].tolist(), rows[10:20]):
+        held[:] = row                          # the same array, refilled (the master's way)
+        w.write(t, held)
+    w.write(float(times[20]), np.repeat(rows, 2, axis=1)[20, ::2])   # a strided view
+    w.write(float(times[21]), rows[21].astype(np.float32).astype(np.float64))  # another type
+    w.write_rows(np.column_stack([times[22:], rows[22:]]))
+    w.write_rows(np.empty((0, 4)))
+    w.close("ok")
+    return (folder / "results.csv").read_bytes(), w.rows
+
+
+def test_the_native_formatter_writes_the_bytes_repr_writes(tmp_path):
+    """Rows through the C formatter (one at a time, or a block) are repr's text, byte for
+    byte; the default (no formatter) writes them with repr."""
+    from orchestration import native_steps
+
+    formatter = native_steps.row_formatter()
+    if formatter is None:
+        pytest.skip("the native library cannot be built here")
+    rng = np.random.default_rng(3)
+    rows = rng.standard_normal((40, 3)) * 10.0 ** rng.integers(-320, 300, (40, 3))
+    rows[21] = rng.standard_normal(3)
+    rows[5] = [0.0, -0.0, 1e16]
+    rows[21] = rows[21].astype(np.float32)
+    times = np.arange(40) * 0.001
+    native, n_native = _write_all(tmp_path / "native", formatter, rows, times)
+    python, n_python = _write_all(tmp_path / "python", None, rows, times)
+    lines = ["time,a,b,c"] + [",".join(map(repr, [float(t), *r])) for t, r in
+                              zip(times.tolist(), rows.tolist())]
+    assert native == python == ("\n".join(lines) + "\n").encode()
+    assert n_native == n_python == 40
