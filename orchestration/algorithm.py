@@ -30,12 +30,21 @@ instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the ru
 When every hot call is a bound C function (FMUs), the base steps before the shortened tail go
 through the native stepping loop instead (``orchestration/native/steps.c``; its ctypes side,
 compiled on first use, is :mod:`orchestration.native_steps`): the same calls with the same
-doubles in the same order, made from C in chunks that end at every recording instant, so that
+doubles in the same order, made from C in chunks of :data:`NATIVE_CHUNK` base steps, so that
 the ~15 ctypes calls per base step become one per chunk. This module keeps the decision
 (:meth:`Algorithm._native_plan`), the chunks (:meth:`Algorithm._native_steps`), the recording,
 the tail, the per-step time tables, timed stepping and the errors, raised as the Python loop
 raises them (docs/performance.md, "The native stepping loop"). ``BIPLANE_NO_NATIVE_STEPS=1`` or
 :attr:`Algorithm.native` False turns it off.
+
+Speed (issue 11), recording: when the master gives ``record_rows`` (:meth:`Algorithm.advance`),
+the C loop copies the recorded row after each recording step (the time ``t0 + (n + 1) * h``
+computed as Python computes it, then each column from the slot of Y or U that :meth:`row`
+reads, at the same moment) into a buffer, and the rows of a chunk are recorded after it (those
+before a failure or a stop before it is raised or returned): a chunk no longer ends every
+recording instant (10 base steps by default) to call back into Python for one row. The rows
+are the doubles :meth:`row` would have given; the writer writes them from C as ``repr`` does
+(:meth:`row_formatter`, :class:`orchestration.results.ResultsWriter`).
 """
 from __future__ import annotations
 
@@ -59,7 +68,7 @@ from .scenario import Scenario
 MAX_PLAN = 10000
 #: Most base steps per call of the native stepping loop (it records the rows of its chunk
 #: itself): the Python side looks at the stop flag between calls at least this often.
-NATIVE_CHUNK = 1000
+NATIVE_CHUNK = 100
 
 
 class Simulator(Protocol):

@@ -14,13 +14,17 @@ steps, so that they become one ctypes call per chunk. This module holds what tha
 * :func:`bp_entry`: a due instance's C entry, read from the very calls its simulator's
   ``hot_calls`` bound (:func:`c_call`), or None when they are not plain bound C functions;
 * :class:`NativeSteps`: the plan's entries and the layout's arrays as one ``bp_plan``, and
-  ``run(n0, n1)``.
+  ``run(n0, n1)``; :meth:`NativeSteps.record`: the recorded rows copied by the C loop;
+* :func:`row_formatter`: ``bp_format_row`` and ``bp_format_rows``, the results file's lines
+  with each double as ``repr`` writes it (Ryu; :func:`ryu_tables` are its exact tables), for
+  :class:`orchestration.results.ResultsWriter`.
 
 :class:`orchestration.algorithm.Algorithm` decides whether a plan steps natively, cuts the run
-into chunks (ending at every recording instant), and raises for a reported failure what the
-Python loop raises there; the Python loop stays for the tail, the timed loops and whatever is
-not a bound C function. The design, the GIL and the measurements: docs/performance.md, "The
-native stepping loop". ``BIPLANE_NO_NATIVE_STEPS=1`` (:data:`NO_NATIVE_ENV`) turns it off.
+into chunks (ending at every recording instant unless the C loop records), and raises for a
+reported failure what the Python loop raises there; the Python loop stays for the tail, the
+timed loops and whatever is not a bound C function. The design, the GIL and the
+measurements: docs/performance.md, "The native stepping loop". ``BIPLANE_NO_NATIVE_STEPS=1``
+(:data:`NO_NATIVE_ENV`) turns it off.
 """
 from __future__ import annotations
 

@@ -18,6 +18,19 @@ file and the system's reason (a full disk, a folder under a regular file, ...).
 
 :func:`read_results` reads both back: time and signals as numpy arrays.
 
+Speed (issue 11): ``repr`` of a float (Python's dtoa, shortest round-trip digits) costs some
+7,000 instructions, about 400,000 for a row of the default scenario's 55 numbers, 8 % of a base
+step. Given the native library's formatter (``formatter``, which the master passes:
+:func:`orchestration.native_steps.row_formatter`), :meth:`ResultsWriter.write` and
+:meth:`ResultsWriter.write_rows` write the lines from C instead (``bp_format_row``,
+``bp_format_rows`` of ``orchestration/native/steps.c``): the same shortest digits (Ryu, which
+like dtoa gives the shortest digit string that reads back as the same double, the nearest one
+to it, ties to even) in the same layout as ``repr`` (``1e-05``, ``0.0001``, ``1e+16``,
+``123.0``, ``-0.0``, ``inf``, ``nan``), about 8 times cheaper; tests compare the two byte for
+byte. The CSV is opened in binary mode to take those bytes (the header is UTF-8 as before).
+Without the formatter (no C compiler, the native code switched off) ``repr`` writes the same
+bytes.
+
 The metadata's ``"statistics"`` (written by the master when the run ends) describe the stepping
 loop: its wall and CPU time, and per instance its steps and calls and, when the calls were timed
 (``biplane-cosim run --stats``), the time in its ``fmi2SetReal``, ``fmi2DoStep`` and

@@ -30,8 +30,10 @@
  * "Ryu: fast float-to-string conversion", PLDI 2018; its 125-bit tables of powers of 5 computed
  * exactly by the Python side, native_steps.ryu_tables) and laid out as Python's 'r' format does
  * (no exponent for 1e-4 <= |x| < 1e16, then at least one digit after the point; else d.ddde+XX).
- * About 8 times fewer instructions than repr() per number; tests/orchestration/
- * test_native_steps.py compares the two on some 50 million doubles of every exponent.
+ * About 8 times cheaper than repr() per number. Checked against repr() once on 47 million
+ * doubles (random bit patterns of every exponent, subnormals, powers of 2 and 10 and their
+ * neighbours, integers, short decimals, binary fractions); tests/orchestration/
+ * test_native_steps.py repeats that on a sample of each kind.
  *
  * Built on first use by orchestration/native_steps.py (library(), with orchestration/ccompile.py):
  *     cc -std=c99 -O2 -shared -fPIC -ffp-contract=off -o steps-<digest>.so steps.c

@@ -415,3 +415,24 @@ def test_a_row_is_written_as_repr_writes_it():
     out = ctypes.create_string_buffer(25 * 5)
     n = format_row(0.1 * 3, row.ctypes.data, len(row), ctypes.addressof(out))
     assert out.raw[:n] == b"0.30000000000000004,1.5,-2e-07,1e+22,0.0\n"
+
+
+@pytest.mark.parametrize("capacity", [1, 2])
+def test_rows_the_c_loop_has_no_room_for_are_recorded_the_same(write_scenario, tmp_path,
+                                                               monkeypatch, capacity):
+    """The C loop copies a chunk's rows (recorded after the chunk); with room for fewer rows
+    than a chunk holds it stops at the first row it cannot keep (BP_FULL), that row is
+    recorded in Python, and the run goes on: the same CSV, and the same as failures inside a
+    chunk with rows before them."""
+    recording = algorithm.Algorithm._native_recording
+
+    def little_room(self, every):
+        every, sources, room = recording(self, every)
+        return every, sources, min(room, capacity)
+
+    path = write_scenario(MULTI_RATE.format(algorithm="gauss-seidel"))
+    reference = outcome(path, tmp_path / "reference", False)
+    monkeypatch.setattr(algorithm.Algorithm, "_native_recording", little_room)
+    r = outcome(path, tmp_path / "little", True)
+    assert r["stepping"] == RELEASED and r["csv"] == reference["csv"]
+    assert r["rows"] == reference["rows"] == 33
