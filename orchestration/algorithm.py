@@ -489,8 +489,9 @@ class Algorithm:
         ``timed``: add the time spent in each instance's calls to its :attr:`Entry.acc` and in
         ``record`` to :attr:`recording_ns`. ``record_rows(rows)``, if given, is what ``record``
         does for several instants at once (``rows[i]``: the time, then :meth:`row` at that
-        time): the native loop then records its chunk's rows itself and calls it after the
-        chunk (a failure inside a chunk: after the rows before it).
+        time; a view of the native loop's buffer, valid during the call): the native loop then
+        records its chunk's rows itself and calls it after the chunk (a failure inside a chunk:
+        after the rows before it).
 
         An exception raised on the way gets the step it was raised at as ``.n`` (also
         :attr:`n_done`)."""

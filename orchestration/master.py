@@ -20,7 +20,8 @@ Responsibilities: :mod:`orchestration.algorithm` lays the data out and steps (nu
 hot loop); this module owns the life cycle around it (creating, initialising, terminating and
 freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
 the observers: the recorders (:class:`~orchestration.results.ResultsWriter`,
-:class:`~orchestration.results.MemoryRecorder`) at every recording instant, ``progress`` every
+:class:`~orchestration.results.MemoryRecorder`) at every recording instant (the native loop's
+rows after each of its chunks, :meth:`Master._record_rows`), ``progress`` every
 :data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
 when the run starts and ends).
 
