@@ -166,18 +166,17 @@ def ryu_tables() -> tuple[np.ndarray, np.ndarray]:
     to 125 bits (its top 125 bits, or shifted up to 125 bits), i < 326, and
     ``2**(bits(5**q) - 1 + 125) // 5**q + 1``, q < 342; each row (low 64 bits, high 64 bits)."""
     mask = (1 << 64) - 1
-    pow5 = np.empty((326, 2), dtype=np.uint64)
-    for i in range(326):
-        p = 5 ** i
-        shift = p.bit_length() - 125
-        v = p >> shift if shift >= 0 else p << -shift
-        pow5[i] = (v & mask, v >> 64)
-    inv = np.empty((342, 2), dtype=np.uint64)
-    for q in range(342):
-        p = 5 ** q
+    pow5, inv = [], []
+    p = 1                                   # 5**i
+    for i in range(342):
+        if i < 326:
+            shift = p.bit_length() - 125
+            v = p >> shift if shift >= 0 else p << -shift
+            pow5.append((v & mask, v >> 64))
         v = (1 << (p.bit_length() - 1 + 125)) // p + 1
-        inv[q] = (v & mask, v >> 64)
-    return pow5, inv
+        inv.append((v & mask, v >> 64))
+        p *= 5
+    return np.array(pow5, dtype=np.uint64), np.array(inv, dtype=np.uint64)
 
 
 def cache_dir() -> Path:
