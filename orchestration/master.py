@@ -20,7 +20,8 @@ Responsibilities: :mod:`orchestration.algorithm` lays the data out and steps (nu
 hot loop); this module owns the life cycle around it (creating, initialising, terminating and
 freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
 the observers: the recorders (:class:`~orchestration.results.ResultsWriter`,
-:class:`~orchestration.results.MemoryRecorder`) at every recording instant, ``progress`` every
+:class:`~orchestration.results.MemoryRecorder`) at every recording instant (the native loop's
+rows after each of its chunks, :meth:`Master._record_rows`), ``progress`` every
 :data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
 when the run starts and ends).
 
@@ -218,6 +219,12 @@ class Master:
         for sink in self._sinks:
             sink.write(t, row)
 
+    def _record_rows(self, rows: np.ndarray) -> None:
+        """Recorded rows (``rows[i]``: the time in s, then the row at that time), as
+        :meth:`_record` records each, to every recorder (the native loop's chunks)."""
+        for sink in self._sinks:
+            sink.write_rows(rows)
+
     # -- simulators ------------------------------------------------------------------------------
     def _check_fmus(self) -> dict[str, Any]:
         """The resolver's check of the run's FMUs before anything is instantiated (this
@@ -321,7 +328,8 @@ class Master:
         try:
             self.metadata = self._metadata(stamps)
             writer = (ResultsWriter(self.out_dir, sc.recording.columns, self.metadata,
-                                    overwrite=self.overwrite)
+                                    overwrite=self.overwrite,
+                                    formatter=self.algorithm.row_formatter())
                       if self.out_dir is not None else None)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -435,10 +443,11 @@ class Master:
         plan = algorithm.plan()
         stop = self._stop
         record = self._record if self._sinks else None
+        record_rows = self._record_rows if self._sinks else None
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
             try:
-                n = algorithm.advance(n, end, plan, stop, record, self.time_calls)
+                n = algorithm.advance(n, end, plan, stop, record, self.time_calls, record_rows)
             except Exception:
                 self._n_done = algorithm.n_done
                 raise
