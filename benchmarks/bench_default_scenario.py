@@ -95,7 +95,8 @@ def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
             plan = algo.plan()
             for sim, dll in zip(sims.values(), dlls.values()):
                 sim._fmu.dll = dll
-            writer = ResultsWriter(tmp / "out", sc.recording.columns, {})
+            writer = ResultsWriter(tmp / "out", sc.recording.columns, {},
+                                   formatter=algo.row_formatter())
             master._sinks = [writer]
             print(f"the master's own CPU time per base step of the default scenario "
                   f"({sc.simulation.algorithm}, 5 instances, every FMI call of the loop a stub "
@@ -106,7 +107,8 @@ def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
                 times = []
                 for _ in range(3):
                     c0 = time.process_time()
-                    algo.advance(0, steps, plan, [0], record, timed)
+                    algo.advance(0, steps, plan, [0], record, timed,
+                                 master._record_rows if record else None)
                     times.append(time.process_time() - c0)
                 print(f"  {label:<28} {1e6 * min(times) / steps:6.2f} us")
             writer.close("ok")
