@@ -27,51 +27,53 @@ from pythonfmu.variables import Boolean, ScalarVariable, String
 
 from . import build_mode, errors, interrupts, lifecycle, plans, status
 from .errors import Refused
+from .lifecycle import slave_of
 from .states import INSTANTIATED, SETTABLE, STEP_COMPLETE
 from .variables import BoundedInteger, UnitReal, VarSpec
 
 if TYPE_CHECKING:
-    from .slave import BlockSlave
+    from .slave import BlockSlave, HotPath
 
 #: What a refused getter gives for each value, by type.
 PLACEHOLDER: dict[str, Any] = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
 
 
 # -- Real: the hot path ---------------------------------------------------------------------------
-def get_real(slave: BlockSlave, vrs: list[int]) -> list[float]:
+def get_real(hot: HotPath, vrs: list[int]) -> list[float]:
+    """fmi2GetReal (:meth:`.slave.HotPath.get_real`; ``slave.get_real`` calls it)."""
     try:
-        if slave._mode is INSTANTIATED and not build_mode.ACTIVE:
-            raise Refused(errors.not_now(slave, "fmi2GetReal"))
-        last_vrs, read = slave._last_get
+        if hot.mode is INSTANTIATED and not build_mode.ACTIVE:
+            raise Refused(errors.not_now(slave_of(hot), "fmi2GetReal"))
+        last_vrs, read = hot.last_get
         if vrs != last_vrs:
             key = tuple(vrs)
-            read = slave._get_plans.get(key) or _real_reader(slave, key)
-            slave._last_get = (list(vrs), read)
-        if slave._stale:
-            if slave._needs_build or slave._error is not None:
-                lifecycle.refresh_outputs(slave)
+            read = hot.get_plans.get(key) or _real_reader(slave_of(hot), key)
+            hot.last_get = (list(vrs), read)
+        if hot.stale:
+            if hot.needs_build or hot.error is not None:
+                lifecycle.refresh_outputs(slave_of(hot))
             else:               # lifecycle.refresh_outputs without its rare cases, in line
-                st = slave._stepper
+                st = hot.stepper
                 try:
                     y = (st.block.output(st.t, st.x, st.u) if st.initialized
                          else st.current_outputs())
                     sum(y)      # numbers only
-                    slave._values[slave._outputs] = y
+                    hot.values[hot.outputs] = y
                 except Exception:
-                    lifecycle.outputs_failed(slave)
-                slave._stale = False
-        values = read(slave._values)
+                    lifecycle.outputs_failed(slave_of(hot))
+                hot.stale = False
+        values = read(hot.values)
     except Refused as e:
-        errors.refuse(slave, "fmi2GetReal", e)
+        errors.refuse(slave_of(hot), "fmi2GetReal", e)
         values = [math.nan] * len(vrs)
     except KeyboardInterrupt:
-        values = (interrupts.again(slave, "fmi2GetReal", slave.get_real, vrs)
+        values = (interrupts.again(slave_of(hot), "fmi2GetReal", hot.get_real, vrs)
                   or [math.nan] * len(vrs))
     except Exception:
-        errors.failed(slave, f"fmi2GetReal{list(vrs)}")
+        errors.failed(slave_of(hot), f"fmi2GetReal{list(vrs)}")
         values = [math.nan] * len(vrs)
     if interrupts.PENDING:
-        interrupts.pass_on(slave, "fmi2GetReal")
+        interrupts.pass_on(slave_of(hot), "fmi2GetReal")
     return values
 
 
@@ -85,43 +87,44 @@ def _real_reader(slave: BlockSlave, key: tuple[int, ...]) -> plans.Reader:
     return read
 
 
-def set_real(slave: BlockSlave, vrs: list[int], values: list[float]) -> None:
+def set_real(hot: HotPath, vrs: list[int], values: list[float]) -> None:
+    """fmi2SetReal (:meth:`.slave.HotPath.set_real`; ``slave.set_real`` calls it)."""
     plan: tuple[slice | None, bool] | None
     try:
-        if vrs == slave._last_set[0]:
-            key, plan = slave._last_set[1]
+        if vrs == hot.last_set[0]:
+            key, plan = hot.last_set[1]
         else:
             key = tuple(vrs)
-            plan = slave._set_plans.get(key)
+            plan = hot.set_plans.get(key)
             if plan is not None:
-                slave._last_set = (list(vrs), (key, plan))
-        if plan is None or slave._mode not in SETTABLE or len(values) != len(key):
-            _set_real_checked(slave, key, values)
+                hot.last_set = (list(vrs), (key, plan))
+        if plan is None or hot.mode not in SETTABLE or len(values) != len(key):
+            _set_real_checked(slave_of(hot), key, values)
         else:                                    # only inputs, checked before
             total = sum(values)
             if total - total != 0.0:             # NaN or infinity somewhere (or overflow)
-                _refuse_non_finite(slave, key, values)
+                _refuse_non_finite(slave_of(hot), key, values)
             where, bounded = plan
-            u = slave._stepper.u
+            u = hot.stepper.u
             if where is not None:
-                slave._values[where] = values
+                hot.values[where] = values
                 u[where] = values
             else:
-                v = slave._values
+                v = hot.values
                 for r, x in zip(key, values):
                     v[r] = x
                     u[r] = x
             if bounded:
-                slave._unchecked = True
-        slave._stale = True
+                hot.unchecked = True
+        hot.stale = True
     except Refused as e:
-        errors.refuse(slave, "fmi2SetReal", e)
+        errors.refuse(slave_of(hot), "fmi2SetReal", e)
     except KeyboardInterrupt:
-        interrupts.again(slave, "fmi2SetReal", slave.set_real, vrs, values)
+        interrupts.again(slave_of(hot), "fmi2SetReal", hot.set_real, vrs, values)
     except Exception:
-        errors.failed(slave, f"fmi2SetReal{list(vrs)}")
+        errors.failed(slave_of(hot), f"fmi2SetReal{list(vrs)}")
     if interrupts.PENDING:
-        interrupts.pass_on(slave, "fmi2SetReal")
+        interrupts.pass_on(slave_of(hot), "fmi2SetReal")
 
 
 def _set_real_checked(slave: BlockSlave, key: tuple[int, ...], values: Sequence[float]) -> None:

@@ -35,7 +35,7 @@ from .states import (
 from .variables import params_from_values
 
 if TYPE_CHECKING:
-    from .slave import BlockSlave
+    from .slave import BlockSlave, HotPath
 
 _INF = math.inf
 
@@ -187,11 +187,12 @@ def exit_initialization_mode(slave: BlockSlave) -> None:
         interrupts.pass_on(slave, call)
 
 
-def do_step(slave: BlockSlave, current_time: float, step_size: float) -> bool:
+def do_step(hot: HotPath, current_time: float, step_size: float) -> bool:
+    """fmi2DoStep (:meth:`.slave.HotPath.do_step`; ``slave.do_step`` calls it)."""
     try:
-        if slave._mode is not STEP_COMPLETE:
-            raise Refused(errors.not_now(slave, "fmi2DoStep"))
-        st = slave._stepper
+        if hot.mode is not STEP_COMPLETE:
+            raise Refused(errors.not_now(slave_of(hot), "fmi2DoStep"))
+        st = hot.stepper
         if not 0.0 < step_size < _INF:
             raise Refused(f"the step size {step_size!r} s is not positive and finite")
         t = st.t
@@ -201,17 +202,18 @@ def do_step(slave: BlockSlave, current_time: float, step_size: float) -> bool:
                           f"is at t = {t!r} s (the end of the last step, the start "
                           f"time, or the time of the restored FMU state); this FMU "
                           f"steps on from where it is, it cannot jump in time")
-        if slave._unchecked:       # a bounded input was written since the last check
-            problem = None if slave._inputs_ok(st.u) else input_problems(slave)
+        if hot.unchecked:          # a bounded input was written since the last check
+            problem = None if hot.inputs_ok(st.u) else input_problems(slave_of(hot))
             if problem is not None:
-                return _step_refused(slave, current_time, problem)
-            slave._unchecked = False
+                return _step_refused(slave_of(hot), current_time, problem)
+            hot.unchecked = False
         st.step(current_time, step_size)
-        slave._stale = True
+        hot.stale = True
         ok = True
     except Refused as e:
-        ok = errors.refuse(slave, "fmi2DoStep", e)
+        ok = errors.refuse(slave_of(hot), "fmi2DoStep", e)
     except KeyboardInterrupt:
+        slave = slave_of(hot)
         if not slave._loader:
             raise
         interrupts.note()
@@ -221,10 +223,17 @@ def do_step(slave: BlockSlave, current_time: float, step_size: float) -> bool:
         slave._stale = True
         ok = False
     except Exception:
-        ok = errors.failed(slave, f"step at t = {current_time!r} s, h = {step_size!r} s")
+        ok = errors.failed(slave_of(hot), f"step at t = {current_time!r} s, h = {step_size!r} s")
     if interrupts.PENDING:
-        interrupts.pass_on(slave, "fmi2DoStep")
+        interrupts.pass_on(slave_of(hot), "fmi2DoStep")
     return ok
+
+
+def slave_of(hot: HotPath) -> BlockSlave:
+    """The slave of ``hot`` (which holds it weakly; a call runs on a live slave)."""
+    slave = hot.slave()
+    assert slave is not None, "the slave is gone"
+    return slave
 
 
 def _step_refused(slave: BlockSlave, current_time: float, problem: str) -> bool:

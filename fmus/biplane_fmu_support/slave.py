@@ -163,8 +163,9 @@ KeyboardInterrupt is raised when the call has completed.
 from __future__ import annotations
 
 import sys
+import weakref
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar, overload
 from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Slave
@@ -213,6 +214,76 @@ def _signal_element(signals: tuple[Signal, ...], index: int) -> tuple[Signal, in
     raise IndexError(index)
 
 
+T = TypeVar("T")
+
+
+class HotPath:
+    """The state of one slave that ``fmi2SetReal`` / ``fmi2GetReal`` / ``fmi2DoStep`` read and
+    write at every step, and those three calls (:func:`.access.set_real`,
+    :func:`.access.get_real`, :func:`.lifecycle.do_step`) as its methods.
+
+    Speed (issue 11): each FMU's slave is an instance of its own class (the FMU script's
+    subclass of :class:`BlockSlave`), while the methods are shared: an attribute load such as
+    ``slave._mode`` in ``get_real`` sees five types at one bytecode in a run of the five FMUs,
+    which Python 3.11 cannot specialise (the generic look-up at every execution). The attributes
+    the hot path uses live here instead, in one class for every FMU (slots): every attribute load
+    of the three calls sees one type. The slave's attributes of the same names (``slave._mode``,
+    ``slave._values``, ...) are this object's (:class:`_OnHot`), so the rest of the package reads
+    and writes them as before, and the values are the same objects. The native loader calls the
+    bound methods of this object (``_fast_path_calls``), the slave's methods call them too. It
+    holds its slave weakly (``slave()``, for the refusals and errors): no reference cycle.
+    """
+
+    __slots__ = ("slave", "mode", "error", "stepper", "needs_build", "stale", "unchecked",
+                 "values", "outputs", "inputs_ok", "get_plans", "set_plans", "last_get",
+                 "last_set")
+
+    slave: weakref.ref[BlockSlave]
+    mode: str
+    error: str | None
+    stepper: BlockStepper
+    needs_build: bool
+    stale: bool
+    unchecked: bool
+    values: list[Any]
+    outputs: slice
+    inputs_ok: plans.RangeCheck
+    get_plans: dict[tuple[int, ...], plans.Reader]
+    set_plans: dict[tuple[int, ...], tuple[slice | None, bool]]
+    last_get: tuple[list[int] | None, plans.Reader]
+    last_set: tuple[list[int] | None, tuple[tuple[int, ...], tuple[slice | None, bool]]]
+
+    def __init__(self, slave: BlockSlave):
+        self.slave = weakref.ref(slave)
+
+    set_real = access.set_real
+    get_real = access.get_real
+    do_step = lifecycle.do_step
+
+
+class _OnHot(Generic[T]):
+    """A slave attribute kept in the slave's :class:`HotPath` (``slave._hot``) as ``name``."""
+
+    __slots__ = ("name",)
+
+    def __init__(self, name: str):
+        self.name = name
+
+    @overload
+    def __get__(self, slave: None, owner: type | None = None) -> _OnHot[T]: ...
+    @overload
+    def __get__(self, slave: BlockSlave, owner: type | None = None) -> T: ...
+
+    def __get__(self, slave: BlockSlave | None, owner: type | None = None) -> T | _OnHot[T]:
+        if slave is None:
+            return self
+        value: T = getattr(slave._hot, self.name)
+        return value
+
+    def __set__(self, slave: BlockSlave, value: T) -> None:
+        setattr(slave._hot, self.name, value)
+
+
 class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
     """FMI 2.0 co-simulation slave over the Block class ``block_class``."""
 
@@ -220,37 +291,40 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
     block_class: ClassVar[type[Block]]
 
     # -- the instance's state (what the functions of the modules above read and write) -----------
+    _hot: HotPath               #: the state the hot path reads, below (shared by the fields on it)
     _owner: str                 #: ``BiplanePlant (instance 'plant')``: how messages name it
     _loader: bool               #: a native loader announced itself (GUID passed)
     _identity: dict[str, str]   #: the build a state of this FMU carries (:mod:`.fmu_state`)
-    _error: str | None          #: the block cannot be built (invalid parameters)
+    _error = _OnHot[str | None]("error")    #: the block cannot be built (invalid parameters)
     _cause: str | None          #: why the instance is in the error state
-    _mode: str                  #: the FMI state, one of :mod:`.states`
+    _mode = _OnHot[str]("mode")             #: the FMI state, one of :mod:`.states`
     _terminated: bool
     _retrying: int              #: repetitions of an interrupted call (:func:`.interrupts.again`)
     _t0: float                  #: the start time
-    _stepper: BlockStepper
+    _stepper = _OnHot[BlockStepper]("stepper")
     _built_with: tuple[Any, ...] | None     #: the parameter values the block was built from
-    _needs_build: bool
-    _stale: bool                #: the outputs in ``_values`` are not those of now
-    _unchecked: bool            #: a bounded input was written since the last range check
+    _needs_build = _OnHot[bool]("needs_build")
+    _stale = _OnHot[bool]("stale")          #: the outputs in ``_values`` are not those of now
+    #: a bounded input was written since the last range check
+    _unchecked = _OnHot[bool]("unchecked")
     _specs: list[VarSpec]
     _kinds: list[str]
-    _values: list[Any]          #: every variable's value, by value reference
+    _values = _OnHot[list[Any]]("values")   #: every variable's value, by value reference
     _n_u: int
     _n_y: int
     _y0: int                    #: the first output's value reference
     _p0: int                    #: the first parameter's value reference
-    _outputs: slice             #: the outputs' slice of ``_values``
+    _outputs = _OnHot[slice]("outputs")     #: the outputs' slice of ``_values``
     _bounded: list[tuple[int, Signal, int]]     #: inputs with a range: vr, signal, element
     _bounded_vrs: frozenset[int]
-    _inputs_ok: plans.RangeCheck
-    _get_plans: dict[tuple[int, ...], plans.Reader]
+    _inputs_ok = _OnHot[plans.RangeCheck]("inputs_ok")
+    _get_plans = _OnHot[dict[tuple[int, ...], plans.Reader]]("get_plans")
     #: value references of inputs only -> (their slice if contiguous, a bounded one among them)
-    _set_plans: dict[tuple[int, ...], tuple[slice | None, bool]]
+    _set_plans = _OnHot[dict[tuple[int, ...], tuple[slice | None, bool]]]("set_plans")
     #: the last value reference list of fmi2GetReal (a copy) and its plan; of fmi2SetReal
-    _last_get: tuple[list[int] | None, plans.Reader]
-    _last_set: tuple[list[int] | None, tuple[tuple[int, ...], tuple[slice | None, bool]]]
+    _last_get = _OnHot[tuple[list[int] | None, plans.Reader]]("last_get")
+    _last_set = _OnHot[tuple[list[int] | None,
+                             tuple[tuple[int, ...], tuple[slice | None, bool]]]]("last_set")
     _initial: InitialAnalysis | None    #: at build time, the calculated outputs (.initial)
 
     def __init__(self, **kwargs: Any):
@@ -264,6 +338,7 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
                 interrupts.note()   # passed on by the first call (the loader's, or the next)
 
     def _construct(self, **kwargs: Any) -> None:
+        self._hot = HotPath(self)
         super().__init__(**kwargs)
         cls: type[Block] | None = getattr(type(self), "block_class", None)
         if cls is None:
@@ -352,19 +427,27 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
         return self.log_queue
 
     def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
-        """``set_real``, ``get_real`` and ``do_step`` bound to this instance, for the native
-        loader's fast path (it asks once, at the handshake, and calls them directly)."""
-        return (self.set_real, self.get_real, self.do_step)
+        """``set_real``, ``get_real`` and ``do_step`` of this instance, for the native loader's
+        fast path (it asks once, at the handshake, and calls them directly): bound to its
+        :class:`HotPath`, whose methods they are (the slave's call them)."""
+        hot = self._hot
+        return (hot.set_real, hot.get_real, hot.do_step)
 
     # -- the entry points pythonfmu calls ---------------------------------------------------------
     setup_experiment = lifecycle.setup_experiment
     enter_initialization_mode = lifecycle.enter_initialization_mode
     exit_initialization_mode = lifecycle.exit_initialization_mode
-    do_step = lifecycle.do_step
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        return self._hot.do_step(current_time, step_size)
+
     terminate = lifecycle.terminate
 
-    get_real = access.get_real
-    set_real = access.set_real
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._hot.get_real(vrs)
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._hot.set_real(vrs, values)
+
     get_integer = access.get_integer
     get_boolean = access.get_boolean
     get_string = access.get_string
@@ -384,3 +467,4 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
 
 
 interrupts.register_slave_code(BlockSlave)
+interrupts.register_slave_code(HotPath)

@@ -168,12 +168,12 @@ def _stepped(s, calls, steps: int = 300) -> list[str]:
 
 
 def test_the_fast_path_calls_are_the_bound_entry_points_and_give_the_same_numbers(resources):
-    from biplane_fmu_support.slave import BlockSlave
+    from biplane_fmu_support.slave import HotPath
 
     plant = BiplanePlant(instance_name="p", resources=resources)
     fast = plant._fast_path_calls()
     for call, name in zip(fast, ("set_real", "get_real", "do_step")):
-        assert call.__self__ is plant and call.__func__ is getattr(BlockSlave, name)
+        assert call.__self__ is plant._hot and call.__func__ is getattr(HotPath, name)
     # what the loader calls computes exactly what the methods compute, step after step (the
     # outputs computed in line by get_real, as refresh_outputs computes them)
     other = BiplanePlant(instance_name="r", resources=resources)
