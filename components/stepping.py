@@ -17,7 +17,14 @@ keeps that step for the block's state size and the sub-step count of the last sp
 of a fixed-step master has the same span). A block that gives its derivative as a module-level
 function of (t, x, held terms) (:meth:`Block.held_system`) is integrated by the RK4 step fused
 with that function (:func:`components.fusion.rk4_fused`): no call and no tuple per stage, the
-held terms unpacked once per step; the same numbers again.
+held terms unpacked once per step; the same numbers again. :meth:`BlockStepper.step` does the
+usual step (initialised, no sample instants, the span of the last step, which was one fused RK4
+step without a projection) in line: the same calls on the same numbers as through
+``_integrate``, without that call and its checks. The block's ``output`` is bound once, as its
+``held_system`` and ``post_step``: a method looked up on the five block classes of a run at one
+place of this code is a look-up Python 3.11 cannot specialise, and so is a call of a bound method
+straight from an attribute (``self.f(...)``), which is why such methods are read into a local
+first.
 """
 from __future__ import annotations
 
@@ -33,6 +40,8 @@ from .fusion import rk4_fused
 #: A sample instant within this fraction of the sample period of a step's end is taken at the end
 #: of that step (masters that accumulate time drift by ~1e-10 s over a long run).
 _SAMPLE_TOL = 1e-6
+#: ``_integrate``'s default ``system``: ask the block's ``held_system`` (which may give None).
+_ASK: Any = object()
 
 
 def rk4_step(f: Callable[[float, Sequence[float], Sequence[float]], list[float]], t: float,
@@ -110,6 +119,10 @@ class BlockStepper:
         self.u = block.input_starts()
         self.k_next = 0           # index of the next sample instant
         self.initialized = False
+        #: the block's output function g(t, x, u), bound once (as post_step, held_system below)
+        self.block_output = block.output
+        # initialised and without sample instants: step() takes its short way
+        self._continuous = False
         # the projection after each RK4 step, None where the block keeps Block's identity
         self._post_step = (None if type(block).post_step is Block.post_step
                            else block.post_step)
@@ -117,11 +130,14 @@ class BlockStepper:
         self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
         self._span, self._n_sub = 0.0, 0
         # the block's held_system, None where it keeps Block's (then held_derivatives)
-        self._held_system = (None if type(block).held_system is Block.held_system
-                             else block.held_system)
+        self._held_system: Any = (None if type(block).held_system is Block.held_system
+                                  else block.held_system)
         self._rhs: Any = None                 # the last rhs of held_system and its fused step
         self._fused: Any = None
         self._n_fused = 0
+        # the span of the last step when it was one fused RK4 step and nothing else (step()
+        # then does it in line); NaN, equal to no span, otherwise
+        self._one_fused = math.nan
 
     def __getstate__(self) -> dict[str, Any]:
         # the generated RK4 step is looked up again (by state size) on unpickling
@@ -133,6 +149,9 @@ class BlockStepper:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
+        self.block_output = self.block.output
+        self._continuous = self.initialized and self.block.sample_period is None
+        self._one_fused = math.nan
 
     # -- FMI-like interface --------------------------------------------------------------------
     def set_inputs(self, values: Sequence[float]) -> None:
@@ -150,16 +169,19 @@ class BlockStepper:
             self.x = list(b.sample(0, self.t0, self.x))
             self.k_next = 1
         self.initialized = True
+        self._continuous = b.sample_period is None
 
     def outputs(self) -> list[float]:
         """Outputs at the current time with the current inputs."""
-        return self.block.output(self.t, self.x, self.u)
+        output = self.block_output
+        return output(self.t, self.x, self.u)
 
     def current_outputs(self) -> list[float]:
         """:meth:`outputs`; before :meth:`initialize`, the outputs it will give once initialised
         with the inputs set so far (what an FMU shows in initialisation mode), state untouched."""
         if self.initialized:
-            return self.block.output(self.t, self.x, self.u)
+            output = self.block_output   # (a call of the attribute itself: a slower look-up)
+            return output(self.t, self.x, self.u)
         saved = self.get_state()
         try:
             self.initialize()
@@ -169,10 +191,25 @@ class BlockStepper:
 
     def step(self, t: float, h: float) -> None:
         """Advance from ``t`` to ``t + h`` with the inputs held."""
+        t_end = t + h
+        if self._continuous:      # the usual case: initialised, no sample instants
+            x = self.x
+            span = t_end - t
+            if span == self._one_fused:   # _integrate's usual case, in line
+                held_system = self._held_system
+                system = held_system(self.u)
+                if system is not None and system[0] is self._rhs and len(x) == self._n_fused:
+                    fused = self._fused
+                    self.x = fused(t, x, span, *system[1])
+                else:
+                    self.x = self._integrate(t, x, span, system)
+            elif x:
+                self.x = self._integrate(t, x, span)
+            self.t = t_end
+            return
         if not self.initialized:
             self.initialize()
         b = self.block
-        t_end = t + h
         ts = b.sample_period
         if ts is None:            # no sample instants: one segment
             self.x = self._integrate(t, self.x, t_end - t)
@@ -198,7 +235,7 @@ class BlockStepper:
         self.x = x
         self.t = t_end
 
-    def _integrate(self, t: float, x: list[float], span: float) -> list[float]:
+    def _integrate(self, t: float, x: list[float], span: float, system: Any = _ASK) -> list[float]:
         if not x or span <= 0.0:
             return x
         if span == self._span:               # the usual case: every step spans the same
@@ -208,7 +245,9 @@ class BlockStepper:
             self._span, self._n_sub = span, n
         post_step = self._post_step
         # the inputs are held over the whole span
-        system = None if self._held_system is None else self._held_system(self.u)
+        if system is _ASK:
+            held_system = self._held_system
+            system = None if held_system is None else held_system(self.u)
         if system is not None:                # the RK4 step fused with the block's rhs
             rhs, args = system
             if rhs is self._rhs and len(x) == self._n_fused:
@@ -218,7 +257,10 @@ class BlockStepper:
                 self._rhs, self._fused, self._n_fused = rhs, fused, len(x)
             if n <= 1:
                 x = fused(t, x, span, *args)
-                return x if post_step is None else post_step(x)
+                if post_step is None:
+                    self._one_fused = span
+                    return x
+                return post_step(x)
             h = span / n
             for i in range(n):
                 x = fused(t + i * h, x, h, *args)
@@ -253,4 +295,5 @@ class BlockStepper:
         self.u = list(state["u"])
         self.k_next = state["k_next"]
         self.initialized = state["initialized"]
+        self._continuous = self.initialized and self.block.sample_period is None
         self.block.set_discrete_state(copy.deepcopy(state["discrete"]))

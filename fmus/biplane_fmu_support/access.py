@@ -55,8 +55,11 @@ def get_real(hot: HotPath, vrs: list[int]) -> list[float]:
             else:               # lifecycle.refresh_outputs without its rare cases, in line
                 st = hot.stepper
                 try:
-                    y = (st.block.output(st.t, st.x, st.u) if st.initialized
-                         else st.current_outputs())
+                    if st.initialized:
+                        output = st.block_output
+                        y = output(st.t, st.x, st.u)
+                    else:
+                        y = st.current_outputs()
                     sum(y)      # numbers only
                     hot.values[hot.outputs] = y
                 except Exception:
@@ -91,14 +94,15 @@ def set_real(hot: HotPath, vrs: list[int], values: list[float]) -> None:
     """fmi2SetReal (:meth:`.slave.HotPath.set_real`; ``slave.set_real`` calls it)."""
     plan: tuple[slice | None, bool] | None
     try:
-        if vrs == hot.last_set[0]:
-            key, plan = hot.last_set[1]
-        else:
+        last_vrs, key, plan = hot.last_set
+        if vrs != last_vrs:
             key = tuple(vrs)
             plan = hot.set_plans.get(key)
             if plan is not None:
-                hot.last_set = (list(vrs), (key, plan))
-        if plan is None or hot.mode not in SETTABLE or len(values) != len(key):
+                hot.last_set = (list(vrs), key, plan)
+        mode = hot.mode
+        if (plan is None or (mode is not STEP_COMPLETE and mode not in SETTABLE)
+                or len(values) != len(key)):
             _set_real_checked(slave_of(hot), key, values)
         else:                                    # only inputs, checked before
             total = sum(values)

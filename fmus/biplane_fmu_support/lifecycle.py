@@ -78,7 +78,7 @@ def refresh_outputs(slave: BlockSlave) -> None:
         return
     st = slave._stepper
     try:
-        y = st.block.output(st.t, st.x, st.u) if st.initialized else st.current_outputs()
+        y = st.block_output(st.t, st.x, st.u) if st.initialized else st.current_outputs()
         sum(y)          # numbers only (a float list as the blocks give is taken as it is)
         slave._values[slave._outputs] = y
     except Exception:
@@ -203,7 +203,8 @@ def do_step(hot: HotPath, current_time: float, step_size: float) -> bool:
                           f"time, or the time of the restored FMU state); this FMU "
                           f"steps on from where it is, it cannot jump in time")
         if hot.unchecked:          # a bounded input was written since the last check
-            problem = None if hot.inputs_ok(st.u) else input_problems(slave_of(hot))
+            inputs_ok = hot.inputs_ok
+            problem = None if inputs_ok(st.u) else input_problems(slave_of(hot))
             if problem is not None:
                 return _step_refused(slave_of(hot), current_time, problem)
             hot.unchecked = False

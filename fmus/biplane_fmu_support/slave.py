@@ -251,7 +251,7 @@ class HotPath:
     get_plans: dict[tuple[int, ...], plans.Reader]
     set_plans: dict[tuple[int, ...], tuple[slice | None, bool]]
     last_get: tuple[list[int] | None, plans.Reader]
-    last_set: tuple[list[int] | None, tuple[tuple[int, ...], tuple[slice | None, bool]]]
+    last_set: tuple[list[int] | None, tuple[int, ...], tuple[slice | None, bool] | None]
 
     def __init__(self, slave: BlockSlave):
         self.slave = weakref.ref(slave)
@@ -321,10 +321,11 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
     _get_plans = _OnHot[dict[tuple[int, ...], plans.Reader]]("get_plans")
     #: value references of inputs only -> (their slice if contiguous, a bounded one among them)
     _set_plans = _OnHot[dict[tuple[int, ...], tuple[slice | None, bool]]]("set_plans")
-    #: the last value reference list of fmi2GetReal (a copy) and its plan; of fmi2SetReal
+    #: the last value reference list of fmi2GetReal (a copy) and its plan; of fmi2SetReal (a
+    #: copy), the tuple of it and its plan
     _last_get = _OnHot[tuple[list[int] | None, plans.Reader]]("last_get")
-    _last_set = _OnHot[tuple[list[int] | None,
-                             tuple[tuple[int, ...], tuple[slice | None, bool]]]]("last_set")
+    _last_set = _OnHot[tuple[list[int] | None, tuple[int, ...],
+                             tuple[slice | None, bool] | None]]("last_set")
     _initial: InitialAnalysis | None    #: at build time, the calculated outputs (.initial)
 
     def __init__(self, **kwargs: Any):
@@ -366,7 +367,7 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
         self._get_plans = {}
         self._set_plans = {}
         self._last_get = (None, plans.reader(()))
-        self._last_set = (None, ((), (None, False)))
+        self._last_set = (None, (), None)
         self._unchecked = True
         self._t0 = 0.0
         self._built_with = None

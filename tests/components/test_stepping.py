@@ -313,3 +313,36 @@ def test_state_restores_into_a_fresh_stepper():
     other = BlockStepper(noisy_plant())
     other.set_state(saved)
     assert run(other, 40, 40) == reference
+
+
+# -- the short way of step() -----------------------------------------------------------------------
+class LongWay(BlockStepper):
+    """A stepper that never takes step()'s short way: every step through ``_integrate``."""
+
+    def step(self, t: float, h: float) -> None:
+        self._continuous = False
+        super().step(t, h)
+
+
+@pytest.mark.parametrize("h", [0.001, 0.0025, 0.01])    # one RK4 step, and 3 or 10 sub-steps
+def test_the_usual_step_in_line_gives_the_numbers_of_the_long_way(h):
+    block = Plant(with_overrides(PlantParams, {"max_step": 0.001}, "BiplanePlant"))
+    short, long = BlockStepper(block), LongWay(Plant(block.p))
+    assert run(short, 0, 40, h) == run(long, 0, 40, h)
+    assert math.isnan(short._one_fused) == (h != 0.001)     # the short way taken: one RK4 step
+
+
+def test_a_state_from_before_initialisation_is_initialised_again_by_the_next_step():
+    class FromInput(Integrator):
+        def initialize(self, t, x, u):
+            return [10.0 * u[0], t]
+
+    st = BlockStepper(FromInput(), start_time=2.0)
+    st.set_inputs([0.3])
+    before = st.get_state()
+    st.step(2.0, 0.1)
+    first = list(st.x)
+    st.step(2.1, 0.1)
+    st.set_state(before)
+    st.step(2.0, 0.1)                   # initializes again, as the first step did
+    assert st.x == first
