@@ -36,7 +36,10 @@ module                       holds
 Entry points are functions of those modules bound in the class body (not mixins): pythonfmu
 looks each one up by name at every call (``PyObject_CallMethod`` with a new string, which misses
 the type's attribute cache), and the lookup stops at the first class of the ``__mro__`` holding
-it; here that is ``BlockSlave`` itself, right after the FMU script's class.
+it; here that is ``BlockSlave`` itself, right after the FMU script's class. ``set_real``,
+``get_real`` and ``do_step`` are those of the instance's :class:`HotPath`, which holds the state
+they use (one class for every FMU: monomorphic attribute loads), and the native loader calls the
+HotPath's bound methods directly.
 
 Life cycle: the Block is built from the parameter values when entering and (if a parameter was
 set since) when exiting initialisation mode. Outputs are computed lazily and always reflect the
@@ -429,10 +432,12 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
 
     def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
         """``set_real``, ``get_real`` and ``do_step`` of this instance, for the native loader's
-        fast path (it asks once, at the handshake, and calls them directly): bound to its
-        :class:`HotPath`, whose methods they are (the slave's call them)."""
-        hot = self._hot
-        return (hot.set_real, hot.get_real, hot.do_step)
+        fast path (it asks once, at the handshake, and calls them directly): those of its
+        :class:`HotPath` (what the slave's call), except where the slave's class has its own
+        (a subclass or a patch overriding one): then the slave's bound method."""
+        hot, cls = self._hot, type(self)
+        return tuple(getattr(hot, name) if getattr(cls, name) is _OWN_CALLS[name]
+                     else getattr(self, name) for name in ("set_real", "get_real", "do_step"))
 
     # -- the entry points pythonfmu calls ---------------------------------------------------------
     setup_experiment = lifecycle.setup_experiment
@@ -466,6 +471,9 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
         """pythonfmu's model description completed (:mod:`.model_description`)."""
         return model_description.extend(self, super().to_xml(model_options))
 
+
+#: BlockSlave's own fast-path entry points (:meth:`BlockSlave._fast_path_calls`).
+_OWN_CALLS = {name: vars(BlockSlave)[name] for name in ("set_real", "get_real", "do_step")}
 
 interrupts.register_slave_code(BlockSlave)
 interrupts.register_slave_code(HotPath)

@@ -179,3 +179,19 @@ def test_the_fast_path_calls_are_the_bound_entry_points_and_give_the_same_number
     other = BiplanePlant(instance_name="r", resources=resources)
     assert _stepped(plant, fast) == _stepped(other, (other.set_real, other.get_real,
                                                      other.do_step))
+
+
+def test_the_fast_path_calls_an_entry_point_the_slave_class_overrides(resources):
+    seen = []
+
+    class Spied(BiplanePlant):
+        def get_real(self, vrs):
+            seen.append(vrs)
+            return super().get_real(vrs)
+
+    plant = Spied(instance_name="p", resources=resources)
+    set_real, get_real, do_step = plant._fast_path_calls()
+    assert get_real.__self__ is plant and set_real.__self__ is plant._hot
+    plant.setup_experiment(0.0)
+    plant.enter_initialization_mode()
+    assert get_real([plant._y0]) == plant._hot.get_real([plant._y0]) and seen == [[plant._y0]]
