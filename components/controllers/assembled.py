@@ -187,22 +187,25 @@ class ControllerBlock(Block):
         self._bsc_attitude = (
             (*self.attitude.ka, *self.attitude.kb, *b, b.b3 * b.b9 - b.b4 * b.b4,
              *p.torque_max) if isinstance(self.attitude, _common.BSCChannels) else None)
-        # what the held ITSMC position law reads besides the inputs (_held_position_law)
+        # the held position law (_held_position_terms) and what it reads besides the inputs
         pos = self.position
-        self._itsmc_constants: tuple = (
+        self._itsmc_position = isinstance(pos, _common.ITSMCChannels)
+        self._law: Callable[..., tuple] = (itsmc_position_law if self._itsmc_position
+                                           else bsc_position_law)
+        self._law_constants: tuple = (
             (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
-             self.adaptive, math.asin, math.cos)
-            if isinstance(pos, _common.ITSMCChannels) else ())
+             self.adaptive, math.asin, math.cos) if self._itsmc_position
+            else (p.g, p.thrust_min, p.thrust_max, self.s_max))
         self._filter_w2 = p.filter_w * p.filter_w
         self._filter_c1 = 2.0 * p.filter_zeta * p.filter_w
+        # the HC (ITSMC position, BSC attitude, 1/mass): x' fused with RK4 (held_system)
+        self._hc_constants: tuple | None = (
+            (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
+             self.inv_mass, self._filter_w2, self._filter_c1, math.asin, math.cos)
+            if self._itsmc_position and self._bsc_attitude is not None and not self.adaptive
+            else None)
         self._terms_u: list[float] | None = None     # _input_terms of the last inputs
         self._terms: tuple = ()
-
-    def __getstate__(self) -> dict:
-        # the kept input terms hold the held position law, a closure: left out of a pickle
-        state = dict(self.__dict__)
-        state["_terms_u"], state["_terms"] = None, ()
-        return state
 
     def initial_state(self) -> list[float]:
         x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
@@ -214,27 +217,42 @@ class ControllerBlock(Block):
         """Start the command filter at the desired attitude of the initial inputs, at rest."""
         x = list(x)
         lam = x[-1] if self.adaptive else self.inv_mass
-        law = self._input_terms(u)[5](x, lam)
+        law = self._law(x, lam, self._input_terms(u)[5], self._law_constants)
         x[0], x[1], x[2], x[3] = law[3], 0.0, law[4], 0.0
         return x
+
+    def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
+                                                       tuple[tuple, tuple]] | None:
+        """x' = :func:`hc_rhs` with the inputs ``u`` held (the HC; None for the others, whose
+        :meth:`held_derivatives` is integrated): the position law's held terms are computed
+        once, here (:meth:`_input_terms`)."""
+        constants = self._hc_constants
+        if constants is None:
+            return None
+        return hc_rhs, (self._input_terms(u)[5], constants)
 
     def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
                                                                   tuple[float, ...]]:
         """x' = f(t, x) with the inputs ``u`` held: the command filter's derivatives, the laws'
-        integrands (zeroed while their command saturates) and lambda^' (module doc)."""
+        integrands (zeroed while their command saturates) and lambda^' (module doc). For the
+        HC, the composition that :func:`hc_rhs` writes out (its reference in the tests)."""
         p = self.p
         terms = self._input_terms(u)
-        cc, law = terms[1], terms[5]
+        cc, held = terms[1], terms[5]
+        law, constants = self._law, self._law_constants
         # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' (filter_accel), its
         # constants w^2 and 2 zeta w taken out (the same products, in the same order)
         w2, c1 = self._filter_w2, self._filter_c1
         adaptive, lam0 = self.adaptive, self.inv_mass
         attitude_law = self._attitude_law
+        if not adaptive and not self._itsmc_position:    # BSC: the law is fixed over a step
+            fixed = law((), lam0, held, constants)
+            law = lambda x, lam, held, constants: fixed               # noqa: E731
 
         if not adaptive and not self.attitude.state_names:      # BSC, HC
             def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
                 # steps 1-2: thrust, thrust direction, raw desired attitude (and I')
-                _, _, _, phi_raw, theta_raw, _, d_pos = law(x, lam0)
+                _, _, _, phi_raw, theta_raw, _, d_pos = law(x, lam0, held, constants)
                 # step 3: the command filter on phi_d, theta_d
                 phi_fd, theta_fd = x[1], x[3]
                 return (phi_fd, w2 * (phi_raw - x[0]) - c1 * phi_fd,
@@ -245,7 +263,7 @@ class ControllerBlock(Block):
 
         def f_general(t: float, x: Sequence[float]) -> tuple[float, ...]:
             lam = x[-1] if adaptive else lam0
-            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = law(x, lam)
+            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = law(x, lam, held, constants)
             phi_fd, theta_fd = x[1], x[3]
             phi_fdd = w2 * (phi_raw - x[0]) - c1 * phi_fd
             theta_fdd = w2 * (theta_raw - x[2]) - c1 * theta_fd
@@ -263,7 +281,7 @@ class ControllerBlock(Block):
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         terms = self._input_terms(u)
         lam = x[-1] if self.adaptive else self.inv_mass
-        thrust, _, _, phi_raw, theta_raw, _, _ = terms[5](x, lam)
+        thrust, _, _, phi_raw, theta_raw, _, _ = self._law(x, lam, terms[5], self._law_constants)
         phi_fdd = self._filter_w2 * (phi_raw - x[0]) - self._filter_c1 * x[1]
         theta_fdd = self._filter_w2 * (theta_raw - x[2]) - self._filter_c1 * x[3]
         L, M, N, _ = self._attitude_law(u, terms, x, phi_fdd, theta_fdd)
@@ -283,8 +301,8 @@ class ControllerBlock(Block):
     def _input_terms(self, u: Sequence[float]) -> tuple:
         """The terms of the law that depend on the inputs only: the position law's prepared
         terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
-        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d), and the position law
-        at these inputs (:meth:`_held_position_law`)."""
+        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d), and the held terms
+        of the position law at these inputs (:meth:`_held_position_terms`)."""
         if u == self._terms_u:     # the outputs after a step read the step's inputs
             return self._terms
         e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
@@ -293,7 +311,7 @@ class ControllerBlock(Block):
         sp, cp = math.sin(psi_d), math.cos(psi_d)
         cc = math.cos(u[0]) * math.cos(u[1])
         prepared = self.position.prepare(e, ed)
-        terms = (prepared, cc, psi_d, sp, cp, self._held_position_law(u, prepared, cc, sp, cp))
+        terms = (prepared, cc, psi_d, sp, cp, self._held_position_terms(u, prepared, cc, sp, cp))
         self._terms_u, self._terms = list(u), terms
         return terms
 
@@ -304,8 +322,8 @@ class ControllerBlock(Block):
         ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered) desired attitude and
         the integrands frozen while T or the tilt is clipped. The plain composition of
         :meth:`position.stage <components.controllers.common.ITSMCChannels.stage>`,
-        :func:`thrust_command` and :func:`desired_roll_pitch` that :meth:`_held_position_law`
-        writes out (the reference the tests hold it to)."""
+        :func:`thrust_command` and :func:`desired_roll_pitch` that :func:`itsmc_position_law`
+        and :func:`hc_rhs` write out (the reference the tests hold them to)."""
         p = self.p
         prepared, cc, _, sp, cp, _ = terms
         v, sigma, d_pos = self.position.stage(prepared, s_pos)
@@ -320,84 +338,21 @@ class ControllerBlock(Block):
                 d_pos[1] = d_pos[2] = 0.0
         return thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos
 
-    def _held_position_law(self, u: Sequence[float], prepared: tuple, cc: float, sp: float,
-                           cp: float) -> Callable[[Sequence[float], float], tuple]:
-        """Steps 1 and 2 with the inputs ``u`` held, as ``law(x, lam)`` of the controller state
-        and lambda^ (a non-adaptive law uses its 1/mass): :meth:`_position_law`, with sigma and
-        ``I'`` tuples.
-
-        BSC: v and sigma = e_b depend on the inputs only, so the non-adaptive law is evaluated
-        once, here. ITSMC (the integrals change within a step): the scalar law's ``stage``,
-        :func:`thrust_command` and :func:`desired_roll_pitch` written out, with what depends on
-        the inputs only taken out (the same operations in the same order, so the same
-        numbers), and the last evaluation kept and reused at the same (I, lambda^) (RK4's
-        stages 2 and 3 reach the same integrals while no command saturates)."""
-        if not isinstance(self.position, _common.ITSMCChannels):
-            terms = (prepared, cc, 0.0, sp, cp, None)
-            if not self.adaptive:
-                law = self._position_law(u, terms, (), self.inv_mass)
-                fixed = law[:5] + (tuple(law[5]), ())
-                return lambda x, lam: fixed
-            position_law = self._position_law
-
-            def adaptive_bsc(x: Sequence[float], lam: float) -> tuple:
-                law = position_law(u, terms, (), lam)
-                return law[:5] + (tuple(law[5]), ())
-            return adaptive_bsc
-
-        p = self.p
+    def _held_position_terms(self, u: Sequence[float], prepared: tuple, cc: float, sp: float,
+                             cp: float) -> tuple:
+        """What the held position law ``self._law(x, lam, held, self._law_constants)``
+        (:func:`itsmc_position_law` or :func:`bsc_position_law`) reads of the inputs ``u``:
+        the terms of A_z, A_x, A_y that depend on the inputs only, and the prepared terms."""
+        if not self._itsmc_position:
+            # BSC: v and sigma = e_b depend on the inputs only
+            v, sigma = prepared
+            return (v[0], v[1], v[2], tuple(sigma), u[15], u[16], u[17], u[26], u[24], u[25],
+                    cc, sp, cp)
         (ed_z, ed_x, ed_y), (di_z, di_x, di_y) = prepared
         # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y;
         # mu^-1 c(phi^) c(theta^) of the non-adaptive law
-        held = (p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc, sp, cp,
-                ed_z, ed_x, ed_y, di_z, di_x, di_y)
-        constants = self._itsmc_constants
-        last: list = [None, None]          # (I_z, I_x, I_y, lambda^), its result
-
-        def itsmc(x: Sequence[float], lam: float) -> tuple:
-            key = (x[4], x[5], x[6], lam)
-            if key == last[0]:
-                return last[1]
-            # (two tuples unpacked per call cost less than ~20 closure cells made per step)
-            a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
-            t_min, t_max, s_max, nabla, eps, inv_phi, adaptive, asin, cos = constants
-            # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
-            s_z, s_x, s_y = ed_z + x[4], ed_x + x[5], ed_y + x[6]
-            q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
-            q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
-            q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
-            q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
-            # thrust_command: T = A_z / (lambda c c) clipped, (Ux, Uy) = (A_x, A_y) / (lambda T)
-            t_raw = ((a_z0 + (di_z + nabla * s_z + eps * q_z)) / (lam * cc if adaptive else lam_cc0)
-                     if cc > 0.0 else t_min)
-            thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
-            if thrust > 0.0:
-                k = 1.0 / (lam * thrust)
-                ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
-                uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
-            else:
-                ux = uy = 0.0
-            # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
-            # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
-            tilt_sat = thrust <= 0.0
-            a = ux * sp - uy * cp
-            if a > s_max:
-                a, tilt_sat = s_max, True
-            elif a < -s_max:
-                a, tilt_sat = -s_max, True
-            phi_raw = asin(a)
-            b = (ux * cp + uy * sp) / cos(phi_raw)
-            if b > s_max:
-                b, tilt_sat = s_max, True
-            elif b < -s_max:
-                b, tilt_sat = -s_max, True
-            # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
-            d_z = 0.0 if thrust != t_raw else di_z
-            d_pos = (d_z, 0.0, 0.0) if tilt_sat else (d_z, di_x, di_y)
-            result = (thrust, ux, uy, phi_raw, asin(b), (s_z, s_x, s_y), d_pos)
-            last[0], last[1] = key, result
-            return result
-        return itsmc
+        return (self.p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc,
+                sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y)
 
     def _attitude_law(self, u: Sequence[float], terms: tuple, x: Sequence[float],
                       phi_fdd: float, theta_fdd: float
@@ -452,6 +407,116 @@ class ControllerBlock(Block):
         return (-l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw,
                 -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw,
                 -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw, [])
+
+
+# -- the position laws with the inputs held, and the HC's x' ---------------------------------------
+def itsmc_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple) -> tuple:
+    """Steps 1 and 2 of the ITSMC position law (35), (39), (40) at the controller state ``x``
+    (its integrals I_z, I_x, I_y) and lambda^ ``lam`` (1/mass for a non-adaptive law), with
+    the inputs held in ``held`` (:meth:`ControllerBlock._held_position_terms`):
+    ``(T, Ux, Uy, phi_d, theta_d, S, I')``, the raw desired attitude and the integrands frozen
+    while T or the tilt is clipped. ``ITSMCChannels.stage``, :func:`thrust_command` and
+    :func:`desired_roll_pitch` written out, with what depends on the inputs only taken out
+    (the same operations in the same order as :meth:`ControllerBlock._position_law`, so the
+    same numbers)."""
+    a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
+    t_min, t_max, s_max, nabla, eps, inv_phi, adaptive, asin, cos = constants
+    # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
+    s_z, s_x, s_y = ed_z + x[4], ed_x + x[5], ed_y + x[6]
+    q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
+    q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
+    q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
+    q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
+    # thrust_command: T = A_z / (lambda c c) clipped, (Ux, Uy) = (A_x, A_y) / (lambda T)
+    t_raw = ((a_z0 + (di_z + nabla * s_z + eps * q_z)) / (lam * cc if adaptive else lam_cc0)
+             if cc > 0.0 else t_min)
+    thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
+    if thrust > 0.0:
+        k = 1.0 / (lam * thrust)
+        ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
+        uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
+    else:
+        ux = uy = 0.0
+    # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
+    # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
+    tilt_sat = thrust <= 0.0
+    a = ux * sp - uy * cp
+    if a > s_max:
+        a, tilt_sat = s_max, True
+    elif a < -s_max:
+        a, tilt_sat = -s_max, True
+    phi_raw = asin(a)
+    b = (ux * cp + uy * sp) / cos(phi_raw)
+    if b > s_max:
+        b, tilt_sat = s_max, True
+    elif b < -s_max:
+        b, tilt_sat = -s_max, True
+    # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
+    d_z = 0.0 if thrust != t_raw else di_z
+    d_pos = (d_z, 0.0, 0.0) if tilt_sat else (d_z, di_x, di_y)
+    return thrust, ux, uy, phi_raw, asin(b), (s_z, s_x, s_y), d_pos
+
+
+def bsc_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple) -> tuple:
+    """Steps 1 and 2 of the BSC position law (28)-(30) (ABSC: (46)-(48)) at lambda^ ``lam``
+    (1/mass for the BSC), with the inputs held in ``held``: ``(T, Ux, Uy, phi_d, theta_d,
+    e_b, ())``, :meth:`ControllerBlock._position_law` without states (``x`` is not read)."""
+    v_z, v_x, v_y, sigma, d_z, d_x, d_y, acc_z, acc_x, acc_y, cc, sp, cp = held
+    g, t_min, t_max, s_max = constants
+    thrust, ux, uy, _ = thrust_command(v_z, v_x, v_y, d_z, d_x, d_y, acc_z, acc_x, acc_y, lam,
+                                       cc, g, t_min, t_max)
+    phi_raw, theta_raw, _ = desired_roll_pitch(ux, uy, sp, cp, s_max)
+    return thrust, ux, uy, phi_raw, theta_raw, sigma, ()
+
+
+def hc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """x' of the HC with the inputs held (``ControllerBlock.held_system``): the ITSMC
+    position law (35), (39), (40) of :func:`itsmc_position_law` (non-adaptive, at 1/mass)
+    and the command filter on its raw desired attitude, in the form that
+    :func:`components.fusion.rk4_fused` fuses with the RK4 step (the same operations in the
+    same order as ``held_derivatives``, so the same numbers). ``held``: the held terms of
+    :meth:`ControllerBlock._held_position_terms`; ``constants``: ``_hc_constants``."""
+    a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
+    t_min, t_max, s_max, nabla, eps, inv_phi, inv_mass, w2, c1, asin, cos = constants
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y = x
+    # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
+    s_z, s_x, s_y = ed_z + i_z, ed_x + i_x, ed_y + i_y
+    q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
+    q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
+    q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
+    q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
+    # thrust_command: T = A_z / (mu^-1 c c) clipped, (Ux, Uy) = (A_x, A_y) / (mu^-1 T)
+    t_raw = (a_z0 + (di_z + nabla * s_z + eps * q_z)) / lam_cc0 if cc > 0.0 else t_min
+    thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
+    if thrust > 0.0:
+        k = 1.0 / (inv_mass * thrust)
+        ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
+        uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
+    else:
+        ux = uy = 0.0
+    # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
+    # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
+    tilt_sat = thrust <= 0.0
+    a = ux * sp - uy * cp
+    if a > s_max:
+        a, tilt_sat = s_max, True
+    elif a < -s_max:
+        a, tilt_sat = -s_max, True
+    phi_raw = asin(a)
+    b = (ux * cp + uy * sp) / cos(phi_raw)
+    if b > s_max:
+        b, tilt_sat = s_max, True
+    elif b < -s_max:
+        b, tilt_sat = -s_max, True
+    # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
+    d_z = 0.0 if thrust != t_raw else di_z
+    if tilt_sat:
+        d_x = d_y = 0.0
+    else:
+        d_x, d_y = di_x, di_y
+    # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' on phi_d, theta_d
+    return (phi_fd, w2 * (phi_raw - phi_d) - c1 * phi_fd, theta_fd,
+            w2 * (asin(b) - theta_d) - c1 * theta_fd, d_z, d_x, d_y)
 
 
 def controller_states(position_law: type[_common.BSCChannels | _common.ITSMCChannels],

@@ -6,10 +6,10 @@
 * the estimator's linear-region shortcut and its channel-by-channel ``lf`` give eq. (2) as one
   loop over the channels writes it (the formulation before issue 11), inside and outside the
   linear region and across the psi wrap;
-* the controllers' position law with the inputs held (``_held_position_law``: the ITSMC stage,
-  thrust command and desired attitude written out, the last evaluation reused) and their BSC
-  attitude law written out give the plain composition of the laws' functions, to the bit,
-  with and without saturation;
+* the controllers' position law with the inputs held (``itsmc_position_law``: the ITSMC stage,
+  thrust command and desired attitude written out; ``bsc_position_law``), the HC's x' written
+  out for the fused RK4 step (``hc_rhs``) and their BSC attitude law written out give the plain
+  composition of the laws' functions, to the bit, with and without saturation;
 * the input terms the plant and the controllers keep for the outputs follow inputs changed in
   place.
 """
@@ -146,16 +146,22 @@ def test_controller_held_laws_are_the_plain_composition(name, scale):
         u = wobble(ctrl.input_starts(), scale, 0.3 * k)
         x = wobble(ctrl.initialize(0.0, ctrl.initial_state(), u), 0.2 * scale, k)
         terms = ctrl._input_terms(u)
-        law = terms[5]
+        held, constants = terms[5], ctrl._law_constants
         # a non-adaptive law reads 1/mass, an adaptive one lambda^
         for lam in (1.0 / 12.0, 1.0 / 18.0, 1.0 / 7.0) if ctrl.adaptive else (ctrl.inv_mass,):
-            got = law(x, lam)
+            got = ctrl._law(x, lam, held, constants)
             ref = ctrl._position_law(u, terms, x[ctrl._pos], lam)
             assert got[:5] == ref[:5]
             assert got[5] == tuple(ref[5]) and got[6] == tuple(ref[6])
-            assert law(list(x), lam) == got              # the kept evaluation
             seen.add((ref[0] in (ctrl.p.thrust_min, ctrl.p.thrust_max),
                       abs(ref[3]) == ctrl.p.tilt_max or abs(ref[4]) == ctrl.p.tilt_max))
+        # the HC's x' written out (hc_rhs) against the composition of held_derivatives
+        system = ctrl.held_system(u)
+        assert (system is None) == (name != "HC")
+        if system is not None:
+            rhs, args = system
+            for xs in (x, tuple(x)):
+                assert rhs(0.0, xs, *args) == ctrl.held_derivatives(u)(0.0, xs)
         # the BSC attitude law written out against BSCChannels.evaluate + moment_command
         fast = ctrl._attitude_law(u, terms, x, 0.3 * scale, -0.2 * scale)
         saved, ctrl._bsc_attitude = ctrl._bsc_attitude, None
@@ -170,7 +176,7 @@ def test_controller_held_laws_are_the_plain_composition(name, scale):
 
 @pytest.mark.parametrize("model", list(MODELS))
 def test_a_stepped_block_pickles_and_steps_on_the_same(model):
-    """The caches a block keeps between calls (the controllers' held law is a closure) do not
+    """The caches a block keeps between calls (the input terms of the plant and controllers) do not
     stop it from being pickled mid-run, and the copy steps on to the same numbers."""
     st = BlockStepper(block_class(model)())
     st.initialize()
