@@ -67,6 +67,7 @@ from .common import (
     ControllerCommonParams,
     NominalMassParams,
     check_ratio,
+    desired_attitude,
     desired_roll_pitch,
 )
 from .position import (
@@ -182,7 +183,7 @@ class ControllerBlock(Block):
         self._att = slice(4 + n_pos, 4 + n_pos + n_att)
         self.s_max = math.sin(p.tilt_max)
         # the BSC attitude law's gains, the b constants, det [b3 b4; b4 b9] and the moment
-        # limits, for _bsc_attitude_law (None: the ITSMC attitude law)
+        # limits, for _attitude_law (None: the ITSMC attitude law)
         b = self.b
         self._bsc_attitude = (
             (*self.attitude.ka, *self.attitude.kb, *b, b.b3 * b.b9 - b.b4 * b.b4,
@@ -192,6 +193,8 @@ class ControllerBlock(Block):
         self._itsmc_position = isinstance(pos, _common.ITSMCChannels)
         self._law: Callable[..., tuple] = (itsmc_position_law if self._itsmc_position
                                            else bsc_position_law)
+        self._itsmc_gains = ((pos.w, pos.tau, pos.a1, pos.a2) if self._itsmc_position else ())
+        self._g = p.g
         self._law_constants: tuple = (
             (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
              self.adaptive, math.asin, math.cos) if self._itsmc_position
@@ -204,8 +207,9 @@ class ControllerBlock(Block):
              self.inv_mass, self._filter_w2, self._filter_c1, math.asin, math.cos)
             if self._itsmc_position and self._bsc_attitude is not None and not self.adaptive
             else None)
-        self._terms_u: list[float] | None = None     # _input_terms of the last inputs
+        self._terms_u: tuple[float, ...] | None = None     # _input_terms of the last inputs
         self._terms: tuple = ()
+        self._psi_trig: tuple[float, float, float] | None = None   # psi_d, s(psi_d), c(psi_d)
 
     def initial_state(self) -> list[float]:
         x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
@@ -217,7 +221,7 @@ class ControllerBlock(Block):
         """Start the command filter at the desired attitude of the initial inputs, at rest."""
         x = list(x)
         lam = x[-1] if self.adaptive else self.inv_mass
-        law = self._law(x, lam, self._input_terms(u)[5], self._law_constants)
+        law = self._law(x, lam, self._input_terms(u)[2], self._law_constants)
         x[0], x[1], x[2], x[3] = law[3], 0.0, law[4], 0.0
         return x
 
@@ -229,7 +233,7 @@ class ControllerBlock(Block):
         constants = self._hc_constants
         if constants is None:
             return None
-        return hc_rhs, (self._input_terms(u)[5], constants)
+        return hc_rhs, (self._input_terms(u)[2], constants)
 
     def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
                                                                   tuple[float, ...]]:
@@ -237,8 +241,7 @@ class ControllerBlock(Block):
         integrands (zeroed while their command saturates) and lambda^' (module doc). For the
         HC, the composition that :func:`hc_rhs` writes out (its reference in the tests)."""
         p = self.p
-        terms = self._input_terms(u)
-        cc, held = terms[1], terms[5]
+        psi_d, cc, held = self._input_terms(u)
         law, constants = self._law, self._law_constants
         # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' (filter_accel), its
         # constants w^2 and 2 zeta w taken out (the same products, in the same order)
@@ -269,7 +272,7 @@ class ControllerBlock(Block):
             theta_fdd = w2 * (theta_raw - x[2]) - c1 * theta_fd
             dx = (phi_fd, phi_fdd, theta_fd, theta_fdd) + d_pos
             if with_attitude_states:   # step 4, for its integrals and their freezing
-                dx += tuple(attitude_law(u, terms, x, phi_fdd, theta_fdd)[3])
+                dx += tuple(attitude_law(u, psi_d, x, phi_fdd, theta_fdd)[3])
             if adaptive:
                 dx += (adaptive_rate(p, lam, sigma, thrust, cc, ux, uy),)
             return dx
@@ -279,13 +282,13 @@ class ControllerBlock(Block):
         return list(self.held_derivatives(u)(t, x))
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        terms = self._input_terms(u)
+        psi_d, _, held = self._input_terms(u)
         lam = x[-1] if self.adaptive else self.inv_mass
-        thrust, _, _, phi_raw, theta_raw, _, _ = self._law(x, lam, terms[5], self._law_constants)
-        phi_fdd = self._filter_w2 * (phi_raw - x[0]) - self._filter_c1 * x[1]
-        theta_fdd = self._filter_w2 * (theta_raw - x[2]) - self._filter_c1 * x[3]
-        L, M, N, _ = self._attitude_law(u, terms, x, phi_fdd, theta_fdd)
-        return [thrust, L, M, N, x[0], x[2], terms[2], lam]
+        thrust, _, _, phi_raw, theta_raw, _, _ = self._law(x, lam, held, self._law_constants)
+        w2, c1 = self._filter_w2, self._filter_c1
+        L, M, N, _ = self._attitude_law(u, psi_d, x, w2 * (phi_raw - x[0]) - c1 * x[1],
+                                        w2 * (theta_raw - x[2]) - c1 * x[3])
+        return [thrust, L, M, N, x[0], x[2], psi_d, lam]
 
     def post_step(self, x: list[float]) -> list[float]:
         """Projection of lambda^ onto [lambda_min, lambda_max] (adaptive controllers)."""
@@ -298,39 +301,45 @@ class ControllerBlock(Block):
         return x
 
     # -- the law -----------------------------------------------------------------------------------
-    def _input_terms(self, u: Sequence[float]) -> tuple:
-        """The terms of the law that depend on the inputs only: the position law's prepared
-        terms of e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
-        are ordered x, y, z), c(phi^) c(theta^), psi_d, s(psi_d), c(psi_d), and the held terms
-        of the position law at these inputs (:meth:`_held_position_terms`)."""
-        if u == self._terms_u:     # the outputs after a step read the step's inputs
+    def _input_terms(self, u: Sequence[float]) -> tuple[float, float, tuple]:
+        """The terms of the law that depend on the inputs only: ``(psi_d, c(phi^) c(theta^),
+        held)``, ``held`` what the position law reads of the inputs
+        (:meth:`_held_position_terms`), kept for the outputs read after a step with the step's
+        inputs. (The inputs are kept as a tuple: ``tuple(u)`` and the compare cost less than
+        ``list(u)`` per step; psi_d is constant but for the turns: its sine and cosine are
+        kept.)"""
+        key = tuple(u)
+        if key == self._terms_u:
             return self._terms
-        e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
-        ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
         psi_d = u[27]
-        sp, cp = math.sin(psi_d), math.cos(psi_d)
+        trig = self._psi_trig
+        if trig is None or psi_d != trig[0]:
+            trig = self._psi_trig = (psi_d, math.sin(psi_d), math.cos(psi_d))
         cc = math.cos(u[0]) * math.cos(u[1])
-        prepared = self.position.prepare(e, ed)
-        terms = (prepared, cc, psi_d, sp, cp, self._held_position_terms(u, prepared, cc, sp, cp))
-        self._terms_u, self._terms = list(u), terms
+        terms = (psi_d, cc, self._held_position_terms(u, cc, trig[1], trig[2]))
+        self._terms_u, self._terms = key, terms
         return terms
 
-    def _position_law(self, u: Sequence[float], terms: tuple, s_pos: Sequence[float],
-                      lam: float) -> tuple[float, float, float, float, float, list[float],
-                                           list[float]]:
-        """Steps 1 and 2 at the position law's integrals ``s_pos`` and lambda^ ``lam``:
-        ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered) desired attitude and
-        the integrands frozen while T or the tilt is clipped. The plain composition of
-        :meth:`position.stage <components.controllers.common.ITSMCChannels.stage>`,
-        :func:`thrust_command` and :func:`desired_roll_pitch` that :func:`itsmc_position_law`
-        and :func:`hc_rhs` write out (the reference the tests hold them to)."""
+    def _position_law(self, u: Sequence[float], s_pos: Sequence[float], lam: float
+                      ) -> tuple[float, float, float, float, float, list[float], list[float]]:
+        """Steps 1 and 2 at the inputs ``u``, the position law's integrals ``s_pos`` and
+        lambda^ ``lam``: ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered)
+        desired attitude and the integrands frozen while T or the tilt is clipped, from the
+        errors e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
+        are ordered x, y, z). The plain composition of :meth:`position.evaluate
+        <components.controllers.common.ITSMCChannels.evaluate>`, :func:`thrust_command` and
+        :func:`desired_roll_pitch` that :meth:`_held_position_terms` with
+        :func:`itsmc_position_law` or :func:`bsc_position_law`, and :func:`hc_rhs`, write out
+        (the reference the tests hold them to)."""
         p = self.p
-        prepared, cc, _, sp, cp, _ = terms
-        v, sigma, d_pos = self.position.stage(prepared, s_pos)
+        e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
+        ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
+        cc = math.cos(u[0]) * math.cos(u[1])
+        v, sigma, d_pos = self.position.evaluate(e, ed, s_pos)
         thrust, ux, uy, t_sat = thrust_command(v[0], v[1], v[2], u[15], u[16], u[17],
                                                u[26], u[24], u[25], lam, cc, p.g,
                                                p.thrust_min, p.thrust_max)
-        phi_raw, theta_raw, tilt_sat = desired_roll_pitch(ux, uy, sp, cp, self.s_max)
+        phi_raw, theta_raw, tilt_sat = desired_attitude(ux, uy, u[27], self.s_max)
         if d_pos:
             if t_sat:
                 d_pos[0] = 0.0
@@ -338,33 +347,67 @@ class ControllerBlock(Block):
                 d_pos[1] = d_pos[2] = 0.0
         return thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos
 
-    def _held_position_terms(self, u: Sequence[float], prepared: tuple, cc: float, sp: float,
-                             cp: float) -> tuple:
+    def _held_position_terms(self, u: Sequence[float], cc: float, sp: float, cp: float) -> tuple:
         """What the held position law ``self._law(x, lam, held, self._law_constants)``
         (:func:`itsmc_position_law` or :func:`bsc_position_law`) reads of the inputs ``u``:
-        the terms of A_z, A_x, A_y that depend on the inputs only, and the prepared terms."""
+        the terms of A_z, A_x, A_y that depend on the inputs only, with ``cc`` = c(phi^)
+        c(theta^), ``sp, cp`` = s(psi_d), c(psi_d)."""
         if not self._itsmc_position:
             # BSC: v and sigma = e_b depend on the inputs only
-            v, sigma = prepared
+            v, sigma = self.position.prepare((u[3] - u[20], u[4] - u[18], u[5] - u[19]),
+                                             (u[9] - u[23], u[10] - u[21], u[11] - u[22]))
             return (v[0], v[1], v[2], tuple(sigma), u[15], u[16], u[17], u[26], u[24], u[25],
                     cc, sp, cp)
-        (ed_z, ed_x, ed_y), (di_z, di_x, di_y) = prepared
+        # ITSMCChannels.prepare written out: e' and I' = w sig^a1(e') + tau sig^a2(e),
+        # sig(e, a) = copysign(|e|^a, e)
+        w, tau, a1, a2 = self._itsmc_gains
+        e_z, e_x, e_y = u[3] - u[20], u[4] - u[18], u[5] - u[19]
+        ed_z, ed_x, ed_y = u[9] - u[23], u[10] - u[21], u[11] - u[22]
+        copysign = math.copysign
         # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y;
         # mu^-1 c(phi^) c(theta^) of the non-adaptive law
-        return (self.p.g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc,
-                sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y)
+        return (self._g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc,
+                sp, cp, ed_z, ed_x, ed_y,
+                w * copysign(abs(ed_z) ** a1, ed_z) + tau * copysign(abs(e_z) ** a2, e_z),
+                w * copysign(abs(ed_x) ** a1, ed_x) + tau * copysign(abs(e_x) ** a2, e_x),
+                w * copysign(abs(ed_y) ** a1, ed_y) + tau * copysign(abs(e_y) ** a2, e_y))
 
-    def _attitude_law(self, u: Sequence[float], terms: tuple, x: Sequence[float],
+    def _attitude_law(self, u: Sequence[float], psi_d: float, x: Sequence[float],
                       phi_fdd: float, theta_fdd: float
-                      ) -> tuple[float, float, float, list[float]]:
+                      ) -> tuple[float, float, float, Sequence[float]]:
         """Step 4 at the filter states and the attitude law's integrals in ``x``:
-        ``(L, M, N, I')``, the integrands frozen while their moment is clipped."""
-        e_psi = u[2] - terms[2]
+        ``(L, M, N, I')``, the integrands frozen while their moment is clipped. The BSC
+        attitude law (25)-(27) is written out here: ``BSCChannels.evaluate`` and
+        :func:`moment_command` (the plain composition below, for the ITSMC attitude law and
+        with ``_bsc_attitude`` None) with the gains, b constants and limits in
+        ``_bsc_attitude`` (the same operations in the same order)."""
+        e_psi = u[2] - psi_d
         if e_psi > math.pi or e_psi <= -math.pi:
             e_psi = wrap_angle(e_psi)
         bsc = self._bsc_attitude
         if bsc is not None:
-            return self._bsc_attitude_law(bsc, u, x, e_psi, phi_fdd, theta_fdd)
+            (ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b1, b2, b3, b4, b5, b6, b7, b8,
+             b9, det, l_max, m_max, n_max) = bsc
+            # e = (phi^ - phi_d, theta^ - theta_d, wrap(psi^ - psi_d)) and e' (estimates -
+            # filter)
+            e_phi, e_theta = u[0] - x[0], u[1] - x[2]
+            ed_phi, ed_theta, ed_psi = u[6] - x[1], u[7] - x[3], u[8] - u[28]
+            # v = e + k_b e_b + k_a e' with e_b = e' + k_a e (the paper's e2, e4, e6)
+            v_phi = e_phi + kb_phi * (ed_phi + ka_phi * e_phi) + ka_phi * ed_phi
+            v_theta = e_theta + kb_theta * (ed_theta + ka_theta * e_theta) + ka_theta * ed_theta
+            v_psi = e_psi + kb_psi * (ed_psi + ka_psi * e_psi) + ka_psi * ed_psi
+            # moment_command: [b3 b4; b4 b9] [L; N] = phi_d'' - F_phi - d^_phi - v_phi, ...,
+            # b7 M = theta_d'' - F_theta - d^_theta - v_theta, at p^, q^, r^ = zeta2
+            p, q, r = u[6], u[7], u[8]
+            rhs_phi = phi_fdd - (b1 * r + b2 * p) * q - u[12] - v_phi
+            rhs_theta = theta_fdd - (b5 * p * r - b6 * (p * p - r * r)) - u[13] - v_theta
+            rhs_psi = u[29] - (b8 * p - b2 * r) * q - u[14] - v_psi
+            l_raw = (b9 * rhs_phi - b4 * rhs_psi) / det
+            n_raw = (b3 * rhs_psi - b4 * rhs_phi) / det
+            m_raw = rhs_theta / b7
+            return (-l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw,
+                    -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw,
+                    -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw, ())
         e_a = (u[0] - x[0], u[1] - x[2], e_psi)
         ed_a = (u[6] - x[1], u[7] - x[3], u[8] - u[28])
         v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, x[self._att])
@@ -379,34 +422,6 @@ class ControllerBlock(Block):
             if n_sat:
                 d_att[2] = 0.0
         return L, M, N, d_att
-
-    @staticmethod
-    def _bsc_attitude_law(constants: tuple[float, ...], u: Sequence[float], x: Sequence[float],
-                          e_psi: float, phi_fdd: float, theta_fdd: float
-                          ) -> tuple[float, float, float, list[float]]:
-        """:meth:`_attitude_law` of the BSC attitude law (25)-(27): ``BSCChannels.evaluate``
-        and :func:`moment_command` written out (the same operations in the same order), with
-        the gains, b constants and limits in ``constants`` (``_bsc_attitude``)."""
-        (ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b1, b2, b3, b4, b5, b6, b7, b8, b9,
-         det, l_max, m_max, n_max) = constants
-        # e = (phi^ - phi_d, theta^ - theta_d, wrap(psi^ - psi_d)) and e' (estimates - filter)
-        e_phi, e_theta = u[0] - x[0], u[1] - x[2]
-        ed_phi, ed_theta, ed_psi = u[6] - x[1], u[7] - x[3], u[8] - u[28]
-        # v = e + k_b e_b + k_a e' with e_b = e' + k_a e (the paper's e2, e4, e6)
-        v_phi = e_phi + kb_phi * (ed_phi + ka_phi * e_phi) + ka_phi * ed_phi
-        v_theta = e_theta + kb_theta * (ed_theta + ka_theta * e_theta) + ka_theta * ed_theta
-        v_psi = e_psi + kb_psi * (ed_psi + ka_psi * e_psi) + ka_psi * ed_psi
-        # moment_command: [b3 b4; b4 b9] [L; N] = phi_d'' - F_phi - d^_phi - v_phi, ...,
-        # b7 M = theta_d'' - F_theta - d^_theta - v_theta, at p^, q^, r^ = zeta2
-        p, q, r = u[6], u[7], u[8]
-        rhs_phi = phi_fdd - (b1 * r + b2 * p) * q - u[12] - v_phi
-        rhs_theta = theta_fdd - (b5 * p * r - b6 * (p * p - r * r)) - u[13] - v_theta
-        rhs_psi = u[29] - (b8 * p - b2 * r) * q - u[14] - v_psi
-        l_raw, n_raw = (b9 * rhs_phi - b4 * rhs_psi) / det, (b3 * rhs_psi - b4 * rhs_phi) / det
-        m_raw = rhs_theta / b7
-        return (-l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw,
-                -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw,
-                -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw, [])
 
 
 # -- the position laws with the inputs held, and the HC's x' ---------------------------------------

@@ -146,11 +146,11 @@ def test_controller_held_laws_are_the_plain_composition(name, scale):
         u = wobble(ctrl.input_starts(), scale, 0.3 * k)
         x = wobble(ctrl.initialize(0.0, ctrl.initial_state(), u), 0.2 * scale, k)
         terms = ctrl._input_terms(u)
-        held, constants = terms[5], ctrl._law_constants
+        held, constants = terms[2], ctrl._law_constants
         # a non-adaptive law reads 1/mass, an adaptive one lambda^
         for lam in (1.0 / 12.0, 1.0 / 18.0, 1.0 / 7.0) if ctrl.adaptive else (ctrl.inv_mass,):
             got = ctrl._law(x, lam, held, constants)
-            ref = ctrl._position_law(u, terms, x[ctrl._pos], lam)
+            ref = ctrl._position_law(u, x[ctrl._pos], lam)
             assert got[:5] == ref[:5]
             assert got[5] == tuple(ref[5]) and got[6] == tuple(ref[6])
             seen.add((ref[0] in (ctrl.p.thrust_min, ctrl.p.thrust_max),
@@ -163,10 +163,10 @@ def test_controller_held_laws_are_the_plain_composition(name, scale):
             for xs in (x, tuple(x)):
                 assert rhs(0.0, xs, *args) == ctrl.held_derivatives(u)(0.0, xs)
         # the BSC attitude law written out against BSCChannels.evaluate + moment_command
-        fast = ctrl._attitude_law(u, terms, x, 0.3 * scale, -0.2 * scale)
+        fast = ctrl._attitude_law(u, terms[0], x, 0.3 * scale, -0.2 * scale)
         saved, ctrl._bsc_attitude = ctrl._bsc_attitude, None
         try:
-            plain = ctrl._attitude_law(u, terms, x, 0.3 * scale, -0.2 * scale)
+            plain = ctrl._attitude_law(u, terms[0], x, 0.3 * scale, -0.2 * scale)
         finally:
             ctrl._bsc_attitude = saved
         assert fast[:3] == plain[:3] and list(fast[3]) == list(plain[3])
