@@ -27,19 +27,29 @@ tilt is clipped (or T <= 0), I_phi, I_theta, I_psi while L, M, N are clipped; an
 the inverse-mass estimate lambda^ (initially lambda0, projected onto [lambda_min, lambda_max]).
 Output ``lambda_hat`` is lambda^ (adaptive) or 1/mass.
 
-Evaluation cost (issue 11): over a communication step the inputs are held, so the terms that
-depend on them only (the position errors, the ITSMC integrands w sig^a1(e') + tau sig^a2(e),
+Evaluation cost (issue 11): over a communication step the inputs are held, so the terms that depend
+on them only (the position errors, the ITSMC integrands w sig^a1(e') + tau sig^a2(e),
 c(phi^)c(theta^), the trigonometry of psi_d, the input parts of A_z, A_x, A_y) are computed once
-per step (:meth:`ControllerBlock._input_terms`, kept for the outputs read after the step); at
-each RK4 stage only what the states change is evaluated: steps 1-3 (the position law reads its
-integrals and lambda^, the filter its states), and step 4 only where it has states (the ITSMC
-attitude integrals). The ITSMC position law is written out in one function per step
-(``_held_position_law``, the same operations as the plain functions, checked to the bit by
-``tests/components/test_fast_paths.py``) that keeps its last evaluation: RK4's stages 2 and 3
-reach the same integrals while nothing saturates, so each step evaluates it three times, not
-four. A BSC position law without lambda^ has nothing that changes within a step: its thrust and
-raw desired attitude are computed once. The outputs evaluate steps 1-4 once, when they are read,
-the BSC attitude law written out as well (``_bsc_attitude_law``).
+per step (:meth:`ControllerBlock._input_terms`, kept for the outputs read after the step with the
+step's inputs; ``ITSMCChannels.prepare`` written out there); at each RK4 stage only what the states
+change is evaluated: steps 1-3 (the position law reads its integrals and lambda^, the filter its
+states), and step 4 only where it has states (the ITSMC attitude integrals). The held position laws
+are module functions of (x, lambda^, held terms, constants) over tuples made once per step
+(:func:`itsmc_position_law`, :func:`bsc_position_law`, :func:`fixed_position_law`): no closure is
+made per step. The ITSMC law is written out (the same operations as the plain functions, checked to
+the bit by ``tests/components/test_fast_paths.py``). A BSC position law without lambda^ has nothing
+that changes within a step: its thrust and raw desired attitude are computed once per step. The
+outputs evaluate steps 1-4 once, when they are read, the BSC attitude law written out as well (in
+:meth:`ControllerBlock._attitude_law`).
+
+The HC (the default scenario's controller) gives its x' as :func:`hc_rhs`
+(:meth:`ControllerBlock.held_system`), the ITSMC position law and the command filter written
+out in the form of :mod:`components.fusion`, so the stepper runs the RK4 step fused with it: no
+call, no tuple per stage. It evaluates the law at all four stages (before, a memo reused the
+evaluation of stage 2 at stage 3, whose integrals are the same while nothing saturates); the
+fusion saves more than that memo did (block instructions per step 121,838 before, 105,539 with
+the fusion alone). The arithmetic is that of ``held_derivatives`` (its reference), operation for
+operation, so the numbers are the same.
 """
 from __future__ import annotations
 
@@ -191,9 +201,11 @@ class ControllerBlock(Block):
         # the held position law (_held_position_terms) and what it reads besides the inputs
         pos = self.position
         self._itsmc_position = isinstance(pos, _common.ITSMCChannels)
-        self._law: Callable[..., tuple] = (itsmc_position_law if self._itsmc_position
-                                           else bsc_position_law)
-        self._itsmc_gains = ((pos.w, pos.tau, pos.a1, pos.a2) if self._itsmc_position else ())
+        self._law: Callable[..., tuple] = (
+            itsmc_position_law if self._itsmc_position
+            else bsc_position_law if self.adaptive else fixed_position_law)
+        self._itsmc_gains: tuple = ((pos.w, pos.tau, pos.a1, pos.a2) if self._itsmc_position
+                                    else ())
         self._g = p.g
         self._law_constants: tuple = (
             (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
@@ -248,10 +260,6 @@ class ControllerBlock(Block):
         w2, c1 = self._filter_w2, self._filter_c1
         adaptive, lam0 = self.adaptive, self.inv_mass
         attitude_law = self._attitude_law
-        if not adaptive and not self._itsmc_position:    # BSC: the law is fixed over a step
-            fixed = law((), lam0, held, constants)
-            law = lambda x, lam, held, constants: fixed               # noqa: E731
-
         if not adaptive and not self.attitude.state_names:      # BSC, HC
             def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
                 # steps 1-2: thrust, thrust direction, raw desired attitude (and I')
@@ -349,15 +357,19 @@ class ControllerBlock(Block):
 
     def _held_position_terms(self, u: Sequence[float], cc: float, sp: float, cp: float) -> tuple:
         """What the held position law ``self._law(x, lam, held, self._law_constants)``
-        (:func:`itsmc_position_law` or :func:`bsc_position_law`) reads of the inputs ``u``:
+        (:func:`itsmc_position_law`, :func:`bsc_position_law` or :func:`fixed_position_law`)
+        reads of the inputs ``u``:
         the terms of A_z, A_x, A_y that depend on the inputs only, with ``cc`` = c(phi^)
         c(theta^), ``sp, cp`` = s(psi_d), c(psi_d)."""
         if not self._itsmc_position:
-            # BSC: v and sigma = e_b depend on the inputs only
+            # BSC: v and sigma = e_b depend on the inputs only, and without lambda^ so does
+            # the law: evaluated here (fixed_position_law gives it)
             v, sigma = self.position.prepare((u[3] - u[20], u[4] - u[18], u[5] - u[19]),
                                              (u[9] - u[23], u[10] - u[21], u[11] - u[22]))
-            return (v[0], v[1], v[2], tuple(sigma), u[15], u[16], u[17], u[26], u[24], u[25],
+            held = (v[0], v[1], v[2], tuple(sigma), u[15], u[16], u[17], u[26], u[24], u[25],
                     cc, sp, cp)
+            return (held if self.adaptive
+                    else bsc_position_law((), self.inv_mass, held, self._law_constants))
         # ITSMCChannels.prepare written out: e' and I' = w sig^a1(e') + tau sig^a2(e),
         # sig(e, a) = copysign(|e|^a, e)
         w, tau, a1, a2 = self._itsmc_gains
@@ -482,6 +494,13 @@ def bsc_position_law(x: Sequence[float], lam: float, held: tuple, constants: tup
                                        cc, g, t_min, t_max)
     phi_raw, theta_raw, _ = desired_roll_pitch(ux, uy, sp, cp, s_max)
     return thrust, ux, uy, phi_raw, theta_raw, sigma, ()
+
+
+def fixed_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple
+                       ) -> tuple:
+    """The BSC position law (28)-(30) without lambda^: fixed over a step, ``held`` is its
+    value (:func:`bsc_position_law` at 1/mass, evaluated once per step)."""
+    return held
 
 
 def hc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:

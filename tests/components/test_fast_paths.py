@@ -138,6 +138,18 @@ def test_plant_output_follows_inputs_changed_in_place():
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_controller_output_follows_inputs_changed_in_place(name):
+    st = BlockStepper(CONTROLLERS[name]())
+    st.initialize()
+    st.step(0.0, 1e-3)
+    y1 = st.outputs()
+    st.u[5] += 0.5                       # zeta1_y: a position error, the input terms change
+    st.u[27] = 0.3                       # psi_d: its sine and cosine change
+    y2 = st.outputs()
+    assert y2 == CONTROLLERS[name]().output(st.t, st.x, st.u) and y2 != y1
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
 @pytest.mark.parametrize("scale", [0.01, 0.5, 30.0])    # unsaturated .. thrust and tilt clipped
 def test_controller_held_laws_are_the_plain_composition(name, scale):
     ctrl = CONTROLLERS[name]()
