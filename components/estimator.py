@@ -58,6 +58,15 @@ outputs, read at the step ends, carry the phase of the intra-step ripple: a bias
 -c3 w0^3 h^2 v / 12 in zeta3 and -L c2 w0^2 h^2 v / 12 in d^ (v the channel's rate). At the
 defaults and h = 1 ms that is 5e-3 v (attitude) and 7e-4 v (position) in zeta3, 4e-3 v and
 5e-4 v in d^; it grows with h^2 and w0^3 (at w0 = 400 rad/s and 1 ms, zeta3 is unusable).
+
+Speed (issue 11): :func:`eso_do_rhs` runs four times per step inside the fused RK4 step
+(:mod:`components.fusion`), so what it reads per stage is a plain local: -mu, pi and -pi are
+constants (``_held_constants``), not a negation (a new float) and a global per stage and
+channel, and the linear-region test is two comparisons per channel (a chained comparison adds
+stack shuffling): 100.9k -> 93.3k instructions per fused step with the fusion's own savings.
+:meth:`Estimator.held_system` unpacks the inputs and reads the b constants from a plain tuple
+(a named tuple's attributes are generic lookups), and the outputs are one list display over
+the unpacked state. The same operations on the same numbers: the results are the same bits.
 """
 from __future__ import annotations
 
@@ -170,7 +179,7 @@ def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
     :func:`components.fusion.rk4_fused` fuses with the RK4 step (one return, at the end)."""
     y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
     (g, b1, b2, b5, b6, b8, coupled, eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p, lf_att,
-     lf_pos, mu, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
+     lf_pos, mu, nmu, pi, npi, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
     (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
      z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
      z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
@@ -186,13 +195,14 @@ def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
     # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
     e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
     e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
-    if e_psi > _PI or e_psi <= -_PI:
+    if e_psi > pi or e_psi <= npi:
         e_psi = wrap_angle(e_psi)
     # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu): k2 e and -k3 e when
-    # every channel is in its linear region |e| <= mu (the usual case), else channel
-    # by channel
-    if (-mu <= e_phi <= mu and -mu <= e_theta <= mu and -mu <= e_psi <= mu
-            and -mu <= e_z <= mu and -mu <= e_x <= mu and -mu <= e_y <= mu):
+    # every channel is in its linear region -mu <= e <= mu (the usual case; two
+    # comparisons each, cheaper than a chained one), else channel by channel
+    if (nmu <= e_phi and e_phi <= mu and nmu <= e_theta and e_theta <= mu
+            and nmu <= e_psi and e_psi <= mu and nmu <= e_z and e_z <= mu
+            and nmu <= e_x and e_x <= mu and nmu <= e_y and e_y <= mu):
         f2_phi, d3_phi = k2_a * e_phi, nk3_a * e_phi
         f2_theta, d3_theta = k2_a * e_theta, nk3_a * e_theta
         f2_psi, d3_psi = k2_a * e_psi, nk3_a * e_psi
@@ -311,6 +321,7 @@ class Estimator(Block):
                     f"integration of the DO unstable with {name} = {getattr(p, name)!r} 1/s; "
                     f"expected max_step * {name} < 2.78")
         self.gains = tuple(gains)
+        self._b_inputs = (self.b.b3, self.b.b4, self.b.b7, self.b.b9)   # what held_system reads
         self._set_lf()
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
         self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
@@ -320,15 +331,16 @@ class Estimator(Block):
         """The channel functions eta2 lf, eta3 lf of the attitude and position gains, and the
         constants :func:`eso_do_rhs` reads: g, b1, b2, b5, b6, b8, whether Ixz couples
         the axes (else b2 = b4 = b6 = 0 and their terms are left out), eta1, k2 and -k3
-        (attitude, position: zeta3' = -k3 e in the linear region), mu, -L and L (attitude,
-        position), the DO switch, sin and cos."""
+        (attitude, position: zeta3' = -k3 e in the linear region), mu and -mu, pi and -pi
+        (the bounds of the wrapped psi error), -L and L (attitude, position), the DO switch,
+        sin and cos."""
         p, b, gains = self.p, self.b, self.gains
         self._lf_attitude = eso_gains_lf(*gains[0][1:], p.mu, p.chi1, p.chi2)
         self._lf_position = eso_gains_lf(*gains[3][1:], p.mu, p.chi1, p.chi2)
         self._held_constants = (
             p.g, b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0,
             gains[0][0], gains[0][3], -gains[0][4], gains[3][0], gains[3][3], -gains[3][4],
-            self._lf_attitude, self._lf_position, p.mu,
+            self._lf_attitude, self._lf_position, p.mu, -p.mu, _PI, -_PI,
             -p.L_attitude, p.L_attitude, -p.L_position, p.L_position, bool(p.do_enabled),
             math.sin, math.cos)
 
@@ -358,17 +370,16 @@ class Estimator(Block):
         """x' = :func:`eso_do_rhs` (eqs. 2 and 19-21) with the inputs ``u`` held: the
         measurement, lambda T and the known-input terms B_phi, B_theta, B_psi (moments only)
         are computed once, here."""
-        b = self.b
-        lam = u[10]
+        y_phi, y_theta, y_psi, y_z, y_x, y_y, T, Lm, M, Nm, lam = u
         if not lam > 0.0:
             raise ValueError(f"{self.model_name}: input 'inv_mass' = {lam!r} 1/kg; expected a "
                              f"value > 0")
-        T, Lm, M, Nm = u[6], u[7], u[8], u[9]
+        b3, b4, b7, b9 = self._b_inputs
         a = lam * T
         # the measurement, lambda T (and its negative) and the known-input terms B_i of the
         # attitude channels (eq. 2): the held moments only
-        held = (u[0], u[1], u[2], u[3], u[4], u[5], a, -a,
-                b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm)
+        held = (y_phi, y_theta, y_psi, y_z, y_x, y_y, a, -a,
+                b3 * Lm + b4 * Nm, b7 * M, b4 * Lm + b9 * Nm)
         return eso_do_rhs, (held, self._held_constants)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
@@ -386,6 +397,13 @@ class Estimator(Block):
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         if not self._do:
             return [*x[0:18], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        L_att, L_pos = self.L[0], self.L[3]      # disturbance_estimate(x), written out
-        return [*x[0:18], x[18] + L_att * x[6], x[19] + L_att * x[7], x[20] + L_att * x[8],
-                x[21] + L_pos * x[9], x[22] + L_pos * x[10], x[23] + L_pos * x[11]]
+        # zeta1, zeta2, zeta3 and d^ = n + L zeta2: disturbance_estimate(x), written out (the
+        # state unpacked into names and one list display: 0.9k instructions less than a slice
+        # and six subscripted sums)
+        (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y, z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
+         z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y, n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
+        L_att, L_pos = self.L[0], self.L[3]
+        return [z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y, z2_phi, z2_theta, z2_psi, z2_z, z2_x,
+                z2_y, z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
+                n_phi + L_att * z2_phi, n_theta + L_att * z2_theta, n_psi + L_att * z2_psi,
+                n_z + L_pos * z2_z, n_x + L_pos * z2_x, n_y + L_pos * z2_y]

@@ -20,14 +20,29 @@ made from its syntax tree (``inspect.getsource``, ``ast``)::
                                                  z1 = _x0 + _hh * _k1_0       # stage 2 ...
                                                  ...
                                                  _k1_0 = _k1_0 + 2.0 * (_k2_0 + _k3_0) ...
-                                                 ...                          # stage 4
-                                                 return [_x0 + _h6 * (_k1_0 + _k4_0), ...]
+                                                 e = z1 - a                   # stage 4
+                                                 return [_x0 + _h6 * (_k1_0 + (z2 - c * e)),
+                                                         ...]
 
 Each stage is the body of ``rhs`` with the state names bound to the stage's state and its
-``return`` turned into the stage's derivatives (copied to ``_k1_0`` ..: the next stage overwrites
-the body's names, so that its floats are freed and reused, which is what makes the fused step
-faster than the calls; with every stage's names kept apart it was not). The
-arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
+``return`` turned into the stage's derivatives ``_k1_0`` ..: the next stage overwrites the body's
+names, so that its floats are freed and reused, which is what makes the fused step faster than
+the calls (with every stage's names kept apart it was not).
+
+Speed (issue 11), the same operations with fewer instructions:
+
+- a derivative that ``rhs`` returns by a local name (``d1 = ...; return (d1, ...)``) is not
+  copied: in stages 1-3 that name is the stage's ``_k{s}_i`` throughout the stage body (a state
+  returned as it is, the plant's ``phi' = p``, is then assigned as ``_k{s}_i``), in stage 4 the
+  final update reads the name itself, and a stage 4 derivative that is arithmetic only (names,
+  numbers, operators: nothing called, where it is evaluated changes nothing) is written into the
+  update, ``_x0 + _h6 * (_k1_0 + (a - b * e))``: one store and load less per derivative;
+- k2 and k3 are deleted before the last stage only when the floats alive then (3 n derivatives
+  and the stage's names) outgrow CPython's free list of 100 floats (the estimator's 24 states:
+  then the last stage's floats come from the list, -2.3k instructions per step); below that
+  (plant, wind) the ``del`` costs more than it saves (+0.3-0.4k).
+
+The arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
 operation (k1 + 2 (k2 + k3) is added before the last stage, k4 after it: the same sums in the same
 order), so the results are the same to the bit (``tests/components/test_fusion.py``). The
 generated code keeps the line numbers of ``rhs``: a traceback points into its source. (As the
@@ -55,6 +70,9 @@ _FORBIDDEN = (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, a
               ast.SetComp, ast.DictComp, ast.GeneratorExp, ast.Global, ast.Nonlocal, ast.Return,
               ast.Yield, ast.YieldFrom, ast.Await, ast.NamedExpr)
 
+
+#: Floats CPython 3.11 keeps for reuse once freed (``PyFloat_MAXFREELIST``).
+_FLOAT_FREE_LIST = 100
 
 #: Names the generated step uses for itself, not allowed in ``rhs``.
 _RESERVED = re.compile(r"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)")
@@ -152,54 +170,89 @@ class _Form:
         return body
 
 
+def _pure(node: ast.expr) -> bool:
+    """Is ``node`` arithmetic on names and numbers only (nothing called, looked up or
+    indexed), so that where it is evaluated changes nothing but the time?"""
+    return all(isinstance(n, (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.operator,
+                              ast.unaryop, ast.Load)) for n in ast.walk(node))
+
+
 def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) -> list[str]:
     """Append stage ``s`` (1-4) of the step to ``out``: its state from the last stage's
-    derivatives ``k_refs[-1]``, the stage body, its derivatives copied; return how the next
-    stages read them (a name, or a float literal)."""
+    derivatives ``k_refs[-1]``, the stage body, its derivatives; return how the next stages
+    read them (a name, a float literal or, from stage 4, a parenthesised expression)."""
     n, line = len(form.states), form.line
     mapping = {form.params[0]: ("_t", "_t_half", "_t_half", "_t_end")[s - 1]}
+    if s == 1:
+        mapping.update({name: f"_x{i}" for i, name in enumerate(form.states) if name})
+    stage = form.body(form.parse())[form.skip:]
+    value = stage[-1].value                                       # type: ignore[attr-defined]
+    tuple_form = isinstance(value, ast.Tuple) and not any(isinstance(e, ast.Starred)
+                                                          for e in value.elts)
+    if tuple_form and s < 4:
+        # a derivative returned by a local name: the name is the stage's _k{s}_i in this
+        # stage (the value is kept for the next stages with no copy); in stage 4 the
+        # name is read as it is
+        for i, e in enumerate(value.elts):
+            if isinstance(e, ast.Name) and e.id in form.local and e.id not in mapping:
+                mapping[e.id] = f"_k{s}_{i}"
     inputs = []
-    for i, name in enumerate(form.states):
-        if name is not None:
-            if s == 1:
-                mapping[name] = f"_x{i}"
-            else:
-                inputs.append(f"{name} = _x{i} + {'_h' if s == 4 else '_hh'} * {k_refs[-1][i]}")
+    if s > 1:
+        h = "_h" if s == 4 else "_hh"
+        inputs += [f"{mapping.get(name, name)} = _x{i} + {h} * {k_refs[-1][i]}"
+                   for i, name in enumerate(form.states) if name is not None]
     if s == 4:            # k1 + 2 (k2 + k3): three stages' derivatives freed before the last
         a, b, c = k_refs
         inputs += [f"_k1_{i} = {a[i]} + 2.0 * ({b[i]} + {c[i]})" for i in range(n)]
-        temps = [r for refs in k_refs[1:] for r in refs if r.startswith("_k")]
-        if temps:
+        temps = list(dict.fromkeys(r for refs in k_refs[1:] for r in refs if r.startswith("_k")))
+        # k2 and k3 deleted when the floats alive (the three stages' derivatives and the
+        # stage's names) would outgrow the interpreter's free list of floats: the last stage
+        # then takes its floats from the list (else deleting them costs more than it saves)
+        if temps and 3 * n + len(form.local) > _FLOAT_FREE_LIST:
             inputs.append(f"del {', '.join(temps)}")
         k_refs[0] = [f"_k1_{i}" for i in range(n)]
     if inputs:
         out += _statements("; ".join(inputs), line)
-    stage = form.body(form.parse())[form.skip:]
     for sub in (sub for node in stage for sub in ast.walk(node)):
         if isinstance(sub, ast.Name) and sub.id in mapping:
             sub.id = mapping[sub.id]
     out += stage[:-1]
-    value = stage[-1].value                                       # type: ignore[attr-defined]
-    refs: list[str] = []
-    if isinstance(value, ast.Tuple) and not any(isinstance(e, ast.Starred) for e in value.elts):
-        if len(value.elts) != n:
-            form.fail(f"{len(value.elts)} derivatives returned; expected {n}")
-        copies = []
-        for i, e in enumerate(value.elts):
-            # a name of the stage (overwritten by the next) is copied, an expression computed
-            if (isinstance(e, ast.Name) and e.id not in form.local) or (
-                    isinstance(e, ast.Constant) and isinstance(e.value, float)):
-                refs.append(ast.unparse(e))
-            else:
-                copies.append(ast.copy_location(ast.Assign(
-                    targets=[ast.Name(f"_k{s}_{i}", ast.Store())], value=e), e))
-                refs.append(f"_k{s}_{i}")
-        out += copies
-    else:                                      # any other sequence of n derivatives
+    return _derivatives(form, s, value, tuple_form, out)
+
+
+def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
+                 out: list[ast.stmt]) -> list[str]:
+    """How the next stages read the derivatives ``value`` that stage ``s`` returns (appending
+    to ``out`` what computes those that need it)."""
+    n = len(form.states)
+    if not tuple_form:                         # any other sequence of n derivatives
         refs = [f"_k{s}_{i}" for i in range(n)]
         out.append(ast.copy_location(ast.Assign(
             targets=[ast.Tuple([ast.Name(r, ast.Store()) for r in refs], ast.Store())],
             value=value), value))
+        return refs
+    elts = value.elts                                            # type: ignore[attr-defined]
+    if len(elts) != n:
+        form.fail(f"{len(elts)} derivatives returned; expected {n}")
+    refs = []
+    for i, e in enumerate(elts):
+        # a name not overwritten by the next stages, a float, or (stage 4) arithmetic
+        # added into the new state where it is: read there; anything else computed (and a
+        # name returned twice, here another derivative's _k{s}_j, copied: k1 + 2 (k2 + k3)
+        # overwrites _k1_j)
+        if isinstance(e, ast.Name):
+            other = e.id.startswith(f"_k{s}_") and e.id != f"_k{s}_{i}"
+            read = not other and (s == 4 or e.id not in form.local)
+        else:
+            read = isinstance(e, ast.Constant) and isinstance(e.value, float)
+        if read:
+            refs.append(ast.unparse(e))
+        elif s == 4 and _pure(e):
+            refs.append(f"({ast.unparse(e)})")
+        else:
+            out.append(ast.copy_location(ast.Assign(
+                targets=[ast.Name(f"_k{s}_{i}", ast.Store())], value=e), e))
+            refs.append(f"_k{s}_{i}")
     return refs
 
 

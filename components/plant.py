@@ -12,6 +12,11 @@ plant (actuator limits). The external force (world frame, N) and moment (body, N
 d_{x,y,z} = F / m and [d_phi, d_theta, d_psi] = the moment through the same inertia coupling as
 L, M, N (at Ixz = 0: Mx/Ix, My/Iy, Mz/Iz). The mass is an input, so the in-flight mass change is
 applied by whoever drives it.
+
+Speed (issue 11): the RK4 step is fused with :func:`plant_rhs` (:mod:`components.fusion`); the
+per-step input terms (:meth:`Plant._input_terms`, kept for the outputs read after the step)
+unpack the inputs at once and read the moment limits' negatives and the b constants from plain
+tuples made at set-up: the same operations on the same numbers (a negation is exact).
 """
 from __future__ import annotations
 
@@ -115,9 +120,11 @@ class Plant(HeldNoise, Block):
         self._terms: tuple[float, ...] = ()
         b = self.b
         lm, mm, nm = p.torque_max
-        # what _input_terms and held_system read: limits, b constants, g
-        self._limits = (p.thrust_min, p.thrust_max, lm, mm, nm)
-        self._held = (b.b1, b.b2, b.b3, b.b4, b.b5, b.b6, b.b7, b.b8, b.b9, p.g)
+        # what _input_terms and held_system read: the limits (each moment's -max and max),
+        # the b constants of the moments, g
+        self._limits = (p.thrust_min, p.thrust_max, -lm, lm, -mm, mm, -nm, nm)
+        self._b_inputs = (b.b3, b.b4, b.b7, b.b9)
+        self._g = p.g
         # what plant_rhs reads besides the held inputs: b1, b2, b5, b6, b8, whether Ixz
         # couples the axes (else b2 = b4 = b6 = 0), sin, cos
         self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0, math.sin, math.cos)
@@ -154,11 +161,11 @@ class Plant(HeldNoise, Block):
         """x' = :func:`plant_rhs` (eq. 1) with the inputs ``u`` held: the saturated commands,
         T/m, the disturbances and the input parts of p', q', r', z'' are computed once, here."""
         T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
-        _, _, b3, b4, _, _, b7, _, b9, g = self._held
+        b3, b4, b7, b9 = self._b_inputs
         # eq. (1): T/m, the moment and disturbance terms of p', q', r', gravity in z''
         held = (T / u[10],       # the mass, checked by _input_terms
-                b3 * L + b4 * N + d_phi, b7 * M + d_theta, b4 * L + b9 * N + d_psi, g + d_z,
-                d_x, d_y)
+                b3 * L + b4 * N + d_phi, b7 * M + d_theta, b4 * L + b9 * N + d_psi,
+                self._g + d_z, d_x, d_y)
         return plant_rhs, (held, self._f_constants)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
@@ -175,16 +182,16 @@ class Plant(HeldNoise, Block):
         outputs read after a step with the step's inputs (both written out here)."""
         if u == self._terms_u:
             return self._terms
-        t_min, t_max, lm, mm, nm = self._limits
-        _, _, b3, b4, _, _, b7, _, b9, _ = self._held
-        T, L, M, N = u[0], u[1], u[2], u[3]
-        mx, my, mz = u[7], u[8], u[9]
-        m = self._mass(u)
+        T, L, M, N, fx, fy, fz, mx, my, mz, m = u
+        if not m > 0.0:
+            self._mass(u)                                     # raises
+        t_min, t_max, nlm, lm, nmm, mm, nnm, nm = self._limits
+        b3, b4, b7, b9 = self._b_inputs
         terms = (t_min if T < t_min else t_max if T > t_max else T,
-                 -lm if L < -lm else lm if L > lm else L,
-                 -mm if M < -mm else mm if M > mm else M,
-                 -nm if N < -nm else nm if N > nm else N,
-                 b3 * mx + b4 * mz, b7 * my, b4 * mx + b9 * mz, u[6] / m, u[4] / m, u[5] / m)
+                 nlm if L < nlm else lm if L > lm else L,
+                 nmm if M < nmm else mm if M > mm else M,
+                 nnm if N < nnm else nm if N > nm else N,
+                 b3 * mx + b4 * mz, b7 * my, b4 * mx + b9 * mz, fz / m, fx / m, fy / m)
         self._terms_u, self._terms = list(u), terms
         return terms
 

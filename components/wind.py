@@ -90,6 +90,19 @@ mean wind)::
 
 Roll and pitch are not used (the areas are those of the yaw-rotated airframe). The plant turns
 force and moment into the disturbances of eq. (1): d_{x,y,z} = F/m, d_phi = M_x/I_x, ...
+
+Speed (issue 11): the filter coefficients depend on V and h, which change at every step (h to
+the last bit too, except while the altitude is clamped at ``altitude_min`` on the ground: a
+cache by h would hit in ~2 % of the default flight), so they are computed once per step
+(:meth:`Wind.coefficients`, cached for the outputs read after the step) with no operation that
+does not change the number: the filters are normalised to N(0) = D(0) = 1 and k = 2, 1, 1
+(checked at set-up), so the products with d_0, c_0 and k = 1 (exactly x 1.0) are left out;
+MIL-HDBK-1797's T_v = 2 (L_v / 2) / V is 8785c's L_v / V to the bit (scaling by 2 is exact),
+so the per-step path uses 8785c's L for both; ``max`` is a comparison; the coefficients come
+as the tuple the rhs unpacks, the noise gains and the output weights apart (no placeholders,
+no index arithmetic). The drag's -k_i and -h_cp are constants, and
+b_y = -s rx + c ry is c ry - s rx (x + (-y) is x - y in IEEE 754, addition commutes). The same
+numbers, to the bit (``tests/components/test_wind.py``, the default scenario's results).
 """
 from __future__ import annotations
 
@@ -190,17 +203,14 @@ def _scale_values(h: float, w20: float, level: str, model: str
     """:func:`turbulence_scales` as a plain tuple (L_u, L_v, L_w, s_u, s_v, s_w), for the
     per-step coefficients."""
     h_ft = h / FT
-    family = "dryden" if model == "dryden" else "von_karman"
-    if h_ft <= 1000.0:
+    if h_ft <= 1000.0:                          # L and s in ft and ft/s (s_w = 0.1 W20)
         q = 0.177 + 0.000823 * h_ft
-        L_w = h_ft
-        L_u = h_ft / q ** 1.2
         s_w = 0.1 * w20
-        s_u = s_w / q ** 0.4
-        L = (L_u, L_u, L_w)
-        s = (s_u, s_u, s_w)
+        L_u = L_v = h_ft / q ** 1.2 * FT        # (in m: L_u, L_v = L_u, L_w = h)
+        L_w = h_ft * FT
+        s_u = s_v = s_w / q ** 0.4
     else:
-        L_hi = L_HIGH_FT[family]
+        L_hi = L_HIGH_FT["dryden" if model == "dryden" else "von_karman"]
         s_hi = poe_sigma(level, max(h_ft, 2000.0)) * FT
         if h_ft >= 2000.0:
             L1, s1 = L_hi, s_hi
@@ -208,12 +218,11 @@ def _scale_values(h: float, w20: float, level: str, model: str
             f = (h_ft - 1000.0) / 1000.0
             L1 = 1000.0 + f * (L_hi - 1000.0)
             s1 = 0.1 * w20 + f * (s_hi - 0.1 * w20)
-        L = (L1, L1, L1)
-        s = (s1, s1, s1)
-    L_u, L_v, L_w = (L[0] * FT, L[1] * FT, L[2] * FT)
+        L_u = L_v = L_w = L1 * FT
+        s_u = s_v = s_w = s1
     if model == "von_karman_1797":
         L_v, L_w = 0.5 * L_v, 0.5 * L_w
-    return L_u, L_v, L_w, s[0], s[1], s[2]
+    return L_u, L_v, L_w, s_u, s_v, s_w
 
 
 def _solve(M: list[list[float]], b: list[float]) -> list[float]:
@@ -282,43 +291,55 @@ def _stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> 
     return _cholesky(P)
 
 
-def _von_karman_coefficients(forms: tuple, Ts: float, T_u: float, T_v: float, T_w: float,
-                             s_u: float, s_v: float, s_w: float) -> tuple[float, ...]:
-    """:meth:`Wind.coefficients` of the von Karman filters (orders 2, 3, 3), written out: per
-    axis 1/T, d_j/(d_n T) (j < n), sqrt(k T/Ts)/(d_n T), s c_j; ``forms`` is per axis
-    (k, N, D without d_n, d_n)."""
-    (k_u, c_u, d_u, dn_u), (k_v, c_v, d_v, dn_v), (k_w, c_w, d_w, dn_w) = forms
-    i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
-    sqrt = math.sqrt
-    return (1.0 / T_u, d_u[0] * i_u, d_u[1] * i_u, sqrt(k_u * T_u / Ts) * i_u,
-            s_u * c_u[0], s_u * c_u[1],
-            1.0 / T_v, d_v[0] * i_v, d_v[1] * i_v, d_v[2] * i_v, sqrt(k_v * T_v / Ts) * i_v,
-            s_v * c_v[0], s_v * c_v[1], s_v * c_v[2],
-            1.0 / T_w, d_w[0] * i_w, d_w[1] * i_w, d_w[2] * i_w, sqrt(k_w * T_w / Ts) * i_w,
-            s_w * c_w[0], s_w * c_w[1], s_w * c_w[2])
+def _flat_forms(filters: tuple) -> tuple[float, ...]:
+    """The filters as :func:`_von_karman_coefficients` and :func:`_dryden_coefficients` read
+    them: per axis d_1 .. d_(n-1), d_n, c_1 .. c_(m-1). What they leave out is checked here:
+    every N and D is normalised to N(0) = D(0) = 1 (so d_0/(d_n T) = 1/(d_n T) and
+    s c_0 = s, the same numbers as the products with 1.0) and k = 2, 1, 1."""
+    flat: list[float] = []
+    for (k, num, den), k_axis in zip(filters, (2.0, 1.0, 1.0)):
+        if num[0] != 1.0 or den[0] != 1.0 or k != k_axis:
+            raise ValueError(f"forming filter {(k, num, den)} is not normalised")
+        flat += [*den[1:], *num[1:]]
+    return tuple(flat)
 
 
-def _dryden_coefficients(forms: tuple, Ts: float, T_u: float, T_v: float, T_w: float,
-                         s_u: float, s_v: float, s_w: float) -> tuple[float, ...]:
-    """:func:`_von_karman_coefficients` for the Dryden filters (orders 1, 2, 2)."""
-    (k_u, c_u, d_u, dn_u), (k_v, c_v, d_v, dn_v), (k_w, c_w, d_w, dn_w) = forms
+def _von_karman_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: float,
+                             L_w: float, s_u: float, s_v: float, s_w: float) -> tuple:
+    """:meth:`Wind.coefficients` of the von Karman filters (orders 2, 3, 3) at the airspeed V,
+    scale lengths L and intensities s, written out: T = L/V; per axis 1/T and d_j/(d_n T)
+    (j < n) for :func:`von_karman_rhs`, the noise gains sqrt(k T/Ts)/(d_n T), the output
+    weights s c_j, and V; ``forms`` from :func:`_flat_forms` (d_0 = c_0 = 1, k = 2, 1, 1)."""
+    du1, dn_u, cu1, dv1, dv2, dn_v, cv1, cv2, dw1, dw2, dn_w, cw1, cw2 = forms
+    T_u, T_v, T_w = L_u / V, L_v / V, L_w / V
     i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
     sqrt = math.sqrt
-    return (1.0 / T_u, d_u[0] * i_u, sqrt(k_u * T_u / Ts) * i_u, s_u * c_u[0],
-            1.0 / T_v, d_v[0] * i_v, d_v[1] * i_v, sqrt(k_v * T_v / Ts) * i_v,
-            s_v * c_v[0], s_v * c_v[1],
-            1.0 / T_w, d_w[0] * i_w, d_w[1] * i_w, sqrt(k_w * T_w / Ts) * i_w,
-            s_w * c_w[0], s_w * c_w[1])
+    return ((1.0 / T_u, i_u, du1 * i_u, 1.0 / T_v, i_v, dv1 * i_v, dv2 * i_v,
+             1.0 / T_w, i_w, dw1 * i_w, dw2 * i_w),
+            sqrt(2.0 * T_u / Ts) * i_u, sqrt(T_v / Ts) * i_v, sqrt(T_w / Ts) * i_w,
+            (s_u, s_u * cu1, s_v, s_v * cv1, s_v * cv2, s_w, s_w * cw1, s_w * cw2), V)
+
+
+def _dryden_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: float,
+                         L_w: float, s_u: float, s_v: float, s_w: float) -> tuple:
+    """:func:`_von_karman_coefficients` for the Dryden filters (orders 1, 2, 2; the u filter
+    of order 1 has no 1/T_u term)."""
+    dn_u, dv1, dn_v, cv1, dw1, dn_w, cw1 = forms
+    T_u, T_v, T_w = L_u / V, L_v / V, L_w / V
+    i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
+    sqrt = math.sqrt
+    return ((i_u, 1.0 / T_v, i_v, dv1 * i_v, 1.0 / T_w, i_w, dw1 * i_w),
+            sqrt(2.0 * T_u / Ts) * i_u, sqrt(T_v / Ts) * i_v, sqrt(T_w / Ts) * i_w,
+            (s_u, s_v, s_v * cv1, s_w, s_w * cw1), V)
 
 
 def von_karman_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
                    gn2: float) -> tuple[float, ...]:
     """x' of the von Karman forming filters (module documentation, 'Realisation'; orders 2, 3,
-    3) with the coefficients ``c`` (:meth:`Wind.coefficients`) and the held noise terms
-    ``gn`` = noise gain x noise of each axis; in the form :func:`components.fusion.rk4_fused`
-    fuses with the RK4 step."""
-    (iu, au0, au1, _, _, _, iv, av0, av1, av2, _, _, _, _,
-     iw, aw0, aw1, aw2, _, _, _, _, _) = c
+    3) with the coefficients ``c`` (1/T and d_j/(d_n T) per axis, :meth:`Wind.coefficients`)
+    and the held noise terms ``gn`` = noise gain x noise of each axis; in the form
+    :func:`components.fusion.rk4_fused` fuses with the RK4 step."""
+    iu, au0, au1, iv, av0, av1, av2, iw, aw0, aw1, aw2 = c
     zu1, zu2, zv1, zv2, zv3, zw1, zw2, zw3 = x
     return (iu * zu2, gn0 - au0 * zu1 - au1 * zu2,
             iv * zv2, iv * zv3, gn1 - av0 * zv1 - av1 * zv2 - av2 * zv3,
@@ -328,7 +349,7 @@ def von_karman_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: floa
 def dryden_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
                gn2: float) -> tuple[float, ...]:
     """:func:`von_karman_rhs` of the Dryden filters (orders 1, 2, 2: z_u2, z_v3, z_w3 stay)."""
-    (_, au0, _, _, iv, av0, av1, _, _, _, iw, aw0, aw1, _, _, _, _) = c
+    au0, iv, av0, av1, iw, aw0, aw1 = c
     zu1, _, zv1, zv2, _, zw1, zw2, _ = x
     return (gn0 - au0 * zu1, 0.0,
             iv * zv2, gn1 - av0 * zv1 - av1 * zv2, 0.0,
@@ -442,21 +463,25 @@ class Wind(HeldNoise, Block):
         ax, ay, az = p.area
         q = 0.5 * p.rho * p.drag_coefficient
         self.drag = (q * ax, q * ay, q * az)
-        self._cp_height = p.cp_height
         self.gust_on = any(v != 0.0 for v in p.gust_amplitude)
         # filter structure and stationary covariance factors
         self.filters = FILTERS.get(p.model)
         self.chol = ([_stationary_factor(*f) for f in self.filters or ()] if self.turbulent
                      else [])
-        # per axis (k, N, d_0..d_(n-1), d_n): the filters as coefficients() reads them
-        self._forms = tuple((k, num, den[:-1], den[-1]) for k, num, den in self.filters or ())
+        # the filters as coefficients() reads them
+        self._forms = _flat_forms(self.filters) if self.turbulent else ()
         self._axes = _dryden_coefficients if self.dryden else _von_karman_coefficients
         self._key: tuple | None = None
         self._coef: tuple = ()
-        # what coefficients() reads: V_min, h_min, Ts and the factor of L_v, L_w in T_v, T_w
-        self._coef_params = (p.airspeed_min, p.altitude_min, p.sample_period,
-                             2.0 if p.model == "von_karman_1797" else 1.0)
-        self._scale_model = p.model if self.turbulent else "von_karman_8785c"
+        # what coefficients() reads: the mean wind, V_min, h_min, Ts, the scale lengths'
+        # model: MIL-HDBK-1797's T_v = 2 L_v / V with its halved L_v is 8785c's L_v / V, the
+        # same number (the factors 0.5 and 2 are exact), so 8785c's L serve both
+        self._coef_params = (*self.w_mean, p.airspeed_min, p.altitude_min, p.sample_period)
+        self._scale_model = "dryden" if self.dryden else "von_karman_8785c"
+        self._rhs = (dryden_rhs if self.dryden else von_karman_rhs) if self.turbulent \
+            else still_rhs
+        # drag: -k_i (kx, ky, kz negated once), the moment arm and its negative
+        self._drag = (-self.drag[0], -self.drag[1], -self.drag[2], p.cp_height, -p.cp_height)
 
     # -- turbulence parameters from the inputs -------------------------------------------------
     def scales(self, h: float) -> TurbulenceScales:
@@ -478,26 +503,32 @@ class Wind(HeldNoise, Block):
         return sc.L_u / V, m * sc.L_v / V, m * sc.L_w / V
 
     def coefficients(self, u: Sequence[float]) -> tuple:
-        """Filter coefficients for the inputs ``u`` (cached while z and v are unchanged).
+        """Filter coefficients for the inputs ``u`` (cached while z and v are unchanged):
+        ``(c, g_u, g_v, g_w, weights, V)``.
 
-        Per axis: 1/T, the n companion coefficients d_j/(d_n T), the noise gain
-        sqrt(k T/Ts)/(d_n T) (noise of variance pi/Ts = sqrt(pi/Ts) x standard normal) and the
-        output weights s c_j; then the airspeed V.
+        ``c``: per axis 1/T and the companion coefficients d_j/(d_n T) (what
+        :func:`von_karman_rhs` or :func:`dryden_rhs` reads); ``g``: the noise gains
+        sqrt(k T/Ts)/(d_n T) (noise of variance pi/Ts = sqrt(pi/Ts) x standard normal);
+        ``weights``: the output weights s c_j; then the airspeed V. Without turbulence
+        ``((), 0.0, 0.0, 0.0, (), V)``.
         """
         key = (u[2], u[3], u[4], u[5])
         if key == self._key:
             return self._coef
-        # airspeed(u), scales(-z) and time_scales written out (the same operations)
-        (wx, wy), (v_min, h_min, Ts, m) = self.w_mean, self._coef_params
+        # airspeed(u), scales(-z) and time_scales written out (the same operations; max(a, b)
+        # is b if b > a else a)
+        wx, wy, v_min, h_min, Ts = self._coef_params
         dx, dy, dz = u[3] - wx, u[4] - wy, u[5]
-        V = max(math.sqrt(dx * dx + dy * dy + dz * dz), v_min)
+        V = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if v_min > V:
+            V = v_min
         if self.turbulent:
-            L_u, L_v, L_w, s_u, s_v, s_w = _scale_values(max(-u[2], h_min), self.w20,
+            h = -u[2]
+            L_u, L_v, L_w, s_u, s_v, s_w = _scale_values(h_min if h_min > h else h, self.w20,
                                                          self.level, self._scale_model)
-            coef = self._axes(self._forms, Ts, L_u / V, m * L_v / V, m * L_w / V, s_u, s_v,
-                              s_w) + (V,)
+            coef = self._axes(self._forms, Ts, V, L_u, L_v, L_w, s_u, s_v, s_w)
         else:
-            coef = (V,)
+            coef = ((), 0.0, 0.0, 0.0, (), V)
         self._key, self._coef = key, coef
         return coef
 
@@ -520,11 +551,9 @@ class Wind(HeldNoise, Block):
         noise terms are computed once, here."""
         if not self.turbulent:
             return still_rhs, ()
-        c = self.coefficients(u)
+        c, g_u, g_v, g_w, _, _ = self.coefficients(u)
         n0, n1, n2 = self.noise
-        if self.dryden:
-            return dryden_rhs, (c, c[2] * n0, c[7] * n1, c[13] * n2)
-        return von_karman_rhs, (c, c[3] * n0, c[10] * n1, c[18] * n2)
+        return self._rhs, (c, g_u * n0, g_v * n1, g_w * n2)
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """x' of the forming filters: :meth:`held_system` at ``u``."""
@@ -534,12 +563,12 @@ class Wind(HeldNoise, Block):
         """Turbulence velocities (u along the mean wind, v crosswind, w down), m/s."""
         if not self.turbulent:
             return 0.0, 0.0, 0.0
-        c = self.coefficients(u)
+        w = self.coefficients(u)[4]
         if self.dryden:
-            return (c[3] * x[0], c[8] * x[2] + c[9] * x[3], c[14] * x[5] + c[15] * x[6])
-        return (c[4] * x[0] + c[5] * x[1],
-                c[11] * x[2] + c[12] * x[3] + c[13] * x[4],
-                c[19] * x[5] + c[20] * x[6] + c[21] * x[7])
+            return (w[0] * x[0], w[1] * x[2] + w[2] * x[3], w[3] * x[5] + w[4] * x[6])
+        return (w[0] * x[0] + w[1] * x[1],
+                w[2] * x[2] + w[3] * x[3] + w[4] * x[4],
+                w[5] * x[5] + w[6] * x[6] + w[7] * x[7])
 
     def discrete_gust(self, t: float) -> tuple[float, float, float]:
         """The 1-cosine discrete gust at time ``t`` (m/s, NED)."""
@@ -558,31 +587,31 @@ class Wind(HeldNoise, Block):
         return f * a[0], f * a[1], f * a[2]
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        c = self.coefficients(u)
-        # turbulence(x, u), from the coefficients read once
+        _, _, _, _, w, V = self.coefficients(u)
+        # turbulence(x, u), from the weights read once
         if not self.turbulent:
             tu = tv = tw = 0.0
         elif self.dryden:
-            tu, tv, tw = c[3] * x[0], c[8] * x[2] + c[9] * x[3], c[14] * x[5] + c[15] * x[6]
+            tu, tv, tw = w[0] * x[0], w[1] * x[2] + w[2] * x[3], w[3] * x[5] + w[4] * x[6]
         else:
-            tu = c[4] * x[0] + c[5] * x[1]
-            tv = c[11] * x[2] + c[12] * x[3] + c[13] * x[4]
-            tw = c[19] * x[5] + c[20] * x[6] + c[21] * x[7]
+            x0, x1, x2, x3, x4, x5, x6, x7 = x
+            w0, w1, w2, w3, w4, w5, w6, w7 = w
+            tu, tv, tw = w0 * x0 + w1 * x1, w2 * x2 + w3 * x3 + w4 * x4, w5 * x5 + w6 * x6 + w7 * x7
         cu, su = self.e_u
         gx, gy, gz = cu * tu - su * tv, su * tu + cu * tv, tw
         if self.gust_on:
             dx, dy, dz = self.discrete_gust(t)
             gx, gy, gz = gx + dx, gy + dy, gz + dz
-        wx, wy = self.w_mean
+        wx, wy, _, _, _ = self._coef_params
         rx, ry, rz = u[3] - wx - gx, u[4] - wy - gy, u[5] - gz
         psi = u[8]
         c_psi, s_psi = math.cos(psi), math.sin(psi)
-        bx, by = c_psi * rx + s_psi * ry, -s_psi * rx + c_psi * ry
-        kx, ky, kz = self.drag
-        fx, fy, fz = -kx * abs(bx) * bx, -ky * abs(by) * by, -kz * abs(rz) * rz
-        h = self._cp_height
-        return [gx, gy, gz, c_psi * fx - s_psi * fy, s_psi * fx + c_psi * fy, fz, h * fy, -h * fx,
-                0.0, c[-1]]
+        # b = Rz(psi)^T v_rel (b_y = -s rx + c ry, written c ry - s rx: the same number)
+        bx, by = c_psi * rx + s_psi * ry, c_psi * ry - s_psi * rx
+        nkx, nky, nkz, h, nh = self._drag          # -k_i = -0.5 rho C_D A_i; h_cp, -h_cp
+        fx, fy, fz = nkx * abs(bx) * bx, nky * abs(by) * by, nkz * abs(rz) * rz
+        return [gx, gy, gz, c_psi * fx - s_psi * fy, s_psi * fx + c_psi * fy, fz, h * fy, nh * fx,
+                0.0, V]
 
     # -- held white noise ----------------------------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:

@@ -67,6 +67,21 @@ def test_fusion_reads_the_time_of_each_stage():
     assert fused(0.7, [0.2, -0.1], 0.05, 3.0) == expected
 
 
+def rhs_returns(t, x, k):
+    a, b, c, _, _, _ = x
+    d = k * a - b
+    return (d, d, b, k, math.sin(c) + a, 0.0)
+
+
+def test_fusion_of_each_form_of_returned_derivative():
+    """A local name returned twice (renamed once, read twice), a state returned as it is, a
+    parameter, a call (copied, not written into the last update) and a float."""
+    x = [0.3, -0.2, 0.9, 0.1, 0.0, 2.0]
+    for h in (1e-3, 0.3):
+        expected = rk4_unrolled(6)(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
+        assert rk4_fused(rhs_returns, 6)(0.0, x, h, 1.7) == expected
+
+
 def rhs_early_return(t, x):
     a, = x
     if a > 0.0:
