@@ -275,8 +275,8 @@ class Trajectory(Block):
         if not lo < t < hi:
             return self._paper_window(t)
         out = held[:]
-        for i, j, k, move in moving:
-            out[i], out[j], out[k] = quintic(t, *move)
+        for i, j, k, (t0, t1, v0, v1) in moving:     # (a call with *move is not inlined)
+            out[i], out[j], out[k] = quintic(t, t0, t1, v0, v1)
         return out
 
     def _paper_window(self, t: float) -> list[float]:
