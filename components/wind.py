@@ -469,7 +469,7 @@ class Wind(HeldNoise, Block):
         self.chol = ([_stationary_factor(*f) for f in self.filters or ()] if self.turbulent
                      else [])
         # the filters as coefficients() reads them
-        self._forms = _flat_forms(self.filters) if self.turbulent else ()
+        self._forms = _flat_forms(self.filters) if self.filters is not None else ()
         self._axes = _dryden_coefficients if self.dryden else _von_karman_coefficients
         self._key: tuple | None = None
         self._coef: tuple = ()
