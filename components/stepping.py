@@ -150,8 +150,13 @@ class BlockStepper:
         self.__dict__.update(state)
         self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
         self.block_output = self.block.output
-        self._continuous = self.initialized and self.block.sample_period is None
+        self._set_continuous()
         self._one_fused = math.nan
+
+    def _set_continuous(self) -> None:
+        """Derive ``_continuous`` (step()'s short way: initialised, no sample instants) from
+        the state; called wherever ``initialized`` changes."""
+        self._continuous = self.initialized and self.block.sample_period is None
 
     # -- FMI-like interface --------------------------------------------------------------------
     def set_inputs(self, values: Sequence[float]) -> None:
@@ -169,7 +174,7 @@ class BlockStepper:
             self.x = list(b.sample(0, self.t0, self.x))
             self.k_next = 1
         self.initialized = True
-        self._continuous = b.sample_period is None
+        self._set_continuous()
 
     def outputs(self) -> list[float]:
         """Outputs at the current time with the current inputs."""
@@ -295,5 +300,5 @@ class BlockStepper:
         self.u = list(state["u"])
         self.k_next = state["k_next"]
         self.initialized = state["initialized"]
-        self._continuous = self.initialized and self.block.sample_period is None
+        self._set_continuous()
         self.block.set_discrete_state(copy.deepcopy(state["discrete"]))
