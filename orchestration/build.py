@@ -197,7 +197,7 @@ def _copy_package(src: Path, dest: Path) -> Path:
     return dest
 
 
-def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | None) -> Path:
+def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     from biplane_fmu_support.documentation import write_documentation
@@ -213,7 +213,6 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | No
     stamp = current_stamp(name, components_dir)
     stamp["build_time"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
-    stamp["native_loader"] = loader is not None
     with interruption.temporary_directory(prefix=f"biplane_build_{name}_") as tmp:
         stage = Path(tmp)
         project = [_copy_package(components_dir, stage / "project" / "components"),
@@ -229,8 +228,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, loader: Path | No
         if built.name != f"{name}.fmu":
             raise BuildError(f"{script.name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
-        if loader is not None:
-            native_loader.install(built, loader)
+        native_loader.install(built, binary)
         target = fmu_path(name, out_dir)
         # one temporary name per process: two builds of the same folder at once (two test
         # workers, two shells) must not write into each other's file
@@ -267,13 +265,12 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
     paths = []
     with interruption.temporary_directory(prefix="biplane_loader_") as tmp, _build_context():
         try:
-            loader: Path | None = native_loader.compile_loader(Path(tmp))
+            binary = native_loader.compile_loader(Path(tmp))
         except native_loader.LoaderUnavailable as e:
-            loader = None
-            print(f"warning: the FMUs keep pythonfmu's own Linux library, so a non-Python host "
-                  f"needs libpython preloaded (LD_PRELOAD): {e}", file=sys.stderr)
+            raise BuildError(f"cannot build the FMUs' binary (fmus/native/biplane_fmu.c), the "
+                             f"one library of every FMU: {e}") from e
         for name in names:
-            paths.append(_build_one(name, out, cdir, loader))
+            paths.append(_build_one(name, out, cdir, binary))
     return paths
 
 

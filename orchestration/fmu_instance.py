@@ -245,7 +245,7 @@ class FmuInstance:
         """May the native stepping loop make this instance's hot calls with the GIL held?
 
         True when the FMU's Linux binary is this project's native loader
-        (``fmus/native/biplane_fmu_loader.c``; the build writes ``biplane_loader.cfg`` beside
+        (``fmus/native/biplane_fmu.c``; the build writes ``biplane_loader.cfg`` beside
         it): a pythonfmu slave that calls back (the logger) only from the calling thread and
         takes the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held. Any other
         FMU may log from a thread of its own and wait for that thread inside a call, which

@@ -1,17 +1,15 @@
-"""The native loader of the FMUs on Linux (``fmus/native/biplane_fmu_loader.c``), build side.
+"""The FMUs' binary on Linux (``fmus/native/biplane_fmu.c``), build side.
 
-pythonfmu writes its own library as ``binaries/linux64/<id>.so``. The build compiles the loader
-once with the system's C compiler (``$CC``, else ``cc``; :mod:`orchestration.ccompile`) and
-rewrites each FMU:
+pythonfmu's builder writes its own library as ``binaries/linux64/<id>.so`` (and a Windows one).
+The build compiles the project's binary once with the system's C compiler (``$CC``, else ``cc``;
+:mod:`orchestration.ccompile`) and rewrites each FMU so that it is the FMU's only library:
 
-* ``binaries/linux64/<id>.so``: the loader (what every host loads);
-* ``binaries/linux64/pythonfmu-export.so``: pythonfmu's library, loaded by the loader;
-* ``binaries/linux64/biplane_loader.cfg``: ``key=value`` lines, the libpython and Python prefix of
-  the interpreter that built the FMU, and the digest of pythonfmu's library (its cache name).
+* ``binaries/linux64/<id>.so``: the binary, which calls the Python slave in ``resources/``;
+* ``binaries/linux64/biplane_loader.cfg``: ``key=value`` lines, the libpython and prefix of the
+  interpreter that built the FMU (one of the places the binary looks for a Python);
+* pythonfmu's libraries (``linux64`` and ``win64``) are left out.
 
-Without a compiler, or when it fails, the FMU keeps pythonfmu's library as ``<id>.so`` and the
-build says why (such an FMU needs ``LD_PRELOAD`` of libpython in a non-Python host). The design
-and the measurements are in ``docs/fmu-loader.md``.
+The design and the measurements are in ``docs/fmu-loader.md``.
 """
 from __future__ import annotations
 
@@ -24,10 +22,8 @@ from pathlib import Path
 
 from .ccompile import CompileError, compile_library
 
-#: The loader's source.
-SOURCE = Path(__file__).resolve().parent.parent / "fmus" / "native" / "biplane_fmu_loader.c"
-#: Where pythonfmu's own library goes inside the FMU, beside the loader.
-PYTHONFMU_NAME = "pythonfmu-export.so"
+#: The binary's source.
+SOURCE = Path(__file__).resolve().parent.parent / "fmus" / "native" / "biplane_fmu.c"
 CONFIG_NAME = "biplane_loader.cfg"
 PLATFORM_DIR = "binaries/linux64"
 FLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
@@ -35,23 +31,23 @@ FLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", 
 
 
 class LoaderUnavailable(RuntimeError):
-    """The loader cannot be compiled here (no C compiler, or the compiler failed)."""
+    """The binary cannot be compiled here (not Linux, no C compiler, or the compiler failed)."""
 
 
 def source_digest() -> str:
-    """Digest of the loader's source (part of the FMU's build stamp)."""
+    """Digest of the binary's source (part of the FMU's build stamp)."""
     return hashlib.sha256(SOURCE.read_bytes().replace(b"\r\n", b"\n")).hexdigest()[:16]
 
 
 def compile_loader(out_dir: Path) -> Path:
-    """Compile the loader into ``out_dir`` (:func:`orchestration.ccompile.compile_library`: the
+    """Compile the binary into ``out_dir`` (:func:`orchestration.ccompile.compile_library`: the
     compiler killed and waited for on an interruption, so nothing writes into ``out_dir`` while
     its owner removes it); raises LoaderUnavailable with the reason."""
     if not sys.platform.startswith("linux"):
-        raise LoaderUnavailable(f"the native loader is built on Linux only (this is "
+        raise LoaderUnavailable(f"the FMUs' binary is built on Linux only (this is "
                                 f"{sys.platform})")
     try:
-        return compile_library(SOURCE, Path(out_dir) / "biplane_fmu_loader.so", FLAGS,
+        return compile_library(SOURCE, Path(out_dir) / "biplane_fmu.so", FLAGS,
                                ["-ldl", "-lpthread"])
     except CompileError as e:
         raise LoaderUnavailable(str(e)) from e
@@ -71,18 +67,16 @@ def libpython() -> str:
     return ""
 
 
-def config_text(pythonfmu_library: bytes) -> str:
-    """The loader's configuration for FMUs built by this interpreter."""
+def config_text() -> str:
+    """The binary's configuration for FMUs built by this interpreter."""
     lines = {"libpython": libpython(),
              "python_home": sys.base_prefix,
-             "python_version": f"{sys.version_info.major}.{sys.version_info.minor}",
-             "pythonfmu": PYTHONFMU_NAME,
-             "pythonfmu_digest": hashlib.sha256(pythonfmu_library).hexdigest()[:16]}
+             "python_version": f"{sys.version_info.major}.{sys.version_info.minor}"}
     return "".join(f"{k}={v}\n" for k, v in lines.items())
 
 
-def install(fmu: Path, loader: Path) -> None:
-    """Rewrite the FMU file ``fmu``: the loader as ``<id>.so``, pythonfmu's library beside it."""
+def install(fmu: Path, binary: Path) -> None:
+    """Rewrite the FMU file ``fmu``: ``binary`` as its one library, pythonfmu's left out."""
     fmu = Path(fmu)
     tmp = fmu.with_suffix(".loader.tmp")
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -92,11 +86,9 @@ def install(fmu: Path, loader: Path) -> None:
             raise LoaderUnavailable(f"{fmu}: expected one library in {PLATFORM_DIR}/, found "
                                     f"{libraries}")
         for item in src.infolist():
-            data = src.read(item.filename)
             if item.filename == libraries[0]:
-                dst.writestr(f"{PLATFORM_DIR}/{PYTHONFMU_NAME}", data)
-                dst.writestr(f"{PLATFORM_DIR}/{CONFIG_NAME}", config_text(data))
-                dst.write(loader, item.filename)
-            else:
-                dst.writestr(item, data)
+                dst.writestr(f"{PLATFORM_DIR}/{CONFIG_NAME}", config_text())
+                dst.write(binary, item.filename)
+            elif not item.filename.startswith("binaries/"):
+                dst.writestr(item, src.read(item.filename))
     os.replace(tmp, fmu)

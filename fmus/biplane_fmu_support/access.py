@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
 from pythonfmu.variables import Boolean, ScalarVariable, String
 
-from . import build_mode, errors, interrupts, lifecycle, plans, status
+from . import build_mode, errors, interrupts, lifecycle, plans
 from .errors import Refused
 from .lifecycle import slave_of
 from .states import INSTANTIATED, SETTABLE, STEP_COMPLETE
@@ -250,19 +250,6 @@ def _set_typed(slave: BlockSlave, call: str, vrs: list[int], values: list[Any],
 
 
 def get_integer(slave: BlockSlave, vrs: list[int]) -> list[int]:
-    if status.STATUS_VR in vrs:        # the private status channel: every state, never refused
-        try:
-            answer = status.answer(slave)
-            others = [r for r in vrs if r != status.STATUS_VR]
-            values = iter(_get_typed(slave, "fmi2GetInteger", others, "Integer", int)
-                          if others else [])
-            out = [answer if r == status.STATUS_VR else next(values) for r in vrs]
-        except KeyboardInterrupt:
-            out = (interrupts.again(slave, "fmi2GetInteger", slave.get_integer, vrs)
-                   or [status.STATUS_ERROR])
-        if interrupts.PENDING:
-            interrupts.pass_on(slave, "fmi2GetInteger")
-        return out
     return _get_typed(slave, "fmi2GetInteger", vrs, "Integer", int)
 
 
@@ -283,9 +270,6 @@ def set_boolean(slave: BlockSlave, vrs: list[int], values: list[bool]) -> None:
 
 
 def set_string(slave: BlockSlave, vrs: list[int], values: list[str]) -> None:
-    if len(vrs) == 1 and vrs[0] == status.STATUS_VR and not slave._loader:
-        status.announce(slave, values[0])
-        return
     _set_typed(slave, "fmi2SetString", vrs, values, "String")
 
 

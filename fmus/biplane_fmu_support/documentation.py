@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .initial import initial_analysis
-from .slave import DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, STATUS_VR
+from .slave import DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME
 from .variables import VarSpec, variable_specs
 
 if TYPE_CHECKING:
@@ -77,10 +77,9 @@ def _notes(block_class: type[Block]) -> list[str]:
         "and the range: for a parameter when entering or exiting initialisation mode, for an "
         "input when exiting initialisation mode or at the next step.",
         f"Default experiment: {DEFAULT_START_TIME!r} s to {DEFAULT_STOP_TIME!r} s, step "
-        f"{DEFAULT_STEP_SIZE!r} s (the default scenario). Errors: fmi2GetInteger of the "
-        f"undeclared value reference {STATUS_VR} returns 0 while the instance is fine and 3 "
-        f"(fmi2Error) once it is in error (the FMU's native loader uses it to return "
-        f"fmi2Error).",
+        f"{DEFAULT_STEP_SIZE!r} s (the default scenario). Errors: a call that is refused or "
+        f"fails returns fmi2Error with one log line saying why (status Error, shown by every "
+        f"host whether or not logging is on).",
     ]
 
 

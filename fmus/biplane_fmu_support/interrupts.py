@@ -64,6 +64,11 @@ def register_slave_code(cls: type) -> None:
             SLAVE_FILES.add(code.co_filename)
 
 
+def register_slave_file(filename: str) -> None:
+    """Count the functions of the source file ``filename`` as slave code."""
+    SLAVE_FILES.add(filename)
+
+
 def in_slave_call(frame: FrameType | None) -> bool:
     """Is a frame of the slave's entry points on the stack (a call into a slave running)?"""
     files = SLAVE_FILES

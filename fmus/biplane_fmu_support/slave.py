@@ -23,23 +23,20 @@ module                       holds
 :mod:`.access`               the getters and setters (the hot path, over :mod:`.plans`)
 :mod:`.plans`                per-call plans: readers, slices, the inputs' range check
 :mod:`.errors`               refusals, the error state and the log line that reports them
-:mod:`.status`               the status channel :data:`STATUS_VR` and the loader's announcement
-                             (the GUID check)
+:mod:`.status`               the instance's status for the binary, and the GUID check
+:mod:`.binding`              what the FMU's native binary calls (instantiation, the calls)
 :mod:`.interrupts`           Ctrl-C inside a call
 :mod:`.fmu_state`            ``fmi2GetFMUstate`` / ``SetFMUstate`` / serialisation (the bytes:
                              :mod:`.state_format`)
 :mod:`.model_description`    what the model description adds to pythonfmu's
-:mod:`.reexecution`          pythonfmu's re-execution of the script per instantiation
 :mod:`.build_mode`           :func:`building`, the context of an FMU build
 ===========================  =====================================================================
 
-Entry points are functions of those modules bound in the class body (not mixins): pythonfmu
-looks each one up by name at every call (``PyObject_CallMethod`` with a new string, which misses
-the type's attribute cache), and the lookup stops at the first class of the ``__mro__`` holding
-it; here that is ``BlockSlave`` itself, right after the FMU script's class. ``set_real``,
-``get_real`` and ``do_step`` are those of the instance's :class:`HotPath`, which holds the state
-they use (one class for every FMU: monomorphic attribute loads), and the native loader calls the
-HotPath's bound methods directly.
+Entry points are functions of those modules bound in the class body (not mixins), under
+pythonfmu's names. The FMU's binary takes them once per instance (:func:`.binding.calls`) and
+calls them directly; ``set_real``, ``get_real`` and ``do_step`` are those of the instance's
+:class:`HotPath`, which holds the state they use (one class for every FMU: monomorphic
+attribute loads).
 
 Life cycle: the Block is built from the parameter values when entering and (if a parameter was
 set since) when exiting initialisation mode. Outputs are computed lazily and always reflect the
@@ -93,7 +90,6 @@ fmi2GetReal/Integer/Boolean/String    from *initializationMode* on, also in *err
                                       diagnosis). Error: when *instantiated*, an unknown value
                                       reference, a variable of another type (the values are NaN,
                                       0, false, "")
-fmi2GetInteger of :data:`STATUS_VR`   in every state: 0, or 3 while the instance is in error
 fmi2Terminate                         after initialisation, also in *stepFailed* and *error*
                                       (the error stays), and before it (teardown after a failed
                                       set-up). Error: a second fmi2Terminate
@@ -116,56 +112,23 @@ KeyboardInterrupt inside a call       never fmi2Fatal; the call completes, and t
 
 A parameter value outside its range is accepted by the setter and refused when the block is
 built (entering or exiting initialisation), with the variable, its value and its range; until
-then :data:`STATUS_VR` reports it (3).
+then the instance's status (:func:`.status.answer`) is 3 (Error).
 
-How fmi2Error reaches the host. pythonfmu 0.7 gives Python no way to return fmi2Error, and a
-Python exception escaping any call but instantiation becomes fmi2Fatal (pythonfmu then releases
-the Python instance while the C instance lives on, so any later call on it touches freed memory),
-so no exception escapes a call. The project's native loader (``fmus/native/``) returns
-``fmi2Error`` for every call during which the slave logged a message with status Error (it sees
-every message: pythonfmu always logs to it), and asks :data:`STATUS_VR` after
-``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate``
-(the class method that reads the bytes has no instance to report through: the instance reports
-the rejection when asked) and a ``fmi2DoStep`` / ``fmi2SetReal`` that did not return OK. So a
-refused call costs nothing on the path that succeeds. Through pythonfmu's library alone (no C
-compiler at build time) the refusals are the same, but the calls return OK (``fmi2DoStep``:
-Discard) with the log line.
+How fmi2Error reaches the host. The FMU's binary (``fmus/native/biplane_fmu.c``) returns
+``fmi2Error`` for every call during which the slave logged a message with status Error, and asks
+the slave's status (:func:`.status.answer`) after ``fmi2EnterInitializationMode``,
+``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate`` (the class method that reads the
+bytes has no instance to report through: the instance reports the rejection when asked) and a
+``fmi2DoStep`` that did not return OK. So a refused call costs nothing on the path that
+succeeds. No exception escapes a call: one that did would be ``fmi2Fatal``.
 
-Instantiation. The loader passes the host's GUID to the new instance with ``fmi2SetString`` of
-:data:`STATUS_VR` (its first call, and again after ``fmi2Reset``); a GUID that is not the FMU's
-own is logged and makes ``fmi2Instantiate`` return NULL. At
-instantiation an exception is safe (the C instance is never created): a version-stamp mismatch
-raises, so ``fmi2Instantiate`` returns NULL. The host's logger gets the message with status
-``fmi2Fatal`` only if logging is on; it is always written to stderr as well.
-
-Ctrl-C. In a Python host SIGINT runs the host's Python-level handler (by default: raise
-KeyboardInterrupt) in the main thread at the next bytecode, which is inside the slave whenever
-the host is in an FMU call (often the very first bytecode of the slave's method, before any
-``try``); pythonfmu turns the exception into fmi2Fatal. Two layers prevent that:
-
-* when the loader announces itself (in the main thread), the host's Python-level SIGINT
-  handler, whatever it is, is wrapped (:func:`.interrupts.deferring`): while a call into a
-  slave runs (a frame of an entry point on the stack) the signal is only noted and the call
-  completes normally;
-  otherwise the host's handler runs as before. C-level dispositions (``SIG_DFL``, ``SIG_IGN``:
-  a C host, or Python started by the loader) are left alone;
-* every entry point also catches KeyboardInterrupt (a handler installed after the last
-  instantiation, raising inside the slave): an idempotent call (getters, setters, set-up, FMU
-  state) is done again, an interrupted ``fmi2DoStep`` is abandoned (fmi2Discard; the instance
-  is in *stepFailed*: its state may be half-advanced, restore a state saved before, or
-  terminate). Such a handler can still raise at the very first bytecode of a method, before its
-  ``try``: that one would be fmi2Fatal (with the wrapped handler it cannot happen).
-
-Either way, before returning, the call logs a message with the category
-:data:`.interrupts.INTERRUPT_CATEGORY` (status OK), and the native loader, after the call has
-returned to it, calls ``PyErr_SetInterrupt()``: the host's handler then runs at the host's next
-bytecode, outside the FMU (with the default handler, a KeyboardInterrupt there; the project's
-master sets its stop flag). In Python code calling a slave directly (no loader) the
-KeyboardInterrupt is raised when the call has completed.
+Instantiation. The binary makes the slave through :func:`.binding.instantiate`, which checks the
+host's GUID against the FMU's own; a mismatch is logged and ``fmi2Instantiate`` returns NULL. An
+exception at instantiation is safe (a version-stamp mismatch raises): the binary reports its
+message with status ``fmi2Fatal`` to the host's logger and on stderr, and returns NULL.
 """
 from __future__ import annotations
 
-import sys
 import weakref
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar, overload
@@ -189,16 +152,15 @@ from . import (
 from .build_mode import building
 from .errors import InitializationError, first_line
 from .initial import InitialAnalysis, initial_analysis
-from .reexecution import SlaveMeta
 from .stamp import STAMP_NAME, StampMismatch, check_stamp, read_stamp_file
 from .states import INSTANTIATED
-from .status import STATUS_ERROR, STATUS_OK, STATUS_VR, resources_dir
+from .status import STATUS_ERROR, STATUS_OK, resources_dir
 from .variables import VarSpec, variable_specs
 
 if TYPE_CHECKING:
     from components.block import Block, Signal
 
-__all__ = ["BlockSlave", "InitializationError", "building", "STATUS_VR", "STATUS_OK",
+__all__ = ["BlockSlave", "InitializationError", "building", "STATUS_OK",
            "STATUS_ERROR", "DEFAULT_START_TIME", "DEFAULT_STOP_TIME", "DEFAULT_STEP_SIZE"]
 
 #: The ``DefaultExperiment``: the default scenario (``orchestration/scenarios/default.toml``).
@@ -225,14 +187,14 @@ class HotPath:
     write at every step, and those three calls (:func:`.access.set_real`,
     :func:`.access.get_real`, :func:`.lifecycle.do_step`) as its methods.
 
-    Speed (issue 11): each FMU's slave is an instance of its own class (the FMU script's
+    Speed: each FMU's slave is an instance of its own class (the FMU script's
     subclass of :class:`BlockSlave`), while the methods are shared: an attribute load such as
     ``slave._mode`` in ``get_real`` sees five types at one bytecode in a run of the five FMUs,
     which Python 3.11 cannot specialise (the generic look-up at every execution). The attributes
     the hot path uses live here instead, in one class for every FMU (slots): every attribute load
     of the three calls sees one type. The slave's attributes of the same names (``slave._mode``,
     ``slave._values``, ...) are this object's (:class:`_OnHot`), so the rest of the package reads
-    and writes them as before, and the values are the same objects. The native loader calls the
+    and writes them as before, and the values are the same objects. The FMU's binary calls the
     bound methods of this object (``_fast_path_calls``), the slave's methods call them too. It
     holds its slave weakly (``slave()``, for the refusals and errors): no reference cycle.
     """
@@ -287,7 +249,7 @@ class _OnHot(Generic[T]):
         setattr(slave._hot, self.name, value)
 
 
-class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
+class BlockSlave(Fmi2Slave):
     """FMI 2.0 co-simulation slave over the Block class ``block_class``."""
 
     #: The components Block this FMU wraps (set by each FMU script).
@@ -296,7 +258,7 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
     # -- the instance's state (what the functions of the modules above read and write) -----------
     _hot: HotPath               #: the state the hot path reads, below (shared by the fields on it)
     _owner: str                 #: ``BiplanePlant (instance 'plant')``: how messages name it
-    _loader: bool               #: a native loader announced itself (GUID passed)
+    _loader: bool               #: made by the FMU's binary (GUID checked), not in-process
     _identity: dict[str, str]   #: the build a state of this FMU carries (:mod:`.fmu_state`)
     _error = _OnHot[str | None]("error")    #: the block cannot be built (invalid parameters)
     _cause: str | None          #: why the instance is in the error state
@@ -362,7 +324,6 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
             except Exception as e:
                 self._fail_instantiation(e if isinstance(e, StampMismatch) else StampMismatch(
                     f"{self.modelName}: cannot check the build stamp: {e!r}"))
-            self._forget_sys_path_entry()
         self._identity = fmu_state.class_identity(type(self))
         self._error = self._cause = None
         self._mode = INSTANTIATED
@@ -400,24 +361,9 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
         lifecycle.refresh_outputs(self)
 
     def _fail_instantiation(self, error: Exception) -> None:
-        """Raise ``error`` from ``__init__`` (fmi2Instantiate returns NULL); the FMI logger sees
-        it only if logging is on, so it goes to stderr too. The resources folder pythonfmu put
-        on ``sys.path`` goes too: left there, a later ``import components`` of this process or of
-        a process it spawns (which inherits ``sys.path``) finds this FMU's copy first."""
-        if not build_mode.ACTIVE:
-            self._forget_sys_path_entry()
-        print(f"[{self.modelName} '{self.instance_name}'] ERROR: {error}", file=sys.stderr,
-              flush=True)
+        """Raise ``error`` from ``__init__``: ``fmi2Instantiate`` then returns NULL, and the
+        FMU's binary reports the message on stderr and to the host's logger."""
         raise error
-
-    def _forget_sys_path_entry(self) -> None:
-        """Undo pythonfmu's ``sys.path.insert(0, resources)`` of every instantiation (one entry
-        more per instantiation otherwise). Everything the FMU needs is imported by now (the stamp
-        check imports all of ``components``); the next instantiation inserts it again first."""
-        res = self.resources
-        if res and res in sys.path:
-            sys.path[:] = [p for p in sys.path if p != res]
-            sys.path_importer_cache.pop(res, None)
 
     def _check_stamp(self) -> None:
         """Raise StampMismatch unless the FMU was built from the code loaded (:mod:`.stamp`)."""
@@ -431,15 +377,15 @@ class BlockSlave(Fmi2Slave, metaclass=SlaveMeta):
         return self.log_queue
 
     def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
-        """``set_real``, ``get_real`` and ``do_step`` of this instance, for the native loader's
-        fast path (it asks once, at the handshake, and calls them directly): those of its
-        :class:`HotPath` (what the slave's call), except where the slave's class has its own
-        (a subclass or a patch overriding one): then the slave's bound method."""
+        """``set_real``, ``get_real`` and ``do_step`` of this instance, for the FMU's binary
+        (:func:`.binding.calls`): those of its :class:`HotPath` (what the slave's call), except
+        where the slave's class has its own (a subclass or a patch overriding one): then the
+        slave's bound method."""
         hot, cls = self._hot, type(self)
         return tuple(getattr(hot, name) if getattr(cls, name) is _OWN_CALLS[name]
                      else getattr(self, name) for name in ("set_real", "get_real", "do_step"))
 
-    # -- the entry points pythonfmu calls ---------------------------------------------------------
+    # -- the entry points (pythonfmu's names) ---------------------------------------------
     setup_experiment = lifecycle.setup_experiment
     enter_initialization_mode = lifecycle.enter_initialization_mode
     exit_initialization_mode = lifecycle.exit_initialization_mode

@@ -1,9 +1,9 @@
-"""The private status channel, :data:`STATUS_VR`, and the native loader's announcement.
+"""The instance's status for the FMU's binary, and the checks at instantiation (the GUID).
 
-The native loader (``fmus/native/biplane_fmu_loader.c``) talks to the slave through one value
-reference that no variable has: ``fmi2GetInteger`` of it asks for the instance's error state
-(:func:`answer`), ``fmi2SetString`` of it is how the loader announces itself and passes the
-host's GUID, which is checked against the FMU's own (:func:`announce`).
+The binary (``fmus/native/biplane_fmu.c``) asks :func:`answer` after the calls that can leave
+the instance in error without logging (entering and exiting initialisation, a failed step,
+reading a state's bytes), and calls :func:`announce` right after making the slave
+(:mod:`.binding`): the host's GUID is checked against the FMU's own there.
 """
 from __future__ import annotations
 
@@ -22,20 +22,6 @@ from .states import ERROR
 if TYPE_CHECKING:
     from .slave import BlockSlave
 
-STATUS_VR = 2147483647
-"""Value reference of the private status channel (INT32_MAX; not in the model description).
-
-``fmi2GetInteger`` of this single value reference returns the instance's error state as an
-``fmi2Status`` number: 0 (``fmi2OK``) while the instance is fine, 3 (``fmi2Error``) once it is in
-error (a refused call, a failed initialisation or step) or while a parameter is invalid. It is
-answered in every state and logs nothing (except a rejected ``fmi2DeSerializeFMUstate`` of this
-thread not yet reported: see :func:`.fmu_state.from_bytes`). The native loader
-(``fmus/native/biplane_fmu_loader.c``, ``BIPLANE_STATUS_VR``) asks after
-``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate`` and
-any ``fmi2DoStep`` / ``fmi2SetReal`` that did not return OK. ``fmi2SetString`` of it is how the
-loader passes the host's GUID (once, right after instantiation, and after ``fmi2Reset``); the
-announced slave is then published for the loader (:data:`PUBLISHED`).
-"""
 STATUS_OK = 0
 STATUS_ERROR = 3
 
@@ -43,18 +29,14 @@ STATUS_ERROR = 3
 #: not yet reported, by thread; the next status query of the thread reports it.
 PENDING_REJECTIONS: dict[int, str] = {}
 
-#: The slave each thread's last announcement came from, until the native loader takes it
-#: (:func:`take_published`, right after the announcement, in the same thread): the loader then
-#: calls the slave's ``set_real`` / ``get_real`` / ``do_step`` itself (its fast path).
-PUBLISHED: dict[int, BlockSlave] = {}
-
 #: The FMU's GUID, written into its ``resources/`` when the build writes the model description
 #: (hosts such as fmpy's ``simulate_fmu`` extract only ``resources/`` and ``binaries/``).
 GUID_NAME = "fmu_guid.txt"
 
 
 def answer(slave: BlockSlave) -> int:
-    """The answer of the status channel :data:`STATUS_VR` (never raises)."""
+    """The instance's status as an ``fmi2Status`` number: 0 (OK) while it is fine, 3 (Error)
+    once it is in error or while a parameter is invalid; never raises."""
     try:
         rejected = PENDING_REJECTIONS.pop(threading.get_ident(), None)
         if rejected is not None:
@@ -94,7 +76,8 @@ def fmu_guid(resources: Path) -> tuple[str, Path]:
 
 
 def announce(slave: BlockSlave, guid: str) -> None:
-    """The native loader's first call: the host's GUID (checked against the FMU's own)."""
+    """Right after instantiation by the binary: the host's GUID checked against the FMU's own
+    (a mismatch is logged with status Error, and ``fmi2Instantiate`` returns NULL)."""
     try:
         slave._loader = True
         interrupts.loader_seen()
@@ -122,10 +105,3 @@ def announce(slave: BlockSlave, guid: str) -> None:
         errors.failed(slave, "fmi2Instantiate")
     if interrupts.PENDING:
         interrupts.pass_on(slave, "fmi2Instantiate")
-    PUBLISHED[threading.get_ident()] = slave
-
-
-def take_published() -> BlockSlave | None:
-    """The slave that announced itself last in this thread, forgotten here (the native loader
-    calls this right after its announcement, holding the GIL; it keeps the reference)."""
-    return PUBLISHED.pop(threading.get_ident(), None)

@@ -6,6 +6,7 @@ every message per instance, so tests can assert what reached the host.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,8 +31,6 @@ from components.stepping import BlockStepper
 
 #: FMI 2.0 status codes.
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-#: The private status channel of the slaves (fmus/biplane_fmu_support/status.py STATUS_VR).
-STATUS_VR = 2147483647
 
 
 @dataclass
@@ -137,9 +136,11 @@ def status_of(call: Any, *args: Any) -> int:
 
 
 def slave_status(fmu: FMU2Slave) -> int:
-    """The slave's error state through the private status channel (0 OK, 3 Error)."""
-    [value] = fmu.getInteger([STATUS_VR])
-    return value
+    """The slave's error state (0 OK, 3 Error), asked from the slave of the fmpy instance
+    ``fmu`` itself (the FMU's ``biplane_fmu_support.binding.LIVE``, in this process)."""
+    binding = sys.modules["biplane_fmu_support.binding"]
+    status = sys.modules["biplane_fmu_support.status"]
+    return int(status.answer(binding.LIVE[fmu.component]))
 
 
 # -- input sequences -------------------------------------------------------------------------------

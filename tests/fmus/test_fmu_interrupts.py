@@ -21,7 +21,7 @@ import time
 import pytest
 from fmpy.fmi2 import fmi2True
 
-from fmu_host import ERROR, OK, STATUS_VR, slave_status, status_of
+from fmu_host import ERROR, OK, slave_status, status_of
 
 H = 1e-3
 
@@ -239,7 +239,7 @@ def test_after_an_interrupted_step_a_state_saved_before_is_restored(plant, logge
 @pytest.mark.parametrize("call,file,function", [
     ("fmi2GetReal", "plant.py", "output"),               # the outputs computed after a step
     ("fmi2SetReal", "access.py", "check_vrs"),           # a new list of value references
-    ("fmi2GetInteger", "status.py", "answer"),           # the status channel
+    ("fmi2GetInteger", "access.py", "check_vrs"),        # an Integer parameter
     ("fmi2GetFMUstate", "stepping.py", "get_state"),
 ])
 def test_an_interrupted_idempotent_call_is_done_again(plant, logger, call, file, function):
@@ -250,7 +250,7 @@ def test_an_interrupted_idempotent_call_is_done_again(plant, logger, call, file,
     out_vr = (ctypes.c_uint * len(outs))(*outs)
     mass_vr = (ctypes.c_uint * 1)(plant.vr["mass"])
     mass = (ctypes.c_double * 1)(15.0)
-    status_vr = (ctypes.c_uint * 1)(STATUS_VR)
+    seed_vr = (ctypes.c_uint * 1)(plant.vr["noise_seed"])
     answer = (ctypes.c_int * 1)(-1)
     state = ctypes.c_void_p()
     try:
@@ -263,7 +263,7 @@ def test_an_interrupted_idempotent_call_is_done_again(plant, logger, call, file,
             elif call == "fmi2SetReal":
                 dll.fmi2SetReal(c, mass_vr, 1, mass)
             elif call == "fmi2GetInteger":
-                dll.fmi2GetInteger(c, status_vr, 1, answer)
+                dll.fmi2GetInteger(c, seed_vr, 1, answer)
             else:
                 dll.fmi2GetFMUstate(c, ctypes.byref(state))
         except KeyboardInterrupt:
@@ -280,7 +280,7 @@ def test_an_interrupted_idempotent_call_is_done_again(plant, logger, call, file,
         elif call == "fmi2SetReal":
             assert fmu.getReal([plant.vr["mass"]]) == [15.0]
         elif call == "fmi2GetInteger":
-            assert answer[0] == OK
+            assert answer[0] == fmu.getInteger([plant.vr["noise_seed"]])[0] == 1
         else:
             assert state.value
             fmu.setFMUstate(state)
@@ -333,17 +333,15 @@ def test_a_sigint_during_a_call_is_held_until_the_call_has_returned(plant, logge
     assert logger.errors("held") == [] and len(_interrupt_records(logger, "held")) == 1
 
 
-@pytest.mark.parametrize("function", ["fmu_guid", "take_published"])
-def test_a_sigint_during_the_instantiation_reaches_the_host_after_it(plant, logger, function):
-    """A SIGINT while the slave checks the host's GUID (``fmu_guid``, inside the loader's
-    handshake: held by the slave, passed on) or while the loader takes the announced slave
-    (``take_published``, Python called from C after the handshake) reaches the host right
-    after ``fmi2Instantiate``, and the instance works. Both were once lost: the loader raised the
-    passed-on interrupt again before it called ``take_published``, which then raised it and had
-    its error cleared (the flaky SIGINT test of docs/reliability.md)."""
+@pytest.mark.parametrize("file,function", [("status.py", "fmu_guid"), ("binding.py", "calls")])
+def test_a_sigint_during_the_instantiation_reaches_the_host_after_it(plant, logger, file,
+                                                                     function):
+    """A SIGINT while the slave checks the host's GUID (``fmu_guid``: held by the slave, passed
+    on) or while the binding hands the slave's calls to the binary (``calls``, after the GUID
+    check) reaches the host right after ``fmi2Instantiate``, and the instance works."""
     first = _started(plant, logger, "first")      # the deferring handler is installed now
     first.freeInstance()
-    tracer = SigintIn("status.py", function)
+    tracer = SigintIn(file, function)
     fmu = None
     try:
         sys.settrace(tracer)

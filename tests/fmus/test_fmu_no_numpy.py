@@ -58,7 +58,6 @@ def test_the_host_really_has_no_numpy(tmp_path):
 
 def _run_host(paths: list[Path], tmp_path: Path) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
-    env["BIPLANE_FMU_CACHE"] = str(tmp_path / "loader-cache")     # the native loader's cache
     return _no_site(str(HOST), str(tmp_path / "extracted"), *map(str, paths), cwd=tmp_path,
                     env=env, timeout=300)
 

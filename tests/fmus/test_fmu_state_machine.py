@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fmpy.fmi2 import FMU2Slave, fmi2CoSimulation, fmi2False, fmi2True
 
-from fmu_host import ERROR, OK, STATUS_VR, slave_status, status_of
+from fmu_host import ERROR, OK, slave_status, status_of
 
 H = 0.01
 NAN, INF = math.nan, math.inf
@@ -101,7 +101,7 @@ BAD_ARGUMENTS = [
      "60 (BiplanePlant has 0 .. 59)"),
     ("step", "getReal", ([58],), "fmi2GetReal refused: variable 'noise_seed' (valueReference "
      "58) is of type Integer, not Real"),
-    ("step", "getReal", ([STATUS_VR],), "no variable has the valueReference 2147483647"),
+    ("step", "getReal", ([2**31 - 1],), "no variable has the valueReference 2147483647"),
     ("step", "getReal", ([2**32 - 1],), "no variable has the valueReference 4294967295"),
     ("step", "getInteger", ([11],), "fmi2GetInteger refused: variable 'meas[1]' "
      "(valueReference 11) is of type Real, not Integer"),
@@ -231,9 +231,9 @@ def test_after_an_error_only_getters_state_functions_reset_terminate_and_free_wo
                     "fmi2SetReal refused: output 'meas[1]'") in line, line
             assert "after fmi2Error only the getters" in line
         n = len(logger.errors("err"))
-        # diagnosis: getters, the status channel, FMU state functions
+        # diagnosis: getters, FMU state functions
         assert all(math.isfinite(x) for x in fmu.getReal([plant.vr["meas[1]"], 0]))
-        assert fmu.getInteger([58, STATUS_VR]) == [1, ERROR]
+        assert fmu.getInteger([58]) == [1] and slave_status(fmu) == ERROR
         other = fmu.getFMUstate()
         fmu.freeFMUstate(other)
         assert len(logger.errors("err")) == n                # none of these is refused
@@ -289,11 +289,11 @@ def test_terminate_before_initialisation_is_accepted(plant, logger):
             fmu.freeInstance()
 
 
-def test_the_status_channel_is_answered_in_every_state(plant, logger):
+def test_the_status_is_answered_in_every_state(plant, logger):
     for state in ("instantiated", "init", "step", "terminated"):
         fmu = started(plant, logger, f"chan-{state}", state)
         try:
-            assert fmu.getInteger([STATUS_VR]) == [OK]
+            assert slave_status(fmu) == OK
         finally:
             fmu.freeInstance()
     assert logger.errors() == []

@@ -1,35 +1,17 @@
-"""The private status channel (``fmi2GetInteger`` of value reference 2147483647) and the error
-messages every host must see: real FMUs through fmpy. Through the project's native loader a
-slave in error makes the call return fmi2Error; with pythonfmu's library alone the channel is
-read directly."""
+"""The slave's error state and the error messages every host must see: real FMUs through fmpy.
+A slave in error makes the call return fmi2Error."""
 from __future__ import annotations
-
-import sys
 
 import pytest
 
 from components.catalog import MODELS
-from fmu_host import DISCARD, ERROR, OK, STATUS_VR, set_parameters, slave_status, status_of
-from orchestration import build
+from fmu_host import DISCARD, ERROR, OK, set_parameters, slave_status, status_of
 
 H = 0.01
 
 
-def test_the_channel_is_the_slaves_constant_and_not_a_declared_variable(extracted):
-    sys.path.insert(0, str(build.FMUS_DIR))
-    try:
-        from biplane_fmu_support.slave import STATUS_ERROR, STATUS_OK
-        from biplane_fmu_support.slave import STATUS_VR as SLAVE_VR
-    finally:
-        sys.path.remove(str(build.FMUS_DIR))
-    assert (SLAVE_VR, STATUS_OK, STATUS_ERROR) == (STATUS_VR, OK, ERROR) == (2**31 - 1, 0, 3)
-    for model in MODELS:
-        refs = {v.valueReference for v in extracted(model).md.modelVariables}
-        assert STATUS_VR not in refs
-
-
 @pytest.mark.parametrize("model", list(MODELS))
-def test_the_channel_answers_0_while_the_instance_is_fine_and_logs_nothing(extracted, logger,
+def test_the_status_is_0_while_the_instance_is_fine_and_logs_nothing(extracted, logger,
                                                                           model):
     ex = extracted(model)
     fmu = ex.instantiate("fine", logger)
@@ -48,21 +30,6 @@ def test_the_channel_answers_0_while_the_instance_is_fine_and_logs_nothing(extra
         fmu.freeInstance()
     assert answers == [OK] * 6
     assert [r for r in logger.records if r.status >= 1] == []
-
-
-def test_the_channel_can_be_read_with_declared_integers(extracted, logger):
-    ex = extracted("BiplanePlant")
-    fmu = ex.instantiate("mixed", logger)
-    try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()      # FMI 2.0: declared variables are read from here on
-        seed = ex.vr["noise_seed"]
-        assert fmu.getInteger([seed, STATUS_VR, seed]) == [1, OK, 1]
-        set_parameters(fmu, ex, {"noise_seed": -4})
-        assert fmu.getInteger([STATUS_VR, seed]) == [ERROR, -4]
-    finally:
-        fmu.freeInstance()
-    assert logger.errors() == []          # reading the channel logs nothing
 
 
 @pytest.mark.parametrize("model,params,text", [

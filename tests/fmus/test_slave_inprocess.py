@@ -13,7 +13,7 @@ from orchestration import build
 
 sys.path.insert(0, str(build.FMUS_DIR))   # the FMU scripts import the top-level support package
 import biplane_fmu_support as support  # noqa: E402
-from biplane_fmu_support import reexecution  # noqa: E402
+from biplane_fmu_support import binding  # noqa: E402
 from biplane_fmu_support.variables import base_unit  # noqa: E402
 from biplane_plant import BiplanePlant  # noqa: E402
 from biplane_wind import BiplaneWind  # noqa: E402
@@ -75,14 +75,14 @@ def test_state_bytes_round_trip_keeps_the_random_generator(resources):
     assert first == second
 
 
-def test_stamp_mismatch_fails_instantiation_naming_both_versions(tmp_path, capsys):
+def test_stamp_mismatch_fails_instantiation_naming_both_versions(tmp_path):
     (tmp_path / support.STAMP_NAME).write_text(json.dumps(
         {**support.stamp.loaded_versions(), "components_version": "0.0.0-other"}))
     with pytest.raises(support.StampMismatch) as info:
         BiplanePlant(instance_name="x", resources=str(tmp_path))
-    for text in (str(info.value), capsys.readouterr().err):
-        assert "BiplanePlant" in text and "0.0.0-other" in text
-        assert components.__version__ in text
+    text = str(info.value)
+    assert "BiplanePlant" in text and "0.0.0-other" in text
+    assert components.__version__ in text
 
 
 def test_a_support_package_of_another_build_is_a_mismatch_too(tmp_path):
@@ -97,36 +97,33 @@ def test_missing_stamp_fails_instantiation(tmp_path):
         BiplanePlant(instance_name="x", resources=str(tmp_path))
 
 
-def test_every_script_execution_holds_one_more_reference_to_its_module_dict():
-    """As pythonfmu's findClass does it: the script executed again in its module's namespace
-    with fresh locals gives, instead of a new class, one stand-in made once, whose ``__mro__``
-    has two entries (pythonfmu keeps a copy per instantiation), and holds one more reference to
-    the module's dict, without storing anything per execution."""
-    module = sys.modules["biplane_plant"]
-    namespace = vars(module)
-    source = Path(module.__file__).read_text()
-    before, held = sys.getrefcount(namespace), len(reexecution.HELD_MODULE_DICTS)
-    seen = set()
-    for k in range(1, 4):
-        found = {}
-        exec(compile(source, "biplane_plant", "exec"), namespace, found)
-        stand_in = found["BiplanePlant"]
-        seen.add(id(stand_in))
-        assert stand_in is not module.BiplanePlant and isinstance(stand_in, type)
-        assert len(stand_in.__mro__) == 2 and repr(stand_in) == repr(module.BiplanePlant)
-        assert repr(stand_in.__mro__[1]) == "<class 'pythonfmu.fmi2slave.Fmi2Slave'>"
-        assert sys.getrefcount(namespace) == before + k
-    assert len(seen) == 1                                       # one stand-in, made once
-    assert len(reexecution.HELD_MODULE_DICTS) == held        # nothing kept per execution
-    assert module.BiplanePlant.__mro__[1] is support.BlockSlave   # the real class is intact
+def test_the_binding_finds_the_class_the_fmu_script_names(tmp_path):
+    """What the FMU's binary instantiates: the class named by the model identifier in the module
+    that ``slavemodule.txt`` names; another name is refused with both names."""
+    (tmp_path / binding.SCRIPT_NAME_FILE).write_text("biplane_plant\n")
+    assert binding.slave_class(tmp_path, "BiplanePlant") is BiplanePlant
+    with pytest.raises(LookupError, match="biplane_plant.py .* defines no slave class 'Nope'"):
+        binding.slave_class(tmp_path, "Nope")
 
 
-def test_a_class_statement_elsewhere_makes_a_class_as_always():
-    namespace: dict = {"__name__": "elsewhere", "BlockSlave": support.BlockSlave,
-                       "Plant": BiplanePlant.block_class}
-    exec("class BiplanePlant(BlockSlave):\n    block_class = Plant\n", namespace, namespace)
-    cls = namespace["BiplanePlant"]
-    assert cls is not BiplanePlant and cls.__mro__[1] is support.BlockSlave
+def test_the_binding_reports_a_failed_instantiation_as_text(tmp_path):
+    (tmp_path / binding.SCRIPT_NAME_FILE).write_text("biplane_plant\n")
+    made = binding.instantiate(str(tmp_path), "BiplanePlant", "x", "guid", False, 1)
+    assert isinstance(made, str)
+    assert made.startswith("BiplanePlant (instance 'x'): fmi2Instantiate failed: ")
+    assert "build stamp" in made
+
+
+def test_the_binding_hands_out_one_callable_per_fmi_call(resources):
+    (Path(resources) / binding.SCRIPT_NAME_FILE).write_text("biplane_plant\n")
+    made = binding.instantiate(resources, "BiplanePlant", "x", "", False, 7)
+    assert not isinstance(made, str)
+    slave, queue, calls = made
+    assert isinstance(slave, BiplanePlant) and queue is slave.log_queue
+    assert len(calls) == len(binding.CALLS) and all(callable(c) for c in calls)
+    assert binding.LIVE[7] is slave
+    status = calls[binding.CALLS.index("status")]
+    assert status() == support.status.STATUS_OK
 
 
 @pytest.mark.parametrize("unit,exps,factor", [

@@ -1,5 +1,5 @@
 """Fixtures of the host tests: the nine FMUs built once, the C host compiled with ``cc``, and an
-environment as a non-Python host has it (no LD_PRELOAD, a private loader cache)."""
+environment as a non-Python host has it (no LD_PRELOAD)."""
 from __future__ import annotations
 
 import os
@@ -70,10 +70,8 @@ def c_host(tmp_path_factory) -> Path:
 
 @pytest.fixture
 def host_env(tmp_path) -> dict[str, str]:
-    """The environment of a host that has not preloaded libpython, with its own loader cache."""
-    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
-    env["BIPLANE_FMU_CACHE"] = str(tmp_path / "loader cache")
-    return env
+    """The environment of a host that has not preloaded libpython."""
+    return {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
 
 
 def parse_host_output(text: str) -> dict[str, list[float]]:
@@ -84,3 +82,15 @@ def parse_host_output(text: str) -> dict[str, list[float]]:
             _, model, *values = line.split()
             out[model] = [float(v) for v in values]
     return out
+
+
+@pytest.fixture(scope="session")
+def teardown_host(tmp_path_factory) -> Path:
+    """tests/native/teardown_host.c compiled (skips without a C compiler)."""
+    cc = os.environ.get("CC") or "cc"
+    if shutil.which(cc) is None:
+        pytest.skip(f"no C compiler '{cc}'")
+    exe = tmp_path_factory.mktemp("teardown_host") / "teardown_host"
+    subprocess.run([cc, "-std=c11", "-O1", "-Wall", "-o", str(exe),
+                    str(HERE / "teardown_host.c"), "-ldl"], check=True)
+    return exe

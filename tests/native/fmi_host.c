@@ -10,6 +10,7 @@
  * STEP, read, terminated, freed and unloaded. With --reload, CMD is then run (for example to
  * extract the FMUs again into the same folders) and everything is done a second time.
  * Prints "t=<time> <ID> <values...>" per FMU and run; exits 0 when every call returned OK.
+ * FMI_HOST_LOGGING set in the environment: instantiated with loggingOn (every message shown).
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -105,7 +106,8 @@ static int run(Fmu *fmus, int n, double stop, double h)
         f->terminate = symbol(f, "fmi2Terminate");
         f->free_instance = symbol(f, "fmi2FreeInstance");
         resource_uri(f->dir, uri, sizeof uri);
-        f->c = f->instantiate(f->id, 1, f->guid, uri, &callbacks, 0, 0);
+        f->c = f->instantiate(f->id, 1, f->guid, uri, &callbacks, 0,
+                              getenv("FMI_HOST_LOGGING") != NULL);
         if (!f->c) {
             fprintf(stderr, "%s: fmi2Instantiate returned NULL\n", f->id);
             return 2;

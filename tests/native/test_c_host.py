@@ -95,9 +95,15 @@ def test_extracting_again_into_the_same_folder_and_rerunning_works(c_host, host_
 
 
 def test_a_missing_libpython_is_a_clear_message_not_a_crash(c_host, unzipped, host_env):
+    """BIPLANE_FMU_LIBPYTHON is the user's explicit choice: when it cannot be loaded, nothing
+    else is taken, and the error lists what was tried and what to install."""
     env = dict(host_env, BIPLANE_FMU_LIBPYTHON="/nonexistent/libpython3.11.so")
     done = run_host(c_host, [unzipped["BiplaneWind"]], env)
     assert done.returncode == 2, done.stderr
-    assert "cannot load libpython '/nonexistent/libpython3.11.so'" in done.stderr
-    assert "BIPLANE_FMU_LIBPYTHON" in done.stderr
+    assert "no usable CPython 3.10 or newer with a shared libpython was found" in done.stderr
+    assert "the host process: no libpython loaded" in done.stderr
+    assert "BIPLANE_FMU_LIBPYTHON: cannot load '/nonexistent/libpython3.11.so'" in done.stderr
+    assert "apt install libpython3-dev" in done.stderr
     assert "fmi2Instantiate returned NULL" in done.stderr
+
+

@@ -3,7 +3,6 @@ path works (FMU files, extraction folders and TMPDIR with URI-special and non-AS
 characters), and extracting again into the same folder in one process works."""
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -125,11 +124,3 @@ def test_extracting_again_into_the_same_folder_works_in_fmpy(host_fmus, tmp_path
                       env=host_env)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.splitlines()[-1] == "ok"
-
-
-def test_the_loader_cache_holds_one_copy_of_pythonfmus_library(host_fmus, tmp_path, host_env):
-    """All nine FMUs share one copy (named by its digest) in the cache folder."""
-    done = run_python(_FMPY_HOST, *host_fmus.values(), env=host_env)
-    assert done.returncode == 0, done.stderr[-3000:]
-    cached = os.listdir(host_env["BIPLANE_FMU_CACHE"])
-    assert len([c for c in cached if c.startswith("pythonfmu-export-")]) == 1, cached
