@@ -332,7 +332,7 @@ static int host_python(void)
     }
     initialise(handle, NULL);
     const char *env = getenv("BIPLANE_FMU_LIBPYTHON");
-    snprintf(py.origin, sizeof py.origin, "the host process's own (%s)%s", where,
+    snprintf(py.origin, sizeof py.origin, "already loaded in the process (%s)%s", where,
              env && *env ? "; BIPLANE_FMU_LIBPYTHON is ignored: a process holds one Python" : "");
     return 0;
 }
