@@ -9,9 +9,16 @@ the ``DefaultExperiment`` (start, stop) and the ``Units``. The rest travels in a
 - ``com.opensimulationplatform`` (the OSP annotations libcosim reads): the base step
   (``osp:Algorithm/osp:FixedStepAlgorithm@baseStepSize`` in the ``DefaultExperiment``) and an
   instance's communication step (``osp:StepSizeHint@value`` in its ``Component``);
+- :data:`OMS_ANNOTATION` (OMSimulator's, the first annotation of the ``System``): its fixed-step
+  master at the base step (``oms:SimulationInformation/oms:FixedStepMaster``), without which
+  OMSimulator's command line cannot make the system;
 - :data:`ANNOTATION` (ours, namespace :data:`NS` ``bcs``), one ``bcs:Scenario`` element in the
-  SSD's own ``Annotations``: the title, the algorithm and Gauss-Seidel order, the time tables and
-  the recording.
+  ``System``'s ``Annotations`` after OMSimulator's (files of before 2026-12-24 have it in the
+  SSD's own ``Annotations``, which OMSimulator refuses; the importer reads both): the title, the
+  algorithm and Gauss-Seidel order, the time tables and the recording.
+
+The SSD's ``name`` and the system's are :func:`identifier` of the scenario file's name (OMSimulator
+makes a model of that name and refuses anything but an identifier); the title is ours to carry.
 
 ``docs/ssp.md`` has the full mapping, the defaults an SSP without our annotations gets, and what
 other SSP readers make of our files. :mod:`orchestration.ssp_export` writes, and
@@ -19,6 +26,7 @@ other SSP readers make of our files. :mod:`orchestration.ssp_export` writes, and
 """
 from __future__ import annotations
 
+import re
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -33,12 +41,19 @@ SSB = "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary"
 #: The Open Simulation Platform's annotations (libcosim).
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: OMSimulator's annotations (namespace and ``type`` as OMSimulator writes them; it matches the
+#: prefix ``oms`` literally). ``OMS_MASTER`` is the name of its fixed-step master, and
+#: ``OMS_TOLERANCE`` the relative tolerance it writes with it (its default).
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OMS_ANNOTATION = "org.openmodelica"
+OMS_MASTER = "oms-ma"
+OMS_TOLERANCE = 1e-4
 #: Ours.
 NS = "urn:biplane-cosim:scenario:1"
 ANNOTATION = "org.biplane-cosim.scenario"
 #: The version of our ``bcs:Scenario`` element.
 VERSION = "1"
-NAMESPACES = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "bcs": NS}
+NAMESPACES = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "oms": OMS, "bcs": NS}
 
 #: The SSD of an archive (the standard's default name).
 SSD_FILE = "SystemStructure.ssd"
@@ -55,6 +70,14 @@ SUFFIXES = (".ssp", ".ssd")
 def is_ssp(path: str | Path) -> bool:
     """Is ``path`` an SSP archive or an SSD file (by its suffix)?"""
     return Path(path).suffix.lower() in SUFFIXES
+
+
+def identifier(name: str) -> str:
+    """``name`` as an identifier (``[A-Za-z][A-Za-z0-9_]*``): every other character becomes ``_``,
+    and ``s_`` goes in front of a name that does not start with a letter (``2 runs`` ->
+    ``s_2_runs``). The SSD's and the system's ``name``: OMSimulator refuses any other."""
+    text = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    return text if re.match(r"^[A-Za-z]", text) else f"s_{text}"
 
 
 def q(prefix: str, name: str) -> str:

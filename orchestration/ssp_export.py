@@ -15,8 +15,13 @@ The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under 
 - ``ssd:Units`` with the definition, from the FMUs, of every unit a connector uses;
 - ``ssd:DefaultExperiment`` with the start and stop time and the base step as an
   ``osp:FixedStepAlgorithm``;
-- our annotation (:data:`~orchestration.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order,
-  time tables and recording.
+- the system's ``ssd:Annotations``: first OMSimulator's (:data:`~orchestration.ssp.OMS_ANNOTATION`,
+  its fixed-step master at the base step; OMSimulator reads only the first annotation there), then
+  ours (:data:`~orchestration.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order, time tables
+  and recording.
+
+The SSD's and the system's ``name`` are the file's name as an identifier
+(:func:`~orchestration.ssp.identifier`); the title is in our annotation only.
 
 The file is valid against the SSP 1.0 schemas and depends only on the scenario and the name of
 its file (the system's name; no date, fixed archive timestamps): exporting the same scenario
@@ -151,9 +156,9 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
 
     E = ssp.q
     sim = sc.simulation
-    name = Path(sc.path).stem if sc.path is not None else "scenario"
+    name = ssp.identifier(Path(sc.path).stem if sc.path is not None else "scenario")
     root = etree.Element(E("ssd", "SystemStructureDescription"), nsmap=ssp.NAMESPACES,
-                         version="1.0", name=sc.title or name, generationTool="biplane-cosim")
+                         version="1.0", name=name, generationTool="biplane-cosim")
     if sc.description:
         root.set("description", sc.description)
     system = etree.SubElement(root, E("ssd", "System"), name=name)
@@ -178,6 +183,9 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
         for src, s, dst, d in links:
             etree.SubElement(connections, E("ssd", "Connection"), startElement=src,
                              startConnector=s, endElement=dst, endConnector=d)
+    annotations = etree.SubElement(system, E("ssd", "Annotations"))
+    _oms_annotation(annotations, sim.base_step)
+    _our_annotation(annotations, sc)
     if used:
         _units(root, used, defined)
     ex = etree.SubElement(root, E("ssd", "DefaultExperiment"), startTime=_num(sim.start),
@@ -186,8 +194,29 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
                            type=ssp.OSP_ANNOTATION)
     etree.SubElement(etree.SubElement(ann, E("osp", "Algorithm")),
                      E("osp", "FixedStepAlgorithm"), baseStepSize=_num(sim.base_step))
-    ann = etree.SubElement(etree.SubElement(root, E("ssd", "Annotations")), E("ssc", "Annotation"),
-                           type=ssp.ANNOTATION)
+    return etree.ElementTree(root)
+
+
+def _oms_annotation(annotations: Any, base_step: float) -> None:
+    """OMSimulator's annotation of a system: its fixed-step master (``oms-ma``) at the base step,
+    as OMSimulator writes it itself (``oms_export``), the relative tolerance its default."""
+    from lxml import etree
+
+    E = ssp.q
+    ann = etree.SubElement(annotations, E("ssc", "Annotation"), type=ssp.OMS_ANNOTATION)
+    info = etree.SubElement(etree.SubElement(ann, E("oms", "Annotations")),
+                            E("oms", "SimulationInformation"))
+    etree.SubElement(info, E("oms", "FixedStepMaster"), description=ssp.OMS_MASTER,
+                     stepSize=_num(base_step), relativeTolerance=_num(ssp.OMS_TOLERANCE))
+
+
+def _our_annotation(annotations: Any, sc: Scenario) -> None:
+    """Our annotation: title, algorithm, order, time tables and recording."""
+    from lxml import etree
+
+    E = ssp.q
+    sim = sc.simulation
+    ann = etree.SubElement(annotations, E("ssc", "Annotation"), type=ssp.ANNOTATION)
     ours = etree.SubElement(ann, E("bcs", "Scenario"), version=ssp.VERSION, title=sc.title,
                             algorithm=sim.algorithm)
     if sim.order is not None:
@@ -199,7 +228,6 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
                          values=" ".join(_num(v) for v in tt.values))
     etree.SubElement(ours, E("bcs", "Recording"), interval=_num(sc.recording.interval),
                      signals=" ".join(signal_texts(sc)))
-    return etree.ElementTree(root)
 
 
 def ssd_bytes(sc: Scenario, sources: dict[str, str]) -> bytes:

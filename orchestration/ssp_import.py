@@ -212,7 +212,10 @@ class _Reader:
             self.units[unit.get("name")] = dims + scale
         self.system(system)
         self.experiment(_child(root, "ssd", "DefaultExperiment"), root)
-        ours = [a for a in _under(root, "ssd:Annotations", "ssc:Annotation")
+        # ours is in the system's annotations; files written before 2026-12-24 have it in the
+        # SSD's own (which OMSimulator refuses)
+        ours = [a for a in _under(system, "ssd:Annotations", "ssc:Annotation")
+                + _under(root, "ssd:Annotations", "ssc:Annotation")
                 if a.get("type") == ssp.ANNOTATION]
         for a in ours[1:]:
             self.problem(self.at(a), f"a second Annotation of type '{ssp.ANNOTATION}' (one only)")

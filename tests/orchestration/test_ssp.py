@@ -245,6 +245,44 @@ def test_every_annotation_survives_the_round_trip_and_the_run(tmp_path, fmu_dir)
     assert_same_results(run(again, tmp_path / "ssp"), run(sc, tmp_path / "toml"))
 
 
+def test_the_ssd_has_the_names_and_annotations_omsimulator_needs(tmp_path, fmu_dir):
+    """OMSimulator makes a model named after the SSD's ``name`` and a system after the system's
+    (identifiers only), builds the system from the first annotation of the system (its
+    ``oms:FixedStepMaster``), and refuses any child of the SSD but System, Units, Enumerations
+    and DefaultExperiment. The title travels in our annotation, now in the system's; a file with
+    ours in the SSD's own annotations (as written before) still reads as the same scenario."""
+    assert [ssp.identifier(n) for n in ("default", "2 flights-x", "_a.b")] == \
+        ["default", "s_2_flights_x", "s__a_b"]
+    odd = tmp_path / "2 flights-x.toml"
+    odd.write_bytes(DEFAULT.read_bytes())
+    sc = load_scenario(odd, Overrides(stop=20.0), fmu_dir=fmu_dir, build=False)
+    root = assert_valid(write_ssp(sc, tmp_path / "odd.ssp")).getroot()
+    system = root.find(ssp.q("ssd", "System"))
+    assert root.get("name") == system.get("name") == "s_2_flights_x"
+    assert [etree.QName(k).localname for k in root] == ["System", "Units", "DefaultExperiment"]
+    annotations = list(system.find(ssp.q("ssd", "Annotations")))
+    assert [a.get("type") for a in annotations] == [ssp.OMS_ANNOTATION, ssp.ANNOTATION]
+    master = annotations[0].find(f"{ssp.q('oms', 'Annotations')}/"
+                                 f"{ssp.q('oms', 'SimulationInformation')}/"
+                                 f"{ssp.q('oms', 'FixedStepMaster')}")
+    assert dict(master.attrib) == {"description": "oms-ma", "stepSize": "0.001",
+                                   "relativeTolerance": "0.0001"}
+    assert annotations[0].nsmap["oms"] == ssp.OMS      # OMSimulator matches "oms:" literally
+    ours = annotations[1].find(ssp.q("bcs", "Scenario"))
+    assert ours.get("title") == sc.title == "HC + ESO + DO, default trajectory, light turbulence, 12 kg"
+    again = load_scenario(tmp_path / "odd.ssp")
+    assert summary(again) == summary(sc)
+    # the layout of before: our annotation in the SSD's own Annotations, the title as its name
+    system.remove(system.find(ssp.q("ssd", "Annotations")))
+    etree.SubElement(root, ssp.q("ssd", "Annotations")).append(annotations[1])
+    root.set("name", sc.title)
+    old = tmp_path / "old"
+    with zipfile.ZipFile(tmp_path / "odd.ssp") as zf:
+        zf.extractall(old)
+    (old / ssp.SSD_FILE).write_bytes(etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+    assert summary(load_scenario(old / ssp.SSD_FILE)) == summary(sc)
+
+
 # -- an SSP we did not write --------------------------------------------------------------------
 FOREIGN_SSD = """\
 <?xml version="1.0" encoding="UTF-8"?>
