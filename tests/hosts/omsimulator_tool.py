@@ -87,7 +87,8 @@ def outcome(proc: subprocess.CompletedProcess) -> str:
 
 
 def tail(proc: subprocess.CompletedProcess, lines: int = 12) -> str:
-    """The last ``lines`` lines of its stderr and stdout (OMSimulator logs to stdout)."""
+    """The last ``lines`` lines of its stderr and stdout (OMSimulator logs its errors and
+    warnings to stderr, its info lines to stdout)."""
     def last(text: str) -> str:
         return "\n".join(text.rstrip().splitlines()[-lines:])
     return f"--- stderr (tail) ---\n{last(proc.stderr)}\n--- stdout (tail) ---\n{last(proc.stdout)}"
@@ -107,6 +108,16 @@ def read_csv(path: Path, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:
     data = np.array(rows)
     last = np.r_[data[1:, 0] != data[:-1, 0], True]
     return data[last, 0], data[last, 1:]
+
+
+def as_printed(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of a run the way :func:`read_csv` gives OMSimulator's: one per time as the CSV
+    prints it (``%.12g``), the last one kept. OMSimulator accumulates time; where the sum falls
+    short of the stop time it takes one more step of about 1e-13 s (3 s at 1 ms: 3000 steps
+    to 2.9999999999997806 s), whose time prints as the stop time."""
+    printed = [f"%.{CSV_DIGITS}g" % t for t in times]
+    last = np.array([a != b for a, b in zip(printed[:-1], printed[1:])] + [True])
+    return times[last], values[last]
 
 
 def csv_tolerance(values: np.ndarray) -> np.ndarray:

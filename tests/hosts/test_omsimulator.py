@@ -11,7 +11,9 @@ the system then built through the C API). Both run in processes of their own her
   in a row (the same split), and its 20 s run writes the command line's positions exactly;
 - its positions equal a reproduction of its master scheme with plain fmpy calls
   (``oms_master.py``) to the resolution of its CSV (12 significant digits), and their distance
-  from our own Jacobi and Gauss-Seidel runs is printed.
+  from our own Jacobi and Gauss-Seidel runs is printed;
+- it applies Real, Integer and Boolean parameter bindings, and drops String ones (its command
+  line with an error in the log, running on with the default; its Python API with a TypeError).
 
 What the SSD must hold for it (``orchestration/ssp_export.py``): an identifier as the SSD's and
 the system's ``name``, its ``oms:FixedStepMaster`` in the first annotation of the system (the
@@ -160,6 +162,7 @@ def test_its_positions_equal_a_reproduction_of_its_master(default_ssp, cli_runs,
                                   hc.links(sc), sc.simulation.start, sc.simulation.stop,
                                   sc.simulation.base_step, [("plant", v) for v in hc.POSITION],
                                   tmp_path)
+    t_rep, p_rep = oms.as_printed(t_rep, p_rep)
     assert t_rep.shape == t_oms.shape, (t_rep.shape, t_oms.shape)
     np.testing.assert_allclose(t_oms, t_rep, rtol=0, atol=1e-11)
     diff = np.abs(p_oms - p_rep)
@@ -180,3 +183,68 @@ def test_its_positions_equal_a_reproduction_of_its_master(default_ssp, cli_runs,
         k = int(d.max(axis=1).argmax())
         hc.report(f"OMSimulator vs our {name} run, 20 s, largest position difference (at t = "
                   f"{rows['time'][k]:.2f} s)", float(d.max()))
+
+
+#: Bindings of the default loop that differ from the FMUs' defaults: Real, Integer, Boolean.
+BINDINGS = ["plant.Ixz=0.2", "plant.mass=13.0", "plant.torque_max[3]=6.0", "wind.mean_speed=5.0",
+            "wind.seed=7", "wind.start_stationary=false"]
+#: A String binding (the wind's turbulence intensity).
+STRING_BINDING = "wind.intensity=moderate"
+#: How long the bound loop is flown, s.
+BOUND_STOP = 3.0
+
+
+def _reproduce(sc: Scenario, parameters: dict, workdir: Path) -> tuple[np.ndarray, np.ndarray]:
+    sim = sc.simulation
+    return oms.as_printed(*oms_master.run(
+        {n: i.path for n, i in sc.instances.items()}, parameters, hc.links(sc), sim.start,
+        sim.stop, sim.base_step, [("plant", v) for v in hc.POSITION], workdir))
+
+
+@pytest.mark.slow
+def test_it_applies_real_integer_boolean_bindings_and_drops_string_ones(host_fmu_dir, tmp_path):
+    """The loop with non-default bindings of all four types, 3 s. Its command line applies the
+    Real, Integer and Boolean ones (positions equal the reproduction with them, to the CSV's
+    resolution) and drops the String one with an error in its log, the run going on with the
+    FMU's default (OMSimulator 2940ef11c2: ``Values::importStartValuesHelper`` reads ssv:Real,
+    Integer, Boolean only). Its Python API applies the first three too, and stops at a String
+    one (``capi.setString`` hands ctypes a str where bytes are needed)."""
+    sc = hc.load(hc.DEFAULT_SCENARIO, host_fmu_dir, stop=BOUND_STOP,
+                 set=BINDINGS + [STRING_BINDING])
+    plain = {n: {k: v for k, v in i.parameters.items() if not isinstance(v, str)}
+             for n, i in sc.instances.items()}
+    with_string = write_ssp(sc, tmp_path / "with_string" / "default.ssp")
+    without = write_ssp(hc.load(hc.DEFAULT_SCENARIO, host_fmu_dir, stop=BOUND_STOP, set=BINDINGS),
+                        tmp_path / "without" / "default.ssp")
+    proc = oms.run_cli(with_string, tmp_path, f"--stopTime={BOUND_STOP}",
+                       f"--resultFile={tmp_path / 'cli.csv'}")
+    assert proc.returncode == 0, f"{oms.outcome(proc)}\n{oms.tail(proc)}"
+    assert ("[importStartValuesHelper] Failed to import ssv:Parameter:Unknown "
+            "ParameterBinding-type") in proc.stderr, oms.tail(proc)
+    t_cli, p_cli = oms.read_csv(tmp_path / "cli.csv", CLI_POSITION)
+    t_rep, p_rep = _reproduce(sc, plain, tmp_path / "plain")
+    np.testing.assert_allclose(t_cli, t_rep, rtol=0, atol=1e-11)
+    assert (np.abs(p_cli - p_rep) <= oms.csv_tolerance(p_cli)).all(), \
+        f"{np.abs(p_cli - p_rep).max():.3e} m from the reproduction with its non-String bindings"
+    hc.report("OMSimulator, bound loop 3 s, vs the reproduction with its non-String bindings",
+              float(np.abs(p_cli - p_rep).max()))
+    # the bindings matter: with the String one too, or with none, the flight is another
+    for label, parameters in (("every binding", {n: dict(i.parameters)
+                                                 for n, i in sc.instances.items()}),
+                              ("no binding", {"plant": {"mass": 12.0}})):
+        _, other = _reproduce(sc, parameters, tmp_path / label.replace(" ", "_"))
+        far = float(np.abs(p_cli - other).max())
+        hc.report(f"OMSimulator, bound loop 3 s, vs the reproduction with {label}", far)
+        assert far > 1e-3, label
+    # the Python API: the same positions without the String binding, a TypeError with it
+    out = tmp_path / "api.csv"
+    proc = oms.run_script(API_SCRIPT, tmp_path, str(without), str(out),
+                          str(sc.simulation.base_step), str(BOUND_STOP))
+    assert proc.returncode == 0, f"{oms.outcome(proc)}\n{oms.tail(proc)}"
+    t_api, p_api = oms.read_csv(out, API_POSITION)
+    np.testing.assert_array_equal(t_api, t_cli)
+    np.testing.assert_array_equal(p_api, p_cli)
+    proc = oms.run_script(API_SCRIPT, tmp_path, str(with_string), str(out),
+                          str(sc.simulation.base_step), str(BOUND_STOP))
+    assert proc.returncode == 1 and "ctypes.ArgumentError" in proc.stderr \
+        and "in setString" in proc.stderr, f"{oms.outcome(proc)}\n{oms.tail(proc)}"

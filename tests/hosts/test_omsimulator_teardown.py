@@ -4,11 +4,12 @@ initialisation fails: each must exit 0, twenty runs in a row.
 OMSimulator frees what a script leaves behind from a C++ static destructor (its model scope) at
 exit, after Python has finalised its interpreter; an FMU library that calls into Python from
 ``fmi2FreeInstance`` then calls into a dead interpreter. The Reference FMU BouncingBall left
-alive in the same kind of script exits 0 (the last test here, the control). A script cannot always clean up: when ``instantiate()`` fails
-(OMSimulator enters initialisation mode there, where our FMUs check their parameters), the
-Python API raises from the constructor of its model object, so the script has nothing to call
-``delete()`` on, and ``terminate`` refuses a model in that state. After a failed
-``initialize()`` OMSimulator terminates (and frees) the instances itself.
+alive in the same kind of script exits 0 (the last test here, the control). A script cannot
+always clean up: when ``instantiate()`` fails (OMSimulator enters initialisation mode there,
+where our FMUs check their parameters), the Python API raises from the constructor of its model
+object, so the script has nothing to call ``delete()`` on, and ``terminate`` refuses a model in
+that state. After a failed ``initialize()`` OMSimulator terminates (and frees) the instances
+itself.
 
 Measured at commit 839a39b (FMUs with the native loader of b887cd5): the two scripts with
 instances alive and the failed ``instantiate()`` die with SIGSEGV in every run; these tests wait
