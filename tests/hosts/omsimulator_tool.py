@@ -52,10 +52,12 @@ def missing() -> str | None:
     return None
 
 
-def env() -> dict[str, str]:
+def env(cwd: Path) -> dict[str, str]:
     """The environment its ``OMSimulatorPython3`` wrapper sets: its library folder first on
-    ``PYTHONPATH`` (the package) and on ``LD_LIBRARY_PATH``."""
-    e = dict(os.environ)
+    ``PYTHONPATH`` (the package) and on ``LD_LIBRARY_PATH``; no ``LD_PRELOAD`` (our FMUs find
+    libpython themselves), the FMU loader's cache in ``cwd``, not the user's."""
+    e = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+    e["BIPLANE_FMU_CACHE"] = str(cwd / "loader cache")
     for key in ("PYTHONPATH", "LD_LIBRARY_PATH"):
         e[key] = os.pathsep.join([str(LIB)] + ([e[key]] if e.get(key) else []))
     return e
@@ -65,7 +67,7 @@ def run_cli(ssp: Path, cwd: Path, *options: str, timeout: float = 300.0
             ) -> subprocess.CompletedProcess:
     """``OMSimulator SSP OPTIONS...`` in ``cwd`` (it writes its temporary folder there)."""
     return subprocess.run([str(BIN), str(ssp), *options], cwd=cwd, capture_output=True,
-                          text=True, timeout=timeout, env=env())
+                          text=True, timeout=timeout, env=env(cwd))
 
 
 def run_script(text: str, cwd: Path, *args: str, timeout: float = 300.0
@@ -76,7 +78,7 @@ def run_script(text: str, cwd: Path, *args: str, timeout: float = 300.0
     script = cwd / "script.py"
     script.write_text(text, encoding="utf-8")
     return subprocess.run([sys.executable, str(script), *args], cwd=cwd, capture_output=True,
-                          text=True, timeout=timeout, env={**env(), "TMPDIR": str(cwd)})
+                          text=True, timeout=timeout, env={**env(cwd), "TMPDIR": str(cwd)})
 
 
 def outcome(proc: subprocess.CompletedProcess) -> str:

@@ -14,7 +14,8 @@ itself.
 Measured at commit 839a39b (FMUs with the native loader of b887cd5): the two scripts with
 instances alive and the failed ``instantiate()`` die with SIGSEGV in every run; these tests wait
 for the FMU binary that survives this (the lead's fix), and fail until it is in. The failed
-``initialize()`` and the control exit 0 (20 of 20 each).
+``initialize()`` and the control exit 0 (20 of 20 each). With FMUs built from main at 59c7592
+(its binary of 8f8f995, exported there) the four scripts exited 0 in 20 of 20 runs each.
 """
 from __future__ import annotations
 
