@@ -45,18 +45,6 @@ def libpython() -> str:
     return os.path.join(sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME"))
 
 
-def native_loader(fmu: Path) -> bool:
-    """Was ``fmu`` built with the project's native loader as its Linux library (it finds and
-    loads libpython itself)? Without it, a process that has no libpython loaded (a C host, the
-    ecos command line, ecos's FMU proxy) needs ``LD_PRELOAD=<libpython>``."""
-    from orchestration.build import BuildError, read_stamp
-
-    try:
-        return bool(read_stamp(fmu).get("native_loader"))
-    except BuildError:
-        return False
-
-
 def executable_copy(src: Path, dest_dir: Path) -> Path:
     """A copy of ``src`` with its execute bits set (ecospy's wheel ships ``ecos`` and
     ``proxyfmu`` without them)."""

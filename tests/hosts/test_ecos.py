@@ -173,19 +173,13 @@ def _cli(ecos_bin: Path, fmu: Path, cwd: Path, stop: float) -> subprocess.Comple
 
 @pytest.fixture
 def separate_process(ecos_bin, host_fmu_dir, tmp_path):
-    """Skip (with the reason) while a separate process cannot load these FMUs: without the
-    native loader, pythonfmu's library is not linked to libpython and ecos segfaults loading it.
-    FMUs built with the loader must load. The environment is this process's: no LD_PRELOAD and
-    no PYTHONPATH are set here (the FMUs need only the standard library of the libpython their
-    build recorded)."""
+    """A separate process (ecos simulate) loads these FMUs: the FMUs' binary finds a Python by
+    itself. The environment is this process's: no LD_PRELOAD and no PYTHONPATH are set here (the
+    FMUs need only the standard library of the Python they find)."""
     fmu = host_fmu_dir / "BiplaneTrajectory.fmu"
     probe = tmp_path / "probe"
     probe.mkdir()
     r = _cli(ecos_bin, fmu, probe, 0.01)
-    if r.returncode != 0 and not hc.native_loader(fmu):
-        pytest.skip(f"a separate process (ecos simulate) cannot load FMUs built without the "
-                    f"native loader: exit status {r.returncode} without "
-                    f"LD_PRELOAD={hc.libpython()}")
     assert r.returncode == 0, f"ecos simulate failed ({r.returncode}):\n{r.stdout}\n{r.stderr}"
 
 
