@@ -89,20 +89,6 @@ class Extracted:
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 
-    @property
-    def native_loader(self) -> bool:
-        """Does the FMU carry the project's native loader as its Linux library (the loader
-        turns the slave's error state into fmi2Error), rather than pythonfmu's own?"""
-        try:
-            from orchestration.native_loader import CONFIG_NAME, PLATFORM_DIR
-        except ImportError:
-            return False
-        return (Path(self.directory) / PLATFORM_DIR / CONFIG_NAME).is_file()
-
-    def failure_status(self, slave_status: int) -> int:
-        """What a host sees from a call after which the slave is in error: fmi2Error through
-        the native loader, else pythonfmu's own ``slave_status`` (OK or Discard)."""
-        return ERROR if self.native_loader else slave_status
 
     def instantiate(self, name: str, logger: Logger) -> FMU2Slave:
         fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.directory,

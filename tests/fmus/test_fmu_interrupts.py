@@ -117,9 +117,7 @@ def _signalled_run(fmu_path, handler: str, n_signals: int, duration: float = 4.0
                          ids=["default-handler", "own-handler"])
 def test_sigint_into_an_fmu_loop_never_gives_fatal_and_reaches_the_host(extracted, fmu_dir,
                                                                        model, handler):
-    ex = extracted(model)
-    if not ex.native_loader:
-        pytest.skip("passing the interrupt on needs the native loader")
+    extracted(model)                      # the FMU built and extracted
     r = _signalled_run(fmu_dir / f"{model}.fmu", handler, n_signals=60)
     assert r["statuses"] == {}, r                  # every call OK, also after the signals
     assert r["sent"] >= 40 and r["steps"] > 1000
@@ -175,10 +173,7 @@ def _interrupt_records(logger, name):
 
 @pytest.fixture
 def plant(extracted):
-    ex = extracted("BiplanePlant")
-    if not ex.native_loader:
-        pytest.skip("passing the interrupt on needs the native loader")
-    return ex
+    return extracted("BiplanePlant")
 
 
 def test_an_interrupted_step_is_abandoned_with_discard_and_the_host_gets_the_interrupt(

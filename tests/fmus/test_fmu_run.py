@@ -13,7 +13,6 @@ import pytest
 import components
 from components.catalog import MODELS, block_class
 from fmu_host import (
-    DISCARD,
     ERROR,
     OK,
     Extracted,
@@ -207,17 +206,17 @@ def test_bad_parameter_gives_a_clear_error_at_initialisation(extracted, logger, 
         fmu.setupExperiment(startTime=0.0)
         set_parameters(fmu, ex, params)
         # fmi2Error through the native loader (pythonfmu alone cannot return it)
-        assert status_of(fmu.enterInitializationMode) == ex.failure_status(OK)
+        assert status_of(fmu.enterInitializationMode) == ERROR
         assert slave_status(fmu) == ERROR
         errors = logger.errors("bad")
         assert errors, "no error reached the FMI logger"
         for text in (model, "instance 'bad'", f"'{name}' = {value}", allowed):
             assert text in errors[0], (text, errors[0])
         # a host that goes on anyway: the instance refuses to run, and stays usable
-        assert status_of(fmu.exitInitializationMode) == ex.failure_status(OK)
+        assert status_of(fmu.exitInitializationMode) == ERROR
         outs = [ex.vr[x] for x in ex.names("output")]
         assert all(math.isnan(v) for v in fmu.getReal(outs))
-        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(DISCARD)
+        assert status_of(fmu.doStep, 0.0, H) == ERROR
         assert f"'{name}'" in logger.errors("bad")[-1]
         assert slave_status(fmu) == ERROR
         fmu.terminate()
@@ -264,15 +263,15 @@ def test_negative_mass_input_is_a_clear_error_not_a_crash(extracted, logger):
         fmu.exitInitializationMode()
         fmu.doStep(0.0, H)
         fmu.setReal([ex.vr["mass"]], [-12.0])
-        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        assert status_of(fmu.doStep, H, H) == ERROR
         [message] = logger.errors("mass")
         for text in ("BiplanePlant (instance 'mass')", "input 'mass' = -12.0 kg",
                      "expected a finite value in (0.0, inf)", "t = 0.01 s"):
             assert text in message, (text, message)
         assert slave_status(fmu) == ERROR
         # the state may be half-advanced: no more steps, even with a good mass
-        assert status_of(fmu.setReal, [ex.vr["mass"]], [12.0]) == ex.failure_status(OK)
-        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        assert status_of(fmu.setReal, [ex.vr["mass"]], [12.0]) == ERROR
+        assert status_of(fmu.doStep, H, H) == ERROR
         assert "the instance is in error since: BiplanePlant (instance 'mass'): input 'mass'" \
             in logger.errors("mass")[-1]
         fmu.terminate()
@@ -287,12 +286,12 @@ def test_parameters_are_fixed_after_initialisation(extracted, logger):
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        assert status_of(fmu.setReal, [ex.vr["g"]], [1.0]) == ex.failure_status(OK)
+        assert status_of(fmu.setReal, [ex.vr["g"]], [1.0]) == ERROR
         assert fmu.getReal([ex.vr["g"]]) == [9.8]
         assert any("fmi2SetReal refused: parameter 'g' is fixed after initialisation" in m
                    for m in logger.errors("late"))
         # FMI 2.0: after fmi2Error the simulation cannot go on
-        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(OK)
+        assert status_of(fmu.doStep, 0.0, H) == ERROR
         fmu.terminate()
     finally:
         fmu.freeInstance()

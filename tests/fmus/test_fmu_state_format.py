@@ -121,10 +121,7 @@ def test_bytes_that_are_not_a_state_of_this_build_are_rejected(blob, text):
 # -- through the FMUs ------------------------------------------------------------------------------
 @pytest.fixture
 def wind(extracted):
-    ex = extracted("BiplaneWind")
-    if not ex.native_loader:
-        pytest.skip("fmi2Error needs the native loader (the FMUs were built without a C compiler)")
-    return ex
+    return extracted("BiplaneWind")
 
 
 def running(ex, logger, name: str, n_steps: int = 5):

@@ -19,10 +19,7 @@ NAN, INF = math.nan, math.inf
 
 @pytest.fixture
 def plant(extracted):
-    ex = extracted("BiplanePlant")
-    if not ex.native_loader:
-        pytest.skip("fmi2Error needs the native loader (the FMUs were built without a C compiler)")
-    return ex
+    return extracted("BiplanePlant")
 
 
 def started(ex, logger, name: str, state: str) -> FMU2Slave:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from components.catalog import MODELS
-from fmu_host import DISCARD, ERROR, OK, set_parameters, slave_status, status_of
+from fmu_host import ERROR, OK, set_parameters, slave_status, status_of
 
 H = 0.01
 
@@ -48,7 +48,7 @@ def test_a_bad_parameter_is_an_error_when_entering_initialisation(extracted, log
         fmu.setupExperiment(startTime=0.0)
         set_parameters(fmu, ex, params)
         assert slave_status(fmu) == ERROR                    # already before entering
-        assert status_of(fmu.enterInitializationMode) == ex.failure_status(OK)
+        assert status_of(fmu.enterInitializationMode) == ERROR
         assert slave_status(fmu) == ERROR
         [message] = logger.errors("bad")
         assert f"{model} (instance 'bad'): invalid parameters" in message and text in message
@@ -69,13 +69,13 @@ def test_an_initial_input_outside_its_range_is_an_error_when_exiting_initialisat
         fmu.enterInitializationMode()
         fmu.setReal([ex.vr[name]], [value])
         assert slave_status(fmu) == OK                 # inputs count when initialisation ends
-        assert status_of(fmu.exitInitializationMode) == ex.failure_status(OK)
+        assert status_of(fmu.exitInitializationMode) == ERROR
         assert slave_status(fmu) == ERROR
         [message] = logger.errors("input")
         unit = next(v.unit for v in ex.md.modelVariables if v.name == name)
         assert (f"{model} (instance 'input'): input '{name}' = {value!r} {unit} is out of "
                 f"range; expected a finite value in {allowed}") in message
-        assert status_of(fmu.doStep, 0.0, H) == ex.failure_status(DISCARD)
+        assert status_of(fmu.doStep, 0.0, H) == ERROR
     finally:
         fmu.freeInstance()
 
@@ -90,7 +90,7 @@ def test_a_failed_step_is_an_error_until_a_state_from_before_is_restored(extract
         fmu.doStep(0.0, H)
         saved = fmu.getFMUstate()
         fmu.setReal([ex.vr["mass"]], [-1.0])          # (NaN is refused by fmi2SetReal)
-        assert status_of(fmu.doStep, H, H) == ex.failure_status(DISCARD)
+        assert status_of(fmu.doStep, H, H) == ERROR
         assert slave_status(fmu) == ERROR
         assert "input 'mass' = -1.0 kg is out of range" in logger.errors("rollback")[-1]
         fmu.setFMUstate(saved)                  # FMI: retry from a state stored before
@@ -103,10 +103,8 @@ def test_a_failed_step_is_an_error_until_a_state_from_before_is_restored(extract
         fmu.freeInstance()
 
 
-def test_through_the_native_loader_errors_are_fmi2Error(extracted, logger):
+def test_through_the_binary_errors_are_fmi2Error(extracted, logger):
     ex = extracted("BiplanePlant")
-    if not ex.native_loader:
-        pytest.skip("the FMUs were built without the native loader (no C compiler)")
     fmu = ex.instantiate("loader", logger)
     try:
         fmu.setupExperiment(startTime=0.0)
