@@ -7,9 +7,10 @@ module (``tests/`` is on pytest's ``pythonpath``: ``import pythons``) and call
 ``/usr/bin/``; duplicates are removed by real path, and the interpreter running this module (the
 tests' own, also through a venv of it) is left out.
 
-Each one's virtual environment is ``.venvs/py3X/`` at the repository root, with fmpy installed
-and nothing else (our FMUs need only the standard library). ``.ci/run`` makes them before the
-tests with this module's command line::
+Each one's virtual environment is ``.venvs/py3X/`` at the repository root, with this project
+installed (editable, with fmpy) and the test runner, so that ``.ci/run`` runs the fast test
+subset under every CPython (the FMUs themselves need only the standard library). ``.ci/run``
+makes them before the tests with this module's command line::
 
     .venv/bin/python tests/pythons.py make-venvs
 
@@ -36,6 +37,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 #: Where the venvs of the other CPythons are: ``py310``, ``py312`` ...
 VENVS = REPO / ".venvs"
+#: What the fast test subset needs besides the project (``.ci/run`` runs it in each venv).
+FAST_SUBSET_NEEDS = ("pytest>=7", "pytest-xdist>=3", "hypothesis>=6.100")
 #: Written in a venv once fmpy imports in it; holds fmpy's version.
 READY = "fmpy-ready"
 OLDEST = (3, 10)
@@ -154,11 +157,12 @@ def other_cpythons() -> list[CPython]:
 
 # -- the command line: make the venvs ---------------------------------------------------------
 def _make_venv(python: CPython) -> str:
-    """Create ``.venvs/py3X`` for ``python`` with fmpy; returns one line saying how it went."""
+    """Create ``.venvs/py3X`` for ``python`` with this project (editable) and the test runner:
+    fmpy for the host tests, and what the fast test subset needs; one line says how it went."""
     start = time.monotonic()
     folder = VENVS / python.venv_name
     steps = [[python.executable, "-m", "venv", "--clear", str(folder)],
-             [str(folder / "bin" / "pip"), "install", "-q", "fmpy"],
+             [str(folder / "bin" / "pip"), "install", "-q", "-e", str(REPO), *FAST_SUBSET_NEEDS],
              [str(folder / "bin" / "python"), "-c", "import fmpy; print(fmpy.__version__)"]]
     for k, args in enumerate(steps):
         try:
@@ -176,8 +180,9 @@ def _make_venv(python: CPython) -> str:
             f"{p.stdout.strip()}, {time.monotonic() - start:.1f} s")
 
 
-def make_venvs(workers: int = 2) -> int:
-    """A venv with fmpy for every other CPython that has none ready yet (two at a time)."""
+def make_venvs(workers: int = 1) -> int:
+    """A venv for every other CPython that has none ready yet (one at a time: the editable
+    installs of one tree write into it)."""
     start = time.monotonic()
     todo: list[CPython] = []
     for python in other_cpythons():

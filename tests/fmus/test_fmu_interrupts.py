@@ -53,20 +53,29 @@ set_real, do_step, get_real = dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
 h, t, statuses, interrupts, steps = 1e-3, 0.0, {}, 0, 0
 print("ready", flush=True)
 end = time.monotonic() + duration
+
+
+def step():
+    # in a function: CPython 3.13 lets a KeyboardInterrupt raised by a signal handler in a
+    # tight module-level loop escape the enclosing try (python/cpython#130279)
+    global t, steps, end
+    s1 = set_real(c, in_vr, n_in, u) if n_in else 0
+    t0 = t
+    t = t0 + h          # before the call: a KeyboardInterrupt right after it is a done step
+    s2 = do_step(c, t0, h, fmi2True)
+    s3 = get_real(c, out_vr, n_out, y)
+    for s in (s1, s2, s3):
+        if s:
+            statuses[s] = statuses.get(s, 0) + 1
+    steps += 1
+    if max(s1, s2, s3) > 1:
+        end = 0.0
+
+
 while time.monotonic() < end:
     try:
         while time.monotonic() < end:
-            s1 = set_real(c, in_vr, n_in, u) if n_in else 0
-            t0 = t
-            t = t0 + h          # before the call: a KeyboardInterrupt right after it is a done step
-            s2 = do_step(c, t0, h, fmi2True)
-            s3 = get_real(c, out_vr, n_out, y)
-            for s in (s1, s2, s3):
-                if s:
-                    statuses[s] = statuses.get(s, 0) + 1
-            steps += 1
-            if max(s1, s2, s3) > 1:
-                end = 0.0
+            step()
     except KeyboardInterrupt:
         interrupts += 1
         print("interrupt", interrupts, flush=True)   # the sender waits for this to send again
