@@ -14,7 +14,6 @@ otherwise copied into ``resources/`` beside the new file.
 """
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil
@@ -24,9 +23,11 @@ from typing import Any
 
 from .interface import Interface
 from .scenario import Scenario
+from .toml_text import key_text as _key
+from .toml_text import string_text as _str
+from .toml_text import value_text
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 #: Folder beside an exported TOML file that receives the FMUs copied out of an SSP archive.
 RESOURCES = "resources"
 
@@ -130,24 +131,11 @@ def parameter_items(inst: Any) -> list[tuple[str, Any]]:
 
 
 # -- TOML text ----------------------------------------------------------------------------------
-def _str(s: str) -> str:
-    return json.dumps(s, ensure_ascii=False).replace("\x7f", "\\u007f")
-
-
-def _key(k: str) -> str:
-    return k if _BARE_KEY.match(k) else _str(k)
-
-
 def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return _str(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise ExportError(f"cannot write {v!r} as a TOML value")
+    try:
+        return value_text(v)
+    except ValueError:
+        raise ExportError(f"cannot write {v!r} as a TOML value") from None
 
 
 def _list(key: str, items: list[str]) -> list[str]:
