@@ -3,16 +3,17 @@
 :func:`load_scenario` (a TOML or SSP file) and :func:`from_tables` (a scenario's tables from any
 front end: the TOML reader, the SSP importer, :class:`orchestration.api.System`) turn a scenario
 into a :class:`~orchestration.scenario.Scenario`. Each instance's ``fmu`` is resolved (a path is
-read; a model name goes to the :class:`~orchestration.resolver.Resolver`) and its model
-description read (nothing is instantiated), then the simulation settings, parameter bindings,
-connections, time tables, recording and Gauss-Seidel order are checked against the variables.
-Values given to inputs (bound in ``parameters`` or by a time table) are checked against the
-input's range: for the resolver's models by the resolver's rule (this project: the range declared
-on the block's signal, the one the FMU declares as min/max and checks), for other FMUs the model
-description's min/max. Problems are collected, not raised one by one: the
-:class:`~orchestration.scenario.ScenarioError` lists them all, each naming the file, the instance
-and the variable, with the nearest known names when a name is unknown. Inputs left unconnected
-are warnings (they keep their start values).
+read; a model name goes to the :class:`~orchestration.resolver.Resolver`) and its model description
+read (nothing is instantiated), then the simulation settings, parameter bindings, connections, time
+tables, recording and Gauss-Seidel order are checked against the variables. Values given to inputs
+(bound in ``parameters`` or by a time table) are checked against the input's range: for the
+resolver's models by the resolver's rule (this project: the range declared on the block's signal,
+the one the FMU declares as min/max and checks), for other FMUs the model description's min/max.
+Problems are collected, not raised one by one: the :class:`~orchestration.scenario.ScenarioError`
+lists them all, each naming the file and line of the value it is about (for an overlay, the
+overlay's or its base's: :mod:`orchestration.overlay`), the instance and the variable, with the
+nearest known names when a name is unknown. Inputs left unconnected are warnings (they keep their
+start values).
 
 Every value is checked once, by one rule: parameters by the resolver's rules for its models (this
 project's blocks are constructed, so their own set-up checks run at load time: the estimator's
@@ -40,6 +41,7 @@ from typing import Any
 from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
 from .interface import Interface, InterfaceError, Variable, fmu_interface
 from .names import suggest
+from .overlay import OVERLAY_KEYS, Origins, read_tables
 from .resolver import Resolver, default_resolver
 from .scenario import (
     ALGORITHMS,
@@ -54,7 +56,9 @@ from .scenario import (
     ScenarioError,
     Simulation,
     TimeTable,
+    is_fmu_path,
 )
+from .toml_text import KeyPath
 
 #: Stage 1, the structure: the keys each table of a scenario may hold.
 _TABLES = {
@@ -73,6 +77,7 @@ _INSTANCE_KEYS = _TABLES["[instances.NAME]"]
 _TABLE_KEYS = _TABLES["[[timetable]]"]
 _RECORDING_KEYS = _TABLES["[recording]"]
 _NAME = re.compile(r"^[A-Za-z_]\w*$")
+_ORDER = ("simulation", "order")
 #: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
 _INT_MIN, _INT_MAX = -2 ** 31, 2 ** 31 - 1
 
@@ -103,9 +108,12 @@ def _parse_value(text: str) -> Any:
 class _Loader:
     """One pass over a scenario: collects problems and warnings."""
 
-    def __init__(self, path: Path, resolver: Resolver, backend: str, build: bool):
+    def __init__(self, path: Path, resolver: Resolver, backend: str, build: bool,
+                 origins: Origins | None = None):
         self.path = path
-        self.file = str(path)
+        #: where each value was written (the file and line a problem names; a copy: the
+        #: overrides change it)
+        self.origins = Origins(str(path), origins.places if origins is not None else None)
         self.resolver = resolver
         self.models = tuple(resolver.models())
         self.backend = backend
@@ -119,24 +127,25 @@ class _Loader:
         #: FMU file -> its interface, each read once
         self._read: dict[Path, Interface] = {}
 
-    def problem(self, text: str) -> None:
-        self.problems.append(f"{self.file}: {text}")
+    def problem(self, text: str, at: KeyPath = ()) -> None:
+        """Report ``text`` at the place that wrote the value at ``at`` (its path in the tables)."""
+        self.problems.append(f"{self.origins.of(at)}: {text}")
 
-    def warn(self, text: str) -> None:
-        self.warnings.append(f"{self.file}: {text}")
+    def warn(self, text: str, at: KeyPath = ()) -> None:
+        self.warnings.append(f"{self.origins.of(at)}: {text}")
 
-    def check_keys(self, table: Any, allowed: Iterable[str], where: str) -> bool:
+    def check_keys(self, table: Any, allowed: Iterable[str], where: str, at: KeyPath) -> bool:
         if not isinstance(table, dict):
-            self.problem(f"{where} must be a table, got {table!r}")
+            self.problem(f"{where} must be a table, got {table!r}", at)
             return False
         allowed = list(allowed)
         for key in table:
             if key not in allowed:
                 hint = suggest(key, allowed)
-                if where != "top level" and key in _TOP_KEYS:
+                if where != "top level" and key in _TOP_KEYS + OVERLAY_KEYS:
                     hint += (" (top-level keys such as 'connections' must come before the first "
                              "[table] of the file)")
-                self.problem(f"{where}: unknown key '{key}'{hint}")
+                self.problem(f"{where}: unknown key '{key}'{hint}", at + (key,))
         return True
 
     # -- overrides -------------------------------------------------------------------------------
@@ -148,6 +157,7 @@ class _Loader:
                            ("algorithm", ov.algorithm), ("order", ov.order)):
             if value is not None:
                 sim[key] = value
+                self.origins.given(("simulation", key))
         instances = raw.get("instances")
         for item in ov.set:
             key, eq, text = item.partition("=")
@@ -164,17 +174,18 @@ class _Loader:
                 params = entry.setdefault("parameters", {})
                 if isinstance(params, dict):
                     params[param] = _parse_value(text)
+                    self.origins.given(("instances", inst, "parameters", param))
 
     # -- simulation ------------------------------------------------------------------------------
-    def number(self, table: dict, key: str, where: str,
+    def number(self, table: dict, key: str, where: str, at: KeyPath,
                default: float | None = None) -> float | None:
         if key not in table:
             if default is None:
-                self.problem(f"{where}: '{key}' is missing")
+                self.problem(f"{where}: '{key}' is missing", at)
             return default
         v = table[key]
         if not _is_number(v) or not math.isfinite(v):
-            self.problem(f"{where}: '{key}' = {v!r} must be a finite number")
+            self.problem(f"{where}: '{key}' = {v!r} must be a finite number", at + (key,))
             return default
         return float(v)
 
@@ -182,44 +193,49 @@ class _Loader:
         """``(start, stop, base_step, algorithm, order as written, n_steps)``; a number that
         is not usable is None (reported)."""
         sim = raw.get("simulation", {})
-        if not self.check_keys(sim, _SIM_KEYS, "[simulation]"):
+        at = ("simulation",)
+        if not self.check_keys(sim, _SIM_KEYS, "[simulation]", at):
             sim = {}
-        start, stop, base = (self.number(sim, key, "[simulation]", default)
+        start, stop, base = (self.number(sim, key, "[simulation]", at, default)
                              for key, default in _SIM_NUMBERS.items())
         algorithm = sim.get("algorithm", "gauss-seidel")
         if algorithm not in ALGORITHMS:
             self.problem(f"[simulation]: unknown algorithm {algorithm!r}; expected one of "
-                         f"{', '.join(ALGORITHMS)}{suggest(str(algorithm), ALGORITHMS)}")
+                         f"{', '.join(ALGORITHMS)}{suggest(str(algorithm), ALGORITHMS)}",
+                         at + ("algorithm",))
         if base is not None and not base > 0.0:
-            self.problem(f"[simulation]: base_step = {base} s must be > 0")
+            self.problem(f"[simulation]: base_step = {base} s must be > 0", at + ("base_step",))
             base = None
         n_steps = 0
         if start is not None and stop is not None and not stop > start:
             self.problem(f"[simulation]: stop time {stop} s is not after the start time "
-                         f"{start} s")
+                         f"{start} s", at + ("stop",))
         elif start is not None and stop is not None and base is not None:
             n_steps, problem = step_count(start, stop, base, force)
             if problem:
-                self.problem(f"[simulation]: {problem}")
+                self.problem(f"[simulation]: {problem}", at)
         return start, stop, base, algorithm, sim.get("order"), n_steps
 
     def instance_entries(self, raw: dict) -> tuple[dict[str, Any], dict[str, str]]:
         """The ``[instances]`` tables as written, and name -> ``fmu`` of the well-formed ones."""
         raw_instances = raw.get("instances")
         if not isinstance(raw_instances, dict) or not raw_instances:
-            self.problem("no instances: add [instances.NAME] tables with an 'fmu' each")
+            self.problem("no instances: add [instances.NAME] tables with an 'fmu' each",
+                         ("instances",))
             raw_instances = {}
         entries: dict[str, str] = {}
         for name, entry in raw_instances.items():
             if not _NAME.match(name):
-                self.problem(f"instance name '{name}' must be an identifier (letters, digits, _)")
+                self.problem(f"instance name '{name}' must be an identifier (letters, digits, _)",
+                             ("instances", name))
                 continue
-            if not self.check_keys(entry, _INSTANCE_KEYS, f"[instances.{name}]"):
+            if not self.check_keys(entry, _INSTANCE_KEYS, f"[instances.{name}]",
+                                   ("instances", name)):
                 continue
             fmu = entry.get("fmu")
             if not isinstance(fmu, str) or not fmu:
                 self.problem(f"instance '{name}': 'fmu' (a model name or a path to a .fmu) is "
-                             f"missing")
+                             f"missing", ("instances", name, "fmu"))
                 continue
             entries[name] = fmu
         return raw_instances, entries
@@ -228,7 +244,8 @@ class _Loader:
     def interfaces(self, entries: dict[str, str]) -> dict[str, tuple[Interface, Path | None]]:
         """Resolve every instance's ``fmu`` to an interface (and FMU path): a path is read, a
         model name goes to the resolver (its FMU, built if allowed, or in-process its block)."""
-        model_names = sorted({f for f in entries.values() if not _is_path(f) and f in self.models})
+        model_names = sorted({f for f in entries.values()
+                              if not is_fmu_path(f) and f in self.models})
         built: dict[str, Path] = {}
         if self.backend == "fmu" and model_names:
             built, problems = self.resolver.fmus(model_names, self.build)
@@ -236,7 +253,7 @@ class _Loader:
                 self.problem(p)
         out: dict[str, tuple[Interface, Path | None]] = {}
         for name, fmu in entries.items():
-            got = self.by_path(name, fmu) if _is_path(fmu) else self.by_model(name, fmu, built)
+            got = self.by_path(name, fmu) if is_fmu_path(fmu) else self.by_model(name, fmu, built)
             if got is not None:
                 out[name] = got
         return out
@@ -246,12 +263,12 @@ class _Loader:
         if p in self._read:
             return self._read[p]
         if not p.is_file():
-            self.problem(f"instance '{name}': FMU file {p} not found")
+            self.problem(f"instance '{name}': FMU file {p} not found", _fmu_key(name))
             return None
         try:
             self._read[p] = fmu_interface(p)
         except InterfaceError as e:
-            self.problem(f"instance '{name}': {e}")
+            self.problem(f"instance '{name}': {e}", _fmu_key(name))
             return None
         return self._read[p]
 
@@ -266,7 +283,8 @@ class _Loader:
         if iface.model_name not in self.models:
             self.problem(f"instance '{name}': model '{iface.model_name}' of {p} is not a model of "
                          f"this project; the in-process backend runs only "
-                         f"{', '.join(self.models) or 'the models of a resolver'}")
+                         f"{', '.join(self.models) or 'the models of a resolver'}",
+                         _fmu_key(name))
             return None
         return self.resolver.block_interface(iface.model_name), None
 
@@ -284,7 +302,7 @@ class _Loader:
             iface = self.read_fmu(found, name)
             return (iface, found) if iface is not None else None
         self.problem(f"instance '{name}': fmu = '{fmu}' is neither a path to a .fmu file nor a "
-                     f"model of this project{suggest(fmu, self.models)}")
+                     f"model of this project{suggest(fmu, self.models)}", _fmu_key(name))
         return None
 
     def step(self, name: str, entry: dict, base: float | None) -> tuple[float, int]:
@@ -292,18 +310,20 @@ class _Loader:
             return (base or 0.0), 1
         step = entry["step"]
         if not _is_number(step) or not math.isfinite(step) or not step > 0.0:
-            self.problem(f"instance '{name}': step = {step!r} s must be a finite number > 0")
+            self.problem(f"instance '{name}': step = {step!r} s must be a finite number > 0",
+                         ("instances", name, "step"))
             return base, 1
         k = _whole_ratio(float(step), base)
         if k is None:
             self.problem(f"instance '{name}': step {step} s is not a whole multiple of the base "
-                         f"step {base} s")
+                         f"step {base} s", ("instances", name, "step"))
             return base, 1
         return float(step), k
 
     def parameters(self, name: str, iface: Interface, raw: Any) -> dict[str, Any]:
+        at = ("instances", name, "parameters")
         if not isinstance(raw, dict):
-            self.problem(f"instance '{name}': parameters must be a table, got {raw!r}")
+            self.problem(f"instance '{name}': parameters must be a table, got {raw!r}", at)
             return {}
         settable = [n for n in iface.names()
                     if all(iface.variables[e].causality in ("parameter", "input")
@@ -318,31 +338,31 @@ class _Loader:
                 if not isinstance(value, list) or len(value) != len(elems):
                     self.problem(f"instance '{name}': parameter '{key}' is a vector of "
                                  f"{len(elems)} elements; expected a list of {len(elems)} values, "
-                                 f"got {value!r}")
+                                 f"got {value!r}", at + (key,))
                     continue
                 pairs = [(iface.variables[e], v) for e, v in zip(elems, value, strict=False)]
             else:
                 self.problem(f"instance '{name}': unknown parameter '{key}' (model "
-                             f"'{iface.model_name}'){suggest(key, settable)}")
+                             f"'{iface.model_name}'){suggest(key, settable)}", at + (key,))
                 continue
             for var, v in pairs:
-                typed = self.value(name, iface, var, v, own_rules)
+                typed = self.value(name, iface, var, v, own_rules, at + (key,))
                 if typed is not None:
                     out[var.name] = typed
-        self.block_parameters(name, iface, out)
+        self.block_parameters(name, iface, out, list(raw))
         return out
 
     def value(self, name: str, iface: Interface, var: Variable, v: Any,
-              own_rules: bool) -> Any:
+              own_rules: bool, at: KeyPath) -> Any:
         """``v`` typed for parameter or input ``var`` of instance ``name``, or None after
         reporting why it cannot be given (an input's range is checked here; a parameter of the
         resolver's models by its rules afterwards, of other models by its min and max)."""
         if var.causality not in ("parameter", "input"):
             self.problem(f"instance '{name}': '{var.name}' is an {var.causality}, not a "
-                         f"parameter or input; it cannot be given a value")
+                         f"parameter or input; it cannot be given a value", at)
             return None
         if var.variability == "constant":
-            self.problem(f"instance '{name}': '{var.name}' is a constant")
+            self.problem(f"instance '{name}': '{var.name}' is a constant", at)
             return None
         typed = _typed(var, v)
         problem = None
@@ -352,10 +372,10 @@ class _Loader:
             problem = self.input_range_problem(name, iface, var, typed)
         elif not own_rules and range_problem(var, typed):
             # the resolver's models: their parameters are checked by their own rules afterwards
-            self.problem(f"instance '{name}': {range_problem(var, typed)}")
+            self.problem(f"instance '{name}': {range_problem(var, typed)}", at)
             return None
         if problem:
-            self.problem(problem)
+            self.problem(problem, at)
             self.refused.add((name, var.name))
             return None
         return typed
@@ -371,32 +391,37 @@ class _Loader:
         problem = range_problem(var, value)
         return f"instance '{name}': {problem}" if problem else None
 
-    def block_parameters(self, name: str, iface: Interface, values: dict[str, Any]) -> None:
+    def block_parameters(self, name: str, iface: Interface, values: dict[str, Any],
+                         keys: list[str]) -> None:
         """For the resolver's models: the values checked by the model's own parameter rules
-        (ranges, choices, set-up checks), as the FMU would check them at initialisation."""
+        (ranges, choices, set-up checks), as the FMU would check them at initialisation. A
+        problem is placed at the first parameter of ``keys`` (as written) it names, else at the
+        instance's parameters."""
         if iface.model_name not in self.models:
             return
         params = {k: v for k, v in values.items() if iface.variables[k].causality == "parameter"}
+        at = ("instances", name, "parameters")
         for p in self.resolver.parameter_problems(f"instance '{name}'", iface.model_name, params):
-            self.problem(p)
+            named = [k for k in keys if f"'{k}'" in p or f"'{k}[" in p]
+            self.problem(p, at + (named[0],) if named else at)
 
     # -- endpoints -------------------------------------------------------------------------------
     def endpoint(self, ep: Endpoint | str, instances: dict[str, Instance],
-                 where: str) -> tuple[str, list[Variable]] | None:
+                 where: str, at: KeyPath) -> tuple[str, list[Variable]] | None:
         """The variables an endpoint (parsed, or its text) names, or None after reporting why
-        not."""
+        not (at ``at``, where it is written)."""
         if isinstance(ep, str):
             try:
                 ep = parse_endpoint(ep)
             except ValueError as e:    # WiringError, or int() of an index of > 4300 digits
-                self.problem(f"{where}: {_endpoint_error(e)}")
+                self.problem(f"{where}: {_endpoint_error(e)}", at)
                 return None
         inst = instances.get(ep.instance)
         if inst is None and ep.instance in self.unresolved:
             return None
         if inst is None:
             self.problem(f"{where}: unknown instance '{ep.instance}'"
-                         f"{suggest(ep.instance, instances)}")
+                         f"{suggest(ep.instance, instances)}", at)
             return None
         iface = inst.interface
         elems = iface.vector(ep.variable)
@@ -405,18 +430,18 @@ class _Loader:
             if ep.first is not None and ep.last in (None, ep.first) and single in iface.variables:
                 return ep.instance, [iface.variables[single]]
             self.problem(f"{where}: instance '{ep.instance}' (model '{iface.model_name}') has no "
-                         f"variable '{ep.variable}'{suggest(ep.variable, iface.names())}")
+                         f"variable '{ep.variable}'{suggest(ep.variable, iface.names())}", at)
             return None
         if ep.first is not None:
             if elems == [ep.variable]:
                 self.problem(f"{where}: '{ep.instance}.{ep.variable}' is a scalar; it has no "
-                             f"elements [{ep.first}]")
+                             f"elements [{ep.first}]", at)
                 return None
             try:
                 elems = [elems[i] for i in ep.indices(len(elems))]
             except WiringError:
                 self.problem(f"{where}: '{ep}': elements outside 1..{len(elems)} of "
-                             f"'{ep.instance}.{ep.variable}'")
+                             f"'{ep.instance}.{ep.variable}'", at)
                 return None
         return ep.instance, [iface.variables[e] for e in elems]
 
@@ -425,40 +450,43 @@ class _Loader:
         if raw is None:
             return []
         if not isinstance(raw, list) or not all(isinstance(c, str) for c in raw):
-            self.problem("connections must be a list of strings like 'a.y -> b.u'")
+            self.problem("connections must be a list of strings like 'a.y -> b.u'",
+                         ("connections",))
             return []
         out = []
-        for text in raw:
-            where = f"connection '{text}'"
+        for i, text in enumerate(raw):
+            where, at = f"connection '{text}'", ("connections", i)
             try:
                 src_ep, dst_ep = parse_connection(text)
             except ValueError as e:    # WiringError, or int() of an index of > 4300 digits
-                self.problem(f"{where}: {_endpoint_error(e)}")
+                self.problem(f"{where}: {_endpoint_error(e)}", at)
                 continue
-            src = self.endpoint(src_ep, instances, where)
-            dst = self.endpoint(dst_ep, instances, where)
+            src = self.endpoint(src_ep, instances, where, at)
+            dst = self.endpoint(dst_ep, instances, where, at)
             if src is None or dst is None:
                 continue
             (s_inst, s_vars), (d_inst, d_vars) = src, dst
             problems = connection_problems(src, dst, str(src_ep), str(dst_ep))
             for p in problems:
-                self.problem(f"{where}: {p}")
+                self.problem(f"{where}: {p}", at)
             if problems:
                 continue
             ok = True
             for dv in d_vars:
-                if not self.drive(driven, d_inst, dv.name, where):
+                if not self.drive(driven, d_inst, dv.name, where, at):
                     ok = False
             if ok:
                 out.append(Connection(s_inst, tuple(v.name for v in s_vars), d_inst,
                                       tuple(v.name for v in d_vars), text))
         return out
 
-    def drive(self, driven: dict[tuple[str, str], str], inst: str, var: str, by: str) -> bool:
-        """Register ``by`` as the source of input ``inst.var``; False if it already has one."""
+    def drive(self, driven: dict[tuple[str, str], str], inst: str, var: str, by: str,
+              at: KeyPath) -> bool:
+        """Register ``by`` (written at ``at``) as the source of input ``inst.var``; False if it
+        already has one."""
         key = (inst, var)
         if key in driven:
-            self.problem(f"input '{inst}.{var}' has two sources: {driven[key]} and {by}")
+            self.problem(f"input '{inst}.{var}' has two sources: {driven[key]} and {by}", at)
             return False
         driven[key] = by
         return True
@@ -468,63 +496,65 @@ class _Loader:
         if raw is None:
             return []
         if not isinstance(raw, list):
-            self.problem("[[timetable]] must be an array of tables")
+            self.problem("[[timetable]] must be an array of tables", ("timetable",))
             return []
         out = []
         for i, entry in enumerate(raw):
-            where = f"[[timetable]] #{i + 1}"
-            if not self.check_keys(entry, _TABLE_KEYS, where):
+            where, at = f"[[timetable]] #{i + 1}", ("timetable", i)
+            if not self.check_keys(entry, _TABLE_KEYS, where, at):
                 continue
             target = entry.get("target")
             if not isinstance(target, str):
-                self.problem(f"{where}: 'target' must be a string like 'plant.mass'")
+                self.problem(f"{where}: 'target' must be a string like 'plant.mass'",
+                             at + ("target",))
                 continue
             where = f"time table of '{target}'"
             times, values = entry.get("times"), entry.get("values")
             interp = entry.get("interpolation", "hold")
             problems = table_problems(times, values, interp)
             for p in problems:
-                self.problem(f"{where}: {p}")
+                self.problem(f"{where}: {p}", at)
             good = not problems
-            found = self.table_target(target, instances, where)
+            found = self.table_target(target, instances, where, at + ("target",))
             if found is None:
                 continue
             inst, v = found
             if good:
-                good = self.table_values_fit(where, instances[inst], v, times, values)
+                good = self.table_values_fit(where, instances[inst], v, times, values,
+                                             at + ("values",))
             if not good:
                 self.refused.add((inst, v.name))
-            if good and self.drive(driven, inst, v.name, where):
+            if good and self.drive(driven, inst, v.name, where, at):
                 out.append(TimeTable(inst, v.name, tuple(float(t) for t in times),
                                      tuple(float(x) for x in values), interp))
         return out
 
     def table_target(self, target: str, instances: dict[str, Instance],
-                     where: str) -> tuple[str, Variable] | None:
+                     where: str, at: KeyPath) -> tuple[str, Variable] | None:
         """The scalar Real input a time table drives, or None after reporting why not."""
-        res = self.endpoint(target, instances, where)
+        res = self.endpoint(target, instances, where, at)
         if res is None:
             return None
         inst, vars_ = res
         if len(vars_) != 1:
             self.problem(f"{where}: the target must be one scalar input; '{target}' has "
-                         f"{len(vars_)} elements")
+                         f"{len(vars_)} elements", at)
             return None
         v = vars_[0]
         if v.causality != "input" or v.type != "Real":
             self.problem(f"{where}: '{inst}.{v.name}' is a {v.type} {v.causality}; a time "
-                         f"table drives a Real input")
+                         f"table drives a Real input", at)
             return None
         return inst, v
 
     def table_values_fit(self, where: str, inst: Instance, v: Variable, times: list,
-                         values: list) -> bool:
+                         values: list, at: KeyPath) -> bool:
         """Whether every value of a time table is in the range of input ``v``; reports the
         first that is not (one problem per table)."""
-        for t, x in zip(times, values, strict=False):
+        for i, (t, x) in enumerate(zip(times, values, strict=False)):
             problem = self.input_range_problem(inst.name, inst.interface, v, float(x))
             if problem:
-                self.problem(f"{where}: value at t = {t!r} s: {problem}")
+                self.problem(f"{where}: value at t = {t!r} s: {problem}", at + (i,))
                 return False
         return True
 
@@ -533,52 +563,56 @@ class _Loader:
         base = base or 1.0
         if raw is None:
             raw = {}
-        if not self.check_keys(raw, _RECORDING_KEYS, "[recording]"):
+        at = ("recording",)
+        if not self.check_keys(raw, _RECORDING_KEYS, "[recording]", at):
             raw = {}
         interval = raw.get("interval", base)
         ratio = 1
         if not _is_number(interval) or not math.isfinite(interval) or not interval > 0.0:
-            self.problem(f"[recording]: interval = {interval!r} s must be a finite number > 0")
+            self.problem(f"[recording]: interval = {interval!r} s must be a finite number > 0",
+                         at + ("interval",))
             interval = base
         elif known_base:
             k = _whole_ratio(float(interval), base)
             if k is None:
                 self.problem(f"[recording]: interval {interval} s is not a whole multiple of the "
-                             f"base step {base} s")
+                             f"base step {base} s", at + ("interval",))
             else:
                 ratio = k
         signals = raw.get("signals")
         if signals is None:
             signals = list(instances)
         if not isinstance(signals, list) or not all(isinstance(s, str) for s in signals):
-            self.problem("[recording]: signals must be a list of strings like 'plant.state'")
+            self.problem("[recording]: signals must be a list of strings like 'plant.state'",
+                         at + ("signals",))
             signals = []
         out: list[tuple[str, str]] = []
-        for text in signals:
-            out += self.signal(text, instances)
+        for i, text in enumerate(signals):
+            out += self.signal(text, instances, at + ("signals", i))
         unique = list(dict.fromkeys(out))
         return Recording(tuple(unique), float(interval), ratio)
 
-    def signal(self, text: str, instances: dict[str, Instance]) -> list[tuple[str, str]]:
+    def signal(self, text: str, instances: dict[str, Instance],
+               at: KeyPath) -> list[tuple[str, str]]:
         """The (instance, variable) pairs a recorded signal names: a whole instance's Real
         outputs, or the Real outputs and inputs of an endpoint; [] after reporting why not."""
         where = f"[recording] signal '{text}'"
         if "." not in text and "[" not in text:
             inst = instances.get(text.strip())
             if inst is None and text.strip() not in self.unresolved:
-                self.problem(f"{where}: unknown instance '{text}'{suggest(text, instances)}")
+                self.problem(f"{where}: unknown instance '{text}'{suggest(text, instances)}", at)
             if inst is None:
                 return []
             return [(inst.name, v.name) for v in inst.interface.of_causality("output")
                     if v.type == "Real"]
-        res = self.endpoint(text, instances, where)
+        res = self.endpoint(text, instances, where, at)
         if res is None:
             return []
         inst_name, vars_ = res
         bad = [v for v in vars_ if v.type != "Real" or v.causality not in ("output", "input")]
         if bad:
             self.problem(f"{where}: '{inst_name}.{bad[0].name}' is a {bad[0].type} "
-                         f"{bad[0].causality}; the master records Real outputs and inputs")
+                         f"{bad[0].causality}; the master records Real outputs and inputs", at)
             return []
         return [(inst_name, v.name) for v in vars_]
 
@@ -586,11 +620,11 @@ class _Loader:
         if raw is None:
             return None
         if not isinstance(raw, list) or not all(isinstance(n, str) for n in raw):
-            self.problem("[simulation]: order must be a list of instance names")
+            self.problem("[simulation]: order must be a list of instance names", _ORDER)
             return None
         problems = order_problems(raw, list(instances), self.unresolved)
         for p in problems:
-            self.problem(f"[simulation]: {p}")
+            self.problem(f"[simulation]: {p}", _ORDER)
         if problems or any(n in self.unresolved for n in raw):
             return None
         return tuple(raw)
@@ -600,7 +634,7 @@ class _Loader:
         for inst in instances.values():
             skip = {v for (n, v) in set(driven) | self.refused if n == inst.name}
             for w in unconnected_warnings(inst.name, inst.interface, skip):
-                self.warn(w)
+                self.warn(w, ("instances", inst.name))
 
 
 def bound_inputs(instances: dict[str, Instance]) -> dict[tuple[str, str], str]:
@@ -726,8 +760,8 @@ def _endpoint_error(e: ValueError) -> str:
     return f"an element index is not a usable number ({e})"
 
 
-def _is_path(fmu: str) -> bool:
-    return fmu.lower().endswith(".fmu") or "/" in fmu or "\\" in fmu
+def _fmu_key(name: str) -> KeyPath:
+    return ("instances", name, "fmu")
 
 
 def _typed(var: Variable, v: Any) -> Any:
@@ -813,40 +847,37 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
 
 def _load_toml(path: Path, overrides: Overrides, *, resolver: Resolver,
                backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read the TOML file ``path``, apply ``overrides`` and validate."""
-    if path.exists() and not path.is_file() and not path.is_dir():
-        # a named pipe or a device would block or never end
-        raise ScenarioError([f"{path}: cannot read the scenario: not a regular file"])
+    """Read the TOML file ``path`` (with its bases, if it ``extends`` one: see
+    :mod:`orchestration.overlay`), apply ``overrides`` and validate."""
+    tables = read_tables(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ScenarioError([f"{path}: cannot read the scenario: {e.strerror or e}"]) from None
-    except UnicodeDecodeError as e:
-        raise ScenarioError([f"{path}: cannot read the scenario: not UTF-8 text (byte "
-                             f"{e.object[e.start]:#04x} at offset {e.start})"]) from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError([f"{path}: not valid TOML: {e}"]) from None
-    return from_tables(raw, path, text, overrides, resolver=resolver, backend=backend, build=build)
+        sc = from_tables(tables.raw, path, tables.merged_text, overrides, resolver=resolver,
+                         backend=backend, build=build, origins=tables.origins)
+    except ScenarioError as e:
+        raise ScenarioError(tables.problems + e.problems, e.warnings) from None
+    if tables.problems:
+        raise ScenarioError(tables.problems, sc.warnings)
+    return sc
 
 
 def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
                 resolver: Resolver | None = None, backend: str = "fmu",
-                build: bool = True) -> Scenario:
+                build: bool = True, origins: Origins | None = None) -> Scenario:
     """Apply ``overrides`` to ``raw`` (a scenario's tables, as TOML reads them; the SSP importer
     and :class:`orchestration.api.System` build the same tables) and validate. ``path`` names
     the file in every problem and is the folder of relative FMU paths; ``text`` is the file's
     content (kept in the metadata); ``resolver`` resolves model names (default:
-    :func:`orchestration.resolver.default_resolver`) and is kept on the scenario."""
+    :func:`orchestration.resolver.default_resolver`) and is kept on the scenario; ``origins``
+    gives the file and line of each value (:func:`orchestration.overlay.read_tables`), named in
+    the problems (without it, every problem names ``path``)."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     if resolver is None:
         resolver = default_resolver()
-    ld = _Loader(path, resolver, backend, build)
+    ld = _Loader(path, resolver, backend, build, origins)
     raw = copy.deepcopy(raw)
     ld.apply_overrides(raw, overrides)
-    ld.check_keys(raw, _TOP_KEYS, "top level")
+    ld.check_keys(raw, _TOP_KEYS, "top level", ())
 
     # 1. structure: the tables' keys and types
     start, stop, base, algorithm, order_raw, n_steps = ld.simulation(raw, overrides.force)

@@ -57,6 +57,12 @@ BACKENDS = ("fmu", "inprocess")
 MAX_STEPS = 10 ** 9
 
 
+def is_fmu_path(fmu: str) -> bool:
+    """Whether an instance's ``fmu`` names a file (a ``.fmu``, or anything with a path separator)
+    rather than a model."""
+    return fmu.lower().endswith(".fmu") or "/" in fmu or "\\" in fmu
+
+
 class ScenarioError(ValueError):
     """A scenario with problems; ``problems`` lists every one (file, instance, variable)."""
 

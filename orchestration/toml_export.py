@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .interface import Interface
-from .scenario import Scenario
+from .scenario import Scenario, is_fmu_path
 from .toml_text import key_text as _key
 from .toml_text import string_text as _str
 from .toml_text import value_text
@@ -203,14 +203,12 @@ def _project_model(sc: Scenario, inst: Any) -> bool:
 def fmu_references(sc: Scenario, dest_dir: Path) -> tuple[dict[str, str], dict[Path, Path]]:
     """Each instance's ``fmu`` text for a file in ``dest_dir``, and the FMUs to copy there
     (source -> destination)."""
-    from .loader import _is_path
-
     workdir = Path(sc.workdir.name) if sc.workdir is not None else None
     refs: dict[str, str] = {}
     copies: dict[Path, Path] = {}
     sources: dict[Path, Path] = {}
     for name, inst in sc.instances.items():
-        if not _is_path(inst.fmu):
+        if not is_fmu_path(inst.fmu):
             refs[name] = inst.fmu                  # a model name, as written
             continue
         if inst.path is None:

@@ -1,0 +1,265 @@
+"""Scenario overlays (``extends``): how tables merge, where each problem is placed (the base's file
+and line, or the overlay's), the errors of a chain."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:
+    import tomli as tomllib
+
+from orchestration import load_scenario
+from orchestration.cli import SCENARIO_DIR
+from orchestration.overlay import read_tables
+from orchestration.scenario import ScenarioError
+
+DEFAULT = SCENARIO_DIR / "default.toml"
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    p = folder / name
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def line_of(path: Path, needle: str) -> int:
+    """The line (1-based) of the first line of ``path`` holding ``needle``."""
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if needle in line:
+            return n
+    raise AssertionError(f"{needle!r} not in {path}")
+
+
+def form(sc) -> dict:
+    """Everything a run depends on, comparable between two loaded scenarios (values with their
+    types: 1 and 1.0 differ)."""
+    return {"simulation": sc.simulation, "title": sc.title, "description": sc.description,
+            "instances": [(n, i.path, i.step, i.ratio, i.model_name,
+                           {k: (type(v).__name__, v) for k, v in i.parameters.items()})
+                          for n, i in sc.instances.items()],
+            "connections": sc.connections, "timetables": sc.timetables,
+            "recording": sc.recording, "warnings": sc.warnings}
+
+
+def problems(path: Path) -> list[str]:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path, backend="inprocess")
+    return info.value.problems
+
+
+# -- merging --------------------------------------------------------------------------------------
+BASE = """
+title = "base"
+connections = ["a.y -> b.u", "b.y -> a.u"]
+
+[simulation]
+stop = 10.0
+base_step = 0.1
+
+[instances.a]
+fmu = "A"
+step = 0.2
+parameters = { k = 1.0, v = [1.0, 2.0], keep = "yes" }
+
+[instances.b]
+fmu = "B"
+
+[recording]
+interval = 0.5
+signals = ["a", "b"]
+"""
+
+
+def test_tables_merge_key_by_key_and_arrays_are_replaced_whole(tmp_path):
+    write(tmp_path, "base.toml", BASE)
+    over = write(tmp_path, "over.toml", """
+extends = "base.toml"
+title = "over"
+connections = ["a.y -> b.u"]
+
+[simulation]
+stop = 20.0
+
+[instances.a]
+fmu = "A2"
+parameters = { k = 2.0, v = [3.0], new = true }
+
+[recording]
+signals = ["a.y"]
+""")
+    raw = read_tables(over).raw
+    assert "extends" not in raw
+    assert raw["title"] == "over"
+    assert raw["connections"] == ["a.y -> b.u"]                       # replaced, not appended
+    assert raw["simulation"] == {"stop": 20.0, "base_step": 0.1}       # one key changed
+    assert raw["instances"]["a"] == {"fmu": "A2", "step": 0.2,
+                                     "parameters": {"k": 2.0, "v": [3.0], "keep": "yes",
+                                                    "new": True}}
+    assert raw["instances"]["b"] == {"fmu": "B"}
+    assert raw["recording"] == {"interval": 0.5, "signals": ["a.y"]}
+
+
+def test_a_chain_merges_from_the_root_base_outwards(tmp_path):
+    write(tmp_path, "base.toml", BASE)
+    write(tmp_path, "sub/middle.toml", 'extends = "../base.toml"\ntitle = "middle"\n'
+                                       '[instances.a]\nparameters = { k = 2.0 }\n')
+    top = write(tmp_path, "top.toml", 'extends = "sub/middle.toml"\n'
+                                      '[instances.a]\nparameters = { keep = "no" }\n')
+    tables = read_tables(top)
+    assert tables.raw["title"] == "middle"
+    assert tables.raw["instances"]["a"]["parameters"] == {"k": 2.0, "v": [1.0, 2.0],
+                                                          "keep": "no"}
+    assert [p.name for p in tables.files] == ["top.toml", "middle.toml", "base.toml"]
+
+
+def test_remove_takes_keys_out_of_the_base_and_a_removed_table_may_be_stated_again(tmp_path):
+    write(tmp_path, "base.toml", BASE)
+    over = write(tmp_path, "over.toml", """
+extends = "base.toml"
+remove = ["instances.a.parameters.k", 'instances.a.parameters."v"', "instances.b", "recording"]
+[instances.b]
+fmu = "B2"
+""")
+    tables = read_tables(over)
+    assert tables.problems == []
+    assert tables.raw["instances"]["a"]["parameters"] == {"keep": "yes"}
+    assert tables.raw["instances"]["b"] == {"fmu": "B2"}                 # nothing of the base's
+    assert "recording" not in tables.raw
+
+
+def test_remove_of_a_key_the_base_lacks_names_the_overlay_line_and_the_nearest_key(tmp_path):
+    write(tmp_path, "base.toml", BASE)
+    over = write(tmp_path, "over.toml", 'extends = "base.toml"\nremove = [\n'
+                                        '    "instances.a.parameters.kk",\n    "a b",\n]\n')
+    found = read_tables(over).problems
+    assert len(found) == 2, found
+    assert found[0].startswith(f"{over}:3: remove 'instances.a.parameters.kk': the base")
+    assert "no key 'kk' in instances.a.parameters; did you mean 'k'" in found[0]
+    assert found[1].startswith(f"{over}:4: remove 'a b': not a dotted key")
+    # reported with the loader's problems, all at once
+    assert f"{over}:3: remove" in str(pytest.raises(ScenarioError, load_scenario, over,
+                                                    backend="inprocess").value)
+
+
+def test_remove_without_extends_is_a_problem(tmp_path):
+    p = write(tmp_path, "s.toml", 'remove = ["title"]\n' + BASE)
+    assert read_tables(p).problems == [f"{p}:1: 'remove' takes keys out of a base, and this "
+                                       f"file extends none"]
+
+
+def test_fmu_paths_of_a_base_in_another_folder_are_rebased_onto_the_overlay(tmp_path):
+    write(tmp_path, "lib/base.toml", BASE.replace('fmu = "A"', 'fmu = "fmus/a.fmu"'))
+    over = write(tmp_path, "runs/over.toml", 'extends = "../lib/base.toml"\n')
+    raw = read_tables(over).raw
+    assert raw["instances"]["a"]["fmu"] == "../lib/fmus/a.fmu"
+    assert (over.parent / raw["instances"]["a"]["fmu"]).resolve() == \
+        (tmp_path / "lib" / "fmus" / "a.fmu").resolve()
+    assert raw["instances"]["b"]["fmu"] == "B"                          # a model name stays
+
+
+# -- errors of a chain ----------------------------------------------------------------------------
+def test_a_missing_base_names_the_overlay_its_extends_line_and_the_path_tried(tmp_path):
+    over = write(tmp_path, "over.toml", '# an overlay\ntitle = "x"\nextends = "nope/base.toml"\n')
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(over, backend="inprocess")
+    assert info.value.problems == [
+        f"{over}:3: extends = 'nope/base.toml': cannot read the base scenario "
+        f"{tmp_path / 'nope' / 'base.toml'}: no such file"]
+
+
+def test_a_cycle_is_an_error_naming_every_file_of_it(tmp_path):
+    a = write(tmp_path, "a.toml", 'extends = "b.toml"\n')
+    b = write(tmp_path, "b.toml", 'title = "b"\nextends = "a.toml"\n')
+    with pytest.raises(ScenarioError) as info:
+        read_tables(a)
+    (msg,) = info.value.problems
+    assert msg == (f"{b}:2: extends = 'a.toml': the bases make a cycle: "
+                   f"{a.resolve()} -> {b.resolve()} -> {a.resolve()}")
+    itself = write(tmp_path, "self.toml", 'extends = "self.toml"\n')
+    with pytest.raises(ScenarioError, match="cycle"):
+        read_tables(itself)
+
+
+def test_a_bad_extends_and_a_base_that_is_not_toml_are_named(tmp_path):
+    p = write(tmp_path, "s.toml", "extends = 3\n")
+    with pytest.raises(ScenarioError, match=rf"{p}:1: extends = 3: expected the path"):
+        read_tables(p)
+    base = write(tmp_path, "base.toml", "title = \n")
+    over = write(tmp_path, "over.toml", 'extends = "base.toml"\n')
+    with pytest.raises(ScenarioError, match=rf"{base}: not valid TOML"):
+        read_tables(over)
+
+
+# -- where problems are placed --------------------------------------------------------------------
+def test_a_problem_names_the_line_of_its_value_in_a_plain_file(tmp_path):
+    p = write(tmp_path, "s.toml", DEFAULT.read_text(encoding="utf-8")
+              .replace('"plant.meas -> estimator.meas"', '"plant.meass -> estimator.meas"')
+              .replace('algorithm = "gauss-seidel"', 'algorithm = "jacobbi"'))
+    found = problems(p)
+    assert len(found) == 2, found
+    assert f"{p}:{line_of(p, 'jacobbi')}: [simulation]: unknown algorithm" in found[0]
+    assert found[1].startswith(f"{p}:{line_of(p, 'plant.meass')}: connection 'plant.meass")
+
+
+def test_each_problem_names_the_base_or_the_overlay_that_wrote_the_value(tmp_path):
+    """Two problems in values the base gives, two in values the overlay gives (one in a table
+    both write: the estimator's parameters merge), all reported at once."""
+    base = write(tmp_path, "base.toml", DEFAULT.read_text(encoding="utf-8")
+                 .replace('"plant.meas -> estimator.meas"', '"plant.meass -> estimator.meas"')
+                 .replace("parameters = { mass = 12.0 }", "parameters = { mass = -5.0 }")
+                 .replace('fmu = "BiplaneEstimator"      # ESO + DO',
+                          'fmu = "BiplaneEstimator"\nparameters = { L_position = -1.0 }'))
+    over = write(tmp_path, "over.toml", """extends = "base.toml"
+title = "an overlay with problems"
+
+[simulation]
+algorithm = "jacobbi"
+
+[instances.plant]
+step = 0.001
+
+[instances.estimator]
+parameters = { do_enabled = 3 }
+""")
+    found = problems(over)
+    assert len(found) == 5, found
+    expected = {
+        "unknown algorithm": (over, "jacobbi"),
+        "no variable 'meass'": (base, "plant.meass"),
+        "input 'mass' = -5.0": (base, "mass = -5.0"),
+        "'L_position' = -1.0": (base, "L_position = -1.0"),
+        "'do_enabled' is Boolean": (over, "do_enabled = 3"),
+    }
+    for piece, (file, needle) in expected.items():
+        (msg,) = [m for m in found if piece in m]
+        assert msg.startswith(f"{file}:{line_of(file, needle)}: "), (piece, msg)
+
+
+def test_a_warning_about_an_instance_names_the_file_that_last_wrote_its_table(tmp_path):
+    links = tomllib.loads(DEFAULT.read_text(encoding="utf-8"))["connections"]
+    kept = [c for c in links if c not in ("wind.force -> plant.force",
+                                          "trajectory.yaw -> controller.yaw")]
+    over = write(tmp_path, "over.toml", f'extends = "{DEFAULT.as_posix()}"\n'
+                                        f"connections = {json.dumps(kept)}\n\n"
+                                        "[instances.plant]\nstep = 0.001\n")
+    warnings = load_scenario(over, backend="inprocess").warnings
+    assert len(warnings) == 2, warnings
+    (plant,) = [w for w in warnings if "'force'" in w]
+    (controller,) = [w for w in warnings if "'yaw'" in w]
+    assert plant.startswith(f"{over}:{line_of(over, '[instances.plant]')}: instance 'plant'")
+    assert controller.startswith(
+        f"{DEFAULT}:{line_of(DEFAULT, '[instances.controller]')}: instance 'controller'")
+
+
+def test_a_command_line_override_is_placed_at_the_file_not_a_line(tmp_path):
+    from orchestration.scenario import Overrides
+
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(DEFAULT, Overrides(set=["estimator.do_enabled=3"]), backend="inprocess")
+    assert info.value.problems[0].startswith(f"{DEFAULT}: instance 'estimator'")
