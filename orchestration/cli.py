@@ -12,6 +12,8 @@ Each subcommand maps its arguments onto one library call:
 - ``validate SCENARIO [...]``: :func:`orchestration.loader.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
 - ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name);
+  ``inspect SCENARIO.toml``: the scenario as the loader reads it, an overlay with its bases
+  merged (:func:`orchestration.overlay.read_tables`; nothing is checked: ``validate`` checks);
   ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
   and run statistics (:func:`orchestration.results.describe_results`).
 
@@ -215,6 +217,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
         from .ssp_import import inspect_ssp
         return inspect_ssp(path)
+    toml = scenario_file(args.fmu)
+    if toml.is_file() and toml.suffix.lower() == ".toml":
+        from .overlay import read_tables
+        tables = read_tables(toml)
+        print(tables.merged_text, end="")
+        for p in tables.problems:
+            print(f"problem: {p}", file=sys.stderr)
+        return 2 if tables.problems else 0
     if (path.is_dir() and (path / METADATA_NAME).is_file()) or \
             (path.is_file() and path.name == METADATA_NAME):
         print(describe_results(path))
@@ -326,10 +336,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("results", type=Path, help="results folder or its results.csv")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("inspect", help="list an FMU's variables, units and start values, or "
-                                       "what a results folder holds (with its run statistics)")
-    p.add_argument("fmu", help="an .fmu file, a model name (BiplanePlant, ...), an SSP file, or "
-                               "a results folder (holding metadata.json)")
+    p = sub.add_parser("inspect", help="list an FMU's variables, units and start values, "
+                                       "print a scenario file with its bases merged, or what a "
+                                       "results folder holds (with its run statistics)")
+    p.add_argument("fmu", help="an .fmu file, a model name (BiplanePlant, ...), an SSP file, a "
+                               "TOML scenario file (or a shipped one's name), or a results "
+                               "folder (holding metadata.json)")
     p.add_argument("--fmu-dir", type=Path, default=None)
     p.set_defaults(func=cmd_inspect)
 

@@ -55,7 +55,11 @@ class StudyResult:
 
 def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | None,
            build: bool, keep_traces: bool, log_start: bool) -> list[Task]:
-    texts = {n: Path(p).read_text(encoding="utf-8") for n, p in plan.spec.scenarios.items()}
+    from orchestration.overlay import merged_text
+
+    # what a worker without the files loads: an overlay with its bases merged, in full
+    texts = {n: merged_text(p) or Path(p).read_text(encoding="utf-8")
+             for n, p in plan.spec.scenarios.items()}
     return [Task(r.key, r.scenario, r.scenario_path, r.scenario_hash, texts[r.scenario], r.sets,
                  r.stop, backend, fmu_dir, build,
                  str(out / "runs" / r.scenario / r.key) if keep_traces else None, log_start)

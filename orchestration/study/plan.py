@@ -1,11 +1,11 @@
 """The runs of a study: the grid of its groups x scenarios x seeds, each with a key.
 
-A run's key is a digest of everything that decides its result: the scenario's name and content
-hash (SHA-256 of the file), every ``set`` string applied to it (fixed, varied, per-run overrides
-and the seed), and the stop time. Keys, not positions, identify runs in ``runs.csv``: a rerun
-skips the keys already done whatever order the values are given in, a grid extended by a value
-only adds runs, and two points that set the same parameters of a scenario (a varied gain its
-controller does not have) are one run.
+A run's key is a digest of everything that decides its result: the scenario's name and content hash
+(SHA-256 of the file, or of an overlay merged with its bases), every ``set`` string applied to it
+(fixed, varied, per-run overrides and the seed), and the stop time. Keys, not positions, identify
+runs in ``runs.csv``: a rerun skips the keys already done whatever order the values are given in, a
+grid extended by a value only adds runs, and two points that set the same parameters of a scenario
+(a varied gain its controller does not have) are one run.
 """
 from __future__ import annotations
 
@@ -22,8 +22,14 @@ from .spec import StudyError, StudySpec
 
 
 def scenario_hash(path: str | Path) -> str:
-    """SHA-256 (first 16 hex digits) of a scenario file's bytes (line ends normalised)."""
-    data = Path(path).read_bytes().replace(b"\r\n", b"\n")
+    """SHA-256 (first 16 hex digits) of a scenario file's bytes (line ends normalised); of an
+    overlay (``extends``), of the merged scenario written out, so that a change to a base
+    changes the hash of every scenario over it."""
+    from orchestration.overlay import merged_text
+
+    merged = merged_text(path)
+    data = (Path(path).read_bytes().replace(b"\r\n", b"\n") if merged is None
+            else merged.encode("utf-8"))
     return hashlib.sha256(data).hexdigest()[:16]
 
 

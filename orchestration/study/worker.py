@@ -1,10 +1,10 @@
 """One run of a study, as a worker process (local pool or Dask worker) executes it.
 
 :func:`run_task` never raises for a failed run: the outcome carries status ``failed`` and the
-message. It loads the scenario (from its path when the file there has the same content hash,
-else from the text shipped with the task), applies the run's ``set`` strings and stop time,
-simulates with the results in memory (``--keep-traces``: also ``results.csv`` and
-``metadata.json`` in the run's folder) and computes the paper study's metrics
+message. It loads the scenario (from its path when the file there has the same content hash, else
+from the text shipped with the task: an overlay's with its bases merged), applies the run's ``set``
+strings and stop time, simulates with the results in memory (``--keep-traces``: also
+``results.csv`` and ``metadata.json`` in the run's folder) and computes the paper study's metrics
 (:func:`orchestration.paper.analysis.run_metrics`, flattened).
 
 On a Dask worker the task asks the loader to build the FMUs on first use (``build=True``: missing

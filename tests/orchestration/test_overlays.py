@@ -14,7 +14,7 @@ else:
     import tomli as tomllib
 
 from orchestration import load_scenario
-from orchestration.cli import SCENARIO_DIR
+from orchestration.cli import SCENARIO_DIR, main
 from orchestration.overlay import read_tables
 from orchestration.scenario import ScenarioError
 
@@ -263,3 +263,70 @@ def test_a_command_line_override_is_placed_at_the_file_not_a_line(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(DEFAULT, Overrides(set=["estimator.do_enabled=3"]), backend="inprocess")
     assert info.value.problems[0].startswith(f"{DEFAULT}: instance 'estimator'")
+
+
+# -- the commands see the merged scenario ---------------------------------------------------------
+COUPLED = """
+title = "coupled"
+connections = ["a.x -> b.u", "b.x -> a.u"]
+[simulation]
+stop = 1.0
+base_step = 0.1
+algorithm = "jacobi"
+[instances.a]
+fmu = "{CosimFirstOrder}"
+[instances.b]
+fmu = "{CosimFirstOrder}"
+parameters = { k = 1.5 }
+[recording]
+signals = ["a.x", "b.x"]
+"""
+
+
+@pytest.fixture
+def coupled_overlay(write_scenario) -> Path:
+    write_scenario(COUPLED, "base.toml")
+    return write_scenario('extends = "base.toml"\ntitle = "overlay"\n'
+                          '[instances.a]\nparameters = { k = 2.0 }\n', "over.toml")
+
+
+def test_validate_run_inspect_and_export_see_the_merged_scenario(coupled_overlay, tmp_path,
+                                                                 capsys):
+    assert main(["validate", str(coupled_overlay)]) == 0
+    assert "OK: 2 instances, 2 connections" in capsys.readouterr().out
+
+    out = tmp_path / "res"
+    assert main(["run", str(coupled_overlay), "--out", str(out), "--stop", "0.5",
+                 "--quiet", "--no-plots"]) == 0
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["instances"]["a"]["parameters"] == {"k": 2.0}
+    assert meta["instances"]["b"]["parameters"] == {"k": 1.5}
+    content = tomllib.loads(meta["scenario"]["content"])      # the merged scenario, in full
+    assert "extends" not in content and content["connections"] == ["a.x -> b.u", "b.x -> a.u"]
+    capsys.readouterr()
+
+    assert main(["inspect", str(coupled_overlay)]) == 0
+    shown = tomllib.loads(capsys.readouterr().out)
+    assert shown["title"] == "overlay" and shown["instances"]["b"]["parameters"] == {"k": 1.5}
+
+    exported = tmp_path / "elsewhere" / "full.toml"
+    assert main(["export", str(coupled_overlay), "--toml", str(exported)]) == 0
+    assert "extends" not in tomllib.loads(exported.read_text(encoding="utf-8"))
+    assert form(load_scenario(exported)) == form(load_scenario(coupled_overlay))
+
+
+def test_a_study_keys_an_overlay_by_its_merged_content_and_ships_it_whole(tmp_path):
+    from orchestration.overlay import merged_text
+    from orchestration.study.plan import scenario_hash
+
+    base = write(tmp_path, "base.toml", BASE)
+    over = write(tmp_path, "over.toml", 'extends = "base.toml"\ntitle = "over"\n')
+    before = scenario_hash(over)
+    base.write_text("# a comment changes nothing\n" + BASE, encoding="utf-8")
+    assert scenario_hash(over) == before
+    base.write_text(BASE.replace("stop = 10.0", "stop = 11.0"), encoding="utf-8")
+    assert scenario_hash(over) != before
+    # what a worker without the files gets: the whole scenario, no extends
+    shipped = tomllib.loads(merged_text(over))
+    assert "extends" not in shipped and shipped["simulation"]["stop"] == 11.0
+    assert merged_text(base) is None           # a plain file is shipped as it is
