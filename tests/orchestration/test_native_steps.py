@@ -24,6 +24,7 @@ from orchestration import algorithm, load_scenario, native_steps
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR
 from orchestration.master import Master, RunInterrupted, SimulationError
+from orchestration.overlay import read_tables
 from orchestration.scenario import Overrides
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -70,8 +71,8 @@ def assert_same_run(path: Path, tmp_path: Path, stepping: str,
 
 
 def scenario(tmp_path: Path, name: str, *replace: tuple[str, str]) -> Path:
-    """A shipped scenario with text replaced."""
-    text = (SCENARIO_DIR / name).read_text(encoding="utf-8")
+    """A shipped scenario (merged with its bases) with text replaced."""
+    text = read_tables(SCENARIO_DIR / name).merged_text
     for old, new in replace:
         assert old in text
         text = text.replace(old, new)

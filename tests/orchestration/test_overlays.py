@@ -1,5 +1,6 @@
 """Scenario overlays (``extends``): how tables merge, where each problem is placed (the base's file
-and line, or the overlay's), the errors of a chain."""
+and line, or the overlay's), the errors of a chain, and the shipped overlays: each paper run is
+exactly the scenario it was when written out in full, and each is short."""
 from __future__ import annotations
 
 import json
@@ -17,7 +18,9 @@ from orchestration import load_scenario
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.overlay import read_tables
 from orchestration.scenario import ScenarioError
+from orchestration.toml_export import write_toml
 
+PAPER_DIR = SCENARIO_DIR / "paper"
 DEFAULT = SCENARIO_DIR / "default.toml"
 
 
@@ -265,6 +268,160 @@ def test_a_command_line_override_is_placed_at_the_file_not_a_line(tmp_path):
     assert info.value.problems[0].startswith(f"{DEFAULT}: instance 'estimator'")
 
 
+# -- the shipped overlays -------------------------------------------------------------------------
+#: The paper's runs as they were written out in full before they became overlays of
+#: paper/base.toml: one text, with what differs between the runs left open. A deliberate change
+#: to the base changes this too.
+FULL_FORM = """
+title = "{title}"
+description = "{description}"
+connections = [
+    "trajectory.pos -> controller.pos",
+    "trajectory.vel -> controller.vel",
+    "trajectory.acc -> controller.acc",
+    "trajectory.yaw -> controller.yaw",
+    "controller.cmd -> plant.cmd",
+    "plant.meas -> estimator.meas",
+    "plant.applied -> estimator.applied",
+    "controller.lambda_hat -> estimator.inv_mass",
+    "estimator.zeta1 -> controller.zeta1",
+    "estimator.zeta2 -> controller.zeta2",
+    "estimator.dhat -> controller.dhat",
+    "plant.state[9] -> wind.position[1]",
+    "plant.state[11] -> wind.position[2]",
+    "plant.state[7] -> wind.position[3]",
+    "plant.state[10] -> wind.velocity[1]",
+    "plant.state[12] -> wind.velocity[2]",
+    "plant.state[8] -> wind.velocity[3]",
+    "plant.state[1] -> wind.attitude[1]",
+    "plant.state[3] -> wind.attitude[2]",
+    "plant.state[5] -> wind.attitude[3]",
+    "wind.force -> plant.force",
+    "wind.moment -> plant.moment",
+]
+
+[simulation]
+start = 0.0
+stop = 180.0
+base_step = 0.001
+algorithm = "gauss-seidel"
+
+[instances.trajectory]
+fmu = "BiplaneTrajectory"
+
+[instances.plant]
+fmu = "BiplanePlant"
+{plant_parameters}
+
+[instances.wind]
+fmu = "BiplaneWind"
+parameters = {{ model = "von_karman_8785c", intensity = "light", mean_speed = 3.0, seed = 1 }}
+
+[instances.estimator]
+fmu = "BiplaneEstimator"
+parameters = {{ do_enabled = {do} }}
+
+[instances.controller]
+fmu = "Biplane{controller}"
+{timetable}
+[recording]
+interval = 0.01
+signals = [
+    "plant.state",
+    "plant.applied",
+    "plant.disturbance",
+    "plant.mass",
+    "controller.cmd",
+    "controller.att_des",
+    "controller.lambda_hat",
+    "estimator.zeta1",
+    "estimator.zeta2",
+    "estimator.dhat",
+    "trajectory.pos",
+    "trajectory.yaw[1]",
+]
+"""
+DESCRIPTION = ("Section 5 of the paper by co-simulation, model.md defaults; the paper runner "
+               "sets wind.seed")
+MASS_CHANGE = """
+[[timetable]]
+target = "plant.mass"
+times = [0.0, 50.0, 80.0]
+values = [18.0, 12.0, 18.0]
+interpolation = "hold"
+"""
+#: run -> (title, controller, DO on, mass change)
+RUNS = {
+    "bsc": ("ESO + BSC without DO under wind (Fig. 4)", "BSC", False, False),
+    "bsc_do": ("ESO + BSC + DO under wind (Figs. 4, 6, 7)", "BSC", True, False),
+    "itsmc": ("ESO + ITSMC without DO under wind (Fig. 5)", "ITSMC", False, False),
+    "itsmc_do": ("ESO + ITSMC + DO under wind (Figs. 5, 6, 7)", "ITSMC", True, False),
+    "hc_do": ("ESO + HC + DO under wind (Figs. 6, 7)", "HC", True, False),
+    "absc": ("ESO + ABSC without DO, mass 18 -> 12 -> 18 kg, under wind (mass-estimate report)",
+             "ABSC", False, True),
+    "absc_do": ("ESO + ABSC + DO, mass 18 -> 12 -> 18 kg, under wind (Figs. 8-10)", "ABSC", True,
+                True),
+    "ahc": ("ESO + AHC without DO, mass 18 -> 12 -> 18 kg, under wind (mass-estimate report)",
+            "AHC", False, True),
+    "ahc_do": ("ESO + AHC + DO, mass 18 -> 12 -> 18 kg, under wind (Figs. 8-10)", "AHC", True,
+               True),
+}
+
+
+def test_the_manifest_runs_are_the_overlays_checked_here():
+    manifest = tomllib.loads((PAPER_DIR / "paper.toml").read_text(encoding="utf-8"))
+    assert {Path(r["scenario"]).stem for r in manifest["runs"].values()} == set(RUNS)
+
+
+@pytest.mark.parametrize("run", RUNS)
+def test_each_paper_run_is_exactly_its_full_form(run, tmp_path):
+    title, controller, do, mass_change = RUNS[run]
+    full = write(tmp_path, f"{run}.toml", FULL_FORM.format(
+        title=title, description=DESCRIPTION, controller=controller, do=str(do).lower(),
+        plant_parameters="" if mass_change else "parameters = { mass = 12.0 }",
+        timetable=MASS_CHANGE if mass_change else ""))
+    overlay = PAPER_DIR / f"{run}.toml"
+    assert "extends" in tomllib.loads(overlay.read_text(encoding="utf-8"))
+    assert form(load_scenario(overlay, backend="inprocess")) == \
+        form(load_scenario(full, backend="inprocess"))
+
+
+def test_the_mass_change_scenario_is_the_default_with_what_it_changes():
+    default = load_scenario(DEFAULT, backend="inprocess")
+    mass = load_scenario(SCENARIO_DIR / "mass_change_ahc.toml", backend="inprocess")
+    assert mass.instances["controller"].model_name == "BiplaneAHC"
+    assert mass.instances["plant"].parameters == {}
+    assert [(t.target, t.variable, t.times, t.values, t.interpolation) for t in mass.timetables] \
+        == [("plant", "mass", (0.0, 50.0, 80.0), (18.0, 12.0, 18.0), "hold")]
+    assert [s for s in mass.recording.signals if s not in default.recording.signals] == \
+        [("plant", "mass")]
+    assert mass.connections == default.connections and mass.simulation == default.simulation
+    for name in ("trajectory", "wind", "estimator"):
+        assert mass.instances[name].parameters == default.instances[name].parameters
+
+
+def _overlays() -> list[Path]:
+    return sorted(p for p in SCENARIO_DIR.rglob("*.toml")
+                  if "extends" in tomllib.loads(p.read_text(encoding="utf-8")))
+
+
+def test_the_paper_overlays_are_short():
+    paper = [p for p in _overlays() if p.parent == PAPER_DIR]
+    assert {p.stem for p in paper} == set(RUNS) | {"mass_change"}
+    for p in paper:
+        assert len(p.read_text(encoding="utf-8").splitlines()) <= 15, p
+
+
+@pytest.mark.parametrize("path", _overlays(), ids=lambda p: p.stem)
+def test_the_merged_text_of_an_overlay_is_the_same_scenario(path, tmp_path):
+    tables = read_tables(path)
+    assert len(tables.files) > 1 and tables.problems == []
+    flat = write(tmp_path, path.name, tables.merged_text)
+    assert "extends" not in tomllib.loads(flat.read_text(encoding="utf-8"))
+    assert form(load_scenario(flat, backend="inprocess")) == \
+        form(load_scenario(path, backend="inprocess"))
+
+
 # -- the commands see the merged scenario ---------------------------------------------------------
 COUPLED = """
 title = "coupled"
@@ -313,6 +470,14 @@ def test_validate_run_inspect_and_export_see_the_merged_scenario(coupled_overlay
     assert main(["export", str(coupled_overlay), "--toml", str(exported)]) == 0
     assert "extends" not in tomllib.loads(exported.read_text(encoding="utf-8"))
     assert form(load_scenario(exported)) == form(load_scenario(coupled_overlay))
+
+
+def test_export_of_a_paper_overlay_writes_the_whole_scenario(tmp_path):
+    sc = load_scenario(PAPER_DIR / "absc.toml", backend="inprocess")
+    out = write_toml(sc, tmp_path / "absc_full.toml")
+    raw = tomllib.loads(out.read_text(encoding="utf-8"))
+    assert "extends" not in raw and len(raw["instances"]) == 5 and raw["timetable"]
+    assert form(load_scenario(out, backend="inprocess")) == form(sc)
 
 
 def test_a_study_keys_an_overlay_by_its_merged_content_and_ships_it_whole(tmp_path):

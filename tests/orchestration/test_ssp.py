@@ -31,14 +31,15 @@ from orchestration import load_scenario, ssp
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR, main
 from orchestration.master import Master
+from orchestration.overlay import read_tables
 from orchestration.results import read_results
 from orchestration.scenario import Overrides, ScenarioError
 from orchestration.ssp_export import write_ssp
 from orchestration.toml_export import write_toml
 
 PAPER_DIR = SCENARIO_DIR / "paper"
-SHIPPED = sorted(SCENARIO_DIR.glob("*.toml")) + sorted(
-    p for p in PAPER_DIR.glob("*.toml") if "simulation" in tomllib.loads(p.read_text("utf-8")))
+SHIPPED = sorted(SCENARIO_DIR.glob("*.toml")) + sorted(   # the scenarios, overlays merged
+    p for p in PAPER_DIR.glob("*.toml") if "simulation" in read_tables(p).raw)
 DEFAULT = SCENARIO_DIR / "default.toml"
 #: plant.state elements that are the position x, y, z (NED): components/plant.py
 POSITION = ("state[9]", "state[11]", "state[7]")

@@ -27,6 +27,7 @@ import pytest
 from components.trajectory import minimum_jerk_peaks
 from orchestration import load_scenario
 from orchestration.master import Master
+from orchestration.overlay import read_tables
 from orchestration.paper.manifest import load_manifest
 from orchestration.paper.reference import reference_loop, run_reference
 from orchestration.results import read_results
@@ -42,8 +43,9 @@ V_PEAK = minimum_jerk_peaks(10.0, 10.0)[0]
 
 
 def scenario_copy(tmp_path, run: str, mass_times: str | None = None):
-    """The run's scenario with the recording interval INTERVAL (and other mass-change times)."""
-    text = load_manifest().runs[run].scenario.read_text()
+    """The run's scenario (merged with its bases) with the recording interval INTERVAL (and other
+    mass-change times)."""
+    text = read_tables(load_manifest().runs[run].scenario).merged_text
     text = re.sub(r"interval = 0\.01", f"interval = {INTERVAL}", text)
     if mass_times is not None:
         text = text.replace("times = [0.0, 50.0, 80.0]", mass_times)
