@@ -1,62 +1,65 @@
 """The paper's closed loop (Fig. 2) wired from components, for tests and the monolithic reference.
 
-The wiring is the one of ``docs/architecture.md`` and of the scenario files in
-``orchestration/scenarios/``: trajectory -> controller; plant -> estimator (measured angles and
-positions, applied commands) -> controller -> plant; controller.lambda_hat -> estimator.inv_mass;
-plant state -> wind -> plant (force, moment).
+The wiring is the one of ``docs/architecture.md``, read from the scenario the paper's runs extend
+(:data:`PAPER_BASE`): trajectory -> controller; plant -> estimator (measured angles and positions,
+applied commands) -> controller -> plant; controller.lambda_hat -> estimator.inv_mass; plant
+state -> wind -> plant (force, moment).
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from components.catalog import block_class
 
+from ..endpoints import parse_connection
+from ..overlay import read_tables
 from .closed_loop import ClosedLoop
 
 CONTROLLERS = ("BSC", "ITSMC", "HC", "ABSC", "AHC")
 
-#: The paper's mass change (Figs. 8-10): 18 kg, 12 kg from t = 50 s, 18 kg again from t = 80 s.
-PAPER_MASS_TABLE = ((0.0, 18.0), (50.0, 12.0), (80.0, 18.0))
+#: The scenario the paper's runs extend: its connections are the loop's.
+PAPER_BASE = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "base.toml"
 
-REFERENCE_LINKS = [f"trajectory.{s} -> controller.{s}" for s in ("pos", "vel", "acc", "yaw")]
-OBSERVER_LINKS = [
-    "plant.meas -> estimator.meas",
-    "plant.applied -> estimator.applied",
-    "controller.lambda_hat -> estimator.inv_mass",
-    "estimator.zeta1 -> controller.zeta1",
-    "estimator.zeta2 -> controller.zeta2",
-    "estimator.dhat -> controller.dhat",
-]
+
+def _mass_table() -> tuple[tuple[float, float], ...]:
+    (table,) = read_tables(PAPER_BASE.with_name("mass_change.toml")).raw["timetable"]
+    return tuple(zip(table["times"], table["values"], strict=True))
+
+
+#: The paper's mass change (Figs. 8-10), as the mass-change runs give it: (time s, mass kg) of
+#: 18 kg, 12 kg from t = 50 s, 18 kg again from t = 80 s.
+PAPER_MASS_TABLE = _mass_table()
+
 #: True-state feedback: plant.state (phi, p, theta, q, psi, r, z, zdot, x, xdot, y, ydot).
 TRUE_STATE_LINKS = ([f"plant.state[{2 * i + 1}] -> controller.zeta1[{i + 1}]" for i in range(6)]
                     + [f"plant.state[{2 * i + 2}] -> controller.zeta2[{i + 1}]" for i in range(6)])
-#: Wind sees position (x, y, z), velocity and attitude of the vehicle.
-WIND_LINKS = [
-    "plant.state[9] -> wind.position[1]", "plant.state[11] -> wind.position[2]",
-    "plant.state[7] -> wind.position[3]",
-    "plant.state[10] -> wind.velocity[1]", "plant.state[12] -> wind.velocity[2]",
-    "plant.state[8] -> wind.velocity[3]",
-    "plant.state[1] -> wind.attitude[1]", "plant.state[3] -> wind.attitude[2]",
-    "plant.state[5] -> wind.attitude[3]",
-    "wind.force -> plant.force", "wind.moment -> plant.moment",
-]
+
+
+@functools.cache
+def _scenario_links() -> tuple[tuple[str, frozenset[str]], ...]:
+    """The connections of :data:`PAPER_BASE`, each with the instances it joins."""
+    return tuple((text, frozenset(ep.instance for ep in parse_connection(text)))
+                 for text in read_tables(PAPER_BASE).raw["connections"])
 
 
 def paper_connections(observer: bool = True, wind: bool = True,
                       ideal_disturbance: bool = False) -> list[str]:
-    """Connection strings of the paper's loop.
+    """Connection strings of the paper's loop: those of the paper's scenarios.
 
-    ``observer=False`` feeds the controller the true state (and ``ideal_disturbance=True`` also
-    the true disturbance of eq. 1 in place of the DO estimate).
+    ``observer=False`` leaves the estimator out and feeds the controller the true state
+    (:data:`TRUE_STATE_LINKS`; ``ideal_disturbance=True`` also the true disturbance of eq. 1 in
+    place of the DO estimate); ``wind=False`` leaves the wind out.
     """
-    links = REFERENCE_LINKS + ["controller.cmd -> plant.cmd"]
-    links += OBSERVER_LINKS if observer else TRUE_STATE_LINKS
-    if not observer and ideal_disturbance:
-        links.append("plant.disturbance -> controller.dhat")
-    if wind:
-        links += WIND_LINKS
+    left_out = ({"estimator"} if not observer else set()) | ({"wind"} if not wind else set())
+    links = [text for text, ends in _scenario_links() if not ends & left_out]
+    if not observer:
+        links += TRUE_STATE_LINKS
+        if ideal_disturbance:
+            links.append("plant.disturbance -> controller.dhat")
     return links
 
 
