@@ -42,24 +42,13 @@ else:                        # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 
 from .names import suggest
-from .scenario import ScenarioError, is_fmu_path
+from .scenario import Origin, ScenarioError, is_fmu_path
 from .toml_text import KeyPath, dumps, key_lines
 
 _KEY_PART = r"""\s*(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')\s*"""
 _DOTTED = re.compile(rf"{_KEY_PART}(?:\.{_KEY_PART})*")
 #: The keys an overlay may give besides the scenario's own (top level, before any table).
 OVERLAY_KEYS = ("extends", "remove")
-
-
-@dataclass(frozen=True)
-class Origin:
-    """Where a value was written: a file and a line (None: the file as a whole)."""
-
-    file: str
-    line: int | None = None
-
-    def __str__(self) -> str:
-        return self.file if self.line is None else f"{self.file}:{self.line}"
 
 
 class Origins:

@@ -57,6 +57,18 @@ BACKENDS = ("fmu", "inprocess")
 MAX_STEPS = 10 ** 9
 
 
+@dataclass(frozen=True)
+class Origin:
+    """Where something of a scenario was written: a file and a line (None: the file as a whole).
+    ``str()`` gives ``file:line``, the prefix of a problem."""
+
+    file: str
+    line: int | None = None
+
+    def __str__(self) -> str:
+        return self.file if self.line is None else f"{self.file}:{self.line}"
+
+
 def is_fmu_path(fmu: str) -> bool:
     """Whether an instance's ``fmu`` names a file (a ``.fmu``, or anything with a path separator)
     rather than a model."""

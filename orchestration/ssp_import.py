@@ -36,6 +36,7 @@ from urllib.parse import unquote, urlsplit
 from . import ssp
 from .interface import Interface, InterfaceError, fmu_interface
 from .names import suggest
+from .scenario import Origin as Where  # a place in the SSP: the file as the user knows it, a line
 from .scenario import Overrides, Scenario, ScenarioError
 
 #: Base step when neither the SSD nor any FMU's DefaultExperiment gives one, s.
@@ -48,17 +49,6 @@ _TRANSFORMATIONS = ("LinearTransformation", "BooleanMappingTransformation",
 _SCENARIO_ATTRS = ("version", "title", "algorithm", "order")
 _TABLE_ATTRS = ("target", "times", "values", "interpolation")
 _RECORDING_ATTRS = ("interval", "signals")
-
-
-@dataclass(frozen=True)
-class Where:
-    """A place in the SSP: the file as the user knows it and a line (None: the file)."""
-
-    file: str
-    line: int | None = None
-
-    def __str__(self) -> str:
-        return self.file if self.line is None else f"{self.file}:{self.line}"
 
 
 @dataclass
