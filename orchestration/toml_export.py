@@ -14,7 +14,6 @@ otherwise copied into ``resources/`` beside the new file.
 """
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil
@@ -23,10 +22,12 @@ from pathlib import Path
 from typing import Any
 
 from .interface import Interface
-from .scenario import Scenario
+from .scenario import Scenario, is_fmu_path
+from .toml_text import key_text as _key
+from .toml_text import string_text as _str
+from .toml_text import value_text
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 #: Folder beside an exported TOML file that receives the FMUs copied out of an SSP archive.
 RESOURCES = "resources"
 
@@ -130,24 +131,11 @@ def parameter_items(inst: Any) -> list[tuple[str, Any]]:
 
 
 # -- TOML text ----------------------------------------------------------------------------------
-def _str(s: str) -> str:
-    return json.dumps(s, ensure_ascii=False).replace("\x7f", "\\u007f")
-
-
-def _key(k: str) -> str:
-    return k if _BARE_KEY.match(k) else _str(k)
-
-
 def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return _str(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise ExportError(f"cannot write {v!r} as a TOML value")
+    try:
+        return value_text(v)
+    except ValueError:
+        raise ExportError(f"cannot write {v!r} as a TOML value") from None
 
 
 def _list(key: str, items: list[str]) -> list[str]:
@@ -215,14 +203,12 @@ def _project_model(sc: Scenario, inst: Any) -> bool:
 def fmu_references(sc: Scenario, dest_dir: Path) -> tuple[dict[str, str], dict[Path, Path]]:
     """Each instance's ``fmu`` text for a file in ``dest_dir``, and the FMUs to copy there
     (source -> destination)."""
-    from .loader import _is_path
-
     workdir = Path(sc.workdir.name) if sc.workdir is not None else None
     refs: dict[str, str] = {}
     copies: dict[Path, Path] = {}
     sources: dict[Path, Path] = {}
     for name, inst in sc.instances.items():
-        if not _is_path(inst.fmu):
+        if not is_fmu_path(inst.fmu):
             refs[name] = inst.fmu                  # a model name, as written
             continue
         if inst.path is None:
