@@ -1,11 +1,7 @@
-"""Nothing grows per instantiation (issue 10): the short version of ``benchmarks/soak_fmus.py``
-(the full one: 1000 cycles of every FMU and 1000 master runs), each part in its own process.
-
-Per instantiation pythonfmu 0.7 inserted the resources folder into ``sys.path`` again, released a
-reference to the script's module dict it never owned (the slave compensates), and executed the
-script again, which made a new class object each time and kept its ``__mro__`` list and reprs
-(~1 kB). Now ``sys.path``, the module dicts' reference counts and the number of slave classes
-stay as they are after the first cycle, and what pythonfmu still keeps is ~0.4 kB per cycle."""
+"""Nothing grows per instantiation: the short version of ``benchmarks/soak_fmus.py`` (the full
+one: 1000 cycles of every FMU and 1000 master runs), each part in its own process. ``sys.path``,
+the script modules' dict reference counts and the number of slave classes stay as they are after
+the first cycle, and the resident memory grows by less than 1 %."""
 from __future__ import annotations
 
 import json

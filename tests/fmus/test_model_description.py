@@ -5,13 +5,18 @@ from __future__ import annotations
 
 import math
 import random
+import sys
 import zipfile
 from dataclasses import fields
 from typing import Any
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:                        # Python 3.10 (pyproject installs tomli there)
+    import tomli as tomllib
+
 import numpy as np
 import pytest
-import tomllib
 from fmpy import read_model_description
 
 from components.catalog import block_class
