@@ -76,7 +76,7 @@ if sys.version_info >= (3, 11):
 else:                                   # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 
-from orchestration.scenario import Scenario  # noqa: E402
+from orchestration.cosim.scenario import Scenario  # noqa: E402
 
 DEFAULT_SCENARIO = ROOT / "orchestration" / "scenarios" / "default.toml"
 DEFAULT_STOP = 20.0
@@ -121,9 +121,9 @@ def load(stop: float, fmu_dir: Path, algorithm: str = "jacobi", backend: str = "
          scenario: Path = DEFAULT_SCENARIO) -> Scenario:
     """The default scenario, validated against the FMUs in ``fmu_dir`` (nothing is built), with
     only the three plant positions recorded (at the file's recording interval)."""
-    from orchestration.loader import from_tables
-    from orchestration.resolver import default_resolver
-    from orchestration.scenario import Overrides
+    from orchestration.cosim.loader import from_tables
+    from orchestration.cosim.scenario import Overrides
+    from orchestration.project import ProjectResolver
 
     text = scenario.read_text(encoding="utf-8")
     raw = tomllib.loads(text)
@@ -132,7 +132,7 @@ def load(stop: float, fmu_dir: Path, algorithm: str = "jacobi", backend: str = "
     if interval is not None:
         raw["recording"]["interval"] = interval
     sc = from_tables(raw, scenario, text, Overrides(stop=stop, algorithm=algorithm),
-                     resolver=default_resolver(fmu_dir), backend=backend, build=False)
+                     resolver=ProjectResolver(fmu_dir), backend=backend, build=False)
     if sc.timetables:
         raise SystemExit(f"{scenario}: time tables are not supported by this benchmark")
     return sc

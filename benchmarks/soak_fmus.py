@@ -8,7 +8,7 @@ Two parts, each in its own process (so that each has a clean baseline):
    after another in the same process;
 2. ``master``: ``--runs`` short runs (``--stop`` s) of the default loop
    (``orchestration/scenarios/default.toml``, five FMUs) in one process through
-   :class:`orchestration.master.Master` on a scenario loaded once.
+   :class:`orchestration.cosim.master.Master` on a scenario loaded once.
 
 Printed per part (and per FMU): the resident set size (RSS, after ``gc.collect()``) after the
 first cycle, after the first tenth of the cycles and at the end, the growth in percent of the
@@ -169,10 +169,10 @@ def fmu_cycles(paths: list[Path], cycles: int, steps: int = 10,
 def master_runs(runs: int, stop: float, fmu_dir: Path | None,
                 collect: bool = False) -> dict[str, Any]:
     """``runs`` runs of the default scenario shortened to ``stop`` s, one scenario loaded once."""
+    from orchestration.api import load_scenario
     from orchestration.cli import SCENARIO_DIR
-    from orchestration.loader import load_scenario
-    from orchestration.master import Master
-    from orchestration.scenario import Overrides
+    from orchestration.cosim.master import Master
+    from orchestration.cosim.scenario import Overrides
 
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=stop), fmu_dir=fmu_dir)
     done = failures = steps = 0

@@ -1,41 +1,36 @@
-"""Co-simulation master, scenario files, results, plots and the ``biplane-cosim`` CLI.
+"""The biplane co-simulation application: its FMUs' models, the API, plots, studies and the CLI.
 
-Modules, from the system description to the command line (the layering of FMPy):
+Two layers (``lint-imports`` checks them: ``pyproject.toml``):
 
-- :mod:`~orchestration.scenario`: the scenario model (instances, connections, time tables,
-  recording, simulation settings), data only;
-- :mod:`~orchestration.loader`: :func:`~orchestration.loader.load_scenario`, reading and
-  validating a scenario, every problem at once;
-- :mod:`~orchestration.resolver`: how a project plugs its models into the generic core, and
-  :mod:`~orchestration.project`: this project's (the ``components`` models, built on demand);
-- :mod:`~orchestration.interface`: a model's variables, from an FMU's model description;
-- :mod:`~orchestration.ordering`: the Gauss-Seidel order from the connection graph;
-- :mod:`~orchestration.fmu_instance` / :mod:`~orchestration.block_instance`: one instance
-  through FMI (fmpy's low-level calls) or in-process (the same block without FMI);
-- :mod:`~orchestration.master`: the master algorithm (Jacobi / Gauss-Seidel, multi-rate);
-- :mod:`~orchestration.results` and :mod:`~orchestration.plots`: CSV + metadata, figures;
-- :mod:`~orchestration.build`: building the project's FMUs;
-- :mod:`~orchestration.cli`: ``biplane-cosim`` (``python -m orchestration``).
+- :mod:`orchestration.cosim`: the generic co-simulation engine for any FMI 2.0 co-simulation
+  system (scenario files, validation, the master, results), knowing nothing of this project;
+- the application above it: :mod:`~orchestration.project` (this project's models as a
+  resolver, the shipped scenarios), :mod:`~orchestration.build` (the FMUs),
+  :mod:`~orchestration.block_instance` (a model in-process), :mod:`~orchestration.api` (the
+  Python API), :mod:`~orchestration.metrics` (how well a flight went),
+  :mod:`~orchestration.plots`, :mod:`~orchestration.study` (sweeps),
+  :mod:`~orchestration.paper` (Section 5 of the paper), :mod:`~orchestration.export` and
+  :mod:`~orchestration.cli` (``biplane-cosim``, ``python -m orchestration``).
 
-The Python API (:mod:`~orchestration.api`) is re-exported here: :class:`System`,
-:func:`simulate`, :func:`load_scenario`, :func:`read_results`, :class:`Results`,
-:class:`Scenario`, :class:`ScenarioError` and :class:`SimulationError`.
+The Python API is re-exported here, imported on first use (importing the engine alone loads
+none of the application): :class:`System`, :func:`simulate`, :func:`load_scenario`,
+:func:`read_results`, :class:`Results`, :class:`Scenario`, :class:`ScenarioError`,
+:class:`SimulationError` and :class:`ProjectResolver`.
 """
-from .api import (
-                  Results,
-                  Scenario,
-                  ScenarioError,
-                  SimulationError,
-                  System,
-                  load_scenario,
-                  read_results,
-                  simulate,
-)
-from .project import ProjectResolver
-from .resolver import set_default_resolver
+from __future__ import annotations
 
-# The generic core resolves model names with the default resolver: this project's models.
-set_default_resolver(ProjectResolver)
+import importlib
+from typing import Any
 
 __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
            "ScenarioError", "SimulationError", "ProjectResolver"]
+
+
+def __getattr__(name: str) -> Any:
+    """The API's names, imported when first asked for (PEP 562)."""
+    if name in __all__:
+        module = "project" if name == "ProjectResolver" else "api"
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

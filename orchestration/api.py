@@ -2,9 +2,9 @@
 
 The same scenario a TOML or SSP file describes can be built with :class:`System` (the shape of
 python-control's ``interconnect``: instances by name, connections as ``"src.var -> dst.var"``
-strings) and run with :func:`simulate`, which returns :class:`~orchestration.results.Results`
+strings) and run with :func:`simulate`, which returns :class:`~orchestration.cosim.results.Results`
 in memory (the shape of FMPy's ``simulate_fmu``). :class:`System.build` validates through the
-loader's own checks (:func:`orchestration.loader.from_tables`), so a system built in code gets
+loader's own checks (:func:`orchestration.cosim.loader.from_tables`), so a system built in code gets
 every problem at once, with the same messages as a file.
 
 Examples
@@ -30,11 +30,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .loader import from_tables, load_scenario, step_count
-from .master import Master, RunInterrupted, SimulationError
-from .resolver import Resolver, default_resolver
-from .results import MemoryRecorder, Results, read_results
-from .scenario import Overrides, Scenario, ScenarioError
+from .cosim import files
+from .cosim.loader import from_tables, step_count
+from .cosim.master import Master, RunInterrupted, SimulationError
+from .cosim.resolver import Resolver
+from .cosim.results import MemoryRecorder, Results, read_results
+from .cosim.scenario import Overrides, Scenario, ScenarioError
+from .project import ProjectResolver
 
 __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
            "ScenarioError", "SimulationError"]
@@ -42,7 +44,7 @@ __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Sc
 
 class System:
     """A co-simulated system built in Python; :meth:`build` validates it into a
-    :class:`~orchestration.scenario.Scenario`.
+    :class:`~orchestration.cosim.scenario.Scenario`.
 
     Parameters
     ----------
@@ -67,7 +69,7 @@ class System:
     >>> s.build(backend="inprocess")
     Traceback (most recent call last):
     ...
-    orchestration.scenario.ScenarioError: 1 problem in the scenario:
+    orchestration.cosim.scenario.ScenarioError: 1 problem in the scenario:
       - <System>: connection 'trajectory.pos -> controller.poss': instance 'controller' ...
       has no variable 'poss'; did you mean 'pos', ...?
     """
@@ -143,21 +145,21 @@ class System:
     def build(self, *, backend: str = "fmu", resolver: Resolver | None = None,
               fmu_dir: str | Path | None = None, build: bool = True,
               force: bool = False) -> Scenario:
-        """Validate the system into a :class:`~orchestration.scenario.Scenario`.
+        """Validate the system into a :class:`~orchestration.cosim.scenario.Scenario`.
 
         Parameters
         ----------
         backend : {"fmu", "inprocess"}
             Through the FMUs, or the resolver's blocks in-process.
         resolver : Resolver, optional
-            Resolves model names (default: :func:`orchestration.resolver.default_resolver` of
-            ``fmu_dir``, this project's models).
+            Resolves model names (default: this project's models,
+            :class:`~orchestration.project.ProjectResolver` of ``fmu_dir``).
         fmu_dir : path, optional
             Where the default resolver keeps the FMUs given by model name (``fmus/build``).
         build : bool
             Let the resolver build missing or stale FMUs of its models.
         force : bool
-            Allow more than :data:`~orchestration.scenario.MAX_STEPS` base steps.
+            Allow more than :data:`~orchestration.cosim.scenario.MAX_STEPS` base steps.
 
         Raises
         ------
@@ -167,7 +169,7 @@ class System:
         where = Path("<System>")
         try:
             sc = from_tables(self.tables(), where, "", Overrides(force=force),
-                             resolver=resolver or default_resolver(fmu_dir), backend=backend,
+                             resolver=resolver or ProjectResolver(fmu_dir), backend=backend,
                              build=build)
         except ScenarioError as e:
             if not self._problems:
@@ -191,6 +193,42 @@ def with_stop(scenario: Scenario, stop: float, force: bool = False) -> Scenario:
     if problem:
         raise ScenarioError([problem])
     return replace(scenario, simulation=replace(sim, stop=float(stop), n_steps=n_steps))
+
+
+
+def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
+                  resolver: Resolver | None = None, fmu_dir: str | Path | None = None,
+                  backend: str = "fmu", build: bool = True) -> Scenario:
+    """Read and validate a scenario file, this project's models resolved.
+
+    :func:`orchestration.cosim.files.load_scenario` with ``resolver`` defaulting to
+    :class:`~orchestration.project.ProjectResolver` of ``fmu_dir`` (the FMUs of ``fmus/build/``,
+    built on demand when ``build``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML scenario, an ``.ssp`` archive or an ``.ssd`` file.
+    overrides : Overrides, optional
+        Command-line changes, applied before validation.
+    resolver : Resolver, optional
+        Resolves model names; default this project's.
+    fmu_dir : path, optional
+        Where the project's FMUs are (only without ``resolver``).
+    backend : {"fmu", "inprocess"}
+        Validate against the FMUs or the in-process blocks.
+    build : bool
+        Let the resolver build missing or stale FMUs.
+
+    Raises
+    ------
+    ScenarioError
+        Listing every problem found.
+    """
+    if resolver is not None and fmu_dir is not None:
+        raise ValueError("fmu_dir is for the default resolver; give it to your resolver instead")
+    return files.load_scenario(path, overrides, resolver=resolver or ProjectResolver(fmu_dir),
+                                backend=backend, build=build)
 
 
 def simulate(scenario: Scenario | str | Path, stop: float | None = None,

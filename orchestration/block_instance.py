@@ -1,7 +1,7 @@
 """The in-process backend: a ``components`` block stepped like an FMU, without FMI.
 
-:class:`BlockInstance` is a :class:`orchestration.algorithm.Simulator` like
-:class:`~orchestration.fmu_instance.FmuInstance` (bind buffers, set inputs, do a step, get
+:class:`BlockInstance` is a :class:`orchestration.cosim.algorithm.Simulator` like
+:class:`~orchestration.cosim.fmu_instance.FmuInstance` (bind buffers, set inputs, do a step, get
 outputs) over :class:`components.stepping.BlockStepper`, the stepper the FMU wrappers use. The
 master runs either backend with the same loop, so a scenario run both ways measures the FMI
 overhead, and the results of the two must agree.
@@ -20,8 +20,8 @@ from components.catalog import block_class
 from components.parameters import ParameterError, with_overrides
 from components.stepping import BlockStepper
 
-from .fmu_instance import InstanceError
-from .interface import Interface
+from .cosim.fmu_instance import InstanceError
+from .cosim.interface import Interface
 
 
 class BlockInstance:
@@ -134,7 +134,7 @@ class BlockInstance:
 
     def hot_calls(self, clock: Any) -> tuple[Any, Any, Any]:
         """``(set_inputs, step_over, get_outputs)`` for the stepping loop (see
-        :meth:`orchestration.fmu_instance.FmuInstance.hot_calls`): the methods, which raise
+        :meth:`orchestration.cosim.fmu_instance.FmuInstance.hot_calls`): the methods, which raise
         :class:`InstanceError` themselves and otherwise return 0 (OK); ``step_over(h)()``
         steps from ``clock.value`` over ``h``."""
         def step_over(h: float) -> Any:

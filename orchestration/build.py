@@ -26,7 +26,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from . import interruption, native_loader
+from . import native_loader
+from .cosim import interruption
 
 #: The ``fmus`` package folder (FMU scripts and ``biplane_fmu_support``).
 FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"

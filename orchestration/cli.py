@@ -5,17 +5,17 @@ Each subcommand maps its arguments onto one library call:
 - ``build [--out DIR] [--models M ...]``: :func:`orchestration.build.build_fmus`;
 - ``run SCENARIO [--out DIR] [--stop S] [--step H] [--algorithm A] [--set inst.param=value ...]
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
-  missing or stale FMUs), :class:`orchestration.master.Master`, then
+  missing or stale FMUs), :class:`orchestration.cosim.master.Master`, then
   :func:`orchestration.plots.plot_results`; ``--stats`` times every call and prints the run
-  statistics (:func:`orchestration.results.format_statistics`);
+  statistics (:func:`orchestration.cosim.results.format_statistics`);
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
-- ``validate SCENARIO [...]``: :func:`orchestration.loader.load_scenario` (nothing is built or
+- ``validate SCENARIO [...]``: :func:`orchestration.cosim.files.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
 - ``inspect FMU``: the variables, units and start values of an FMU (a path or a model name);
   ``inspect SCENARIO.toml``: the scenario as the loader reads it, an overlay with its bases
-  merged (:func:`orchestration.overlay.read_tables`; nothing is checked: ``validate`` checks);
+  merged (:func:`orchestration.cosim.overlay.read_tables`; nothing is checked: ``validate`` checks);
   ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
-  and run statistics (:func:`orchestration.results.describe_results`).
+  and run statistics (:func:`orchestration.cosim.results.describe_results`).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
@@ -36,25 +36,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from . import interruption
+from .cosim import interruption
+from .project import scenario_file
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_RESULTS = Path("results")
 
 
-def scenario_file(arg: str) -> Path:
-    """A scenario path, or a shipped scenario by name (``default``, ``default.toml``)."""
-    p = Path(arg)
-    if p.is_file():
-        return p
-    for candidate in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.toml"):
-        if candidate.is_file() and not p.parent.parts:
-            return candidate
-    return p   # the loader reports that it cannot be read
-
-
 def _overrides(args: argparse.Namespace) -> Any:
-    from .scenario import Overrides
+    from .cosim.scenario import Overrides
     return Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
                      set=list(args.set or []), force=args.force)
 
@@ -62,7 +51,7 @@ def _overrides(args: argparse.Namespace) -> Any:
 def _load(args: argparse.Namespace, build: bool = True) -> Any:
     """Load the scenario with this project's resolver (``--fmu-dir``); ``build``: build the
     missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
-    from .loader import load_scenario
+    from .api import load_scenario
     from .project import ProjectResolver
     return load_scenario(scenario_file(args.scenario), _overrides(args),
                          resolver=ProjectResolver(args.fmu_dir), build=build,
@@ -85,7 +74,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 def _check_out_folder(out: Path, overwrite: bool) -> None:
     """Refuse a results folder in use, or holding earlier results without ``--overwrite``: said
     before loading (which may build FMUs); the writer checks again under its lock."""
-    from .results import FolderInUse, ResultsExist, folder_holder, previous_results
+    from .cosim.results import FolderInUse, ResultsExist, folder_holder, previous_results
 
     holder = folder_holder(out) if out.is_dir() else None
     if holder is not None:
@@ -98,7 +87,7 @@ def _check_out_folder(out: Path, overwrite: bool) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .master import Master, RunInterrupted, RunSummary, SimulationError, VersionMismatch
+    from .cosim.master import Master, RunInterrupted, RunSummary, SimulationError, VersionMismatch
     from .plots import plot_results
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
@@ -171,13 +160,13 @@ def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: l
               f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
               file=sys.stderr)
     if args.stats and summary.statistics is not None:
-        from .results import format_statistics
+        from .cosim.results import format_statistics
         print(format_statistics(summary.statistics,
                                 {n: i.model_name for n, i in sc.instances.items()}))
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .master import Master
+    from .cosim.master import Master
 
     sc = _load(args, build=False)      # validate never builds: a missing FMU is a problem
     for w in sc.warnings:
@@ -210,16 +199,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from .interface import fmu_interface
-    from .results import METADATA_NAME, describe_results
+    from .cosim.interface import fmu_interface
+    from .cosim.results import METADATA_NAME, describe_results
 
     path = Path(args.fmu)
     if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
-        from .ssp_import import inspect_ssp
+        from .cosim.ssp_import import inspect_ssp
         return inspect_ssp(path)
     toml = scenario_file(args.fmu)
     if toml.is_file() and toml.suffix.lower() == ".toml":
-        from .overlay import read_tables
+        from .cosim.overlay import read_tables
         tables = read_tables(toml)
         print(tables.merged_text, end="")
         for p in tables.problems:
@@ -375,9 +364,9 @@ def _on_sigint(signum: int, frame: Any) -> None:
 def _error_status(e: BaseException) -> tuple[int, str]:
     """Exit status and message of an error that ended a subcommand."""
     from .build import BuildError
-    from .interface import InterfaceError
-    from .results import OutputError, ResultsExist, ResultsMissing
-    from .scenario import ScenarioError
+    from .cosim.interface import InterfaceError
+    from .cosim.results import OutputError, ResultsExist, ResultsMissing
+    from .cosim.scenario import ScenarioError
 
     if isinstance(e, ScenarioError):
         return 2, "".join(f"warning: {w}\n" for w in e.warnings) + f"error: {e}"

@@ -38,9 +38,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """The ``export`` subcommand."""
-    from .cli import scenario_file
-    from .loader import load_scenario
-    from .scenario import Overrides
+    from .api import load_scenario
+    from .cosim.scenario import Overrides
+    from .project import scenario_file
     from .ssp_export import write_ssp
     from .toml_export import ExportError, write_toml
 

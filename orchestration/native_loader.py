@@ -2,7 +2,7 @@
 
 pythonfmu's builder writes its own library as ``binaries/linux64/<id>.so`` (and a Windows one).
 The build compiles the project's binary once with the system's C compiler (``$CC``, else ``cc``;
-:mod:`orchestration.ccompile`) and rewrites each FMU so that it is the FMU's only library:
+:mod:`orchestration.cosim.ccompile`) and rewrites each FMU so that it is the FMU's only library:
 
 * ``binaries/linux64/<id>.so``: the binary, which calls the Python slave in ``resources/``;
 * ``binaries/linux64/biplane_loader.cfg``: ``key=value`` lines, the libpython and prefix of the
@@ -20,7 +20,7 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
-from .ccompile import CompileError, compile_library
+from .cosim.ccompile import CompileError, compile_library
 
 #: The binary's source.
 SOURCE = Path(__file__).resolve().parent.parent / "fmus" / "native" / "biplane_fmu.c"
@@ -40,8 +40,8 @@ def source_digest() -> str:
 
 
 def compile_loader(out_dir: Path) -> Path:
-    """Compile the binary into ``out_dir`` (:func:`orchestration.ccompile.compile_library`: the
-    compiler killed and waited for on an interruption, so nothing writes into ``out_dir`` while
+    """Compile the binary into ``out_dir`` (:func:`orchestration.cosim.ccompile.compile_library`:
+    the compiler killed and waited for on an interruption, so nothing writes into ``out_dir`` while
     its owner removes it); raises LoaderUnavailable with the reason."""
     if not sys.platform.startswith("linux"):
         raise LoaderUnavailable(f"the FMUs' binary is built on Linux only (this is "

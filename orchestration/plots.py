@@ -22,7 +22,7 @@ import numpy as np
 
 from components.plant import CHANNELS
 
-from .results import Results, read_results
+from .cosim.results import Results, read_results
 
 #: plant.state element (1-based) of each channel and of its rate
 STATE_OF = {"phi": 1, "theta": 3, "psi": 5, "z": 7, "x": 9, "y": 11}

@@ -1,8 +1,8 @@
 """This project's resolver: the models of ``components.catalog`` and their FMUs.
 
 :class:`ProjectResolver` is how the biplane models plug into the generic core
-(:class:`orchestration.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built by
-:mod:`orchestration.build` into ``fmu_dir`` (default ``fmus/build/``, built on demand when the
+(:class:`orchestration.cosim.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built
+by :mod:`orchestration.build` into ``fmu_dir`` (default ``fmus/build/``, built on demand when the
 loader may build, else reported missing); in-process it is the block of ``components`` itself
 (:func:`block_interface`, :class:`orchestration.block_instance.BlockInstance`). Values are
 checked by the blocks' own rules (a parameter's declared range and choices, the block's set-up
@@ -15,9 +15,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .interface import Interface, Variable
-from .resolver import VersionMismatch
-from .scenario import Instance, TimeTable
+from .cosim.interface import Interface, Variable
+from .cosim.resolver import VersionMismatch
+from .cosim.scenario import Instance, TimeTable
+from .native_loader import CONFIG_NAME, PLATFORM_DIR
 
 #: FMI type of a parameter by the Python type of its default.
 _PARAM_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
@@ -57,6 +58,21 @@ def block_interface(model_name: str) -> Interface:
             depends[name] = all_inputs if sig.name in feed else frozenset()
     return Interface(model_name=model_name, variables=variables, depends=depends,
                      version=components.__version__)
+
+
+#: The shipped scenarios (``orchestration/scenarios/``).
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+
+def scenario_file(arg: str) -> Path:
+    """A scenario path, or a shipped scenario by name (``default``, ``default.toml``)."""
+    p = Path(arg)
+    if p.is_file():
+        return p
+    for candidate in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.toml"):
+        if candidate.is_file() and not p.parent.parts:
+            return candidate
+    return p   # the loader reports that it cannot be read
 
 
 class ProjectResolver:
@@ -217,3 +233,19 @@ class ProjectResolver:
     def versions(self) -> dict[str, str]:
         import components
         return {"components": components.__version__}
+
+    def prepare_process(self) -> None:
+        """Import the installed pythonfmu before any FMU runs: a pythonfmu FMU carries its own
+        copy of the package in its resources, and the first one imported would otherwise be the
+        process's, from a temporary extraction folder removed after the run (seen: a later
+        in-process build then made FMUs without a binary)."""
+        try:
+            import pythonfmu  # noqa: F401
+        except ImportError:
+            pass
+
+    def gil_safe(self, unzip_dir: Path) -> bool:
+        """True for this project's FMUs (their binary, ``fmus/native/biplane_fmu.c``, writes
+        ``biplane_loader.cfg`` beside it): they call the logger only from the calling thread
+        and take the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held."""
+        return (Path(unzip_dir) / PLATFORM_DIR / CONFIG_NAME).is_file()

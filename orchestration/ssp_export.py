@@ -7,7 +7,7 @@ The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under 
   and every connected input of its FMU (in the model's order; kind, type, unit and description
   from the model description: an input bound to a value, driven by a time table or left free has
   none, so that readers which drive every input connector leave it alone), its parameter values
-  as one inline ``ssv:ParameterSet`` named :data:`~orchestration.ssp.PARAMETER_SET`, and its
+  as one inline ``ssv:ParameterSet`` named :data:`~orchestration.cosim.ssp.PARAMETER_SET`, and its
   communication step as an
   ``osp:StepSizeHint`` when it is not the base step;
 - one ``ssd:Connection`` per connected element, in the scenario's order (``plant.meas[1:6] ->
@@ -15,13 +15,14 @@ The archive holds ``SystemStructure.ssd`` and every FMU the scenario uses under 
 - ``ssd:Units`` with the definition, from the FMUs, of every unit a connector uses;
 - ``ssd:DefaultExperiment`` with the start and stop time and the base step as an
   ``osp:FixedStepAlgorithm``;
-- the system's ``ssd:Annotations``: first OMSimulator's (:data:`~orchestration.ssp.OMS_ANNOTATION`,
-  its fixed-step master at the base step; OMSimulator reads only the first annotation there), then
-  ours (:data:`~orchestration.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order, time tables
+- the system's ``ssd:Annotations``: first OMSimulator's
+  (:data:`~orchestration.cosim.ssp.OMS_ANNOTATION`, its fixed-step master at the base step;
+  OMSimulator reads only the first annotation there), then ours
+  (:data:`~orchestration.cosim.ssp.ANNOTATION`): title, algorithm, Gauss-Seidel order, time tables
   and recording.
 
 The SSD's and the system's ``name`` are the file's name as an identifier
-(:func:`~orchestration.ssp.identifier`); the title is in our annotation only.
+(:func:`~orchestration.cosim.ssp.identifier`); the title is in our annotation only.
 
 The file is valid against the SSP 1.0 schemas and depends only on the scenario and the name of
 its file (the system's name; no date, fixed archive timestamps): exporting the same scenario
@@ -33,8 +34,8 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from . import ssp
-from .scenario import Instance, Scenario
+from .cosim import ssp
+from .cosim.scenario import Instance, Scenario
 from .toml_export import ExportError, signal_texts
 
 #: Timestamp of every archive member (zipfile's earliest), for reproducible archives.

@@ -21,11 +21,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from .interface import Interface
-from .scenario import Scenario, is_fmu_path
-from .toml_text import key_text as _key
-from .toml_text import string_text as _str
-from .toml_text import value_text
+from .cosim.interface import Interface
+from .cosim.scenario import Scenario, is_fmu_path
+from .cosim.toml_text import key_text as _key
+from .cosim.toml_text import string_text as _str
+from .cosim.toml_text import value_text
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 #: Folder beside an exported TOML file that receives the FMUs copied out of an SSP archive.

@@ -9,9 +9,10 @@ Co-simulation with zero-order hold between units converges to this reference as 
 communication step shrinks (first order).
 
 It lives beside the paper study, not in ``components`` (which the FMUs bundle and which parses no
-connection strings): it parses connections with the generic core's :mod:`orchestration.endpoints`
-and holds its tables with :class:`orchestration.scenario.TimeTable`. Plain Python:
-:meth:`ClosedLoop.run` returns lists; ``numpy.asarray`` turns each into an array.
+connection strings): it parses connections with the generic core's
+:mod:`orchestration.cosim.endpoints` and holds its tables with
+:class:`orchestration.cosim.scenario.TimeTable`. Plain Python: :meth:`ClosedLoop.run` returns
+lists; ``numpy.asarray`` turns each into an array.
 """
 from __future__ import annotations
 
@@ -20,8 +21,8 @@ from collections.abc import Mapping, Sequence
 
 from components.block import Block, offsets
 
-from ..endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
-from ..scenario import TimeTable
+from ..cosim.endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
+from ..cosim.scenario import TimeTable
 
 
 class ClosedLoop:
@@ -32,7 +33,7 @@ class ClosedLoop:
     blocks : mapping of str to Block
         Instance name -> block.
     connections : sequence of str
-        ``"src.signal[i:j] -> dst.signal[k:l]"`` (see :mod:`orchestration.endpoints`).
+        ``"src.signal[i:j] -> dst.signal[k:l]"`` (see :mod:`orchestration.cosim.endpoints`).
     tables : mapping of str to sequence of (float, float), optional
         ``"instance.input[i]"`` -> (time s, value) points, held between points.
     """

@@ -15,8 +15,8 @@ from typing import Any
 
 from components.catalog import block_class
 
-from ..endpoints import parse_connection
-from ..overlay import read_tables
+from ..cosim.endpoints import parse_connection
+from ..cosim.overlay import read_tables
 from .closed_loop import ClosedLoop
 
 CONTROLLERS = ("BSC", "ITSMC", "HC", "ABSC", "AHC")

@@ -23,7 +23,7 @@ from .closed_loop import ClosedLoop
 
 
 def reference_loop(sc: Any) -> ClosedLoop:
-    """The closed loop of a validated :class:`orchestration.scenario.Scenario`.
+    """The closed loop of a validated :class:`orchestration.cosim.scenario.Scenario`.
 
     Raises
     ------

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from ..results import json_safe
-from . import claims as claims_mod
-from .aggregate import add_derived, aggregate, metrics_markdown
-from .analysis import HEADING_BAND, PEAK_WINDOW, POSITION_BAND, STEADY_SKIP, flatten
+from ..cosim.results import json_safe
+from ..metrics import claims as claims_mod
+from ..metrics.aggregate import add_derived, aggregate, metrics_markdown
+from ..metrics.run import HEADING_BAND, PEAK_WINDOW, POSITION_BAND, STEADY_SKIP, flatten
 from .figures import draw_figure
 from .manifest import Manifest
 
@@ -47,7 +47,7 @@ def write_all(man: Manifest, names: Sequence[str], outcomes: Sequence[Any], out:
               wall0: float, say: Callable[[str], None],
               verification: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
     """Metrics, claims, figures and the report (wall time filled in by :func:`finish_report`)."""
-    from orchestration.results import read_results
+    from orchestration.cosim.results import read_results
 
     labels = {r: man.runs[r].label for r in names}
     flat = seed_table(names, outcomes, seeds)

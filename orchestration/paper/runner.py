@@ -5,9 +5,9 @@ Steps:
 
 1. read the manifest (:mod:`orchestration.paper.manifest`) and load every scenario once (this
    validates them all, and builds missing or stale FMUs: once, before any worker starts);
-2. run each (run, seed) pair through :class:`orchestration.master.Master` on the study engine's
-   executors (:mod:`orchestration.study`): a pool of local worker processes ('spawn' context:
-   pythonfmu FMUs share one interpreter per process, so parallel runs are processes, never
+2. run each (run, seed) pair through :class:`orchestration.cosim.master.Master` on the study
+   engine's executors (:mod:`orchestration.study`): a pool of local worker processes ('spawn'
+   context: pythonfmu FMUs share one interpreter per process, so parallel runs are processes, never
    threads), or the workers of a Dask cluster with ``--scheduler`` (one thread each; the FMUs
    are built on each worker on first use, and ``--out`` must be on a file system the workers
    share). Seed k (1..N) sets ``wind.seed = k``,
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..results import json_safe
+from ..cosim.results import json_safe
 from ..study.dask_backend import make_executor
 from ..study.local import LocalExecutor, default_workers
 from ..study.plan import Plan, check, make_plan
@@ -117,12 +117,12 @@ def run_task(task: Task) -> Outcome:
 
     Never raises: a failure is an :class:`Outcome` with status "failed" and the error text.
     """
-    from orchestration.loader import load_scenario
-    from orchestration.master import Master, SimulationError
-    from orchestration.results import read_results
-    from orchestration.scenario import Overrides
+    from orchestration.api import load_scenario
+    from orchestration.cosim.master import Master, SimulationError
+    from orchestration.cosim.results import read_results
+    from orchestration.cosim.scenario import Overrides
 
-    from .analysis import run_metrics
+    from ..metrics.run import run_metrics
 
     t0 = time.perf_counter()
     out = Path(task.out_dir)
@@ -159,11 +159,11 @@ def verify_task(item: tuple[str, str, str, float | None]) -> dict[str, Any]:
     Never raises (an error is returned in ``error``).
     """
     from components.trajectory import minimum_jerk_peaks
-    from orchestration.loader import load_scenario
-    from orchestration.results import read_results
-    from orchestration.scenario import Overrides
+    from orchestration.api import load_scenario
+    from orchestration.cosim.results import read_results
+    from orchestration.cosim.scenario import Overrides
 
-    from .analysis import segments_of
+    from ..metrics.run import segments_of
     from .reference import run_reference
 
     run, scenario, folder, stop = item
@@ -208,8 +208,8 @@ def _verify_items(man: Manifest, names: Sequence[str], outcomes: Sequence[Outcom
 def prepare(manifest: Manifest, runs: Sequence[str], backend: str, fmu_dir: Any,
             stop: float | None) -> None:
     """Validate every scenario once and build missing or stale FMUs (before the pool starts)."""
-    from orchestration.loader import load_scenario
-    from orchestration.scenario import Overrides
+    from orchestration.api import load_scenario
+    from orchestration.cosim.scenario import Overrides
 
     for name in runs:
         load_scenario(manifest.runs[name].scenario, Overrides(stop=stop), backend=backend,
@@ -360,10 +360,10 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
     """Recompute metrics, claims, figures and the report from the runs already in ``out``
     (no simulation; the report keeps the recorded run times and adds this pass's time). The
     reference check is recomputed only if the recorded runs have none."""
-    from orchestration.results import read_results
+    from orchestration.cosim.results import read_results
 
+    from ..metrics.run import run_metrics
     from . import report
-    from .analysis import run_metrics
 
     wall0 = time.perf_counter()
     say = log or (lambda s: None)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..results import json_safe
+from ..cosim.results import json_safe
 from .dask_backend import make_executor
 from .plan import Plan, Run, applicable, check, make_plan
 from .spec import StudyError, StudySpec
@@ -55,7 +55,7 @@ class StudyResult:
 
 def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | None,
            build: bool, keep_traces: bool, log_start: bool) -> list[Task]:
-    from orchestration.overlay import merged_text
+    from orchestration.cosim.overlay import merged_text
 
     # what a worker without the files loads: an overlay with its bases merged, in full
     texts = {n: merged_text(p) or Path(p).read_text(encoding="utf-8")
@@ -68,8 +68,8 @@ def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | 
 
 def prepare_fmus(spec: StudySpec, fmu_dir: str | Path | None) -> None:
     """Build missing or stale FMUs of the study's scenarios here, once, before a local pool."""
-    from orchestration.loader import load_scenario
-    from orchestration.scenario import Overrides
+    from orchestration.api import load_scenario
+    from orchestration.cosim.scenario import Overrides
 
     for path in spec.scenarios.values():
         load_scenario(path, Overrides(stop=spec.stop, set=list(spec.set)), backend="fmu",

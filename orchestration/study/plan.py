@@ -25,7 +25,7 @@ def scenario_hash(path: str | Path) -> str:
     """SHA-256 (first 16 hex digits) of a scenario file's bytes (line ends normalised); of an
     overlay (``extends``), of the merged scenario written out, so that a change to a base
     changes the hash of every scenario over it."""
-    from orchestration.overlay import merged_text
+    from orchestration.cosim.overlay import merged_text
 
     merged = merged_text(path)
     data = (Path(path).read_bytes().replace(b"\r\n", b"\n") if merged is None
@@ -115,8 +115,8 @@ def applicable(spec: StudySpec) -> Applicability:
     names), a seed parameter missing."""
     import difflib
 
-    from orchestration.loader import load_scenario
-    from orchestration.scenario import Overrides, ScenarioError
+    from orchestration.api import load_scenario
+    from orchestration.cosim.scenario import Overrides, ScenarioError
 
     names = spec.parameters
     has: dict[str, set[str]] = {}
@@ -218,8 +218,8 @@ def check(plan: Plan) -> None:
 
     Runs differing only by seed are checked once, with the smallest and the largest seed.
     """
-    from orchestration.loader import load_scenario
-    from orchestration.scenario import Overrides, ScenarioError
+    from orchestration.api import load_scenario
+    from orchestration.cosim.scenario import Overrides, ScenarioError
 
     spec = plan.spec
     seed_prefix = f"{spec.seed_parameter}="

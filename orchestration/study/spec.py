@@ -46,7 +46,7 @@ else:                        # Python 3.10 (pyproject installs tomli there)
 STUDIES_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "studies"
 DEFAULT_SEED_PARAMETER = "wind.seed"
 #: Metrics of the table and the summary when a study names none (keys of
-#: :func:`orchestration.paper.analysis.flatten`).
+#: :func:`orchestration.metrics.run.flatten`).
 DEFAULT_METRICS = (
     "rmse.x", "rmse.y", "rmse.z", "rmse.3d",
     "max_abs_error.x", "max_abs_error.y", "max_abs_error.z",

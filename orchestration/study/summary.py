@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..results import json_safe
+from ..cosim.results import json_safe
 from .plan import Plan
 from .table import RunTable
 
@@ -66,7 +66,7 @@ def _point_cell(point: dict[str, Any], params: Sequence[str]) -> list[str]:
 
 def claims_by_point(plan: Plan, table: RunTable) -> list[dict[str, Any]]:
     """The paper's claims evaluated at every grid point (runs paired by seed)."""
-    from orchestration.paper import claims as claims_mod
+    from orchestration.metrics import claims as claims_mod
 
     seeds = plan.spec.seeds or (None,)
     out = []
@@ -133,7 +133,7 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
                          f"{', '.join(f'{k}={_fmt(v)}' for k, v in r.get('point', {}).items())}"
                          f" | {r.get('seed')} | {(msg[-1] if msg else '')[:200]} |")
     lines += ["", "## Metrics over the seeds", "",
-              "Per metric (keys of `orchestration.paper.analysis`, SI units: m, s, deg, N): "
+              "Per metric (keys of `orchestration.metrics.run`, SI units: m, s, deg, N): "
               "mean, standard deviation, min and max over the seeds that ran.", ""]
     head = ["scenario", *heads, "n", "mean", "std", "min", "max"]
     for m in metrics:
@@ -181,7 +181,7 @@ def claims_markdown(claims: list[dict[str, Any]], params: Sequence[str],
            if any(c["claims"][j]["verdict"] != "no data" for c in claims
                   for j, x in enumerate(c["claims"]) if x["id"] == r["id"])]
     lines = ["## The paper's claims at every point", "",
-             "Each claim of `docs/paper-results.md` with its checks (`orchestration.paper.claims`"
+             "Each claim of `docs/paper-results.md` with its checks (`orchestration.metrics.claims`"
              ", runs paired by seed; a check holds for >= 80 % of the seeds), evaluated on the "
              "runs of each point: holds / partly / no (does not hold); claims whose runs are not "
              "in the study are left out.", "",

@@ -30,7 +30,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..results import json_safe
+from ..cosim.results import json_safe
 from .plan import Plan, Run
 from .spec import StudyError
 

@@ -5,7 +5,7 @@ message. It loads the scenario (from its path when the file there has the same c
 from the text shipped with the task: an overlay's with its bases merged), applies the run's ``set``
 strings and stop time, simulates with the results in memory (``--keep-traces``: also
 ``results.csv`` and ``metadata.json`` in the run's folder) and computes the paper study's metrics
-(:func:`orchestration.paper.analysis.run_metrics`, flattened).
+(:func:`orchestration.metrics.run.run_metrics`, flattened).
 
 On a Dask worker the task asks the loader to build the FMUs on first use (``build=True``: missing
 or stale FMUs, judged by their build stamp against the worker's own sources, are rebuilt into the
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import interruption
+from ..cosim import interruption
 
 
 @dataclass
@@ -74,8 +74,8 @@ def _scenario_file(task: Task, tmp: str) -> str:
 
 def metrics_of(res: Any) -> dict[str, float]:
     """The flattened metrics of a run (the paper study's, plus ``unsettled``)."""
-    from orchestration.paper.aggregate import add_derived
-    from orchestration.paper.analysis import flatten, run_metrics
+    from orchestration.metrics.aggregate import add_derived
+    from orchestration.metrics.run import flatten, run_metrics
 
     return add_derived(flatten(run_metrics(res)))
 
@@ -88,10 +88,9 @@ def run_task(task: Task) -> dict[str, Any]:
     the traceback of anything else). A ``KeyboardInterrupt`` (Ctrl-C, the CLI's SIGTERM: only
     where the run is in the study's own process; pool workers ignore SIGINT) is raised.
     """
-    from orchestration.api import simulate
-    from orchestration.loader import load_scenario
-    from orchestration.master import SimulationError
-    from orchestration.scenario import Overrides, ScenarioError
+    from orchestration.api import load_scenario, simulate
+    from orchestration.cosim.master import SimulationError
+    from orchestration.cosim.scenario import Overrides, ScenarioError
 
     t0 = time.perf_counter()
     if task.log_start:

@@ -24,7 +24,7 @@ from components.parameters import in_range
 from components.stepping import BlockStepper
 from fmu_host import OK, Extracted, fmu_file, set_parameters, slave_status
 from orchestration import build
-from orchestration.endpoints import parse_connection
+from orchestration.cosim.endpoints import parse_connection
 
 DEFAULT_SCENARIO = build.FMUS_DIR.parent / "orchestration" / "scenarios" / "default.toml"
 #: What an FMU writes as min for a bound "> 0" (the smallest positive normal double).

@@ -1,8 +1,8 @@
 """What the other-host tests share: one way to drive a loaded scenario through any master.
 
 A host adapter (see ``test_libcosim.py``, ``test_ecos.py``) wires the instances and connections of
-a :class:`orchestration.scenario.Scenario` through its own API, then :func:`drive` runs it: the
-parameter bindings and the time tables' values at the start time are set before initialisation,
+a :class:`orchestration.cosim.scenario.Scenario` through its own API, then :func:`drive` runs it:
+the parameter bindings and the time tables' values at the start time are set before initialisation,
 the time tables' later values are set from the step at which they change on (the master's own
 semantics: the value at ``t_n`` drives the step that starts at ``t_n``), and the recorded outputs
 are read every recording interval. Everything is read from the scenario as loaded: no connection
@@ -23,12 +23,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from orchestration.api import load_scenario
 from orchestration.build import FMUS_DIR
 from orchestration.cli import SCENARIO_DIR
-from orchestration.loader import load_scenario
-from orchestration.master import Master
-from orchestration.results import read_results
-from orchestration.scenario import Overrides, Scenario
+from orchestration.cosim.master import Master
+from orchestration.cosim.results import read_results
+from orchestration.cosim.scenario import Overrides, Scenario
 
 #: The tree whose code runs (the FMUs are built from it).
 REPO = FMUS_DIR.parent

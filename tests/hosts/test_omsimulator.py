@@ -32,7 +32,7 @@ import pytest
 import host_common as hc
 import oms_master
 import omsimulator_tool as oms
-from orchestration.scenario import Scenario
+from orchestration.cosim.scenario import Scenario
 from orchestration.ssp_export import write_ssp
 
 _reason = oms.missing()

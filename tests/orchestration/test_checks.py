@@ -1,8 +1,8 @@
 """The loader's semantic checks are pure functions: variables in, the problems out."""
 from __future__ import annotations
 
-from orchestration.interface import Interface, Variable
-from orchestration.loader import (
+from orchestration.cosim.interface import Interface, Variable
+from orchestration.cosim.loader import (
     connection_problems,
     order_problems,
     range_problem,

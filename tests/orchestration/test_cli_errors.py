@@ -19,8 +19,8 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cli import main
-from orchestration.master import Master, SimulationError
-from orchestration.results import LOCK_NAME, read_results
+from orchestration.cosim.master import Master, SimulationError
+from orchestration.cosim.results import LOCK_NAME, read_results
 
 ROOT = Path(__file__).resolve().parents[2]
 

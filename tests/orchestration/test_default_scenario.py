@@ -13,9 +13,9 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cli import SCENARIO_DIR, main
-from orchestration.master import Master
-from orchestration.results import read_results
-from orchestration.scenario import Overrides
+from orchestration.cosim.master import Master
+from orchestration.cosim.results import read_results
+from orchestration.cosim.scenario import Overrides
 
 pytestmark = pytest.mark.slow
 

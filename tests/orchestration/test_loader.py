@@ -7,7 +7,7 @@ import shutil
 import pytest
 
 from orchestration import load_scenario
-from orchestration.scenario import Overrides, ScenarioError
+from orchestration.cosim.scenario import Overrides, ScenarioError
 
 # a: first-order system, g: scalar gain (Real u, Integer select), v: 3-vector gain
 BASE = """

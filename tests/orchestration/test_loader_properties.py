@@ -25,9 +25,9 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from orchestration import load_scenario  # noqa: E402
-from orchestration.endpoints import WiringError, parse_connection, parse_endpoint  # noqa: E402
-from orchestration.master import Master  # noqa: E402
-from orchestration.scenario import Overrides, ScenarioError  # noqa: E402
+from orchestration.cosim.endpoints import WiringError, parse_connection, parse_endpoint  # noqa: E402
+from orchestration.cosim.master import Master  # noqa: E402
+from orchestration.cosim.scenario import Overrides, ScenarioError  # noqa: E402
 
 settings.register_profile("ci", max_examples=120, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow,

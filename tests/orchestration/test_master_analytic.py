@@ -20,8 +20,8 @@ from orchestration import (
     read_results,
     simulate,
 )
-from orchestration.master import Master
-from orchestration.scenario import Overrides
+from orchestration.cosim.master import Master
+from orchestration.cosim.scenario import Overrides
 
 A1, K1, A2, K2 = 1.0, 0.5, 2.0, 1.0
 X0 = (1.0, 0.0)
@@ -272,7 +272,7 @@ def test_each_step_makes_one_set_one_step_and_one_get_per_instance(test_fmus, mo
     fmi2DoStep and one fmi2GetReal (all inputs / outputs in one call each)."""
     from collections import Counter
 
-    from orchestration.fmu_instance import FmuInstance
+    from orchestration.cosim.fmu_instance import FmuInstance
 
     calls: Counter = Counter()
     bind, hot_calls = FmuInstance.bind, FmuInstance.hot_calls

@@ -16,8 +16,8 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cli import main
-from orchestration.master import Master, SimulationError, VersionMismatch
-from orchestration.results import read_results
+from orchestration.cosim.master import Master, SimulationError, VersionMismatch
+from orchestration.cosim.results import read_results
 
 ROOT = Path(__file__).resolve().parents[2]
 

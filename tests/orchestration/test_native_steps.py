@@ -1,5 +1,5 @@
-"""The native stepping loop (``orchestration/native/steps.c``) gives the Python loop's runs bit
-for bit: the same CSV, the same errors (message, time, rows kept, ``steps_done``), for
+"""The native stepping loop (``orchestration/cosim/native/steps.c``) gives the Python loop's runs
+bit for bit: the same CSV, the same errors (message, time, rows kept, ``steps_done``), for
 Gauss-Seidel and Jacobi, multi-rate cycles with shortened last steps, held and linear time
 tables, failing and non-finite FMUs; it stops at the base step a signal arrives in; and it is
 off with ``BIPLANE_NO_NATIVE_STEPS=1``, without a compiler (one warning), in-process and with
@@ -20,12 +20,13 @@ from pathlib import Path
 
 import pytest
 
-from orchestration import algorithm, load_scenario, native_steps
+from orchestration import load_scenario
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR
-from orchestration.master import Master, RunInterrupted, SimulationError
-from orchestration.overlay import read_tables
-from orchestration.scenario import Overrides
+from orchestration.cosim import algorithm, native_steps
+from orchestration.cosim.master import Master, RunInterrupted, SimulationError
+from orchestration.cosim.overlay import read_tables
+from orchestration.cosim.scenario import Overrides
 
 ROOT = Path(__file__).resolve().parents[2]
 HELD, RELEASED, PYTHON = "native, GIL held", "native, GIL released", "python"
@@ -321,7 +322,7 @@ def test_it_makes_exactly_the_hot_calls_one_per_instance_and_step(write_scenario
     import ctypes
     from collections import Counter
 
-    from orchestration.fmu_instance import FmuInstance
+    from orchestration.cosim.fmu_instance import FmuInstance
 
     calls: Counter = Counter()
     c = ctypes

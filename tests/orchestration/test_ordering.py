@@ -1,5 +1,5 @@
 """Gauss-Seidel order from the connection graph."""
-from orchestration.ordering import gauss_seidel_order
+from orchestration.cosim.ordering import gauss_seidel_order
 
 
 def deps(table):

@@ -16,8 +16,8 @@ else:
 
 from orchestration import load_scenario
 from orchestration.cli import SCENARIO_DIR, main
-from orchestration.overlay import read_tables
-from orchestration.scenario import ScenarioError
+from orchestration.cosim.overlay import read_tables
+from orchestration.cosim.scenario import ScenarioError
 from orchestration.toml_export import write_toml
 
 PAPER_DIR = SCENARIO_DIR / "paper"
@@ -261,7 +261,7 @@ def test_a_warning_about_an_instance_names_the_file_that_last_wrote_its_table(tm
 
 
 def test_a_command_line_override_is_placed_at_the_file_not_a_line(tmp_path):
-    from orchestration.scenario import Overrides
+    from orchestration.cosim.scenario import Overrides
 
     with pytest.raises(ScenarioError) as info:
         load_scenario(DEFAULT, Overrides(set=["estimator.do_enabled=3"]), backend="inprocess")
@@ -481,7 +481,7 @@ def test_export_of_a_paper_overlay_writes_the_whole_scenario(tmp_path):
 
 
 def test_a_study_keys_an_overlay_by_its_merged_content_and_ships_it_whole(tmp_path):
-    from orchestration.overlay import merged_text
+    from orchestration.cosim.overlay import merged_text
     from orchestration.study.plan import scenario_hash
 
     base = write(tmp_path, "base.toml", BASE)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from orchestration.results import ResultsWriter, read_results
+from orchestration.cosim.results import ResultsWriter, read_results
 
 
 def test_rows_round_trip_exactly_and_metadata_records_the_outcome(tmp_path):
@@ -60,7 +60,7 @@ def _write_all(folder, formatter, rows, times):
 def test_the_native_formatter_writes_the_bytes_repr_writes(tmp_path):
     """Rows through the C formatter (one at a time, or a block) are repr's text, byte for
     byte; the default (no formatter) writes them with repr."""
-    from orchestration import native_steps
+    from orchestration.cosim import native_steps
 
     formatter = native_steps.row_formatter()
     if formatter is None:

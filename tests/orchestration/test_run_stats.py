@@ -8,9 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from orchestration import algorithm, load_scenario, read_results, simulate
+from orchestration import load_scenario, read_results, simulate
 from orchestration.cli import main
-from orchestration.master import Master
+from orchestration.cosim import algorithm
+from orchestration.cosim.master import Master
 
 # a <-> b coupled (b every 2 base steps); c free-running (no inputs set); g reads a.x and no
 # output of g is read (no get)

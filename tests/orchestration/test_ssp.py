@@ -27,13 +27,14 @@ import tomllib
 from lxml import etree
 
 from components.catalog import MODELS
-from orchestration import load_scenario, ssp
+from orchestration import load_scenario
 from orchestration.build import build_fmus
 from orchestration.cli import SCENARIO_DIR, main
-from orchestration.master import Master
-from orchestration.overlay import read_tables
-from orchestration.results import read_results
-from orchestration.scenario import Overrides, ScenarioError
+from orchestration.cosim import ssp
+from orchestration.cosim.master import Master
+from orchestration.cosim.overlay import read_tables
+from orchestration.cosim.results import read_results
+from orchestration.cosim.scenario import Overrides, ScenarioError
 from orchestration.ssp_export import write_ssp
 from orchestration.toml_export import write_toml
 

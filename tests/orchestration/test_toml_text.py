@@ -12,7 +12,7 @@ if sys.version_info >= (3, 11):
 else:
     import tomli as tomllib
 
-from orchestration.toml_text import dumps, key_lines, value_text
+from orchestration.cosim.toml_text import dumps, key_lines, value_text
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((ROOT / "orchestration" / "scenarios").rglob("*.toml"))

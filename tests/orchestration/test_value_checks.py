@@ -9,7 +9,7 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cli import SCENARIO_DIR, main
-from orchestration.scenario import MAX_STEPS, Overrides, ScenarioError
+from orchestration.cosim.scenario import MAX_STEPS, Overrides, ScenarioError
 
 DEFAULT = SCENARIO_DIR / "default.toml"
 TABLE = """

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from components.trajectory import Trajectory
-from orchestration.paper import analysis, manifest
-from orchestration.paper.aggregate import add_derived, aggregate, metrics_markdown
-from orchestration.results import Results
+from orchestration.cosim.results import Results
+from orchestration.metrics import run as analysis
+from orchestration.metrics.aggregate import add_derived, aggregate, metrics_markdown
+from orchestration.paper import manifest
 
 
 def synthetic_run(stop=100.0, dx=0.003, dy=-0.004, dz=0.002, mass_change=True):

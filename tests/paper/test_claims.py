@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from orchestration.paper import claims
-from orchestration.paper.claims import AtLeast, Below, Claim, Less
+from orchestration.metrics import claims
+from orchestration.metrics.claims import AtLeast, Below, Claim, Less
 
 
 def flat(**runs):

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from orchestration.paper import metrics
+from orchestration.metrics import definitions as metrics
 
 
 def test_rmse_of_a_sine_is_amplitude_over_sqrt2():

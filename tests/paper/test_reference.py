@@ -26,12 +26,12 @@ import pytest
 
 from components.trajectory import minimum_jerk_peaks
 from orchestration import load_scenario
-from orchestration.master import Master
-from orchestration.overlay import read_tables
+from orchestration.cosim.master import Master
+from orchestration.cosim.overlay import read_tables
+from orchestration.cosim.results import read_results
+from orchestration.cosim.scenario import Overrides
 from orchestration.paper.manifest import load_manifest
 from orchestration.paper.reference import reference_loop, run_reference
-from orchestration.results import read_results
-from orchestration.scenario import Overrides
 
 pytestmark = pytest.mark.slow
 

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
+from orchestration.cosim.results import read_results
 from orchestration.paper import runner
-from orchestration.results import read_results
 
 pytestmark = pytest.mark.slow
 

@@ -1,19 +1,19 @@
 """How a project plugs its models into the generic core: the :class:`Resolver` protocol.
 
-The generic core (:mod:`~orchestration.interface`, :mod:`~orchestration.ordering`,
-:mod:`~orchestration.fmu_instance`, :mod:`~orchestration.master`, :mod:`~orchestration.scenario`,
-:mod:`~orchestration.loader`, :mod:`~orchestration.results`) runs any FMI 2.0 co-simulation FMU
-given by its path, and knows nothing of this project's ``components``, ``fmus`` or build. A
-scenario may also name a *model* (``fmu = "BiplanePlant"``): a resolver turns model names into
-FMU files (building them on demand, or reporting them missing), gives the in-process backend its
-interfaces and instances, checks values by the models' own rules, and checks the FMUs of a run
-before the master instantiates them (build stamps). :class:`NoResolver` knows no model: FMU paths
-only, nothing in-process.
+The generic core (:mod:`~orchestration.cosim.interface`, :mod:`~orchestration.cosim.ordering`,
+:mod:`~orchestration.cosim.fmu_instance`, :mod:`~orchestration.cosim.master`,
+:mod:`~orchestration.cosim.scenario`, :mod:`~orchestration.cosim.loader`,
+:mod:`~orchestration.cosim.results`) runs any FMI 2.0 co-simulation FMU given by its path, and
+knows nothing of this project's ``components``, ``fmus`` or build. A scenario may also name a
+*model* (``fmu = "BiplanePlant"``): a resolver turns model names into FMU files (building them on
+demand, or reporting them missing), gives the in-process backend its interfaces and instances,
+checks values by the models' own rules, and checks the FMUs of a run before the master instantiates
+them (build stamps). :class:`NoResolver` knows no model: FMU paths only, nothing in-process.
 
 The loader keeps the resolver on the scenario (``Scenario.resolver``), so the master calls the
 same one. :func:`default_resolver` gives the one the package registered with
-:func:`set_default_resolver` (``orchestration/__init__.py`` registers
-:class:`orchestration.project.ProjectResolver`), used when no resolver is passed.
+:func:`set_default_resolver` (nothing registers one at import: this project's API passes
+:class:`orchestration.project.ProjectResolver` itself), else :class:`NoResolver`.
 """
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ class Resolver(Protocol):
         ...
 
     def block_instance(self, name: str, interface: Interface) -> Any:
-        """An in-process instance (an :class:`orchestration.algorithm.Simulator`)."""
+        """An in-process instance (an :class:`orchestration.cosim.algorithm.Simulator`)."""
         ...
 
     def input_range_problem(self, owner: str, model: str, variable: str,
@@ -86,6 +86,17 @@ class Resolver(Protocol):
 
     def versions(self) -> dict[str, str]:
         """Versions of the project's packages, for the metadata."""
+        ...
+
+    def prepare_process(self) -> None:
+        """Called by the master before it loads any FMU in this process (the project's: import
+        the installed pythonfmu first, so that no FMU's bundled copy becomes the process's)."""
+        ...
+
+    def gil_safe(self, unzip_dir: Path) -> bool:
+        """May the native stepping loop call the FMU extracted at ``unzip_dir`` with the GIL
+        held? Only for an FMU known to call back (its logger) from the calling thread alone;
+        any other may wait inside a call for a thread of its own that needs the GIL."""
         ...
 
 
@@ -123,6 +134,12 @@ class NoResolver:
 
     def versions(self) -> dict[str, str]:
         return {}
+
+    def prepare_process(self) -> None:
+        return None
+
+    def gil_safe(self, unzip_dir: Path) -> bool:
+        return False
 
 
 _default: Callable[[Path | None], Resolver] | None = None

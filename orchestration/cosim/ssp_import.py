@@ -1,11 +1,12 @@
 """Reading an SSP 1.0 system (ours or anyone's) into the scenario the TOML loader produces.
 
 :func:`load_ssp` reads an ``.ssp`` archive (extracted into a temporary folder that lives as long
-as the scenario, :attr:`Scenario.workdir <orchestration.scenario.Scenario.workdir>`) or an
+as the scenario, :attr:`Scenario.workdir <orchestration.cosim.scenario.Scenario.workdir>`) or an
 ``.ssd`` with its FMUs beside it, checks it against the official SSP 1.0 schema, and turns it into
 the tables a TOML scenario file gives (``connections``, ``[simulation]``, ``[instances.*]``,
-``[[timetable]]``, ``[recording]``), which :func:`orchestration.loader.from_tables` then validates
-with every check a TOML file gets. Each SSP connection becomes one element-wise connection.
+``[[timetable]]``, ``[recording]``), which :func:`orchestration.cosim.loader.from_tables` then
+validates with every check a TOML file gets. Each SSP connection becomes one element-wise
+connection.
 
 What only an SSP has is checked here: that the file uses nothing this master cannot honour
 (signal dictionaries, parameter mappings, nested systems, system connectors, non-FMU components,
@@ -13,7 +14,7 @@ connection transformations, unit conversions are each named in a problem), that 
 connection names is declared, and that every declared connector matches its FMU variable (kind,
 type, unit). Every problem, ours and the loader's, names the file and the line of the element it
 comes from (``archive.ssp/SystemStructure.ssd:57: ...``), all reported at once in one
-:class:`~orchestration.scenario.ScenarioError`.
+:class:`~orchestration.cosim.scenario.ScenarioError`.
 
 Settings an SSP may leave out get documented defaults (``docs/ssp.md``), each said in a warning:
 the base step from ``osp:FixedStepAlgorithm``, else the smallest ``DefaultExperiment stepSize`` of
@@ -37,7 +38,7 @@ from . import ssp
 from .interface import Interface, InterfaceError, fmu_interface
 from .names import suggest
 from .scenario import Origin as Where  # a place in the SSP: the file as the user knows it, a line
-from .scenario import Overrides, Scenario, ScenarioError
+from .scenario import Overrides, ScenarioError
 
 #: Base step when neither the SSD nor any FMU's DefaultExperiment gives one, s.
 DEFAULT_BASE_STEP = 0.001
@@ -712,7 +713,7 @@ def _standalone(el: Any) -> Any:
     return copy.deepcopy(el)
 
 
-def _messages(items: list[tuple[Where, str]]) -> list[str]:
+def messages(items: list[tuple[Where, str]]) -> list[str]:
     """``file:line: text``, ordered by file and line (file-level ones first)."""
     ordered = sorted(enumerate(items), key=lambda x: (x[1][0].file, x[1][0].line or 0, x[0]))
     return [f"{w}: {text}" for _, (w, text) in ordered]
@@ -788,39 +789,6 @@ def parse(path: Path) -> tuple[Any, Path, str, tempfile.TemporaryDirectory | Non
         raise
 
 
-def load_ssp(path: Path, overrides: Overrides | None = None, *, resolver: Any = None,
-             backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read, override and validate an SSP; see :func:`orchestration.loader.load_scenario`."""
-    from .loader import from_tables
-
-    overrides = overrides or Overrides()
-    reader, ssd, text, tmp, tree = parse(Path(path))
-    tmp_path = Path(tmp.name) if tmp is not None else None
-    try:
-        reader.read(tree.getroot())
-        reader.check_against_fmus()
-        raw = reader.tables(tree.getroot(), overrides)
-        problems, warnings = list(reader.problems), list(reader.warnings)
-        sc = None
-        try:
-            sc = from_tables(raw, reader.path, text, overrides, resolver=resolver,
-                             backend=backend, build=build)
-            warnings += reader.placed(sc.warnings, tmp_path)
-        except ScenarioError as e:
-            problems += reader.placed(e.problems, tmp_path)
-            warnings += reader.placed(e.warnings, tmp_path)
-        if problems:
-            raise ScenarioError(_messages(problems), _messages(warnings))
-        assert sc is not None       # no problems: from_tables returned a scenario
-        sc.warnings = _messages(warnings)
-        sc.workdir = tmp
-        return sc
-    except BaseException:
-        if tmp is not None:
-            tmp.cleanup()
-        raise
-
-
 def inspect_ssp(path: Path) -> int:
     """``biplane-cosim inspect FILE.ssp``: what the SSP holds and what the importer makes of it
     (nothing is built or run; ``validate`` checks everything). Returns the exit status."""
@@ -858,7 +826,7 @@ def inspect_ssp(path: Path) -> int:
                   f"{len(reader.parameters.get(name, {}))} parameter values{step}")
         if reader.problems:
             print(f"\n{len(reader.problems)} problems (biplane-cosim validate lists every one):")
-            for m in _messages(reader.problems):
+            for m in messages(reader.problems):
                 print(f"  - {m}")
         return 0
     finally:

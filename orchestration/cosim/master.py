@@ -8,19 +8,19 @@ only then, so they are held between its steps.
 - **Jacobi**: all instances due at ``n`` get their inputs from the outputs as they were at
   ``t_n``, then all step, then all outputs are read.
 - **Gauss-Seidel**: the instances due at ``n`` are stepped one after the other in the order of
-  :func:`orchestration.ordering.gauss_seidel_order` (or the scenario's ``order``), each reading
-  the latest outputs of the instances stepped before it.
+  :func:`orchestration.cosim.ordering.gauss_seidel_order` (or the scenario's ``order``), each
+  reading the latest outputs of the instances stepped before it.
 
 Initialisation: parameters and bound inputs are set after instantiation; then in initialisation
 mode the outputs are propagated to the connected inputs in Gauss-Seidel order, sweeping until
 nothing changes (at most ``init_sweeps`` sweeps); after exiting initialisation mode one more
 propagation (also to a fixed point) gives consistent values at the start time.
 
-Responsibilities: :mod:`orchestration.algorithm` lays the data out and steps (numpy only, the
+Responsibilities: :mod:`orchestration.cosim.algorithm` lays the data out and steps (numpy only, the
 hot loop); this module owns the life cycle around it (creating, initialising, terminating and
 freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
-the observers: the recorders (:class:`~orchestration.results.ResultsWriter`,
-:class:`~orchestration.results.MemoryRecorder`) at every recording instant (the native loop's
+the observers: the recorders (:class:`~orchestration.cosim.results.ResultsWriter`,
+:class:`~orchestration.cosim.results.MemoryRecorder`) at every recording instant (the native loop's
 rows after each of its chunks, :meth:`Master._record_rows`), ``progress`` every
 :data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
 when the run starts and ends).
@@ -153,7 +153,7 @@ class RunSummary:
     error: str | None = None
     notes: list[str] = field(default_factory=list)
     #: the stepping loop's statistics (``metadata.json``'s "statistics";
-    #: :func:`orchestration.results.format_statistics`)
+    #: :func:`orchestration.cosim.results.format_statistics`)
     statistics: dict[str, Any] | None = None
 
     @property
@@ -162,7 +162,7 @@ class RunSummary:
 
 
 class Master:
-    """Runs one validated :class:`~orchestration.scenario.Scenario`.
+    """Runs one validated :class:`~orchestration.cosim.scenario.Scenario`.
 
     Parameters
     ----------
@@ -175,7 +175,7 @@ class Master:
         Most propagation sweeps during initialisation.
     overwrite : bool
         Replace the results of an earlier run in ``out_dir`` (else
-        :class:`~orchestration.results.ResultsExist`).
+        :class:`~orchestration.cosim.results.ResultsExist`).
     handle_signals : bool
         Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
     recorder : MemoryRecorder, optional
@@ -203,7 +203,7 @@ class Master:
         self.handle_signals = handle_signals
         #: the number of the signal that asked the run to stop (0: none); one C int, so that
         #: the hot loop reads it through a local name and the native stepping loop
-        #: (orchestration/native/steps.c) before every base step
+        #: (orchestration/cosim/native/steps.c) before every base step
         self._stop = (ctypes.c_int * 1)()
         sim = scenario.simulation
         self.t0, self.h, self.n_total = sim.start, sim.base_step, sim.n_steps
@@ -245,7 +245,9 @@ class Master:
         from fmpy import extract
 
         from .fmu_instance import FmuInstance
-        _import_installed_pythonfmu()
+        resolver = self.sc.resolver
+        if resolver is not None:
+            resolver.prepare_process()
         unzipped: dict[Path, Path] = {}
         from .interface import check_archive
         for name, inst in self.sc.instances.items():
@@ -259,7 +261,9 @@ class Master:
                 except Exception as e:   # fmpy raises plain Exceptions, zipfile its own
                     raise InstanceError(name, "extracting the FMU", None, [], str(e)) from None
             try:
-                sims[name] = FmuInstance(name, inst.interface, unzipped[inst.path])
+                folder = unzipped[inst.path]
+                sims[name] = FmuInstance(name, inst.interface, folder,
+                                         gil_safe=bool(resolver and resolver.gil_safe(folder)))
             except Exception as e:  # fmpy raises plain Exceptions when a library does not load
                 raise InstanceError(name, "loading the FMU's shared library", None, [],
                                 str(e)) from None
@@ -281,7 +285,7 @@ class Master:
             (nothing was run).
         """
         # a signal the command line noted while a library swallowed its KeyboardInterrupt
-        # (orchestration.interruption): the run stops at its first step
+        # (orchestration.cosim.interruption): the run stops at its first step
         self._stop[0] = interruption.take() if self.handle_signals else 0
         previous = self._install_signal_handlers()
         try:
@@ -526,7 +530,7 @@ class Master:
             except Exception as e:
                 notes.append(f"{name}: free raised {type(e).__name__}: {e}")
         shutil.rmtree(tmp, ignore_errors=True)
-        # pythonfmu puts each instance's resources folder on sys.path: drop the removed ones
+        # an FMU may put its resources folder on sys.path (pythonfmu's do): drop the removed ones
         inside = str(tmp)
         sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
         # fmpy's FMU2Slave leaves reference cycles per loaded library; collect them now rather
@@ -564,20 +568,6 @@ class Master:
                          "numpy": np.__version__,
                          **(sc.resolver.versions() if sc.resolver is not None else {})},
         }
-
-
-def _import_installed_pythonfmu() -> None:
-    """Import the installed pythonfmu (if there is one) before any pythonfmu FMU runs.
-
-    A pythonfmu FMU carries its own copy of the ``pythonfmu`` package in its resources, and puts
-    that folder on ``sys.path``; the first FMU to run in a process would import ``pythonfmu``
-    from there, i.e. from the temporary extraction folder removed after the run, and the process
-    would keep using a package whose files are gone (seen: a later in-process FMU build made FMUs
-    without a binary). Imported first, the installed copy is the one every FMU shares."""
-    try:
-        import pythonfmu  # noqa: F401
-    except ImportError:
-        pass
 
 
 def _signal_name(signum: int) -> str:

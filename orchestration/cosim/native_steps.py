@@ -1,6 +1,6 @@
-"""The native stepping loop, Python side: ``orchestration/native/steps.c`` through ctypes.
+"""The native stepping loop, Python side: ``orchestration/cosim/native/steps.c`` through ctypes.
 
-With FMUs, a base step of the Python loop (:mod:`orchestration.algorithm`) is about 15 ctypes
+With FMUs, a base step of the Python loop (:mod:`orchestration.cosim.algorithm`) is about 15 ctypes
 calls (gather, ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal`` and a check per instance); the C
 loop makes the same calls with the same doubles in the same order for a whole chunk of base
 steps, so that they become one ctypes call per chunk. This module holds what that takes:
@@ -9,17 +9,17 @@ steps, so that they become one ctypes call per chunk. This module holds what tha
   ``bp_plan``, ``bp_failure`` of ``steps.c`` (their sizes are checked against the library's
   ``bp_layout``), and the failure kinds and calls it reports (:data:`STOPPED`, ...);
 * :func:`library`: ``bp_run``, compiled with the system's C compiler on first use into the FMU
-  loader's cache folder (:func:`compiled_library`, :mod:`orchestration.ccompile`), or None with
-  one warning per process when it cannot be built or loaded (the Python loop then steps);
+  loader's cache folder (:func:`compiled_library`, :mod:`orchestration.cosim.ccompile`), or None
+  with one warning per process when it cannot be built or loaded (the Python loop then steps);
 * :func:`bp_entry`: a due instance's C entry, read from the very calls its simulator's
   ``hot_calls`` bound (:func:`c_call`), or None when they are not plain bound C functions;
 * :class:`NativeSteps`: the plan's entries and the layout's arrays as one ``bp_plan``, and
   ``run(n0, n1)``; :meth:`NativeSteps.record`: the recorded rows copied by the C loop;
 * :func:`row_formatter`: ``bp_format_row`` and ``bp_format_rows``, the results file's lines
   with each double as ``repr`` writes it (Ryu; :func:`ryu_tables` are its exact tables), for
-  :class:`orchestration.results.ResultsWriter`.
+  :class:`orchestration.cosim.results.ResultsWriter`.
 
-:class:`orchestration.algorithm.Algorithm` decides whether a plan steps natively, cuts the run
+:class:`orchestration.cosim.algorithm.Algorithm` decides whether a plan steps natively, cuts the run
 into chunks (ending at every recording instant unless the C loop records), and raises for a
 reported failure what the Python loop raises there; the Python loop stays for the tail, the
 timed loops and whatever is not a bound C function. The design, the GIL and the
@@ -204,10 +204,10 @@ def cache_dir() -> Path:
 def compiled_library() -> Path:
     """The library, from the cache or compiled into it: named by a digest of the source, the
     compiler command and the platform, so a changed source or compiler is a new file. Raises
-    OSError or RuntimeError (:class:`orchestration.ccompile.CompileError`) with the reason (no
+    OSError or RuntimeError (:class:`orchestration.cosim.ccompile.CompileError`) with the reason (no
     compiler, a compile error).
 
-    Compiled by :func:`orchestration.ccompile.compile_library` (the compiler killed and waited
+    Compiled by :func:`orchestration.cosim.ccompile.compile_library` (the compiler killed and waited
     for on an interruption) into a temporary file beside the target, then moved into place
     atomically, so concurrent runs at worst compile it twice."""
     if not sys.platform.startswith("linux") and sys.platform != "darwin":
@@ -233,7 +233,7 @@ def compiled_library() -> Path:
 def c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
     """``(address, arguments)`` of a hot call that is a C function bound to ``n_args`` ctypes
     arguments (``functools.partial`` of a ctypes function object, as
-    :meth:`~orchestration.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
+    :meth:`~orchestration.cosim.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
     if (not isinstance(call, functools.partial) or call.keywords or len(call.args) != n_args
             or not isinstance(call.func, CFuncPtr)):
         return None

@@ -21,9 +21,9 @@ file and the system's reason (a full disk, a folder under a regular file, ...).
 Speed (issue 11): ``repr`` of a float (Python's dtoa, shortest round-trip digits) costs some
 7,000 instructions, about 400,000 for a row of the default scenario's 55 numbers, 8 % of a base
 step. Given the native library's formatter (``formatter``, which the master passes:
-:func:`orchestration.native_steps.row_formatter`), :meth:`ResultsWriter.write` and
+:func:`orchestration.cosim.native_steps.row_formatter`), :meth:`ResultsWriter.write` and
 :meth:`ResultsWriter.write_rows` write the lines from C instead (``bp_format_row``,
-``bp_format_rows`` of ``orchestration/native/steps.c``): the same shortest digits (Ryu, which
+``bp_format_rows`` of ``orchestration/cosim/native/steps.c``): the same shortest digits (Ryu, which
 like dtoa gives the shortest digit string that reads back as the same double, the nearest one
 to it, ties to even) in the same layout as ``repr`` (``1e-05``, ``0.0001``, ``1e+16``,
 ``123.0``, ``-0.0``, ``inf``, ``nan``), about 8 times cheaper; tests compare the two byte for
@@ -298,7 +298,7 @@ class ResultsWriter:
         :data:`FIGURES`); if False such a folder raises :class:`ResultsExist`.
     formatter : (format_row, format_rows), optional
         C functions writing the lines, each number as ``repr`` writes it
-        (:func:`orchestration.native_steps.row_formatter`, which the master passes); None:
+        (:func:`orchestration.cosim.native_steps.row_formatter`, which the master passes); None:
         ``repr`` writes them (the same bytes, about 10 times the instructions).
 
     Raises
@@ -555,7 +555,7 @@ class Results:
     path : Path or None
         The results folder (None for a run kept only in memory).
     summary : RunSummary or None
-        What the run did (:class:`orchestration.master.RunSummary`); None when read from a
+        What the run did (:class:`orchestration.cosim.master.RunSummary`); None when read from a
         folder.
     """
 

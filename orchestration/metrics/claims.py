@@ -16,8 +16,8 @@ checks hold, **does not hold** when none holds and none is mixed, and holds **pa
 otherwise (e.g. on one axis of two, or for a minority of the seeds). The seed share, the means
 and spreads of both sides are reported with every check.
 
-Metric keys are the dotted keys of :func:`orchestration.paper.analysis.flatten` (plus
-``unsettled``, :func:`orchestration.paper.aggregate.add_derived`).
+Metric keys are the dotted keys of :func:`orchestration.metrics.run.flatten` (plus
+``unsettled``, :func:`orchestration.metrics.aggregate.add_derived`).
 """
 from __future__ import annotations
 

@@ -59,7 +59,7 @@ class Origins:
     file : str
         The scenario file (the place of a value no file wrote, such as a missing key).
     places : dict, optional
-        ``path -> Origin``; paths as :func:`orchestration.toml_text.key_lines` gives them.
+        ``path -> Origin``; paths as :func:`orchestration.cosim.toml_text.key_lines` gives them.
     """
 
     def __init__(self, file: str, places: dict[KeyPath, Origin] | None = None):

@@ -1,10 +1,10 @@
 """The co-simulation algorithm: data layout, the multi-rate plan, base steps, propagation.
 
-Python and numpy, plus the native stepping loop in C (:mod:`orchestration.native_steps`, below):
-it knows the scenario's structure and drives :class:`Simulator` objects (an FMU instance through
-FMI, :class:`orchestration.fmu_instance.FmuInstance`, or a block in-process), and nothing of the
-results files, signals, error messages or the project; the master
-(:mod:`orchestration.master`) owns the lifecycle around it, and recorders are observers called
+Python and numpy, plus the native stepping loop in C (:mod:`orchestration.cosim.native_steps`,
+below): it knows the scenario's structure and drives :class:`Simulator` objects (an FMU instance
+through FMI, :class:`orchestration.cosim.fmu_instance.FmuInstance`, or a block in-process), and
+nothing of the results files, signals, error messages or the project; the master
+(:mod:`orchestration.cosim.master`) owns the lifecycle around it, and recorders are observers called
 at every recording instant.
 
 Data layout (set up once): every output read by a connection or the recorder has one slot of a
@@ -28,8 +28,8 @@ converted or allocated. With ``timed=True`` it also adds the nanoseconds spent i
 instance's calls to :attr:`Entry.acc` (:func:`statistics` turns them into the run statistics).
 
 When every hot call is a bound C function (FMUs), the base steps before the shortened tail go
-through the native stepping loop instead (``orchestration/native/steps.c``; its ctypes side,
-compiled on first use, is :mod:`orchestration.native_steps`): the same calls with the same
+through the native stepping loop instead (``orchestration/cosim/native/steps.c``; its ctypes side,
+compiled on first use, is :mod:`orchestration.cosim.native_steps`): the same calls with the same
 doubles in the same order, made from C in chunks of :data:`NATIVE_CHUNK` base steps, so that
 the ~15 ctypes calls per base step become one per chunk. This module keeps the decision
 (:meth:`Algorithm._native_plan`), the chunks (:meth:`Algorithm._native_steps`), the recording,
@@ -44,7 +44,7 @@ reads, at the same moment) into a buffer, and the rows of a chunk are recorded a
 before a failure or a stop before it is raised or returned): a chunk no longer ends every
 recording instant (10 base steps by default) to call back into Python for one row. The rows
 are the doubles :meth:`row` would have given; the writer writes them from C as ``repr`` does
-(:meth:`row_formatter`, :class:`orchestration.results.ResultsWriter`).
+(:meth:`row_formatter`, :class:`orchestration.cosim.results.ResultsWriter`).
 """
 from __future__ import annotations
 
@@ -222,7 +222,7 @@ class Algorithm:
         self.clock = ctypes.c_double(self.t0)
         self.entries: dict[str, Entry] = {}
         #: False: never step natively (None: unless
-        #: :data:`~orchestration.native_steps.NO_NATIVE_ENV` says so)
+        #: :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV` says so)
         self.native: bool | None = None
         #: how :meth:`plan` steps: "python", "native, GIL held" or "native, GIL released"
         self.stepping = "python"
@@ -341,9 +341,9 @@ class Algorithm:
 
     def row_formatter(self) -> tuple[Any, Any] | None:
         """The native library's writers of the results file's lines
-        (:func:`~orchestration.native_steps.row_formatter`: each number as ``repr`` writes it,
+        (:func:`~orchestration.cosim.native_steps.row_formatter`: each number as ``repr`` writes it,
         from C), or None (``repr`` then writes them) when the native code is switched off
-        (:attr:`native` False, :data:`~orchestration.native_steps.NO_NATIVE_ENV`) or cannot
+        (:attr:`native` False, :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) or cannot
         be built here."""
         if self.native is False or \
                 os.environ.get(native_steps.NO_NATIVE_ENV, "") not in ("", "0"):
@@ -427,9 +427,9 @@ class Algorithm:
     def _native_plan(self, calls: list[Call], changes: list[tuple[int, int, float]]
                      ) -> native_steps.NativeSteps | None:
         """The native stepping loop over ``calls`` when every hot call is a bound C function
-        (:func:`~orchestration.native_steps.c_call`: an FMU's; not an in-process block's, nor
+        (:func:`~orchestration.cosim.native_steps.c_call`: an FMU's; not an in-process block's, nor
         an instrumented one), it is not switched off (:attr:`native` False, or
-        :data:`~orchestration.native_steps.NO_NATIVE_ENV`) and its library is there; else None
+        :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) and its library is there; else None
         (the Python loop). It holds the GIL only if every simulator says it may
         (``gil_safe``)."""
         self.stepping = "python"
@@ -522,7 +522,7 @@ class Algorithm:
 
     def statistics(self, steps: int, loop_time: float, timed: bool) -> dict[str, Any]:
         """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time``
-        s (see :func:`orchestration.results.format_statistics`): per instance its steps and
+        s (see :func:`orchestration.cosim.results.format_statistics`): per instance its steps and
         calls (with ``timed``: the time in each kind of call, their sum and its share of the
         loop), and the master's own time (the loop minus the instances' calls, the recorders
         included) and share. Without ``timed`` only the counts and the loop time."""

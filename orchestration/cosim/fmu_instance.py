@@ -1,15 +1,15 @@
 """One FMI 2.0 co-simulation instance, driven through fmpy's low-level calls.
 
 :class:`FmuInstance` is the master's view of an FMU instance (an
-:class:`orchestration.algorithm.Simulator`). Per step it makes exactly three C calls,
+:class:`orchestration.cosim.algorithm.Simulator`). Per step it makes exactly three C calls,
 ``fmi2SetReal`` (the connected inputs), ``fmi2DoStep`` and ``fmi2GetReal`` (the outputs read by
 connections or the recorder), on value-reference arrays resolved once and on preallocated buffers
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.
 The stepping loop calls them through :meth:`FmuInstance.hot_calls`: the three C functions with
 every argument but the time and step bound once as ctypes objects (no ``argtypes`` conversion
 per call for ``fmi2SetReal`` / ``fmi2GetReal``), returning the FMI status; the native stepping
-loop (``orchestration/native/steps.c``) makes the same bound calls from C, with the GIL held
-only when :attr:`FmuInstance.gil_safe` (the FMU's binary is this project's loader).
+loop (``orchestration/cosim/native/steps.c``) makes the same bound calls from C, with the GIL held
+only when :attr:`FmuInstance.gil_safe` (the resolver says the FMU allows it).
 
 Status handling: Warning is accepted; Discard, Error and Fatal raise :class:`InstanceError` naming
 the instance, the FMI function and carrying the FMU's own log lines, captured by a logger
@@ -88,8 +88,13 @@ class FmuInstance:
 
     backend = "fmu"
 
-    def __init__(self, name: str, interface: Interface, unzip_dir: Any, log_size: int = 200):
+    def __init__(self, name: str, interface: Interface, unzip_dir: Any, log_size: int = 200,
+                 gil_safe: bool = False):
         self.name = name
+        #: May the native stepping loop make this instance's hot calls with the GIL held (the
+        #: resolver knows: :meth:`orchestration.cosim.resolver.Resolver.gil_safe`)? Otherwise
+        #: it calls with the GIL released, as ctypes does.
+        self.gil_safe = gil_safe
         self.interface = interface
         self.unzip_dir = pathlib.Path(unzip_dir)
         self.log: deque[str] = deque(maxlen=log_size)
@@ -217,7 +222,7 @@ class FmuInstance:
         time as ``clock``, which the loop updates), which ctypes passes without converting.
         The native stepping loop reads the C calls it makes from these same partials (function
         address, component, value references, count, buffer; see
-        ``orchestration.native_steps.bp_entry``)."""
+        ``orchestration.cosim.native_steps.bp_entry``)."""
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
 
@@ -239,18 +244,6 @@ class FmuInstance:
 
         return (untyped("fmi2SetReal", self._in_vr, self._n_in, self._in_buf), step_over,
                 untyped("fmi2GetReal", self._out_vr, self._n_out, self._out_buf))
-
-    @property
-    def gil_safe(self) -> bool:
-        """May the native stepping loop make this instance's hot calls with the GIL held?
-
-        True when the FMU's Linux binary is this project's native loader
-        (``fmus/native/biplane_fmu.c``; the build writes ``biplane_loader.cfg`` beside
-        it): a pythonfmu slave that calls back (the logger) only from the calling thread and
-        takes the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held. Any other
-        FMU may log from a thread of its own and wait for that thread inside a call, which
-        would deadlock on a held GIL: it is called with the GIL released, as ctypes does."""
-        return (self.unzip_dir / "binaries" / "linux64" / "biplane_loader.cfg").is_file()
 
     def call_failed(self, function: str, status: int, t: float | None = None,
                     h: float | None = None) -> None:

@@ -2,18 +2,18 @@
 
 :func:`load_scenario` (a TOML or SSP file) and :func:`from_tables` (a scenario's tables from any
 front end: the TOML reader, the SSP importer, :class:`orchestration.api.System`) turn a scenario
-into a :class:`~orchestration.scenario.Scenario`. Each instance's ``fmu`` is resolved (a path is
-read; a model name goes to the :class:`~orchestration.resolver.Resolver`) and its model description
-read (nothing is instantiated), then the simulation settings, parameter bindings, connections, time
-tables, recording and Gauss-Seidel order are checked against the variables. Values given to inputs
-(bound in ``parameters`` or by a time table) are checked against the input's range: for the
-resolver's models by the resolver's rule (this project: the range declared on the block's signal,
-the one the FMU declares as min/max and checks), for other FMUs the model description's min/max.
-Problems are collected, not raised one by one: the :class:`~orchestration.scenario.ScenarioError`
-lists them all, each naming the file and line of the value it is about (for an overlay, the
-overlay's or its base's: :mod:`orchestration.overlay`), the instance and the variable, with the
-nearest known names when a name is unknown. Inputs left unconnected are warnings (they keep their
-start values).
+into a :class:`~orchestration.cosim.scenario.Scenario`. Each instance's ``fmu`` is resolved (a path
+is read; a model name goes to the :class:`~orchestration.cosim.resolver.Resolver`) and its model
+description read (nothing is instantiated), then the simulation settings, parameter bindings,
+connections, time tables, recording and Gauss-Seidel order are checked against the variables.
+Values given to inputs (bound in ``parameters`` or by a time table) are checked against the input's
+range: for the resolver's models by the resolver's rule (this project: the range declared on the
+block's signal, the one the FMU declares as min/max and checks), for other FMUs the model
+description's min/max. Problems are collected, not raised one by one: the
+:class:`~orchestration.cosim.scenario.ScenarioError` lists them all, each naming the file and line
+of the value it is about (for an overlay, the overlay's or its base's:
+:mod:`orchestration.cosim.overlay`), the instance and the variable, with the nearest known names
+when a name is unknown. Inputs left unconnected are warnings (they keep their start values).
 
 Every value is checked once, by one rule: parameters by the resolver's rules for its models (this
 project's blocks are constructed, so their own set-up checks run at load time: the estimator's
@@ -21,7 +21,7 @@ ESO and RK4 stability, the inertia), or the model description's min/max;
 bound inputs and time-table values against the input's range; times, steps and intervals finite.
 One cause gives one problem: a bad base step is not reported again by the checks that depend on
 it, and an input whose bound value was refused is not also called unconnected. A run of more
-than :data:`~orchestration.scenario.MAX_STEPS` base steps needs ``Overrides.force``.
+than :data:`~orchestration.cosim.scenario.MAX_STEPS` base steps needs ``Overrides.force``.
 """
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ from typing import Any
 from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
 from .interface import Interface, InterfaceError, Variable, fmu_interface
 from .names import suggest
-from .overlay import OVERLAY_KEYS, Origins, read_tables
+from .overlay import OVERLAY_KEYS, Origins
 from .resolver import Resolver, default_resolver
 from .scenario import (
     ALGORITHMS,
@@ -787,7 +787,7 @@ def _typed(var: Variable, v: Any) -> Any:
 def step_count(start: float, stop: float, base: float, force: bool = False) -> tuple[int, str]:
     """The number of base steps from ``start`` to ``stop`` (s, ``stop > start``, ``base > 0``)
     and the problem with it ("" if none): not finite, not a whole number of steps, or more than
-    :data:`~orchestration.scenario.MAX_STEPS` without ``force``."""
+    :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``."""
     span = stop - start
     steps = span / base
     if not math.isfinite(span) or not math.isfinite(steps):
@@ -804,62 +804,6 @@ def step_count(start: float, stop: float, base: float, force: bool = False) -> t
     return n_steps, ""
 
 
-def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
-                  resolver: Resolver | None = None, fmu_dir: str | Path | None = None,
-                  backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read, override and validate a scenario file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file, or an SSP: an ``.ssp`` archive or an ``.ssd`` with its FMUs beside it
-        (see :mod:`orchestration.ssp_import`).
-    overrides : Overrides, optional
-        Command-line changes, applied before validation.
-    resolver : Resolver, optional
-        Resolves model names (``fmu = "BiplanePlant"``) to FMUs or in-process blocks; default
-        :func:`orchestration.resolver.default_resolver` of ``fmu_dir`` (the package registers
-        :class:`orchestration.project.ProjectResolver`).
-    fmu_dir : path, optional
-        Where the default resolver finds the FMUs given by model name (not with ``resolver``).
-    backend : {"fmu", "inprocess"}
-        "inprocess" validates against the resolver's in-process interfaces instead of FMUs.
-    build : bool
-        Let the resolver build missing or stale FMUs (else a missing one is a problem).
-
-    Raises
-    ------
-    ScenarioError
-        Listing every problem found (warnings are in ``Scenario.warnings``).
-    """
-    from .ssp import is_ssp
-
-    if resolver is None:
-        resolver = default_resolver(fmu_dir)
-    elif fmu_dir is not None:
-        raise ValueError("fmu_dir is for the default resolver; give it to your resolver instead")
-    overrides = overrides or Overrides()
-    if is_ssp(path):     # an SSP archive or SSD: orchestration.ssp_import, the same checks
-        from .ssp_import import load_ssp
-        return load_ssp(Path(path), overrides, resolver=resolver, backend=backend, build=build)
-    return _load_toml(Path(path), overrides, resolver=resolver, backend=backend, build=build)
-
-
-def _load_toml(path: Path, overrides: Overrides, *, resolver: Resolver,
-               backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read the TOML file ``path`` (with its bases, if it ``extends`` one: see
-    :mod:`orchestration.overlay`), apply ``overrides`` and validate."""
-    tables = read_tables(path)
-    try:
-        sc = from_tables(tables.raw, path, tables.merged_text, overrides, resolver=resolver,
-                         backend=backend, build=build, origins=tables.origins)
-    except ScenarioError as e:
-        raise ScenarioError(tables.problems + e.problems, e.warnings) from None
-    if tables.problems:
-        raise ScenarioError(tables.problems, sc.warnings)
-    return sc
-
-
 def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
                 resolver: Resolver | None = None, backend: str = "fmu",
                 build: bool = True, origins: Origins | None = None) -> Scenario:
@@ -867,9 +811,9 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
     and :class:`orchestration.api.System` build the same tables) and validate. ``path`` names
     the file in every problem and is the folder of relative FMU paths; ``text`` is the file's
     content (kept in the metadata); ``resolver`` resolves model names (default:
-    :func:`orchestration.resolver.default_resolver`) and is kept on the scenario; ``origins``
-    gives the file and line of each value (:func:`orchestration.overlay.read_tables`), named in
-    the problems (without it, every problem names ``path``)."""
+    :func:`orchestration.cosim.resolver.default_resolver`) and is kept on the scenario; ``origins``
+    gives the file and line of each value (:func:`orchestration.cosim.overlay.read_tables`), named
+    in the problems (without it, every problem names ``path``)."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     if resolver is None:

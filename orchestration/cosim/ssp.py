@@ -22,7 +22,7 @@ makes a model of that name and refuses anything but an identifier); the title is
 
 ``docs/ssp.md`` has the full mapping, the defaults an SSP without our annotations gets, and what
 other SSP readers make of our files. :mod:`orchestration.ssp_export` writes, and
-:mod:`orchestration.ssp_import` reads.
+:mod:`orchestration.cosim.ssp_import` reads.
 """
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 PARAMETER_SET = "scenario"
 #: ssc/ssv type elements by FMI type (an FMI Enumeration is written as ``ssv:Integer``).
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
-#: Suffixes :func:`orchestration.loader.load_scenario` reads as SSP.
+#: Suffixes :func:`orchestration.cosim.files.load_scenario` reads as SSP.
 SUFFIXES = (".ssp", ".ssd")
 
 

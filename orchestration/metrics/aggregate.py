@@ -1,6 +1,6 @@
 """Metrics over wind seeds: mean and spread per run, and the Markdown / JSON metrics tables.
 
-Input: for each run name, the list of per-seed metrics (:func:`orchestration.paper.analysis.
+Input: for each run name, the list of per-seed metrics (:func:`orchestration.metrics.run.
 run_metrics` dicts, seeds in the same order for every run). Every number is flattened to a dotted
 key (``rmse.3d``, ``leg_summary.x.overshoot_max_m``) and summarised as mean, standard deviation
 (ddof = 1; 0 for one seed), min, max and the per-seed values.

@@ -1,8 +1,8 @@
 """Compiling a C source into a shared library with the system's C compiler (``$CC``, else ``cc``).
 
 Shared by the two C sources the project compiles at run or build time: the native stepping loop
-(:mod:`orchestration.native_steps`, ``orchestration/native/steps.c``) and the FMUs' loader
-(:mod:`orchestration.native_loader`, ``fmus/native/biplane_fmu.c``). Standard library
+(:mod:`orchestration.cosim.native_steps`, ``orchestration/cosim/native/steps.c``) and the FMUs'
+loader (:mod:`orchestration.native_loader`, ``fmus/native/biplane_fmu.c``). Standard library
 only, so that the generic core may use it.
 
 The compiler and its children (``cc1``, ``as``, ``ld``) run in a process group of their own: on

@@ -1,11 +1,12 @@
-"""The metrics of one paper run, from its recorded signals (:class:`orchestration.results.Results`).
+"""The metrics of one paper run, from its recorded signals
+(:class:`orchestration.cosim.results.Results`).
 
 Signals used (the paper scenarios record them): ``plant.state`` (true x1..x12), ``plant.applied``,
 ``plant.disturbance``, ``plant.mass``, ``controller.cmd``, ``controller.att_des`` (the
 controller's own filtered phi_d, theta_d and psi_d), ``controller.lambda_hat``, ``estimator.zeta1``,
 ``estimator.zeta2``, ``estimator.dhat``, ``trajectory.pos``.
 
-Definitions (see :mod:`orchestration.paper.metrics` for the functions):
+Definitions (see :mod:`orchestration.metrics.definitions` for the functions):
 
 - position errors are true position minus reference (m); attitude errors true angle minus the
   controller's desired angle, wrapped (deg);
@@ -29,7 +30,7 @@ import numpy as np
 from components.plant import CHANNELS, PlantParams
 from components.trajectory import TrajectoryParams, parse_segments
 
-from . import metrics
+from . import definitions as metrics
 
 #: plant.state element (1-based) of each channel's angle/position and rate.
 STATE_OF = {"phi": (1, 2), "theta": (3, 4), "psi": (5, 6), "z": (7, 8), "x": (9, 10),

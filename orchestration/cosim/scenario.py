@@ -32,10 +32,10 @@ FMU, its communication step and parameter bindings), connections between their c
 
 Connections are ``"src.var -> dst.var"``, with 1-based inclusive slices (``plant.meas[1:6]``, a
 single element ``plant.state[9]``) or whole vectors (``plant.meas``); see
-:mod:`orchestration.endpoints`. Parameters may also bind an input to a fixed value (its start
+:mod:`orchestration.cosim.endpoints`. Parameters may also bind an input to a fixed value (its start
 value), which marks it as deliberately unconnected.
 
-:func:`orchestration.loader.load_scenario` reads the file, applies command-line
+:func:`orchestration.cosim.files.load_scenario` reads the file, applies command-line
 :class:`Overrides`, and validates everything against the FMUs' model descriptions before anything
 is instantiated; every problem is reported at once in one :class:`ScenarioError`. This module
 holds only the data: it imports nothing of the loader, the master or the project.
@@ -189,7 +189,7 @@ class Simulation:
 
 @dataclass
 class Scenario:
-    """A validated system, ready for :class:`orchestration.master.Master`."""
+    """A validated system, ready for :class:`orchestration.cosim.master.Master`."""
 
     simulation: Simulation
     instances: dict[str, Instance]
@@ -205,7 +205,7 @@ class Scenario:
     #: The temporary folder an SSP archive was extracted into (its FMUs are there): removed when
     #: the scenario is released (``workdir.cleanup()`` removes it at once). None for a TOML file.
     workdir: Any = field(default=None, repr=False, compare=False)
-    #: The :class:`orchestration.resolver.Resolver` the loader resolved model names with; the
+    #: The :class:`orchestration.cosim.resolver.Resolver` the loader resolved model names with; the
     #: master asks it to check the FMUs and for in-process instances (None: FMU paths only).
     resolver: Any = field(default=None, repr=False, compare=False)
 
@@ -234,13 +234,3 @@ class Overrides:
     set: list[str] = field(default_factory=list)
     order: list[str] | None = None
     force: bool = False
-
-
-def __getattr__(name: str) -> Any:
-    """``orchestration.scenario.load_scenario``: the old name of
-    :func:`orchestration.loader.load_scenario`, kept for callers outside ``orchestration``
-    (``benchmarks/``, ``tests/hosts/``); import it from ``orchestration`` instead."""
-    if name == "load_scenario":
-        from .loader import load_scenario
-        return load_scenario
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

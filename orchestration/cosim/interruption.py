@@ -6,7 +6,7 @@ Outside a run's stepping loop, SIGINT and SIGTERM unwind the command as a Keyboa
 during the first ``import xml.etree.ElementTree`` (``_elementtree`` imports ``pyexpat`` that
 way) is caught by ElementTree's own ``except ImportError`` and the command goes on. So the
 command line's handlers also note each signal here: a run started afterwards
-(:meth:`orchestration.master.Master.run`) takes the note and stops at its first step, and a
+(:meth:`orchestration.cosim.master.Master.run`) takes the note and stops at its first step, and a
 command that returns with a note left exits as interrupted. API users, who install no such
 handler, never have a note.
 
