@@ -11,7 +11,7 @@ with the same references only check the state, the count and that the values are
 seen by each getter and setter is also kept as it is, and a list equal to it (compared in C,
 faster than making and hashing a tuple) finds its plan at once.
 
-Speed (issue 11): the hot-path functions take the slave's :class:`.slave.HotPath` (``hot``), not
+Speed: the hot-path functions take the slave's :class:`.slave.HotPath` (``hot``), not
 the slave: every FMU's slave is of its own class, so an attribute load on the slave would see five
 types at one bytecode (not specialised by Python 3.11); ``hot`` is of one class for all, and the
 slave's own attributes of those names are the same objects (:class:`.slave.HotPath`). The slave

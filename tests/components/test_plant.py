@@ -169,7 +169,7 @@ def test_b_constants_reject_an_impossible_inertia():
 
 def test_plant_rejects_an_impossible_inertia_as_a_parameter_error():
     """Ixz^2 >= Ixx Izz should be a ParameterError naming the component, like the other bad
-    parameters (issue 2: bad parameters give a clear error naming the parameter and range)."""
+    parameters (bad parameters give a clear error naming the parameter and range)."""
     with pytest.raises(ValueError) as err:
         make(Ixz=3.0)
     assert isinstance(err.value, ParameterError) and "BiplanePlant" in str(err.value), (

@@ -1,4 +1,4 @@
-"""Ctrl-C never becomes fmi2Fatal (issue 10): a KeyboardInterrupt inside slave code is kept by
+"""Ctrl-C never becomes fmi2Fatal: a KeyboardInterrupt inside slave code is kept by
 the slave until the call has returned, and the host's Python gets it right after the call.
 
 For real: a process stepping an FMU through fmpy's ctypes functions in a loop gets SIGINT

@@ -1,4 +1,4 @@
-"""The FMUs need only a CPython and its standard library (issue 7): no numpy in the host.
+"""The FMUs need only a CPython and its standard library: no numpy in the host.
 
 Every module of ``components`` (the build bundles the whole package into each FMU, and the stamp
 check imports all of it at instantiation) imports with numpy blocked; and each of the nine FMUs,

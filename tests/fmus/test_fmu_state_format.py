@@ -1,4 +1,4 @@
-"""The serialised FMU state is data only (issue 10): versioned JSON, bit-exact, the random
+"""The serialised FMU state is data only: versioned JSON, bit-exact, the random
 generators included, and bytes that are not a state of this FMU and build are rejected with
 fmi2Error and a log line; a pickle is never executed. The format: ``state_format.py``."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The FMUs follow the FMI 2.0 co-simulation state machine (issue 10): real FMUs driven through
+"""The FMUs follow the FMI 2.0 co-simulation state machine: real FMUs driven through
 fmpy. Every refused call returns fmi2Error (through the project's native loader), logs one line
 "<Model> (instance '<name>'): <function> refused: <why>" and puts the instance in the error
 state; the behaviour table is in the docstring of ``fmus/biplane_fmu_support/slave.py``."""

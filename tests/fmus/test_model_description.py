@@ -153,7 +153,7 @@ def initial_dependencies(md) -> dict[str, set[str]]:
 ])
 def test_calculated_outputs_follow_parameters_from_instantiation_on(extracted, logger, model,
                                                                      params, output, expected):
-    """The examples of issue 7: these outputs were declared exact with the default's value."""
+    """Outputs once wrongly declared exact: these were declared exact with the default's value."""
     ex = extracted(model)
     v = _variables(ex.md)[output]
     assert v.initial == "calculated" and v.start is None

@@ -1,4 +1,4 @@
-"""Refusals reach a non-Python host too (issue 10): the C host of ``fmi_host.c`` (no Python of
+"""Refusals reach a non-Python host too: the C host of ``fmi_host.c`` (no Python of
 its own, logging off) gets NULL from ``fmi2Instantiate`` for a GUID that is not the FMU's, and
 ``fmi2Error`` with the slave's log line for a refused call (the native loader turns a call
 during which the slave logged an error into fmi2Error, and passes Error lines on whatever the
