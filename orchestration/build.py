@@ -52,11 +52,16 @@ def model_names() -> list[str]:
     return list(MODELS)
 
 
-def script_path(model_name: str) -> Path:
-    """The FMU script of ``model_name`` (``BiplanePlant`` -> ``fmus/biplane_plant.py``)."""
-    if not model_name.startswith("Biplane"):
-        raise BuildError(f"unknown model '{model_name}'; known models: {', '.join(model_names())}")
-    return FMUS_DIR / f"biplane_{model_name[len('Biplane'):].lower()}.py"
+def script(model_name: str) -> tuple[str, str]:
+    """The FMU script of ``model_name``: its file name and its source, generated from the model
+    registry (``BiplanePlant`` -> ``biplane_plant.py``;
+    :meth:`components.catalog.Model.script_source`)."""
+    from components.catalog import model
+    try:
+        entry = model(model_name)
+    except KeyError as e:
+        raise BuildError(str(e.args[0])) from None
+    return f"{entry.script_name}.py", entry.script_source()
 
 
 def fmu_path(model_name: str, out_dir: Path | str | None = None) -> Path:
@@ -96,10 +101,6 @@ def components_identity(components_dir: Path | str | None = None) -> tuple[str, 
             del sys.modules[key]
 
 
-def _file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes().replace(b"\r\n", b"\n")).hexdigest()[:16]
-
-
 def current_stamp(model_name: str, components_dir: Path | str | None = None) -> dict[str, Any]:
     """The stamp an FMU of ``model_name`` built now would carry (without ``build_time``)."""
     import pythonfmu
@@ -107,8 +108,8 @@ def current_stamp(model_name: str, components_dir: Path | str | None = None) -> 
     version, digest = components_identity(components_dir)
     return {"model_name": model_name, "components_version": version,
             "components_digest": digest, "support_digest": tree_digest(SUPPORT_DIR),
-            "script": script_path(model_name).name,
-            "script_digest": _file_digest(script_path(model_name)),
+            "script": script(model_name)[0],
+            "script_digest": hashlib.sha256(script(model_name)[1].encode()).hexdigest()[:16],
             "pythonfmu_version": pythonfmu.__version__,
             "loader_digest": native_loader.source_digest()}
 
@@ -204,9 +205,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> 
     from biplane_fmu_support.documentation import write_documentation
     from components.catalog import block_class
 
-    script = script_path(name)
-    if not script.is_file():
-        raise BuildError(f"{name}: FMU script {script} is missing")
+    script_name, source = script(name)
     try:
         cls = block_class(name)
     except (ImportError, AttributeError) as e:
@@ -222,12 +221,15 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> 
         stamp_file.write_text(json.dumps(stamp, indent=2), encoding="utf-8")
         project.append(stamp_file)
         doc = write_documentation(cls, stamp, stage / "documentation")
-        built = FmuBuilder.build_FMU(script, dest=stage / "out", project_files=project,
+        script_file = stage / "script" / script_name
+        script_file.parent.mkdir()
+        script_file.write_text(source, encoding="utf-8")
+        built = FmuBuilder.build_FMU(script_file, dest=stage / "out", project_files=project,
                                      documentation_folder=doc, needsExecutionTool=False,
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         built = Path(built)
         if built.name != f"{name}.fmu":
-            raise BuildError(f"{script.name}: the builder named the FMU {built.name}; the slave "
+            raise BuildError(f"{script_name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
         native_loader.install(built, binary)
         target = fmu_path(name, out_dir)
@@ -260,6 +262,11 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
         The FMU files, in the order of ``models``.
     """
     names = _check_models(models)
+    from components.catalog import check
+    problems = check()
+    if problems:
+        raise BuildError("the model registry (components/catalog.py) is inconsistent: "
+                         + "; ".join(problems))
     out = Path(out_dir if out_dir is not None else DEFAULT_OUT)
     out.mkdir(parents=True, exist_ok=True)
     cdir = Path(components_dir or COMPONENTS_DIR).resolve()

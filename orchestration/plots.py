@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from components.catalog import MODELS
 from components.plant import CHANNELS
 
 from .cosim.results import Results, read_results
@@ -28,7 +29,6 @@ from .cosim.results import Results, read_results
 STATE_OF = {"phi": 1, "theta": 3, "psi": 5, "z": 7, "x": 9, "y": 11}
 RATE_OF = {"phi": 2, "theta": 4, "psi": 6, "z": 8, "x": 10, "y": 12}
 UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "z": "m", "x": "m", "y": "m"}
-CONTROLLER_MODELS = ("BiplaneBSC", "BiplaneITSMC", "BiplaneHC", "BiplaneABSC", "BiplaneAHC")
 
 
 def roles(results: Results) -> dict[str, str]:
@@ -36,10 +36,8 @@ def roles(results: Results) -> dict[str, str]:
     found: dict[str, str] = {}
     models = {name: info.get("model", "")
               for name, info in results.metadata.get("instances", {}).items()}
-    by_model = {"BiplanePlant": "plant", "BiplaneTrajectory": "trajectory",
-                "BiplaneEstimator": "estimator", "BiplaneWind": "wind"}
     for name, model in models.items():
-        role = "controller" if model in CONTROLLER_MODELS else by_model.get(model)
+        role = MODELS[model].role if model in MODELS else None
         if role and role not in found:
             found[role] = name
     for role in ("plant", "trajectory", "estimator", "controller", "wind"):

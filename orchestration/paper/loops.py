@@ -13,13 +13,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from components.catalog import block_class
+from components.catalog import block_class, of_role
 
 from ..cosim.endpoints import parse_connection
 from ..cosim.overlay import read_tables
 from .closed_loop import ClosedLoop
 
-CONTROLLERS = ("BSC", "ITSMC", "HC", "ABSC", "AHC")
+#: The controllers' labels (``"HC"``), from the model registry.
+CONTROLLERS = tuple(m.label for m in of_role("controller"))
 
 #: The scenario the paper's runs extend: its connections are the loop's.
 PAPER_BASE = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "base.toml"
@@ -86,12 +87,14 @@ def paper_loop(controller: str = "HC", observer: bool = True, do: bool = True,
         raise ValueError(f"paper_loop: unknown controller '{controller}'; expected one of "
                          f"{', '.join(CONTROLLERS)}")
     params = dict(params or {})
-    models = {"trajectory": "BiplaneTrajectory", "plant": "BiplanePlant",
-              "controller": f"Biplane{controller}"}
+    [trajectory], [plant], [estimator], [wind_model] = (
+        of_role(r) for r in ("trajectory", "plant", "estimator", "wind"))
+    models = {"trajectory": trajectory.name, "plant": plant.name,
+              "controller": next(m.name for m in of_role("controller") if m.label == controller)}
     if observer:
-        models["estimator"] = "BiplaneEstimator"
+        models["estimator"] = estimator.name
     if wind is not None:
-        models["wind"] = "BiplaneWind"
+        models["wind"] = wind_model.name
         params.setdefault("wind", wind)
     blocks = {}
     for name, model in models.items():

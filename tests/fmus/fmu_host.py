@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+import types
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,6 +111,22 @@ def set_parameters(fmu: FMU2Slave, ex: Extracted, params: dict[str, Any]) -> Non
             fmu.setBoolean([v.valueReference], [bool(value)])
         else:
             fmu.setString([v.valueReference], [str(value)])
+
+
+def script_module(model: str) -> types.ModuleType:
+    """The model's generated FMU script as the module an FMU imports (``biplane_plant``),
+    registered in ``sys.modules``: its slave class for in-process tests."""
+    from orchestration import build
+
+    file_name, source = build.script(model)
+    name = file_name.removesuffix(".py")
+    if name not in sys.modules:
+        module = types.ModuleType(name)
+        module.__file__ = f"<generated {file_name}>"
+        with build._project_on_path():
+            exec(compile(source, module.__file__, "exec"), module.__dict__)
+        sys.modules[name] = module
+    return sys.modules[name]
 
 
 def status_of(call: Any, *args: Any) -> int:

@@ -134,7 +134,7 @@ def test_bundles_components_without_pycache_and_a_matching_stamp(fmu_dir, model)
         names = zf.namelist()
     assert "resources/components/__init__.py" in names
     assert "resources/biplane_fmu_support/slave.py" in names
-    assert f"resources/{build.script_path(model).name}" in names
+    assert f"resources/{build.script(model)[0]}" in names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     stamp = build.read_stamp(path)
     assert stamp["components_version"] == components.__version__
@@ -208,19 +208,34 @@ def test_ensure_built_rebuilds_stale_and_skips_fresh(fmu_dir, tmp_path, monkeypa
     assert calls[-1] == ["BiplaneTrajectory"] and (out / "BiplaneTrajectory.fmu").is_file()
 
 
-def test_fmu_path_and_scripts_follow_the_catalog():
+def test_fmu_path_and_scripts_follow_the_registry():
+    """Each model's FMU script is generated from its registry entry: a thin slave over the
+    block, a unique module name, importing modules (not classes)."""
     for m in MODELS:
-        script = build.script_path(m)
-        assert script.is_file(), script
-        text = script.read_text()
-        # modules, not classes, in the script's namespace (pythonfmu leaks every class's MRO)
+        name, text = build.script(m)
+        assert name == f"{MODELS[m].script_name}.py"
         assert f"class {m}(biplane_fmu_support.BlockSlave):" in text
-        module, cls = MODELS[m].split(":")
+        module, cls = MODELS[m].block.split(":")
         assert f"import {module}\n" in text and f"block_class = {module}.{cls}\n" in text
         assert "from " not in text.split('"""')[-1]
+        namespace: dict = {}
+        with build._project_on_path():                       # it runs: the slave is its block's
+            exec(compile(text, name, "exec"), namespace)
+        assert namespace[m].block_class is MODELS[m].block_class()
     assert build.fmu_path("BiplaneWind", "/x") == Path("/x/BiplaneWind.fmu")
     assert build.fmu_path("BiplaneWind") == build.DEFAULT_OUT / "BiplaneWind.fmu"
-    assert len({build.script_path(m).stem for m in MODELS}) == len(MODELS)
+    assert len({build.script(m)[0] for m in MODELS}) == len(MODELS)
+    with pytest.raises(build.BuildError, match="unknown model 'BiplaneNope'"):
+        build.script("BiplaneNope")
+
+
+def test_the_registry_is_consistent():
+    from components import catalog
+    assert catalog.check() == []
+    assert [m.label for m in catalog.of_role("controller")] == ["BSC", "ITSMC", "HC", "ABSC",
+                                                               "AHC"]
+    assert {m.name for m in catalog.MODELS.values() if m.adaptive} == {"BiplaneABSC",
+                                                                      "BiplaneAHC"}
 
 
 def test_the_guid_is_the_build_stamps_so_a_rebuild_of_the_same_code_keeps_it(fmu_dir, tmp_path):

@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from fmu_host import ERROR, OK, slave_status, status_of, steps
+from fmu_host import ERROR, OK, script_module, slave_status, status_of, steps
 from orchestration import build
 
 sys.path.insert(0, str(build.FMUS_DIR))
@@ -275,7 +275,7 @@ def test_a_state_that_cannot_be_serialised_is_an_error_of_serialize(tmp_path):
     """In-process (no FMU build): a block whose discrete state is not plain data makes
     fmi2SerializeFMUstate an error naming where, instead of writing something unreadable."""
     from biplane_fmu_support import STAMP_NAME, stamp
-    from biplane_plant import BiplanePlant
+    BiplanePlant = script_module("BiplanePlant").BiplanePlant
     (tmp_path / STAMP_NAME).write_text(json.dumps({**stamp.loaded_versions(), "build_time": "t"}))
     s = BiplanePlant(instance_name="odd", resources=str(tmp_path))
     s._stepper.block.get_discrete_state = lambda: {"rng": object()}

@@ -15,8 +15,10 @@ sys.path.insert(0, str(build.FMUS_DIR))   # the FMU scripts import the top-level
 import biplane_fmu_support as support  # noqa: E402
 from biplane_fmu_support import binding  # noqa: E402
 from biplane_fmu_support.variables import base_unit  # noqa: E402
-from biplane_plant import BiplanePlant  # noqa: E402
-from biplane_wind import BiplaneWind  # noqa: E402
+from fmu_host import script_module  # noqa: E402
+
+BiplanePlant = script_module("BiplanePlant").BiplanePlant
+BiplaneWind = script_module("BiplaneWind").BiplaneWind
 
 
 @pytest.fixture
