@@ -221,9 +221,66 @@ def initial_analysis(block_class: type[Block]) -> InitialAnalysis:
     return analysis
 
 
-# C901: one pass of the analysis (module documentation), step by step; split, its shared lists
-# would travel through every helper.
-def _analyse(block_class: type[Block]) -> InitialAnalysis:  # noqa: C901
+class _Points:
+    """The probe points beyond the defaults, drawn in a fixed order from one seeded generator:
+    every other value of every switch, then inputs moved, parameters moved, and both."""
+
+    def __init__(self, probe: _Probe, defaults: list[Any]):
+        self.probe, self.defaults, self.rng = probe, defaults, random.Random(SEED)
+
+    def switches(self) -> list[list[Any]]:
+        points = []
+        for spec in self.probe.params:
+            if spec.kind in ("Boolean", "String"):
+                for c in _candidates(spec, self.defaults[spec.vr], self.probe.bounds[spec.vr],
+                                     True):
+                    point = list(self.defaults)
+                    point[spec.vr] = c
+                    points.append(point)
+        return points
+
+    def move_inputs(self, point: list[Any], magnitude: float) -> None:
+        for spec in self.probe.inputs:
+            start = float(self.defaults[spec.vr])
+            scale = magnitude * max(1.0, abs(start))
+            for _attempt in range(20):
+                v = start + scale * self.rng.uniform(-1.0, 1.0)
+                if in_range(v, self.probe.bounds[spec.vr]):
+                    point[spec.vr] = v
+                    break
+
+    def move_parameters(self, point: list[Any]) -> bool:
+        for _attempt in range(50):
+            trial = list(point)
+            for spec in self.probe.params:
+                options = _candidates(spec, self.defaults[spec.vr], self.probe.bounds[spec.vr],
+                                      False)
+                if options and self.rng.random() < 0.5:
+                    trial[spec.vr] = self.rng.choice(options)
+            if self.probe.block(trial) is not None:
+                point[:] = trial
+                return True
+        return False
+
+    def all(self) -> list[list[Any]]:
+        points = self.switches()
+        for magnitude in INPUT_MAGNITUDES:          # inputs moved, parameters at the defaults
+            point = list(self.defaults)
+            self.move_inputs(point, magnitude)
+            points.append(point)
+        for _ in range(RANDOM_PARAMETER_POINTS):    # parameters moved, inputs at their starts
+            point = list(self.defaults)
+            if self.move_parameters(point):
+                points.append(point)
+        for magnitude in MIXED_MAGNITUDES:          # both
+            point = list(self.defaults)
+            self.move_inputs(point, magnitude)
+            if self.move_parameters(point):
+                points.append(point)
+        return points
+
+
+def _analyse(block_class: type[Block]) -> InitialAnalysis:
     """What :func:`initial_analysis` gives, computed."""
     probe = _Probe(block_class)
     defaults = [s.start for s in probe.specs]
@@ -233,52 +290,7 @@ def _analyse(block_class: type[Block]) -> InitialAnalysis:  # noqa: C901
     base = probe.sweep(defaults, True, depends, on_time)
     if base is None:
         raise ValueError(f"{block_class.model_name}: the defaults give no initial outputs")
-
-    points: list[list[Any]] = []
-    for spec in probe.params:                  # every other value of every switch
-        if spec.kind in ("Boolean", "String"):
-            for c in _candidates(spec, defaults[spec.vr], probe.bounds[spec.vr], True):
-                point = list(defaults)
-                point[spec.vr] = c
-                points.append(point)
-    rng = random.Random(SEED)
-
-    def moved_inputs(point: list[Any], magnitude: float) -> None:
-        for spec in probe.inputs:
-            start = float(defaults[spec.vr])
-            scale = magnitude * max(1.0, abs(start))
-            for _attempt in range(20):
-                v = start + scale * rng.uniform(-1.0, 1.0)
-                if in_range(v, probe.bounds[spec.vr]):
-                    point[spec.vr] = v
-                    break
-
-    def moved_parameters(point: list[Any]) -> bool:
-        for _attempt in range(50):
-            trial = list(point)
-            for spec in probe.params:
-                options = _candidates(spec, defaults[spec.vr], probe.bounds[spec.vr], False)
-                if options and rng.random() < 0.5:
-                    trial[spec.vr] = rng.choice(options)
-            if probe.block(trial) is not None:
-                point[:] = trial
-                return True
-        return False
-
-    for magnitude in INPUT_MAGNITUDES:          # inputs moved, parameters at the defaults
-        point = list(defaults)
-        moved_inputs(point, magnitude)
-        points.append(point)
-    for _ in range(RANDOM_PARAMETER_POINTS):    # parameters moved, inputs at their starts
-        point = list(defaults)
-        if moved_parameters(point):
-            points.append(point)
-    for magnitude in MIXED_MAGNITUDES:          # both
-        point = list(defaults)
-        moved_inputs(point, magnitude)
-        if moved_parameters(point):
-            points.append(point)
-    for point in points:
+    for point in _Points(probe, defaults).all():
         probe.sweep(point, False, depends, on_time)
 
     feed = block_class.feedthrough_signals()

@@ -300,39 +300,30 @@ def from_args(scenario: str | Path, vary: list[str], *, zip_values: bool = False
                      metrics=tuple(metrics) if metrics else DEFAULT_METRICS)
 
 
-def load_study(path: str | Path) -> StudySpec:  # noqa: C901 - one check per key, all reported
-    """Read and check a study file; every problem is reported at once (:class:`StudyError`)."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise StudyError(f"{path}: cannot read the study file: {e}") from None
-    problems: list[str] = []
-    unknown = set(raw) - _TOP_KEYS
-    if unknown:
-        problems.append(f"unknown key(s) {', '.join(sorted(unknown))}; expected "
-                        f"{', '.join(sorted(_TOP_KEYS))}")
+def _study_scenarios(raw: dict[str, Any], path: Path, problems: list[str]) -> dict[str, Path]:
+    """The study's scenario files by name (``scenario`` or ``[scenarios]``)."""
     scen: dict[str, Path] = {}
     if ("scenario" in raw) == ("scenarios" in raw):
         problems.append("needs exactly one of 'scenario' (a file) or [scenarios] (name = file)")
     elif "scenario" in raw:
         p = (path.parent / str(raw["scenario"])).resolve()
         scen[p.stem] = p
+    elif not isinstance(raw["scenarios"], dict) or not raw["scenarios"]:
+        problems.append("[scenarios] must map names to scenario files")
     else:
-        if not isinstance(raw["scenarios"], dict) or not raw["scenarios"]:
-            problems.append("[scenarios] must map names to scenario files")
-        else:
-            for name, f in raw["scenarios"].items():
-                scen[name] = (path.parent / str(f)).resolve()
+        for name, f in raw["scenarios"].items():
+            scen[name] = (path.parent / str(f)).resolve()
     for name, p in scen.items():
         if not p.is_file():
             problems.append(f"scenario '{name}': file {p} not found")
+    return scen
+
+
+def _study_groups(vary: Any, problems: list[str]) -> tuple[list[Group], set[str]]:
+    """The ``[[vary]]`` tables as groups, and every parameter varied."""
     groups: list[Group] = []
-    vary = raw.get("vary", [])
-    if isinstance(vary, dict):
-        vary = [vary]
     seen: set[str] = set()
-    for i, table in enumerate(vary, start=1):
+    for i, table in enumerate([vary] if isinstance(vary, dict) else vary, start=1):
         where = f"[[vary]] #{i}"
         if not isinstance(table, dict) or not table:
             problems.append(f"{where}: expected a table of INSTANCE.PARAMETER = values")
@@ -352,6 +343,34 @@ def load_study(path: str | Path) -> StudySpec:  # noqa: C901 - one check per key
         g = _group(entries, where, problems) if entries else None
         if g:
             groups.append(g)
+    return groups, seen
+
+
+def _study_overrides(raw: dict[str, Any], scen: dict[str, Path], varied: set[str],
+                     problems: list[str]) -> list[Override]:
+    """The ``[[override]]`` tables, their ``where`` keys checked."""
+    overrides = []
+    seed_parameter = raw.get("seed_parameter", DEFAULT_SEED_PARAMETER)
+    for i, ov in enumerate(raw.get("override", []), start=1):
+        where = f"[[override]] #{i}"
+        if not isinstance(ov, dict) or set(ov) - {"where", "set"} or "set" not in ov:
+            problems.append(f"{where}: expected 'where' (a table) and 'set' (a list)")
+            continue
+        w = ov.get("where", {})
+        for k in w:
+            if k != "scenario" and k not in varied and k != seed_parameter:
+                problems.append(f"{where}: where '{k}' is neither 'scenario', the seed parameter "
+                                f"nor a varied parameter")
+        if "scenario" in w and w["scenario"] not in scen:
+            problems.append(f"{where}: unknown scenario '{w['scenario']}'; scenarios: "
+                            f"{', '.join(scen)}")
+        overrides.append(Override(tuple(sorted(w.items())), tuple(str(s) for s in ov["set"])))
+    return overrides
+
+
+def _study_settings(raw: dict[str, Any], problems: list[str]) -> tuple[tuple[int, ...], str,
+                                                                       Any, Any]:
+    """``seeds``, ``backend``, ``stop`` and ``metrics``, checked."""
     seeds: tuple[int, ...] = ()
     if "seeds" in raw:
         try:
@@ -365,26 +384,29 @@ def load_study(path: str | Path) -> StudySpec:  # noqa: C901 - one check per key
     if stop is not None and (isinstance(stop, bool) or not isinstance(stop, (int, float))
                              or not stop > 0):
         problems.append(f"stop = {stop!r}; expected a time > 0 (s)")
-    overrides = []
-    for i, ov in enumerate(raw.get("override", []), start=1):
-        where = f"[[override]] #{i}"
-        if not isinstance(ov, dict) or set(ov) - {"where", "set"} or "set" not in ov:
-            problems.append(f"{where}: expected 'where' (a table) and 'set' (a list)")
-            continue
-        w = ov.get("where", {})
-        for k in w:
-            if k != "scenario" and k not in seen and k != raw.get("seed_parameter",
-                                                                     DEFAULT_SEED_PARAMETER):
-                problems.append(f"{where}: where '{k}' is neither 'scenario', the seed parameter "
-                                f"nor a varied parameter")
-        if "scenario" in w and w["scenario"] not in scen:
-            problems.append(f"{where}: unknown scenario '{w['scenario']}'; scenarios: "
-                            f"{', '.join(scen)}")
-        overrides.append(Override(tuple(sorted(w.items())), tuple(str(s) for s in ov["set"])))
     metrics = raw.get("metrics")
     if metrics is not None and (not isinstance(metrics, list) or not metrics):
         problems.append("metrics: expected a non-empty list of metric keys")
         metrics = None
+    return seeds, backend, stop, metrics
+
+
+def load_study(path: str | Path) -> StudySpec:
+    """Read and check a study file; every problem is reported at once (:class:`StudyError`)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise StudyError(f"{path}: cannot read the study file: {e}") from None
+    problems: list[str] = []
+    unknown = set(raw) - _TOP_KEYS
+    if unknown:
+        problems.append(f"unknown key(s) {', '.join(sorted(unknown))}; expected "
+                        f"{', '.join(sorted(_TOP_KEYS))}")
+    scen = _study_scenarios(raw, path, problems)
+    groups, varied = _study_groups(raw.get("vary", []), problems)
+    seeds, backend, stop, metrics = _study_settings(raw, problems)
+    overrides = _study_overrides(raw, scen, varied, problems)
     if problems:
         raise StudyError(f"{path}: {len(problems)} problem(s) in the study file:\n"
                          + "\n".join(f"  - {p}" for p in problems))
