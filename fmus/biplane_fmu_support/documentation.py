@@ -104,16 +104,23 @@ def markdown(block_class: type[Block], stamp: dict[str, Any]) -> str:
         *[line for note in _notes(block_class) for line in (note, "")],
         "## Variables",
         "",
-        "| name | causality | type | unit | default | range | description |",
-        "|---|---|---|---|---|---|---|",
+        *variables_table(block_class),
     ]
+    equations = inspect.cleandoc(block_class.equations or "")
+    lines += ["", "## Equations", "", "```text", equations, "```", ""]
+    return "\n".join(lines)
+
+
+def variables_table(block_class: type[Block]) -> list[str]:
+    """The block's FMI variables as a markdown table (name, causality, type, unit, default,
+    range, description), the rows of the FMU's own documentation page."""
+    lines = ["| name | causality | type | unit | default | range | description |",
+             "|---|---|---|---|---|---|---|"]
     for s, start in _rows(block_class):
         desc = s.description.replace("|", "\\|")
         lines.append(f"| `{s.name}` | {s.causality} | {s.kind} | {s.unit or '1'} | "
                      f"{start} | {_range(s)} | {desc} |")
-    equations = inspect.cleandoc(block_class.equations or "")
-    lines += ["", "## Equations", "", "```text", equations, "```", ""]
-    return "\n".join(lines)
+    return lines
 
 
 def html_page(block_class: type[Block], stamp: dict[str, Any]) -> str:
