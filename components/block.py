@@ -98,11 +98,11 @@ def offsets(signals: Sequence[Signal]) -> dict[str, slice]:
 class Block:
     """Base class of every component.
 
-    Subclasses set ``Params``, ``inputs``, ``outputs`` and implement :meth:`derivatives` and
-    :meth:`output` (and :meth:`sample` when ``sample_period`` is set). Derived constants are
-    computed once in :meth:`setup`. Anything a block keeps besides ``x`` (held noise, a random
-    generator) must be returned by :meth:`get_discrete_state` and restored by
-    :meth:`set_discrete_state` so that FMU state save/restore is exact.
+    Subclasses set ``Params``, ``inputs``, ``outputs`` and implement :meth:`held_system` (or
+    :meth:`derivatives`) and :meth:`output` (and :meth:`sample` when ``sample_period`` is
+    set). Derived constants are computed once in :meth:`setup`. Anything a block keeps besides
+    ``x`` (held noise, a random generator) must be returned by :meth:`get_discrete_state` and
+    restored by :meth:`set_discrete_state` so that FMU state save/restore is exact.
     """
 
     #: Model name, also the FMU's model name (e.g. ``"BiplanePlant"``).
@@ -146,34 +146,23 @@ class Block:
         return x
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """State derivative ``x' = f(t, x, u)``."""
-        return []
-
-    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  Sequence[float]]:
-        """The state derivative as a function ``f(t, x)`` of time and state, with the inputs
-        held at ``u``: what :class:`components.stepping.BlockStepper` integrates over a
-        communication step (it calls this once per step, or per segment between sample
-        instants). Blocks override it to compute the terms that depend on the inputs only once
-        per step; ``f`` must then give the values :meth:`derivatives` gives, and may return
-        any sequence (a tuple is cheapest). The default: ``rhs(t, x, *args)`` of
-        :meth:`held_system` if it gives one, else :meth:`derivatives`."""
+        """State derivative ``x' = f(t, x, u)``: ``rhs(t, x, *args)`` of :meth:`held_system`
+        (blocks without one override this; [] for a block without states)."""
         system = self.held_system(u)
-        if system is not None:
-            rhs, args = system
-            return lambda t, x: rhs(t, x, *args)
-        derivatives = self.derivatives
-        return lambda t, x: derivatives(t, x, u)
+        if system is None:
+            return []
+        rhs, args = system
+        return list(rhs(t, x, *args))
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., Sequence[float]],
                                                        tuple[Any, ...]] | None:
         """The state derivative with the inputs held at ``u`` as ``(rhs, args)``: a
         module-level function ``rhs(t, x, *args)`` and the terms it reads (computed once per
-        step from ``u``), or None (the default: :meth:`held_derivatives` is integrated).
+        step from ``u``), or None (the default: :meth:`derivatives` is integrated).
 
         :class:`components.stepping.BlockStepper` integrates it with the RK4 step fused with
         ``rhs`` (:func:`components.fusion.rk4_fused`: one generated function per ``rhs`` and
-        state size, the same numbers as integrating ``lambda t, x: rhs(t, x, *args)``), so
+        state size, the numbers of :func:`components.stepping.rk4_step` over ``rhs``), so
         ``rhs`` is written in the form that module documents."""
         return None
 

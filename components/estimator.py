@@ -382,10 +382,6 @@ class Estimator(Block):
                 b3 * Lm + b4 * Nm, b7 * M, b4 * Lm + b9 * Nm)
         return eso_do_rhs, (held, self._held_constants)
 
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of eqs. (2) and (19)-(21) (module documentation): :func:`eso_do_rhs` at ``u``."""
-        return list(self.held_derivatives(u)(t, x))
-
     def disturbance_estimate(self, x: Sequence[float]) -> list[float]:
         """d^_i = n_i + L_i zeta2_i (eq. 21), or zeros when the DO is off."""
         if not self._do:

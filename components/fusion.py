@@ -59,38 +59,23 @@ local names must not be those of the prologue.
 from __future__ import annotations
 
 import ast
-import inspect
 import re
-import textwrap
 from collections.abc import Callable, Sequence
 from functools import cache
 from typing import Any, NoReturn
 
-_FORBIDDEN = (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, ast.ListComp,
-              ast.SetComp, ast.DictComp, ast.GeneratorExp, ast.Global, ast.Nonlocal, ast.Return,
-              ast.Yield, ast.YieldFrom, ast.Await, ast.NamedExpr)
+from .inlining import FORBIDDEN as _FORBIDDEN
+from .inlining import PREFIX, expand_function, function_tree, without_docstring
+from .inlining import names as _names
+from .inlining import statements as _statements
 
-
-#: Floats CPython 3.11 keeps for reuse once freed (``PyFloat_MAXFREELIST``).
-_FLOAT_FREE_LIST = 100
-
-#: Names the generated step uses for itself, not allowed in ``rhs``.
-_RESERVED = re.compile(r"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)")
+#: Names the generated step uses for itself (and the inlined helpers' locals), not allowed in
+#: ``rhs``.
+_RESERVED = re.compile(rf"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)|{PREFIX}\d+_\w*")
 
 
 class FusionError(ValueError):
     """``rhs`` is not of the form :func:`rk4_fused` can fuse (module documentation)."""
-
-
-def _names(nodes: Sequence[ast.AST], ctx: type) -> set[str]:
-    return {n.id for node in nodes for n in ast.walk(node)
-            if isinstance(n, ast.Name) and isinstance(n.ctx, ctx)}
-
-
-def _statements(source: str, line: int) -> list[ast.stmt]:
-    """``source`` parsed, its statements at line ``line`` (``;``-separated source on one line
-    keeps them all there)."""
-    return ast.parse("\n" * (line - 1) + source).body
 
 
 class _Form:
@@ -98,21 +83,20 @@ class _Form:
     state names, the names the stage body assigns and reads, and its line numbers."""
 
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
-        lines, first = inspect.getsourcelines(rhs)
-        self.filename = inspect.getsourcefile(rhs) or "<rk4_fused>"
-        self.source, self.first = textwrap.dedent("".join(lines)), first
+        self.rhs = rhs
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
-        fdef = self.parse()
-        self.line = fdef.lineno
-        a = fdef.args
+        raw, self.filename = function_tree(rhs)
+        self.line = raw.lineno
+        a = raw.args
         if len(a.args) < 2 or a.vararg or a.kwarg or a.kwonlyargs or a.defaults \
-                or a.posonlyargs or fdef.decorator_list:
+                or a.posonlyargs or raw.decorator_list:
             self.fail("expected a plain function rhs(t, x, *args)")
         self.params = [p.arg for p in a.args]
-        reserved = sorted(v for v in _names([fdef], ast.Load) | _names([fdef], ast.Store)
+        reserved = sorted(v for v in _names([raw], ast.Load) | _names([raw], ast.Store)
                           | set(self.params) if _RESERVED.fullmatch(v))
         if reserved:
             self.fail(f"names {reserved} are reserved for the generated step")
+        fdef = self.parse()
         t_name, x_name = self.params[:2]
         body = self.body(fdef)
         k = 0          # the prologue: the leading statements that read neither t nor x
@@ -156,18 +140,15 @@ class _Form:
         raise FusionError(f"{self.where}: {message}")
 
     def parse(self) -> ast.FunctionDef:
-        """A fresh tree of ``rhs`` at its line numbers (cheaper than copying one)."""
-        fdef = _statements(self.source, self.first)[0]
-        if not isinstance(fdef, ast.FunctionDef):
-            self.fail("expected a function")
+        """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in
+        (:mod:`components.inlining`; the same names each time)."""
+        fdef, _ = function_tree(self.rhs)
+        expand_function(fdef, self.rhs.__globals__, self.where)
         return fdef
 
     @staticmethod
     def body(fdef: ast.FunctionDef) -> list[ast.stmt]:
-        body = list(fdef.body)
-        if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
-            body = body[1:]                                          # the docstring
-        return body
+        return without_docstring(list(fdef.body))
 
 
 def _pure(node: ast.expr) -> bool:
@@ -204,12 +185,6 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
     if s == 4:            # k1 + 2 (k2 + k3): three stages' derivatives freed before the last
         a, b, c = k_refs
         inputs += [f"_k1_{i} = {a[i]} + 2.0 * ({b[i]} + {c[i]})" for i in range(n)]
-        temps = list(dict.fromkeys(r for refs in k_refs[1:] for r in refs if r.startswith("_k")))
-        # k2 and k3 deleted when the floats alive (the three stages' derivatives and the
-        # stage's names) would outgrow the interpreter's free list of floats: the last stage
-        # then takes its floats from the list (else deleting them costs more than it saves)
-        if temps and 3 * n + len(form.local) > _FLOAT_FREE_LIST:
-            inputs.append(f"del {', '.join(temps)}")
         k_refs[0] = [f"_k1_{i}" for i in range(n)]
     if inputs:
         out += _statements("; ".join(inputs), line)
@@ -296,9 +271,8 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
 
 def _unfused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
     """The step :func:`rk4_fused` makes, as a call of ``rhs`` per stage (no source)."""
-    from .stepping import rk4_unrolled
-    rk4 = rk4_unrolled(n)
+    from .stepping import rk4_step
 
     def step(t: float, x: Sequence[float], h: float, *args: Any) -> list[float]:
-        return rk4(lambda t, x: rhs(t, x, *args), t, x, h)
+        return rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)
     return step

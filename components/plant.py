@@ -168,10 +168,6 @@ class Plant(HeldNoise, Block):
                 self._g + d_z, d_x, d_y)
         return plant_rhs, (held, self._f_constants)
 
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of eq. (1) (module documentation): :func:`plant_rhs` at ``u``."""
-        return list(self.held_derivatives(u)(t, x))
-
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         n0, n1, n2, n3, n4, n5 = self.noise
         return [x[0] + n0, x[2] + n1, x[4] + n2, x[6] + n3, x[8] + n4, x[10] + n5, *x,

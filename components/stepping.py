@@ -7,17 +7,14 @@ sample instants, and the outputs are ``g(t + h, x, u)`` evaluated with the input
 read. The FMU wrappers and the master's in-process backend both use it, so an FMU and the bare
 component stepped the same way give the same numbers.
 
-Speed (issue 11): over a communication step the inputs are held, so the stepper asks the block
-once per step for its derivative function of (t, x) with those inputs
-(:meth:`Block.held_derivatives`, where a block precomputes everything that depends on the inputs
-only), and integrates it with an RK4 step unrolled for the block's state size
-(:func:`rk4_unrolled`): the same arithmetic as :func:`rk4_step`, operation for operation, without
-building lists and zipping them at every stage (measured 2x faster for 8-24 states). The stepper
-keeps that step for the block's state size and the sub-step count of the last span (every step
-of a fixed-step master has the same span). A block that gives its derivative as a module-level
-function of (t, x, held terms) (:meth:`Block.held_system`) is integrated by the RK4 step fused
-with that function (:func:`components.fusion.rk4_fused`): no call and no tuple per stage, the
-held terms unpacked once per step; the same numbers again. :meth:`BlockStepper.step` does the
+Over a communication step the inputs are held, so the stepper asks the block once per step
+for its derivative as a module-level function of (t, x, held terms)
+(:meth:`Block.held_system`, where a block computes what depends on the inputs only) and
+integrates it with the RK4 step fused with that function (:func:`components.fusion.rk4_fused`:
+no call and no tuple per stage, the held terms unpacked once per step); a block without one is
+integrated by :func:`rk4_step` over its :meth:`Block.derivatives`, the same operations. The
+stepper keeps the sub-step count of the last span (every step of a fixed-step master has the
+same span) and the fused step of the block's last ``rhs``. :meth:`BlockStepper.step` does the
 usual step (initialised, no sample instants, the span of the last step, which was one fused RK4
 step without a projection) in line: the same calls on the same numbers as through
 ``_integrate``, without that call and its checks. The block's ``output`` is bound once, as its
@@ -31,7 +28,6 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Sequence
-from functools import cache
 from typing import Any
 
 from .block import Block
@@ -44,60 +40,22 @@ _SAMPLE_TOL = 1e-6
 _ASK: Any = object()
 
 
-def rk4_step(f: Callable[[float, Sequence[float], Sequence[float]], list[float]], t: float,
-             x: Sequence[float], u: Sequence[float], h: float) -> list[float]:
-    """One classical Runge-Kutta step of ``x' = f(t, x, u)`` with ``u`` held; returns x(t+h)."""
-    k1 = f(t, x, u)
+def rk4_step(f: Callable[[float, Sequence[float]], Sequence[float]], t: float,
+             x: Sequence[float], h: float) -> list[float]:
+    """One classical Runge-Kutta step of ``x' = f(t, x)``; returns x(t + h).
+
+    k1 = f(t, x), k2 = f(t + h/2, x + h/2 k1), k3 = f(t + h/2, x + h/2 k2), k4 = f(t + h, x + h k3),
+    x(t + h) = x + h/6 (k1 + 2 (k2 + k3) + k4). The step of a block without a ``held_system``;
+    :func:`components.fusion.rk4_fused` makes the same operations, in the same order, fused with
+    a block's ``rhs``.
+    """
     hh = 0.5 * h
-    k2 = f(t + hh, [a + hh * b for a, b in zip(x, k1)], u)
-    k3 = f(t + hh, [a + hh * b for a, b in zip(x, k2)], u)
-    k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
+    k1 = f(t, x)
+    k2 = f(t + hh, [a + hh * b for a, b in zip(x, k1)])
+    k3 = f(t + hh, [a + hh * b for a, b in zip(x, k2)])
+    k4 = f(t + h, [a + h * b for a, b in zip(x, k3)])
     h6 = h / 6.0
     return [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-
-
-#: An RK4 step over states x0..x(n-1), with k1..k4 as a..d: :func:`rk4_step` unrolled.
-_RK4_TEMPLATE = """\
-def rk4_{n}(f, t, x, h):
-    hh = 0.5 * h
-    {x}, = x
-    {a}, = f(t, x)
-    {b}, = f(t + hh, ({x_a},))
-    {c}, = f(t + hh, ({x_b},))
-    {d}, = f(t + h, ({x_c},))
-    h6 = h / 6.0
-    return [{x_new}]
-"""
-
-
-@cache
-def rk4_unrolled(n: int) -> Callable[[Callable[[float, Sequence[float]], Sequence[float]], float,
-                                      Sequence[float], float], list[float]]:
-    """One classical RK4 step ``step(f, t, x, h)`` of ``x' = f(t, x)`` over ``n`` states.
-
-    The same arithmetic as :func:`rk4_step`, in the same order, so the results are the same
-    to the bit: k1 = f(t, x), k2 = f(t + h/2, x + h/2 k1), k3 = f(t + h/2, x + h/2 k2),
-    k4 = f(t + h, x + h k3), x(t+h) = x + h/6 (k1 + 2 (k2 + k3) + k4), with its loops over the
-    states written out for ``n`` (generated once per size from ``_RK4_TEMPLATE``): the stages are
-    tuples built directly, and ``f`` may return any sequence of ``n`` floats.
-    """
-    if n < 1:
-        raise ValueError(f"rk4_unrolled: {n} states; expected at least 1")
-    idx = range(n)
-
-    def names(prefix: str) -> str:
-        return ", ".join(f"{prefix}{i}" for i in idx)
-
-    def stage(c: str, k: str) -> str:
-        return ", ".join(f"x{i} + {c} * {k}{i}" for i in idx)
-
-    source = _RK4_TEMPLATE.format(
-        n=n, x=names("x"), a=names("a"), b=names("b"), c=names("c"), d=names("d"),
-        x_a=stage("hh", "a"), x_b=stage("hh", "b"), x_c=stage("h", "c"),
-        x_new=", ".join(f"x{i} + h6 * (a{i} + 2.0 * (b{i} + c{i}) + d{i})" for i in idx))
-    namespace: dict[str, Any] = {}
-    exec(compile(source, f"<rk4_unrolled({n})>", "exec"), namespace)
-    return namespace[f"rk4_{n}"]
 
 
 class BlockStepper:
@@ -126,10 +84,9 @@ class BlockStepper:
         # the projection after each RK4 step, None where the block keeps Block's identity
         self._post_step = (None if type(block).post_step is Block.post_step
                            else block.post_step)
-        # the RK4 step for the block's state size, and the last span with its sub-step count
-        self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
+        # the last span and its sub-step count
         self._span, self._n_sub = 0.0, 0
-        # the block's held_system, None where it keeps Block's (then held_derivatives)
+        # the block's held_system, None where it keeps Block's (then derivatives)
         self._held_system: Any = (None if type(block).held_system is Block.held_system
                                   else block.held_system)
         self._rhs: Any = None                 # the last rhs of held_system and its fused step
@@ -140,15 +97,13 @@ class BlockStepper:
         self._one_fused = math.nan
 
     def __getstate__(self) -> dict[str, Any]:
-        # the generated RK4 step is looked up again (by state size) on unpickling
+        # the generated RK4 step is looked up again (by rhs and state size) after unpickling
         state = dict(self.__dict__)
-        state["_rk4"] = None
         state["_rhs"] = state["_fused"] = None
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._rk4 = rk4_unrolled(len(self.x)) if self.x else None
         self.block_output = self.block.output
         self._set_continuous()
         self._one_fused = math.nan
@@ -272,16 +227,16 @@ class BlockStepper:
                 if post_step is not None:
                     x = post_step(x)
             return x
-        f = self.block.held_derivatives(self.u)
-        rk4 = self._rk4
-        if rk4 is None or len(x) != len(self.x):  # (a state of another size: not the block's)
-            rk4 = rk4_unrolled(len(x))
-        if n <= 1:                           # the usual case: one RK4 step over the span
-            x = rk4(f, t, x, span)
+        derivatives, u = self.block.derivatives, self.u
+
+        def f(t: float, x: Sequence[float]) -> Sequence[float]:
+            return derivatives(t, x, u)
+        if n <= 1:                           # one RK4 step over the span
+            x = rk4_step(f, t, x, span)
             return x if post_step is None else post_step(x)
         h = span / n
         for i in range(n):
-            x = rk4(f, t + i * h, x, h)
+            x = rk4_step(f, t + i * h, x, h)
             if post_step is not None:
                 x = post_step(x)
         return x

@@ -555,10 +555,6 @@ class Wind(HeldNoise, Block):
         n0, n1, n2 = self.noise
         return self._rhs, (c, g_u * n0, g_v * n1, g_w * n2)
 
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """x' of the forming filters: :meth:`held_system` at ``u``."""
-        return list(self.held_derivatives(u)(t, x))
-
     def turbulence(self, x: Sequence[float], u: Sequence[float]) -> tuple[float, float, float]:
         """Turbulence velocities (u along the mean wind, v crosswind, w down), m/s."""
         if not self.turbulent:

@@ -25,52 +25,11 @@ from components.catalog import MODELS, block_class
 from components.controllers import CONTROLLERS
 from components.estimator import Estimator
 from components.plant import Plant
-from components.stepping import BlockStepper, rk4_step, rk4_unrolled
-
-
-def coupled(t, x, u=()):
-    """A nonlinear, time-varying, fully coupled right-hand side of any size."""
-    n = len(x)
-    return [math.sin(x[(i + 1) % n]) - 0.3 * x[i] * x[i - 1] + math.cos(t + i) for i in range(n)]
-
-
-@pytest.mark.parametrize("n", [1, 2, 7, 8, 12, 24, 31])
-def test_rk4_unrolled_is_rk4_step_to_the_bit(n):
-    x = [0.1 * (i + 1) * (-1) ** i for i in range(n)]
-    step = rk4_unrolled(n)
-    for k in range(5):
-        t, h = 0.37 + 0.01 * k, 0.01 * (k + 1)
-        expected = rk4_step(coupled, t, x, (), h)
-        got = step(lambda t_, x_: coupled(t_, x_), t, x, h)
-        assert got == expected and isinstance(got, list)
-        x = got
-    assert rk4_unrolled(n) is step          # generated once per size
-
-
-def test_rk4_unrolled_needs_a_state():
-    with pytest.raises(ValueError, match="at least 1"):
-        rk4_unrolled(0)
+from components.stepping import BlockStepper
 
 
 def wobble(values, scale, phase=0.0):
     return [v + scale * (abs(v) or 1.0) * math.sin(1.7 * i + phase) for i, v in enumerate(values)]
-
-
-@pytest.mark.parametrize("model", list(MODELS))
-def test_held_derivatives_are_the_derivatives(model):
-    block = block_class(model)()
-    st = BlockStepper(block)
-    st.set_inputs(wobble(st.u, 0.05))
-    st.initialize()
-    for k in range(30):                  # away from the initial state, noise drawn
-        st.set_inputs(wobble(st.u, 0.01, k))
-        st.step(k * 1e-3, 1e-3)
-    if not st.x:
-        return
-    x, u = wobble(st.x, 0.02, 0.5), list(st.u)
-    f = block.held_derivatives(u)
-    assert list(f(0.031, x)) == block.derivatives(0.031, x, u)
-    assert list(f(0.031, tuple(x))) == block.derivatives(0.031, x, u)   # RK4 stages are tuples
 
 
 def reference_estimator_derivatives(e: Estimator, x, u):

@@ -14,7 +14,7 @@ from components.catalog import MODELS, block_class
 from components.estimator import Estimator, EstimatorParams
 from components.fusion import FusionError, rk4_fused
 from components.plant import Plant, PlantParams
-from components.stepping import BlockStepper, rk4_unrolled
+from components.stepping import BlockStepper, rk4_step
 from components.trajectory import Trajectory
 from components.wind import MODELS as WIND_MODELS
 from components.wind import Wind, WindParams
@@ -51,7 +51,7 @@ def test_fused_step_is_the_unrolled_step_to_the_bit(block, scale):
     if isinstance(block, Estimator):
         x[2] = st.u[2] + 3.5                                # the psi error wraps
     for h in (1e-3, 0.02):
-        expected = rk4_unrolled(len(x))(block.held_derivatives(st.u), 0.03, x, h)
+        expected = rk4_step(lambda t, x: rhs(t, x, *args), 0.03, x, h)
         assert fused(0.03, x, h, *args) == expected
 
 
@@ -63,7 +63,7 @@ def rhs_with_time(t, x, k):
 
 def test_fusion_reads_the_time_of_each_stage():
     fused = rk4_fused(rhs_with_time, 2)
-    expected = rk4_unrolled(2)(lambda t, x: rhs_with_time(t, x, 3.0), 0.7, [0.2, -0.1], 0.05)
+    expected = rk4_step(lambda t, x: rhs_with_time(t, x, 3.0), 0.7, [0.2, -0.1], 0.05)
     assert fused(0.7, [0.2, -0.1], 0.05, 3.0) == expected
 
 
@@ -78,7 +78,7 @@ def test_fusion_of_each_form_of_returned_derivative():
     parameter, a call (copied, not written into the last update) and a float."""
     x = [0.3, -0.2, 0.9, 0.1, 0.0, 2.0]
     for h in (1e-3, 0.3):
-        expected = rk4_unrolled(6)(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
+        expected = rk4_step(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
         assert rk4_fused(rhs_returns, 6)(0.0, x, h, 1.7) == expected
 
 

@@ -99,14 +99,14 @@ class Clocked(Block):
 
 # -- RK4 -------------------------------------------------------------------------------------------
 def test_rk4_is_fourth_order_on_exponential_decay():
-    def f(t, x, u):
+    def f(t, x):
         return [-x[0]]
 
     errors = []
     for n in (10, 20, 40, 80):
         h, x = 1.0 / n, [1.0]
         for i in range(n):
-            x = rk4_step(f, i * h, x, [], h)
+            x = rk4_step(f, i * h, x, h)
         errors.append(abs(x[0] - math.exp(-1.0)))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert orders == pytest.approx([4.0] * 3, abs=0.1)
@@ -115,7 +115,7 @@ def test_rk4_is_fourth_order_on_exponential_decay():
 def test_rk4_one_step_is_the_taylor_polynomial():
     # for x' = -x one RK4 step multiplies by 1 - h + h^2/2 - h^3/6 + h^4/24
     h = 0.3
-    assert rk4_step(lambda t, x, u: [-x[0]], 0.0, [2.0], [], h)[0] == pytest.approx(
+    assert rk4_step(lambda t, x: [-x[0]], 0.0, [2.0], h)[0] == pytest.approx(
         2.0 * (1 - h + h ** 2 / 2 - h ** 3 / 6 + h ** 4 / 24), rel=1e-15)
 
 
@@ -137,7 +137,7 @@ def test_substeps_are_at_most_max_step_and_evenly_split(h, n_sub):
     assert block.calls == 4 * n_sub
     x = [1.0]
     for i in range(n_sub):
-        x = rk4_step(block.derivatives, i * h / n_sub, x, [], h / n_sub)
+        x = rk4_step(lambda t, x: block.derivatives(t, x, []), i * h / n_sub, x, h / n_sub)
     assert st.x == x
 
 
@@ -153,7 +153,7 @@ def test_substep_count_follows_the_span_from_step_to_step():
         assert block.calls == 4 * n_sub
         sub = ((t + h) - t) / n_sub          # the span as the stepper sees it, split evenly
         for i in range(n_sub):
-            x = rk4_step(block.derivatives, t + i * sub, x, [], sub)
+            x = rk4_step(lambda t, x: block.derivatives(t, x, []), t + i * sub, x, sub)
         t += h
         assert st.x == x
 

@@ -1,0 +1,335 @@
+"""Helpers written into the code of the functions that call them, so a law is written once.
+
+A law is written as small readable functions (``sat``, ``thrust_direction``, one channel of a
+control law) marked :func:`inline`, and composed by the functions that use it: a block's
+derivative ``rhs`` (fused with the RK4 step by :mod:`components.fusion`) or any other function
+passed to :func:`inlined`. The generated code has every call of a marked helper replaced by the
+helper's body, its parameters bound to the call's arguments and its local names renamed apart:
+the same operations on the same numbers as the call, without the call::
+
+    @inline                                   def step_rhs(t, x, k):
+    def sat(s):                                   a, b = x
+        return -1.0 if s < -1.0 \\                 q = k * a
+            else 1.0 if s > 1.0 else s            q = -1.0 if q < -1.0 else 1.0 if q > 1.0 else q
+                                                  return (b, -q)
+    def rhs(t, x, k):
+        a, b = x
+        q = sat(k * a)        # -> the helper's body in place of the call, its result named q
+        return (b, -q)
+
+What a helper may be: a module-level function with positional parameters only, whose body (after
+an optional docstring) is statements without nested functions, lambdas, comprehensions,
+``global``/``nonlocal``, ``yield`` or ``return`` except the last statement, which returns the
+result (one expression, or a tuple display of several). It may call other helpers. The names it
+reads besides its parameters and locals (``math``, another function) must be the same objects in
+the module of the function it is written into (checked; the generated code runs there).
+
+Where a helper may be called: as the whole value of an assignment to a name or a tuple of names
+(``q = sat(s)``, ``v, s = term(e, i)``), with positional arguments; a call anywhere else is
+refused (:class:`InlineError`). An argument that is a name or a number not assigned to by the
+helper is used in place; any other argument is evaluated first, once, into a name of its own; a
+returned local name is renamed to its target, so that nothing is copied.
+"""
+from __future__ import annotations
+
+import ast
+import builtins
+import copy
+import inspect
+import textwrap
+from collections.abc import Callable, Sequence
+from functools import cache
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: Nodes a helper's body may not contain (besides its last statement's ``return``).
+FORBIDDEN = (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, ast.ListComp,
+             ast.SetComp, ast.DictComp, ast.GeneratorExp, ast.Global, ast.Nonlocal, ast.Return,
+             ast.Yield, ast.YieldFrom, ast.Await, ast.NamedExpr)
+
+#: Prefix of the names the inlined helpers' locals get (``_i{n}_{name}``; not for user code).
+PREFIX = "_i"
+
+_MARK = "_inlined_by_fusion"
+
+
+class InlineError(ValueError):
+    """A helper, or a call of it, is not of the form :mod:`components.inlining` can inline."""
+
+
+def inline(func: F) -> F:
+    """Mark ``func`` as a helper written into the functions that call it (module documentation);
+    called directly, it is the plain function."""
+    setattr(func, _MARK, True)
+    return func
+
+
+def is_helper(obj: object) -> bool:
+    """Is ``obj`` a function marked by :func:`inline`?"""
+    return inspect.isfunction(obj) and getattr(obj, _MARK, False) is True
+
+
+def names(nodes: Sequence[ast.AST], ctx: type) -> set[str]:
+    """The names of the context ``ctx`` (``ast.Load``, ``ast.Store``) in ``nodes``."""
+    return {n.id for node in nodes for n in ast.walk(node)
+            if isinstance(n, ast.Name) and isinstance(n.ctx, ctx)}
+
+
+def statements(source: str, line: int) -> list[ast.stmt]:
+    """``source`` parsed, its statements at line ``line``."""
+    return ast.parse("\n" * (line - 1) + source).body
+
+
+def function_tree(func: Callable[..., Any]) -> tuple[ast.FunctionDef, str]:
+    """A fresh syntax tree of ``func`` at its own line numbers, and its file name."""
+    lines, first = inspect.getsourcelines(func)
+    fdef = statements(textwrap.dedent("".join(lines)), first)[0]
+    if not isinstance(fdef, ast.FunctionDef):
+        raise InlineError(f"{func.__qualname__}: expected a function definition")
+    return fdef, inspect.getsourcefile(func) or "<inlined>"
+
+
+def without_docstring(body: list[ast.stmt]) -> list[ast.stmt]:
+    """``body`` without a leading docstring."""
+    if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+            and isinstance(body[0].value.value, str):
+        return body[1:]
+    return body
+
+
+class _Helper:
+    """One helper's tree, checked: parameters, body, returned value, locals and globals."""
+
+    def __init__(self, func: Callable[..., Any], inliner: _Inliner):
+        self.func = func
+        where = f"inline helper {func.__module__}.{func.__qualname__}"
+        fdef, _ = function_tree(func)
+        a = fdef.args
+        if a.vararg or a.kwarg or a.kwonlyargs or a.defaults or a.posonlyargs:
+            raise InlineError(f"{where}: expected positional parameters only")
+        self.params = [p.arg for p in a.args]
+        body = without_docstring(fdef.body)
+        if not body or not isinstance(body[-1], ast.Return) or body[-1].value is None:
+            raise InlineError(f"{where}: expected the result returned by the last statement")
+        for node in (sub for stmt in body[:-1] for sub in ast.walk(stmt)):
+            if isinstance(node, FORBIDDEN):
+                raise InlineError(f"{where}, line {getattr(node, 'lineno', '?')}: "
+                                  f"{type(node).__name__} is not allowed in a helper")
+        # the helpers it calls, written in first (with this helper's module as namespace)
+        self.body = inliner.expand(body[:-1], func.__globals__, where)
+        self.value: ast.expr = body[-1].value
+        inliner.refuse_calls(self.value, func.__globals__, where)
+        self.stored = names(self.body, ast.Store)
+        loaded = names([*self.body, self.value], ast.Load)
+        self.globals = loaded - self.stored - set(self.params)
+
+
+class _Inliner:
+    """Writes the helpers' bodies into a function's statements; the names it makes are
+    ``_i{n}_{name}``, numbered in the order met (so the same tree gives the same names)."""
+
+    def __init__(self, caller_names: set[str], namespace: dict[str, Any]):
+        self.count = 0                          # names made
+        self.expanded = 0                       # calls written in
+        self.caller_names = caller_names        # the names of the function written into
+        self.namespace = namespace              # and its module's globals
+
+    def fresh(self, name: str) -> str:
+        self.count += 1
+        return f"{PREFIX}{self.count}_{name}"
+
+    def helper_of(self, call: ast.expr, namespace: dict[str, Any]) -> Any:
+        if isinstance(call, ast.Call) and isinstance(call.func, ast.Name):
+            obj = namespace.get(call.func.id)
+            if is_helper(obj):
+                return obj
+        return None
+
+    def refuse_calls(self, node: ast.AST, namespace: dict[str, Any], where: str) -> None:
+        """Raise :class:`InlineError` for a helper called anywhere in ``node``."""
+        for sub in ast.walk(node):
+            if isinstance(sub, ast.Call) and self.helper_of(sub, namespace) is not None:
+                raise InlineError(
+                    f"{where}, line {sub.lineno}: the helper {ast.unparse(sub.func)} is called "
+                    f"inside an expression; call it as the value of an assignment of its own")
+
+    def expand(self, body: list[ast.stmt], namespace: dict[str, Any],
+               where: str) -> list[ast.stmt]:
+        """``body`` with every helper call written in (compound statements included)."""
+        out: list[ast.stmt] = []
+        for stmt in body:
+            helper = (self.helper_of(stmt.value, namespace)
+                      if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 else None)
+            if helper is None:
+                self.expand_blocks(stmt, namespace, where)
+                out.append(stmt)
+                continue
+            assert isinstance(stmt, ast.Assign)
+            self.refuse_calls(stmt.targets[0], namespace, where)
+            for arg in stmt.value.args:                          # type: ignore[attr-defined]
+                self.refuse_calls(arg, namespace, where)
+            out += self.written_in(stmt, _Helper(helper, self), namespace, where)
+        return out
+
+    def expand_blocks(self, stmt: ast.stmt, namespace: dict[str, Any], where: str) -> None:
+        """Expand the statement lists inside ``stmt``; refuse calls in its expressions."""
+        blocks = [f for f in ("body", "orelse", "finalbody") if isinstance(getattr(stmt, f, None),
+                                                                            list)]
+        for field in blocks:
+            setattr(stmt, field, self.expand(getattr(stmt, field), namespace, where))
+        for handler in getattr(stmt, "handlers", []):
+            handler.body = self.expand(handler.body, namespace, where)
+        for child in ast.iter_child_nodes(stmt):
+            if not isinstance(child, (ast.stmt, ast.excepthandler)):
+                self.refuse_calls(child, namespace, where)
+
+    def written_in(self, stmt: ast.Assign, helper: _Helper, namespace: dict[str, Any],
+                   where: str) -> list[ast.stmt]:
+        """The statements replacing ``stmt`` = ``targets = helper(args)``."""
+        call = stmt.value
+        assert isinstance(call, ast.Call)
+        name = helper.func.__name__
+        if call.keywords or any(isinstance(a, ast.Starred) for a in call.args) \
+                or len(call.args) != len(helper.params):
+            raise InlineError(f"{where}, line {stmt.lineno}: {name} takes "
+                              f"{len(helper.params)} positional arguments")
+        target = stmt.targets[0]
+        targets = target.elts if isinstance(target, ast.Tuple) else [target]
+        ids = [t.id for t in targets if isinstance(t, ast.Name)]
+        if len(ids) != len(targets) or len(set(ids)) != len(ids):
+            raise InlineError(f"{where}, line {stmt.lineno}: the result of {name} must be "
+                              f"assigned to distinct names")
+        self.check_globals(helper, where)
+        self.expanded += 1
+        rename = {v: self.fresh(v) for v in sorted(helper.stored)}
+        fresh = set(rename.values())
+        prelude: list[ast.stmt] = []
+        constants: dict[str, ast.Constant] = {}
+        for param, arg in zip(helper.params, call.args):
+            if param not in helper.stored and isinstance(arg, ast.Name):
+                rename[param] = arg.id
+            elif param not in helper.stored and isinstance(arg, ast.Constant):
+                constants[param] = arg
+            else:                          # evaluated once, first, into a name of its own
+                if param not in rename:
+                    rename[param] = self.fresh(param)
+                    fresh.add(rename[param])
+                prelude.append(ast.Assign(targets=[ast.Name(rename[param], ast.Store())],
+                                          value=arg))
+        body = prelude + [_renamed(s, rename, constants) for s in helper.body]
+        value = _renamed(helper.value, rename, constants)
+        out = body + self.result(ids, value, body, fresh)
+        for stmt_out in out:                                   # at the line of the call
+            for node in ast.walk(stmt_out):
+                if isinstance(node, (ast.stmt, ast.expr)):
+                    ast.copy_location(node, stmt)
+        return out
+
+    def check_globals(self, helper: _Helper, where: str) -> None:
+        own, namespace = helper.func.__globals__, self.namespace
+        for g in sorted(helper.globals):
+            if g in self.caller_names:
+                raise InlineError(f"{where}: {helper.func.__name__} reads the global '{g}', "
+                                  f"a local name of the function it is written into")
+            mine = own[g] if g in own else getattr(builtins, g, _MISSING)
+            theirs = namespace[g] if g in namespace else getattr(builtins, g, _MISSING)
+            if mine is _MISSING or mine is not theirs:
+                raise InlineError(f"{where}: {helper.func.__name__} reads the global '{g}', "
+                                  f"which is not the same object where it is written in")
+
+    @staticmethod
+    def result(targets: list[str], value: ast.expr, body: list[ast.stmt],
+               fresh: set[str]) -> list[ast.stmt]:
+        """Bind the ``targets`` to the returned ``value``: a local of the helper returned by
+        name takes its target's name in ``body`` (nothing copied), the rest is assigned at the
+        end (at once: the values are read before any target is written)."""
+        values = value.elts if isinstance(value, ast.Tuple) and len(targets) > 1 else [value]
+        if len(targets) > 1 and (len(values) != len(targets)
+                                 or any(isinstance(v, ast.Starred) for v in values)):
+            return [ast.Assign(targets=[_store_tuple(targets)], value=value)]
+        used = names(body, ast.Load) | names(body, ast.Store) | names([value], ast.Load)
+        stored = names(body, ast.Store)
+        taken: dict[str, str] = {}
+        rest: list[tuple[str, ast.expr]] = []
+        for t, v in zip(targets, values):
+            if isinstance(v, ast.Name) and v.id in fresh and v.id in stored \
+                    and v.id not in taken and t not in used:
+                taken[v.id] = t
+            else:
+                rest.append((t, v))
+        for stmt in body:
+            _rename_in_place(stmt, taken)
+        rest = [(t, _renamed(v, taken, {})) for t, v in rest]
+        if len(rest) == 1:
+            return [ast.Assign(targets=[ast.Name(rest[0][0], ast.Store())], value=rest[0][1])]
+        if rest:
+            return [ast.Assign(targets=[_store_tuple([t for t, _ in rest])],
+                               value=ast.Tuple([v for _, v in rest], ast.Load()))]
+        return []
+
+
+def _store_tuple(ids: list[str]) -> ast.Tuple:
+    return ast.Tuple([ast.Name(i, ast.Store()) for i in ids], ast.Store())
+
+
+_MISSING = object()
+
+
+def _rename_in_place(node: ast.AST, rename: dict[str, str],
+                     constants: dict[str, ast.Constant] | None = None) -> ast.AST:
+    for sub in ast.walk(node):
+        if isinstance(sub, ast.Name) and sub.id in rename:
+            sub.id = rename[sub.id]
+    if constants:
+        node = _Substitute(constants).visit(node)
+    return node
+
+
+class _Substitute(ast.NodeTransformer):
+    """Replaces the loads of the names in ``constants`` by those constants."""
+
+    def __init__(self, constants: dict[str, ast.Constant]):
+        self.constants = constants
+
+    def visit_Name(self, node: ast.Name) -> ast.AST:
+        if isinstance(node.ctx, ast.Load) and node.id in self.constants:
+            return ast.copy_location(ast.Constant(self.constants[node.id].value), node)
+        return node
+
+
+def _renamed(node: Any, rename: dict[str, str], constants: dict[str, ast.Constant]) -> Any:
+    """A copy of ``node`` with its names renamed and the parameters in ``constants``
+    replaced by their values."""
+    return _rename_in_place(copy.deepcopy(node), rename, constants)
+
+
+def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str) -> int:
+    """Write the helpers ``fdef`` calls into its body, in place (``namespace``: the globals it
+    runs with); returns how many calls were written in."""
+    caller = (names([fdef], ast.Store) | names([fdef], ast.Load)
+              | {a.arg for a in ast.walk(fdef.args) if isinstance(a, ast.arg)})
+    inliner = _Inliner(caller, namespace)
+    fdef.body = inliner.expand(fdef.body, namespace, where)
+    return inliner.expanded
+
+
+@cache
+def inlined(func: F) -> F:
+    """``func`` with the helpers it calls written in (module documentation): the same results,
+    without the calls; ``func`` itself when it calls none (or its source is not available)."""
+    try:
+        fdef, filename = function_tree(func)
+    except (OSError, TypeError):
+        return func
+    fdef.decorator_list = []
+    if not expand_function(fdef, func.__globals__,
+                           f"inlined({func.__module__}.{func.__qualname__})"):
+        return func
+    module = ast.fix_missing_locations(ast.Module(body=[fdef], type_ignores=[]))
+    namespace: dict[str, Any] = {}
+    exec(compile(module, filename, "exec"), func.__globals__, namespace)
+    out = namespace[fdef.name]
+    out.__defaults__, out.__kwdefaults__ = func.__defaults__, func.__kwdefaults__
+    out.__doc__, out.__qualname__ = func.__doc__, func.__qualname__
+    return out
