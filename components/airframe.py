@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from .inlining import inline
 from .parameters import ParameterError, param
 
 
@@ -85,10 +86,12 @@ def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float
     return ux, uy, cf * ct
 
 
-def solve_roll_yaw(b: BConstants, rhs_phi: float, rhs_psi: float) -> tuple[float, float]:
-    """Solve [b3 b4; b4 b9] [L; N] = [rhs_phi; rhs_psi] for the moments L, N (N m)."""
-    det = b.b3 * b.b9 - b.b4 * b.b4
-    return (b.b9 * rhs_phi - b.b4 * rhs_psi) / det, (b.b3 * rhs_psi - b.b4 * rhs_phi) / det
+@inline
+def solve_roll_yaw(rhs_phi: float, rhs_psi: float, b3: float, b4: float, b9: float,
+                   det: float) -> tuple[float, float]:
+    """Solve [b3 b4; b4 b9] [L; N] = [rhs_phi; rhs_psi] for the moments L, N (N m), with
+    ``det`` = b3 b9 - b4^2."""
+    return (b9 * rhs_phi - b4 * rhs_psi) / det, (b3 * rhs_psi - b4 * rhs_phi) / det
 
 
 def clip(v: float, lo: float, hi: float) -> float:

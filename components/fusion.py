@@ -26,35 +26,35 @@ made from its syntax tree (``inspect.getsource``, ``ast``)::
 
 Each stage is the body of ``rhs`` with the state names bound to the stage's state and its
 ``return`` turned into the stage's derivatives ``_k1_0`` ..: the next stage overwrites the body's
-names, so that its floats are freed and reused, which is what makes the fused step faster than
-the calls (with every stage's names kept apart it was not).
+names, so that its floats are freed and reused (with every stage's names kept apart the fused
+step was no faster than the calls). What else keeps it short:
 
-Speed (issue 11), the same operations with fewer instructions:
-
+- the helpers ``rhs`` calls that are marked :func:`components.inlining.inline` (one channel of a
+  law, ``thrust_direction``, ``sat``) are written in (:mod:`components.inlining`), so a law is
+  written once as small functions and composed in ``rhs`` without a call per stage;
+- a statement of the stage body that reads neither ``t`` nor the state, directly or through a
+  name the stage assigns (a helper unpacking a held tuple), is moved to the prologue;
 - a derivative that ``rhs`` returns by a local name (``d1 = ...; return (d1, ...)``) is not
   copied: in stages 1-3 that name is the stage's ``_k{s}_i`` throughout the stage body (a state
   returned as it is, the plant's ``phi' = p``, is then assigned as ``_k{s}_i``), in stage 4 the
   final update reads the name itself, and a stage 4 derivative that is arithmetic only (names,
   numbers, operators: nothing called, where it is evaluated changes nothing) is written into the
-  update, ``_x0 + _h6 * (_k1_0 + (a - b * e))``: one store and load less per derivative;
-- k2 and k3 are deleted before the last stage only when the floats alive then (3 n derivatives
-  and the stage's names) outgrow CPython's free list of 100 floats (the estimator's 24 states:
-  then the last stage's floats come from the list, -2.3k instructions per step); below that
-  (plant, wind) the ``del`` costs more than it saves (+0.3-0.4k).
+  update, ``_x0 + _h6 * (_k1_0 + (a - b * e))``.
 
-The arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
+The arithmetic is that of :func:`components.stepping.rk4_step` applied to ``rhs``, operation for
 operation (k1 + 2 (k2 + k3) is added before the last stage, k4 after it: the same sums in the same
 order), so the results are the same to the bit (``tests/components/test_fusion.py``). The
-generated code keeps the line numbers of ``rhs``: a traceback points into its source. (As the
-stages share names, a name that ``rhs`` reads before any assignment on some path would read the
-last stage's value where ``rhs`` itself raises ``UnboundLocalError``: the tests call both.)
+generated code keeps the line numbers of ``rhs`` (an inlined helper's at the line of its call): a
+traceback points into its source. (As the stages share names, a name that ``rhs`` reads before
+any assignment on some path would read the last stage's value where ``rhs`` itself raises
+``UnboundLocalError``: the tests call both.)
 
 What ``rhs`` may contain: first the prologue (statements that read neither ``t`` nor ``x``), then
 optionally the unpacking of the state into names (``z1, z2, _ = x``; ``_`` for a state not read),
 then any statements without nested functions, lambdas, comprehensions, ``global``/``nonlocal``
 or ``return`` except the last statement, which returns the derivatives (a tuple display of ``n``
 items, or any expression giving ``n`` floats). Its state names must not be assigned to and its
-local names must not be those of the prologue.
+local names must not be those of the prologue (``_`` excepted).
 """
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ from functools import cache
 from typing import Any, NoReturn
 
 from .inlining import FORBIDDEN as _FORBIDDEN
-from .inlining import PREFIX, expand_function, function_tree, without_docstring
+from .inlining import PREFIX, clone, expand_function, function_tree, without_docstring
 from .inlining import names as _names
 from .inlining import statements as _statements
 
@@ -84,6 +84,7 @@ class _Form:
 
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
         self.rhs = rhs
+        self._expanded: ast.FunctionDef | None = None
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
         raw, self.filename = function_tree(rhs)
         self.line = raw.lineno
@@ -118,7 +119,37 @@ class _Form:
                 self.fail(f"the state unpacking has {len(elts)} targets; expected {n} names")
             self.states = [None if e.id == "_" else e.id for e in elts]
         self.skip = k + self.unpacks              # statements before the stage body
-        self.check(body[self.skip:], set(self.params) | _names(self.prologue, ast.Store))
+        self.hoisted = self.invariant(body[self.skip:])
+        self.prologue += [body[self.skip + i] for i in self.hoisted]
+        self.check(self.stage_body(body), set(self.params) | _names(self.prologue, ast.Store))
+
+    def invariant(self, stage: list[ast.stmt]) -> list[int]:
+        """Indices of the assignments of the stage body that read neither the time nor the
+        state, directly or through a name assigned in the stage, and assign names assigned
+        nowhere else and not read before: the same value at every stage, computed once per
+        step with the prologue (such as a helper's unpacking of a held tuple)."""
+        variant = {*self.params[:2], *(v for v in self.states if v is not None)}
+        counts: dict[str, int] = {}
+        for node in ast.walk(ast.Module(body=stage, type_ignores=[])):
+            if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                counts[node.id] = counts.get(node.id, 0) + 1
+        read: set[str] = set()
+        hoisted = []
+        for i, stmt in enumerate(stage[:-1]):
+            loads, stores = _names([stmt], ast.Load), _names([stmt], ast.Store)
+            if isinstance(stmt, ast.Assign) and not loads & variant and not stores & read \
+                    and all(counts[v] == 1 for v in stores):
+                hoisted.append(i)
+            else:
+                variant |= stores
+            read |= loads
+        return hoisted
+
+    def stage_body(self, body: list[ast.stmt]) -> list[ast.stmt]:
+        """The statements of one stage in ``body`` (a parse of ``rhs``): after the prologue and
+        the state's unpacking, without the hoisted ones."""
+        skip = set(self.hoisted)
+        return [stmt for i, stmt in enumerate(body[self.skip:]) if i not in skip]
 
     def check(self, stage: list[ast.stmt], outer: set[str]) -> None:
         for sub in (s for node in stage for s in ast.walk(node)):
@@ -131,9 +162,9 @@ class _Form:
         states = {v for v in self.states if v is not None}
         if stored & states:
             self.fail(f"state names {sorted(stored & states)} are assigned")
-        if stored & outer:
-            self.fail(f"names {sorted(stored & outer)} of the prologue or parameters are "
-                      f"assigned in the stage body")
+        if stored & outer - {"_"}:
+            self.fail(f"names {sorted(stored & outer - {'_'})} of the prologue or parameters "
+                      f"are assigned in the stage body")
         self.local = stored | states
 
     def fail(self, message: str) -> NoReturn:
@@ -141,10 +172,12 @@ class _Form:
 
     def parse(self) -> ast.FunctionDef:
         """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in
-        (:mod:`components.inlining`; the same names each time)."""
-        fdef, _ = function_tree(self.rhs)
-        expand_function(fdef, self.rhs.__globals__, self.where)
-        return fdef
+        (:mod:`components.inlining`; expanded once, copied for each use)."""
+        if self._expanded is None:
+            fdef, _ = function_tree(self.rhs)
+            expand_function(fdef, self.rhs.__globals__, self.where)
+            self._expanded = fdef
+        return clone(self._expanded)
 
     @staticmethod
     def body(fdef: ast.FunctionDef) -> list[ast.stmt]:
@@ -166,7 +199,7 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
     mapping = {form.params[0]: ("_t", "_t_half", "_t_half", "_t_end")[s - 1]}
     if s == 1:
         mapping.update({name: f"_x{i}" for i, name in enumerate(form.states) if name})
-    stage = form.body(form.parse())[form.skip:]
+    stage = form.stage_body(form.body(form.parse()))
     value = stage[-1].value                                       # type: ignore[attr-defined]
     tuple_form = isinstance(value, ast.Tuple) and not any(isinstance(e, ast.Starred)
                                                           for e in value.elts)
@@ -235,7 +268,7 @@ def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
 def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
     """The classical RK4 step ``step(t, x, h, *args)`` of ``x' = rhs(t, x, *args)`` over ``n``
     states, fused with ``rhs`` (module documentation): the numbers of
-    ``rk4_unrolled(n)(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit.
+    ``rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit.
 
     Raises :class:`FusionError` when ``rhs`` is not of the fusable form; when its source is not
     available (``OSError`` of ``inspect.getsource``), the step is that unfused call.

@@ -28,13 +28,13 @@ Where a helper may be called: as the whole value of an assignment to a name or a
 (``q = sat(s)``, ``v, s = term(e, i)``), with positional arguments; a call anywhere else is
 refused (:class:`InlineError`). An argument that is a name or a number not assigned to by the
 helper is used in place; any other argument is evaluated first, once, into a name of its own; a
-returned local name is renamed to its target, so that nothing is copied.
+returned local name is renamed to its target, so that nothing is copied; a result assigned to
+``_`` that is a local or arithmetic on names is not bound at all.
 """
 from __future__ import annotations
 
 import ast
 import builtins
-import copy
 import inspect
 import textwrap
 from collections.abc import Callable, Sequence
@@ -83,11 +83,19 @@ def statements(source: str, line: int) -> list[ast.stmt]:
 
 def function_tree(func: Callable[..., Any]) -> tuple[ast.FunctionDef, str]:
     """A fresh syntax tree of ``func`` at its own line numbers, and its file name."""
-    lines, first = inspect.getsourcelines(func)
-    fdef = statements(textwrap.dedent("".join(lines)), first)[0]
+    source, first, filename = _source(func)
+    fdef = statements(source, first)[0]
     if not isinstance(fdef, ast.FunctionDef):
         raise InlineError(f"{func.__qualname__}: expected a function definition")
-    return fdef, inspect.getsourcefile(func) or "<inlined>"
+    return fdef, filename
+
+
+@cache
+def _source(func: Callable[..., Any]) -> tuple[str, int, str]:
+    """The source of ``func``, its first line and file (looked up once: a fresh tree is parsed
+    from it for each use, cheaper than copying one)."""
+    lines, first = inspect.getsourcelines(func)
+    return textwrap.dedent("".join(lines)), first, inspect.getsourcefile(func) or "<inlined>"
 
 
 def without_docstring(body: list[ast.stmt]) -> list[ast.stmt]:
@@ -99,9 +107,10 @@ def without_docstring(body: list[ast.stmt]) -> list[ast.stmt]:
 
 
 class _Helper:
-    """One helper's tree, checked: parameters, body, returned value, locals and globals."""
+    """One helper's tree, checked, with the helpers it calls written in: parameters, body,
+    returned value, locals, and the globals its code reads (name -> object)."""
 
-    def __init__(self, func: Callable[..., Any], inliner: _Inliner):
+    def __init__(self, func: Callable[..., Any]):
         self.func = func
         where = f"inline helper {func.__module__}.{func.__qualname__}"
         fdef, _ = function_tree(func)
@@ -116,24 +125,39 @@ class _Helper:
             if isinstance(node, FORBIDDEN):
                 raise InlineError(f"{where}, line {getattr(node, 'lineno', '?')}: "
                                   f"{type(node).__name__} is not allowed in a helper")
-        # the helpers it calls, written in first (with this helper's module as namespace)
-        self.body = inliner.expand(body[:-1], func.__globals__, where)
+        own = func.__globals__
+        self.globals: dict[str, object] = {}
+        for g in names(body, ast.Load) - names(body, ast.Store) - set(self.params):
+            if not is_helper(own.get(g)):
+                self.globals[g] = own[g] if g in own else getattr(builtins, g, _MISSING)
+        # the helpers it calls, written in (their globals collected into these)
+        inliner = _Inliner(set(), own, self.globals)
+        self.body = inliner.expand(body[:-1], own, where)
         self.value: ast.expr = body[-1].value
-        inliner.refuse_calls(self.value, func.__globals__, where)
+        inliner.refuse_calls(self.value, own, where)
         self.stored = names(self.body, ast.Store)
-        loaded = names([*self.body, self.value], ast.Load)
-        self.globals = loaded - self.stored - set(self.params)
+
+
+@cache
+def _helper(func: Callable[..., Any]) -> _Helper:
+    return _Helper(func)
 
 
 class _Inliner:
     """Writes the helpers' bodies into a function's statements; the names it makes are
-    ``_i{n}_{name}``, numbered in the order met (so the same tree gives the same names)."""
+    ``_i{n}_{name}``, numbered in the order met (so the same tree gives the same names).
 
-    def __init__(self, caller_names: set[str], namespace: dict[str, Any]):
+    ``caller_names``: the names of the function written into; ``namespace``: its globals;
+    ``collect``: None to check the helpers' globals against ``namespace``, else a mapping that
+    collects them (a helper's own inliner: they are checked where it is written in)."""
+
+    def __init__(self, caller_names: set[str], namespace: dict[str, Any],
+                 collect: dict[str, object] | None = None):
         self.count = 0                          # names made
         self.expanded = 0                       # calls written in
-        self.caller_names = caller_names        # the names of the function written into
-        self.namespace = namespace              # and its module's globals
+        self.caller_names = caller_names
+        self.namespace = namespace
+        self.collect = collect
 
     def fresh(self, name: str) -> str:
         self.count += 1
@@ -159,33 +183,31 @@ class _Inliner:
         """``body`` with every helper call written in (compound statements included)."""
         out: list[ast.stmt] = []
         for stmt in body:
-            helper = (self.helper_of(stmt.value, namespace)
-                      if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 else None)
-            if helper is None:
+            func = (self.helper_of(stmt.value, namespace)
+                    if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 else None)
+            if func is None:
                 self.expand_blocks(stmt, namespace, where)
                 out.append(stmt)
                 continue
-            assert isinstance(stmt, ast.Assign)
+            assert isinstance(stmt, ast.Assign) and isinstance(stmt.value, ast.Call)
             self.refuse_calls(stmt.targets[0], namespace, where)
-            for arg in stmt.value.args:                          # type: ignore[attr-defined]
+            for arg in stmt.value.args:
                 self.refuse_calls(arg, namespace, where)
-            out += self.written_in(stmt, _Helper(helper, self), namespace, where)
+            out += self.written_in(stmt, _helper(func), where)
         return out
 
     def expand_blocks(self, stmt: ast.stmt, namespace: dict[str, Any], where: str) -> None:
         """Expand the statement lists inside ``stmt``; refuse calls in its expressions."""
-        blocks = [f for f in ("body", "orelse", "finalbody") if isinstance(getattr(stmt, f, None),
-                                                                            list)]
-        for field in blocks:
-            setattr(stmt, field, self.expand(getattr(stmt, field), namespace, where))
+        for field in ("body", "orelse", "finalbody"):
+            if isinstance(getattr(stmt, field, None), list):
+                setattr(stmt, field, self.expand(getattr(stmt, field), namespace, where))
         for handler in getattr(stmt, "handlers", []):
             handler.body = self.expand(handler.body, namespace, where)
         for child in ast.iter_child_nodes(stmt):
             if not isinstance(child, (ast.stmt, ast.excepthandler)):
                 self.refuse_calls(child, namespace, where)
 
-    def written_in(self, stmt: ast.Assign, helper: _Helper, namespace: dict[str, Any],
-                   where: str) -> list[ast.stmt]:
+    def written_in(self, stmt: ast.Assign, helper: _Helper, where: str) -> list[ast.stmt]:
         """The statements replacing ``stmt`` = ``targets = helper(args)``."""
         call = stmt.value
         assert isinstance(call, ast.Call)
@@ -197,7 +219,8 @@ class _Inliner:
         target = stmt.targets[0]
         targets = target.elts if isinstance(target, ast.Tuple) else [target]
         ids = [t.id for t in targets if isinstance(t, ast.Name)]
-        if len(ids) != len(targets) or len(set(ids)) != len(ids):
+        named = [i for i in ids if i != "_"]
+        if len(ids) != len(targets) or len(set(named)) != len(named):
             raise InlineError(f"{where}, line {stmt.lineno}: the result of {name} must be "
                               f"assigned to distinct names")
         self.check_globals(helper, where)
@@ -217,8 +240,8 @@ class _Inliner:
                     fresh.add(rename[param])
                 prelude.append(ast.Assign(targets=[ast.Name(rename[param], ast.Store())],
                                           value=arg))
-        body = prelude + [_renamed(s, rename, constants) for s in helper.body]
-        value = _renamed(helper.value, rename, constants)
+        body = prelude + [_clone(s, rename, constants) for s in helper.body]
+        value = _clone(helper.value, rename, constants)
         out = body + self.result(ids, value, body, fresh)
         for stmt_out in out:                                   # at the line of the call
             for node in ast.walk(stmt_out):
@@ -227,16 +250,23 @@ class _Inliner:
         return out
 
     def check_globals(self, helper: _Helper, where: str) -> None:
-        own, namespace = helper.func.__globals__, self.namespace
-        for g in sorted(helper.globals):
+        """The globals of ``helper`` are the same objects where it is written in (or, for a
+        helper's own inliner, collected)."""
+        name = helper.func.__name__
+        for g, obj in sorted(helper.globals.items()):
+            if self.collect is not None:
+                if self.collect.setdefault(g, obj) is not obj:
+                    raise InlineError(f"{where}: {name} reads the global '{g}', another object "
+                                      f"than the helper calling it does")
+                continue
             if g in self.caller_names:
-                raise InlineError(f"{where}: {helper.func.__name__} reads the global '{g}', "
-                                  f"a local name of the function it is written into")
-            mine = own[g] if g in own else getattr(builtins, g, _MISSING)
-            theirs = namespace[g] if g in namespace else getattr(builtins, g, _MISSING)
-            if mine is _MISSING or mine is not theirs:
-                raise InlineError(f"{where}: {helper.func.__name__} reads the global '{g}', "
-                                  f"which is not the same object where it is written in")
+                raise InlineError(f"{where}: {name} reads the global '{g}', a local name of "
+                                  f"the function it is written into")
+            ns = self.namespace
+            theirs = ns[g] if g in ns else getattr(builtins, g, _MISSING)
+            if obj is _MISSING or obj is not theirs:
+                raise InlineError(f"{where}: {name} reads the global '{g}', which is not the "
+                                  f"same object where it is written in")
 
     @staticmethod
     def result(targets: list[str], value: ast.expr, body: list[ast.stmt],
@@ -248,25 +278,41 @@ class _Inliner:
         if len(targets) > 1 and (len(values) != len(targets)
                                  or any(isinstance(v, ast.Starred) for v in values)):
             return [ast.Assign(targets=[_store_tuple(targets)], value=value)]
-        used = names(body, ast.Load) | names(body, ast.Store) | names([value], ast.Load)
         stored = names(body, ast.Store)
+        used = names(body, ast.Load) | stored | names([value], ast.Load)
         taken: dict[str, str] = {}
         rest: list[tuple[str, ast.expr]] = []
         for t, v in zip(targets, values):
+            if t == "_" and (v.id in fresh if isinstance(v, ast.Name) else _pure(v)):
+                continue                           # a result not used: nothing to bind
             if isinstance(v, ast.Name) and v.id in fresh and v.id in stored \
                     and v.id not in taken and t not in used:
                 taken[v.id] = t
             else:
                 rest.append((t, v))
-        for stmt in body:
-            _rename_in_place(stmt, taken)
-        rest = [(t, _renamed(v, taken, {})) for t, v in rest]
+        if taken:
+            for stmt in body:
+                for sub in ast.walk(stmt):
+                    if isinstance(sub, ast.Name) and sub.id in taken:
+                        sub.id = taken[sub.id]
+        rest = [(t, _clone(v, taken, {})) for t, v in rest]
         if len(rest) == 1:
             return [ast.Assign(targets=[ast.Name(rest[0][0], ast.Store())], value=rest[0][1])]
         if rest:
             return [ast.Assign(targets=[_store_tuple([t for t, _ in rest])],
                                value=ast.Tuple([v for _, v in rest], ast.Load()))]
         return []
+
+
+#: The nodes of an expression whose evaluation has no effect but its value (nothing called,
+#: looked up or indexed).
+_PURE = (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.BoolOp, ast.Compare, ast.IfExp,
+         ast.operator, ast.unaryop, ast.boolop, ast.cmpop, ast.Load)
+
+
+def _pure(node: ast.expr) -> bool:
+    """Is ``node`` arithmetic and comparisons on names and numbers only?"""
+    return all(isinstance(n, _PURE) for n in ast.walk(node))
 
 
 def _store_tuple(ids: list[str]) -> ast.Tuple:
@@ -276,32 +322,35 @@ def _store_tuple(ids: list[str]) -> ast.Tuple:
 _MISSING = object()
 
 
-def _rename_in_place(node: ast.AST, rename: dict[str, str],
-                     constants: dict[str, ast.Constant] | None = None) -> ast.AST:
-    for sub in ast.walk(node):
-        if isinstance(sub, ast.Name) and sub.id in rename:
-            sub.id = rename[sub.id]
-    if constants:
-        node = _Substitute(constants).visit(node)
-    return node
-
-
-class _Substitute(ast.NodeTransformer):
-    """Replaces the loads of the names in ``constants`` by those constants."""
-
-    def __init__(self, constants: dict[str, ast.Constant]):
-        self.constants = constants
-
-    def visit_Name(self, node: ast.Name) -> ast.AST:
-        if isinstance(node.ctx, ast.Load) and node.id in self.constants:
-            return ast.copy_location(ast.Constant(self.constants[node.id].value), node)
+def _clone(node: Any, rename: dict[str, str] | None = None,
+           constants: dict[str, ast.Constant] | None = None) -> Any:
+    """A copy of the tree ``node`` (a node or a list of them), its names renamed by
+    ``rename`` and the loads of the names in ``constants`` replaced by those constants
+    (faster than ``copy.deepcopy``)."""
+    if isinstance(node, list):
+        return [_clone(n, rename, constants) for n in node]
+    if not isinstance(node, ast.AST):
         return node
+    if isinstance(node, ast.Name):
+        if constants and isinstance(node.ctx, ast.Load) and node.id in constants:
+            new: ast.AST = ast.Constant(constants[node.id].value)
+        else:
+            new = ast.Name(rename.get(node.id, node.id) if rename else node.id, node.ctx)
+    elif isinstance(node, (ast.expr_context, ast.operator, ast.unaryop, ast.cmpop,
+                           ast.boolop)):
+        return node                                  # stateless singletons
+    else:
+        new = node.__class__(**{f: _clone(getattr(node, f, None), rename, constants)
+                                for f in node._fields})
+    for attr in node._attributes:
+        if hasattr(node, attr):
+            setattr(new, attr, getattr(node, attr))
+    return new
 
 
-def _renamed(node: Any, rename: dict[str, str], constants: dict[str, ast.Constant]) -> Any:
-    """A copy of ``node`` with its names renamed and the parameters in ``constants``
-    replaced by their values."""
-    return _rename_in_place(copy.deepcopy(node), rename, constants)
+def clone(node: Any) -> Any:
+    """A copy of the syntax tree ``node`` (a node or a list of nodes)."""
+    return _clone(node)
 
 
 def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str) -> int:

@@ -27,29 +27,16 @@ tilt is clipped (or T <= 0), I_phi, I_theta, I_psi while L, M, N are clipped; an
 the inverse-mass estimate lambda^ (initially lambda0, projected onto [lambda_min, lambda_max]).
 Output ``lambda_hat`` is lambda^ (adaptive) or 1/mass.
 
-Evaluation cost (issue 11): over a communication step the inputs are held, so the terms that depend
-on them only (the position errors, the ITSMC integrands w sig^a1(e') + tau sig^a2(e),
-c(phi^)c(theta^), the trigonometry of psi_d, the input parts of A_z, A_x, A_y) are computed once
+Each controller's x' is a module-level function (:func:`hc_rhs`, :func:`bsc_rhs`, ...) composing
+the laws of :mod:`.position`, :mod:`.attitude` and :mod:`.common`, integrated with the RK4 step
+fused with it (:mod:`components.fusion`, the laws written in), and its commands another
+(:func:`hc_commands`, ...), evaluated with the laws written in
+(:func:`components.inlining.inlined`) once per output. What depends on the inputs only (the
+position errors, the ITSMC integrands of the position law or the BSC terms, c(phi^)c(theta^), the
+trigonometry of psi_d, the input parts of A_z, A_x, A_y, the wrapped psi error) is computed once
 per step (:meth:`ControllerBlock._input_terms`, kept for the outputs read after the step with the
-step's inputs; ``ITSMCChannels.prepare`` written out there); at each RK4 stage only what the states
-change is evaluated: steps 1-3 (the position law reads its integrals and lambda^, the filter its
-states), and step 4 only where it has states (the ITSMC attitude integrals). The held position laws
-are module functions of (x, lambda^, held terms, constants) over tuples made once per step
-(:func:`itsmc_position_law`, :func:`bsc_position_law`, :func:`fixed_position_law`): no closure is
-made per step. The ITSMC law is written out (the same operations as the plain functions, checked to
-the bit by ``tests/components/test_fast_paths.py``). A BSC position law without lambda^ has nothing
-that changes within a step: its thrust and raw desired attitude are computed once per step. The
-outputs evaluate steps 1-4 once, when they are read, the BSC attitude law written out as well (in
-:meth:`ControllerBlock._attitude_law`).
-
-The HC (the default scenario's controller) gives its x' as :func:`hc_rhs`
-(:meth:`ControllerBlock.held_system`), the ITSMC position law and the command filter written
-out in the form of :mod:`components.fusion`, so the stepper runs the RK4 step fused with it: no
-call, no tuple per stage. It evaluates the law at all four stages (before, a memo reused the
-evaluation of stage 2 at stage 3, whose integrals are the same while nothing saturates); the
-fusion saves more than that memo did (block instructions per step 121,838 before, 105,539 with
-the fusion alone). The arithmetic is that of ``held_derivatives`` (its reference), operation for
-operation, so the numbers are the same.
+step's inputs). The BSC position law without lambda^ depends on the inputs only: the BSC's
+thrust and raw desired attitude are computed once per step.
 """
 from __future__ import annotations
 
@@ -60,37 +47,34 @@ from typing import ClassVar
 
 from ..airframe import b_constants, wrap_angle
 from ..block import Block, Signal
+from ..inlining import inlined
 from ..parameters import ParameterError
 from ..plant import CHANNELS
 from ..trajectory import REFERENCE_SIGNALS
 from . import attitude as _attitude
 from . import common as _common
 from . import position as _position
-from .attitude import (
-    BSCAttitude,
-    BSCAttitudeGains,
-    ITSMCAttitude,
-    ITSMCAttitudeGains,
-    moment_command,
-)
+from .attitude import BSCAttitudeGains, ITSMCAttitudeGains, bsc_attitude, itsmc_attitude
 from .common import (
     ControllerCommonParams,
     NominalMassParams,
+    bsc_term,
     check_ratio,
-    desired_attitude,
-    desired_roll_pitch,
+    filter_accel,
+    itsmc_integrand,
 )
 from .position import (
     AdaptiveParams,
-    BSCPosition,
     BSCPositionGains,
-    ITSMCPosition,
     ITSMCPositionGains,
     adaptive_rate,
-    thrust_command,
+    bsc_position,
+    itsmc_position,
 )
 
 FILTER_STATES = ("phi_d", "phi_d_dot", "theta_d", "theta_d_dot")
+ITSMC_POSITION_STATES = ("I_z", "I_x", "I_y")
+ITSMC_ATTITUDE_STATES = ("I_phi", "I_theta", "I_psi")
 ANGLE_UNITS = ("rad", "rad", "rad", "m", "m", "m")
 
 
@@ -125,13 +109,15 @@ class AHCParams(BSCAttitudeGains, ITSMCPositionGains, AdaptiveParams, Controller
 class ControllerBlock(Block):
     """A controller made of one position law and one attitude law (module doc).
 
-    Subclasses set ``position_law``, ``attitude_law`` (classes taking the Params), ``adaptive``,
+    Subclasses set ``laws`` (their x' and commands: :func:`hc_rhs` and :func:`hc_commands`, ...),
+    ``itsmc_position`` and ``itsmc_attitude`` (which error law each loop uses), ``adaptive``,
     ``model_name``, ``Params``, ``state_names`` (from :func:`controller_states`) and
     ``equations``.
     """
 
-    position_law: ClassVar[type]
-    attitude_law: ClassVar[type]
+    laws: ClassVar[tuple[Callable[..., tuple], Callable[..., tuple]]]
+    itsmc_position: ClassVar[bool] = False
+    itsmc_attitude: ClassVar[bool] = False
     adaptive: ClassVar[bool] = False
 
     inputs = (
@@ -160,6 +146,40 @@ class ControllerBlock(Block):
 
     def setup(self) -> None:
         p = self.p
+        self._check_parameters()
+        self.inv_mass = p.lambda0 if self.adaptive else 1.0 / p.mass
+        self.s_max = math.sin(p.tilt_max)
+        b = self.b
+        moments = ((*b, b.b3 * b.b9 - b.b4 * b.b4), tuple(p.torque_max))
+        limits = (p.thrust_min, p.thrust_max, self.s_max)
+        if self.itsmc_position:
+            # the integrands' gains (a1 = b/a, a2 = b/(2a - b)), read by _input_terms; then
+            # nabla, eps, 1/Phi of the law
+            self._position_gains: tuple = (p.pos_w, p.pos_tau, p.pos_b / p.pos_a,
+                                           p.pos_b / (2.0 * p.pos_a - p.pos_b))
+            position: tuple = (*limits, p.pos_nabla, p.pos_eps, 1.0 / p.pos_Phi)
+        else:
+            self._position_gains = (p.k7, p.k9, p.k11, p.k8, p.k10, p.k12)
+            position = limits
+        if self.itsmc_attitude:
+            attitude: tuple = (p.att_w, p.att_tau, p.att_b / p.att_a,
+                               p.att_b / (2.0 * p.att_a - p.att_b), p.att_nabla, p.att_eps,
+                               1.0 / p.att_Phi, *moments)
+        else:
+            attitude = (p.k1, p.k3, p.k5, p.k2, p.k4, p.k6, *moments)
+        adaptation = (-p.delta, p.lambda_min, p.lambda_max) if self.adaptive else ()
+        # what the laws read besides the held terms: the position and attitude laws'
+        # constants, 1/mass, the adaptation's, and w^2 and 2 zeta w of the command filter
+        self._constants = (position, attitude, self.inv_mass, adaptation,
+                           p.filter_w * p.filter_w, 2.0 * p.filter_zeta * p.filter_w)
+        self._g = p.g
+        self._terms_u: tuple[float, ...] | None = None     # _input_terms of the last inputs
+        self._terms: tuple = ()
+        self._psi_trig: tuple[float, float, float] | None = None   # psi_d, s(psi_d), c(psi_d)
+        self._bind()
+
+    def _check_parameters(self) -> None:
+        p = self.p
         owner = self.model_name
         try:
             self.b = b_constants(p.Ixx, p.Iyy, p.Izz, p.Ixz)
@@ -182,121 +202,48 @@ class ControllerBlock(Block):
                 raise ParameterError(f"{owner}: parameter 'lambda0' = {p.lambda0!r} 1/kg is "
                                      f"outside [lambda_min, lambda_max] = [{p.lambda_min!r}, "
                                      f"{p.lambda_max!r}]")
-            self.inv_mass = p.lambda0
-        else:
-            self.inv_mass = 1.0 / p.mass
-        self.position = self.position_law(p)
-        self.attitude = self.attitude_law(p)
-        n_pos = len(self.position.state_names)
-        n_att = len(self.attitude.state_names)
-        self._pos = slice(4, 4 + n_pos)
-        self._att = slice(4 + n_pos, 4 + n_pos + n_att)
-        self.s_max = math.sin(p.tilt_max)
-        # the BSC attitude law's gains, the b constants, det [b3 b4; b4 b9] and the moment
-        # limits, for _attitude_law (None: the ITSMC attitude law)
-        b = self.b
-        self._bsc_attitude = (
-            (*self.attitude.ka, *self.attitude.kb, *b, b.b3 * b.b9 - b.b4 * b.b4,
-             *p.torque_max) if isinstance(self.attitude, _common.BSCChannels) else None)
-        # the held position law (_held_position_terms) and what it reads besides the inputs
-        pos = self.position
-        self._itsmc_position = isinstance(pos, _common.ITSMCChannels)
-        self._law: Callable[..., tuple] = (
-            itsmc_position_law if self._itsmc_position
-            else bsc_position_law if self.adaptive else fixed_position_law)
-        self._itsmc_gains: tuple = ((pos.w, pos.tau, pos.a1, pos.a2) if self._itsmc_position
-                                    else ())
-        self._g = p.g
-        self._law_constants: tuple = (
-            (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
-             self.adaptive, math.asin, math.cos) if self._itsmc_position
-            else (p.g, p.thrust_min, p.thrust_max, self.s_max))
-        self._filter_w2 = p.filter_w * p.filter_w
-        self._filter_c1 = 2.0 * p.filter_zeta * p.filter_w
-        # the HC (ITSMC position, BSC attitude, 1/mass): x' fused with RK4 (held_system)
-        self._hc_constants: tuple | None = (
-            (p.thrust_min, p.thrust_max, self.s_max, pos.nabla, pos.eps, pos.inv_phi,
-             self.inv_mass, self._filter_w2, self._filter_c1, math.asin, math.cos)
-            if self._itsmc_position and self._bsc_attitude is not None and not self.adaptive
-            else None)
-        self._terms_u: tuple[float, ...] | None = None     # _input_terms of the last inputs
-        self._terms: tuple = ()
-        self._psi_trig: tuple[float, float, float] | None = None   # psi_d, s(psi_d), c(psi_d)
+
+    def _bind(self) -> None:
+        """The generated functions: the commands and the position law's held terms with the
+        laws written in (made again after unpickling)."""
+        self._commands = inlined(self.laws[1])
+        self._position_terms = inlined(itsmc_position_terms if self.itsmc_position
+                                       else bsc_position_terms)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        del state["_commands"], state["_position_terms"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def initial_state(self) -> list[float]:
-        x = [0.0] * 4 + self.position.initial_state() + self.attitude.initial_state()
+        x = [0.0] * len(self.state_names)
         if self.adaptive:
-            x.append(self.p.lambda0)
+            x[-1] = self.p.lambda0
         return x
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """Start the command filter at the desired attitude of the initial inputs, at rest."""
         x = list(x)
-        lam = x[-1] if self.adaptive else self.inv_mass
-        law = self._law(x, lam, self._input_terms(u)[2], self._law_constants)
-        x[0], x[1], x[2], x[3] = law[3], 0.0, law[4], 0.0
+        commands = self._commands
+        *_, phi_raw, theta_raw = commands(x, self._input_terms(u)[1], self._constants)
+        x[0], x[1], x[2], x[3] = phi_raw, 0.0, theta_raw, 0.0
         return x
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
-                                                       tuple[tuple, tuple]] | None:
-        """x' = :func:`hc_rhs` with the inputs ``u`` held (the HC; None for the others, whose
-        :meth:`held_derivatives` is integrated): the position law's held terms are computed
-        once, here (:meth:`_input_terms`)."""
-        constants = self._hc_constants
-        if constants is None:
-            return None
-        return hc_rhs, (self._input_terms(u)[2], constants)
-
-    def held_derivatives(self, u: Sequence[float]) -> Callable[[float, Sequence[float]],
-                                                                  tuple[float, ...]]:
-        """x' = f(t, x) with the inputs ``u`` held: the command filter's derivatives, the laws'
-        integrands (zeroed while their command saturates) and lambda^' (module doc). For the
-        HC, the composition that :func:`hc_rhs` writes out (its reference in the tests)."""
-        p = self.p
-        psi_d, cc, held = self._input_terms(u)
-        law, constants = self._law, self._law_constants
-        # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' (filter_accel), its
-        # constants w^2 and 2 zeta w taken out (the same products, in the same order)
-        w2, c1 = self._filter_w2, self._filter_c1
-        adaptive, lam0 = self.adaptive, self.inv_mass
-        attitude_law = self._attitude_law
-        if not adaptive and not self.attitude.state_names:      # BSC, HC
-            def f(t: float, x: Sequence[float]) -> tuple[float, ...]:
-                # steps 1-2: thrust, thrust direction, raw desired attitude (and I')
-                _, _, _, phi_raw, theta_raw, _, d_pos = law(x, lam0, held, constants)
-                # step 3: the command filter on phi_d, theta_d
-                phi_fd, theta_fd = x[1], x[3]
-                return (phi_fd, w2 * (phi_raw - x[0]) - c1 * phi_fd,
-                        theta_fd, w2 * (theta_raw - x[2]) - c1 * theta_fd) + d_pos
-            return f
-
-        with_attitude_states = bool(self.attitude.state_names)
-
-        def f_general(t: float, x: Sequence[float]) -> tuple[float, ...]:
-            lam = x[-1] if adaptive else lam0
-            thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos = law(x, lam, held, constants)
-            phi_fd, theta_fd = x[1], x[3]
-            phi_fdd = w2 * (phi_raw - x[0]) - c1 * phi_fd
-            theta_fdd = w2 * (theta_raw - x[2]) - c1 * theta_fd
-            dx = (phi_fd, phi_fdd, theta_fd, theta_fdd) + d_pos
-            if with_attitude_states:   # step 4, for its integrals and their freezing
-                dx += tuple(attitude_law(u, psi_d, x, phi_fdd, theta_fdd)[3])
-            if adaptive:
-                dx += (adaptive_rate(p, lam, sigma, thrust, cc, ux, uy),)
-            return dx
-        return f_general
-
-    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        return list(self.held_derivatives(u)(t, x))
+                                                       tuple[tuple, tuple]]:
+        """x' = the controller's rhs (:func:`hc_rhs`, ...) with the inputs ``u`` held: what
+        depends on the inputs only is computed once, here (:meth:`_input_terms`)."""
+        return self.laws[0], (self._input_terms(u)[1], self._constants)
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        psi_d, _, held = self._input_terms(u)
-        lam = x[-1] if self.adaptive else self.inv_mass
-        thrust, _, _, phi_raw, theta_raw, _, _ = self._law(x, lam, held, self._law_constants)
-        w2, c1 = self._filter_w2, self._filter_c1
-        L, M, N, _ = self._attitude_law(u, psi_d, x, w2 * (phi_raw - x[0]) - c1 * x[1],
-                                        w2 * (theta_raw - x[2]) - c1 * x[3])
-        return [thrust, L, M, N, x[0], x[2], psi_d, lam]
+        psi_d, held = self._input_terms(u)
+        commands = self._commands
+        thrust, L, M, N, _, _ = commands(x, held, self._constants)
+        return [thrust, L, M, N, x[0], x[2], psi_d, x[-1] if self.adaptive else self.inv_mass]
 
     def post_step(self, x: list[float]) -> list[float]:
         """Projection of lambda^ onto [lambda_min, lambda_max] (adaptive controllers)."""
@@ -308,13 +255,13 @@ class ControllerBlock(Block):
                 x[-1] = lo if lam < lo else hi
         return x
 
-    # -- the law -----------------------------------------------------------------------------------
-    def _input_terms(self, u: Sequence[float]) -> tuple[float, float, tuple]:
-        """The terms of the law that depend on the inputs only: ``(psi_d, c(phi^) c(theta^),
-        held)``, ``held`` what the position law reads of the inputs
-        (:meth:`_held_position_terms`), kept for the outputs read after a step with the step's
-        inputs. (The inputs are kept as a tuple: ``tuple(u)`` and the compare cost less than
-        ``list(u)`` per step; psi_d is constant but for the turns: its sine and cosine are
+    def _input_terms(self, u: Sequence[float]) -> tuple[float, tuple]:
+        """The terms of the laws that depend on the inputs only: ``(psi_d, held)``, ``held``
+        = (the position law's, :func:`itsmc_position_terms` or :func:`bsc_position_terms`;
+        the attitude law's: phi^, theta^, e_psi = wrap(psi^ - psi_d), p^, q^, r^, e_psi',
+        d^_phi, d^_theta, d^_psi, psi_d''), kept for the outputs read after a step with the
+        step's inputs. (The inputs are kept as a tuple: ``tuple(u)`` and the compare cost less
+        than ``list(u)`` per step; psi_d is constant but for the turns: its sine and cosine are
         kept.)"""
         key = tuple(u)
         if key == self._terms_u:
@@ -324,240 +271,203 @@ class ControllerBlock(Block):
         if trig is None or psi_d != trig[0]:
             trig = self._psi_trig = (psi_d, math.sin(psi_d), math.cos(psi_d))
         cc = math.cos(u[0]) * math.cos(u[1])
-        terms = (psi_d, cc, self._held_position_terms(u, cc, trig[1], trig[2]))
-        self._terms_u, self._terms = key, terms
-        return terms
-
-    def _position_law(self, u: Sequence[float], s_pos: Sequence[float], lam: float
-                      ) -> tuple[float, float, float, float, float, list[float], list[float]]:
-        """Steps 1 and 2 at the inputs ``u``, the position law's integrals ``s_pos`` and
-        lambda^ ``lam``: ``(T, Ux, Uy, phi_d, theta_d, sigma, I')``, the raw (unfiltered)
-        desired attitude and the integrands frozen while T or the tilt is clipped, from the
-        errors e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d') (reference vectors
-        are ordered x, y, z). The plain composition of :meth:`position.evaluate
-        <components.controllers.common.ITSMCChannels.evaluate>`, :func:`thrust_command` and
-        :func:`desired_roll_pitch` that :meth:`_held_position_terms` with
-        :func:`itsmc_position_law` or :func:`bsc_position_law`, and :func:`hc_rhs`, write out
-        (the reference the tests hold them to)."""
-        p = self.p
-        e = (u[3] - u[20], u[4] - u[18], u[5] - u[19])
-        ed = (u[9] - u[23], u[10] - u[21], u[11] - u[22])
-        cc = math.cos(u[0]) * math.cos(u[1])
-        v, sigma, d_pos = self.position.evaluate(e, ed, s_pos)
-        thrust, ux, uy, t_sat = thrust_command(v[0], v[1], v[2], u[15], u[16], u[17],
-                                               u[26], u[24], u[25], lam, cc, p.g,
-                                               p.thrust_min, p.thrust_max)
-        phi_raw, theta_raw, tilt_sat = desired_attitude(ux, uy, u[27], self.s_max)
-        if d_pos:
-            if t_sat:
-                d_pos[0] = 0.0
-            if tilt_sat or thrust <= 0.0:
-                d_pos[1] = d_pos[2] = 0.0
-        return thrust, ux, uy, phi_raw, theta_raw, sigma, d_pos
-
-    def _held_position_terms(self, u: Sequence[float], cc: float, sp: float, cp: float) -> tuple:
-        """What the held position law ``self._law(x, lam, held, self._law_constants)``
-        (:func:`itsmc_position_law`, :func:`bsc_position_law` or :func:`fixed_position_law`)
-        reads of the inputs ``u``:
-        the terms of A_z, A_x, A_y that depend on the inputs only, with ``cc`` = c(phi^)
-        c(theta^), ``sp, cp`` = s(psi_d), c(psi_d)."""
-        if not self._itsmc_position:
-            # BSC: v and sigma = e_b depend on the inputs only, and without lambda^ so does
-            # the law: evaluated here (fixed_position_law gives it)
-            v, sigma = self.position.prepare((u[3] - u[20], u[4] - u[18], u[5] - u[19]),
-                                             (u[9] - u[23], u[10] - u[21], u[11] - u[22]))
-            held = (v[0], v[1], v[2], tuple(sigma), u[15], u[16], u[17], u[26], u[24], u[25],
-                    cc, sp, cp)
-            return (held if self.adaptive
-                    else bsc_position_law((), self.inv_mass, held, self._law_constants))
-        # ITSMCChannels.prepare written out: e' and I' = w sig^a1(e') + tau sig^a2(e),
-        # sig(e, a) = copysign(|e|^a, e)
-        w, tau, a1, a2 = self._itsmc_gains
-        e_z, e_x, e_y = u[3] - u[20], u[4] - u[18], u[5] - u[19]
-        ed_z, ed_x, ed_y = u[9] - u[23], u[10] - u[21], u[11] - u[22]
-        copysign = math.copysign
-        # eqs. (35), (39), (40): A = g + d^_z - z_d'' + v_z, d^_x - x_d'' + v_x, d^_y - y_d'' + v_y;
-        # mu^-1 c(phi^) c(theta^) of the non-adaptive law
-        return (self._g + u[15] - u[26], u[16] - u[24], u[17] - u[25], self.inv_mass * cc, cc,
-                sp, cp, ed_z, ed_x, ed_y,
-                w * copysign(abs(ed_z) ** a1, ed_z) + tau * copysign(abs(e_z) ** a2, e_z),
-                w * copysign(abs(ed_x) ** a1, ed_x) + tau * copysign(abs(e_x) ** a2, e_x),
-                w * copysign(abs(ed_y) ** a1, ed_y) + tau * copysign(abs(e_y) ** a2, e_y))
-
-    def _attitude_law(self, u: Sequence[float], psi_d: float, x: Sequence[float],
-                      phi_fdd: float, theta_fdd: float
-                      ) -> tuple[float, float, float, Sequence[float]]:
-        """Step 4 at the filter states and the attitude law's integrals in ``x``:
-        ``(L, M, N, I')``, the integrands frozen while their moment is clipped. The BSC
-        attitude law (25)-(27) is written out here: ``BSCChannels.evaluate`` and
-        :func:`moment_command` (the plain composition below, for the ITSMC attitude law and
-        with ``_bsc_attitude`` None) with the gains, b constants and limits in
-        ``_bsc_attitude`` (the same operations in the same order)."""
+        position_terms = self._position_terms
+        position = position_terms(u, cc, trig[1], trig[2], self._g, self._position_gains)
+        if not self.itsmc_position and not self.adaptive:
+            # the BSC: without lambda^ its position law depends on the inputs only
+            thrust, _, _, phi_raw, theta_raw, _, _, _ = bsc_position(
+                self.inv_mass, position, self._constants[0])
+            position = (thrust, phi_raw, theta_raw)
         e_psi = u[2] - psi_d
         if e_psi > math.pi or e_psi <= -math.pi:
             e_psi = wrap_angle(e_psi)
-        bsc = self._bsc_attitude
-        if bsc is not None:
-            (ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b1, b2, b3, b4, b5, b6, b7, b8,
-             b9, det, l_max, m_max, n_max) = bsc
-            # e = (phi^ - phi_d, theta^ - theta_d, wrap(psi^ - psi_d)) and e' (estimates -
-            # filter)
-            e_phi, e_theta = u[0] - x[0], u[1] - x[2]
-            ed_phi, ed_theta, ed_psi = u[6] - x[1], u[7] - x[3], u[8] - u[28]
-            # v = e + k_b e_b + k_a e' with e_b = e' + k_a e (the paper's e2, e4, e6)
-            v_phi = e_phi + kb_phi * (ed_phi + ka_phi * e_phi) + ka_phi * ed_phi
-            v_theta = e_theta + kb_theta * (ed_theta + ka_theta * e_theta) + ka_theta * ed_theta
-            v_psi = e_psi + kb_psi * (ed_psi + ka_psi * e_psi) + ka_psi * ed_psi
-            # moment_command: [b3 b4; b4 b9] [L; N] = phi_d'' - F_phi - d^_phi - v_phi, ...,
-            # b7 M = theta_d'' - F_theta - d^_theta - v_theta, at p^, q^, r^ = zeta2
-            p, q, r = u[6], u[7], u[8]
-            rhs_phi = phi_fdd - (b1 * r + b2 * p) * q - u[12] - v_phi
-            rhs_theta = theta_fdd - (b5 * p * r - b6 * (p * p - r * r)) - u[13] - v_theta
-            rhs_psi = u[29] - (b8 * p - b2 * r) * q - u[14] - v_psi
-            l_raw = (b9 * rhs_phi - b4 * rhs_psi) / det
-            n_raw = (b3 * rhs_psi - b4 * rhs_phi) / det
-            m_raw = rhs_theta / b7
-            return (-l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw,
-                    -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw,
-                    -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw, ())
-        e_a = (u[0] - x[0], u[1] - x[2], e_psi)
-        ed_a = (u[6] - x[1], u[7] - x[3], u[8] - u[28])
-        v_a, _, d_att = self.attitude.evaluate(e_a, ed_a, x[self._att])
-        L, M, N, l_sat, m_sat, n_sat = moment_command(self.b, v_a, u[6:9], u[12:15],
-                                                      (phi_fdd, theta_fdd, u[29]),
-                                                      self.p.torque_max)
-        if d_att:
-            if l_sat:
-                d_att[0] = 0.0
-            if m_sat:
-                d_att[1] = 0.0
-            if n_sat:
-                d_att[2] = 0.0
-        return L, M, N, d_att
+        terms = (psi_d, (position, (u[0], u[1], e_psi, u[6], u[7], u[8], u[8] - u[28], u[12],
+                                    u[13], u[14], u[29])))
+        self._terms_u, self._terms = key, terms
+        return terms
 
 
-# -- the position laws with the inputs held, and the HC's x' ---------------------------------------
-def itsmc_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple) -> tuple:
-    """Steps 1 and 2 of the ITSMC position law (35), (39), (40) at the controller state ``x``
-    (its integrals I_z, I_x, I_y) and lambda^ ``lam`` (1/mass for a non-adaptive law), with
-    the inputs held in ``held`` (:meth:`ControllerBlock._held_position_terms`):
-    ``(T, Ux, Uy, phi_d, theta_d, S, I')``, the raw desired attitude and the integrands frozen
-    while T or the tilt is clipped. ``ITSMCChannels.stage``, :func:`thrust_command` and
-    :func:`desired_roll_pitch` written out, with what depends on the inputs only taken out
-    (the same operations in the same order as :meth:`ControllerBlock._position_law`, so the
-    same numbers)."""
-    a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
-    t_min, t_max, s_max, nabla, eps, inv_phi, adaptive, asin, cos = constants
-    # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
-    s_z, s_x, s_y = ed_z + x[4], ed_x + x[5], ed_y + x[6]
-    q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
-    q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
-    q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
-    q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
-    # thrust_command: T = A_z / (lambda c c) clipped, (Ux, Uy) = (A_x, A_y) / (lambda T)
-    t_raw = ((a_z0 + (di_z + nabla * s_z + eps * q_z)) / (lam * cc if adaptive else lam_cc0)
-             if cc > 0.0 else t_min)
-    thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
-    if thrust > 0.0:
-        k = 1.0 / (lam * thrust)
-        ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
-        uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
-    else:
-        ux = uy = 0.0
-    # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
-    # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
-    tilt_sat = thrust <= 0.0
-    a = ux * sp - uy * cp
-    if a > s_max:
-        a, tilt_sat = s_max, True
-    elif a < -s_max:
-        a, tilt_sat = -s_max, True
-    phi_raw = asin(a)
-    b = (ux * cp + uy * sp) / cos(phi_raw)
-    if b > s_max:
-        b, tilt_sat = s_max, True
-    elif b < -s_max:
-        b, tilt_sat = -s_max, True
-    # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
-    d_z = 0.0 if thrust != t_raw else di_z
-    d_pos = (d_z, 0.0, 0.0) if tilt_sat else (d_z, di_x, di_y)
-    return thrust, ux, uy, phi_raw, asin(b), (s_z, s_x, s_y), d_pos
+# -- what the position laws read of the inputs -----------------------------------------------------
+def itsmc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g: float,
+                         gains: tuple) -> tuple:
+    """The held terms of :func:`.position.itsmc_position` from the controller inputs ``u``:
+    the input parts of A_z, A_x, A_y (eqs. 35, 39, 40), ``cc`` = c(phi^)c(theta^), ``sp, cp``
+    = s(psi_d), c(psi_d), the error rates e' and the integrands I' = w sig^a1(e') +
+    tau sig^a2(e) of z, x, y (errors e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d',
+    y_d'); ``gains`` = w, tau, a1, a2)."""
+    w, tau, a1, a2 = gains
+    e_z, e_x, e_y = u[3] - u[20], u[4] - u[18], u[5] - u[19]
+    ed_z, ed_x, ed_y = u[9] - u[23], u[10] - u[21], u[11] - u[22]
+    di_z = itsmc_integrand(e_z, ed_z, w, tau, a1, a2)
+    di_x = itsmc_integrand(e_x, ed_x, w, tau, a1, a2)
+    di_y = itsmc_integrand(e_y, ed_y, w, tau, a1, a2)
+    return (g + u[15] - u[26], u[16] - u[24], u[17] - u[25], cc, sp, cp, ed_z, ed_x, ed_y,
+            di_z, di_x, di_y)
 
 
-def bsc_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple) -> tuple:
-    """Steps 1 and 2 of the BSC position law (28)-(30) (ABSC: (46)-(48)) at lambda^ ``lam``
-    (1/mass for the BSC), with the inputs held in ``held``: ``(T, Ux, Uy, phi_d, theta_d,
-    e_b, ())``, :meth:`ControllerBlock._position_law` without states (``x`` is not read)."""
-    v_z, v_x, v_y, sigma, d_z, d_x, d_y, acc_z, acc_x, acc_y, cc, sp, cp = held
-    g, t_min, t_max, s_max = constants
-    thrust, ux, uy, _ = thrust_command(v_z, v_x, v_y, d_z, d_x, d_y, acc_z, acc_x, acc_y, lam,
-                                       cc, g, t_min, t_max)
-    phi_raw, theta_raw, _ = desired_roll_pitch(ux, uy, sp, cp, s_max)
-    return thrust, ux, uy, phi_raw, theta_raw, sigma, ()
+def bsc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g: float,
+                       gains: tuple) -> tuple:
+    """The held terms of :func:`.position.bsc_position` from the controller inputs ``u``: as
+    :func:`itsmc_position_terms`, with v and e_b of z, x, y (:func:`.common.bsc_term`;
+    ``gains`` = k7, k9, k11, k8, k10, k12) in place of e' and I'."""
+    ka_z, ka_x, ka_y, kb_z, kb_x, kb_y = gains
+    v_z, eb_z = bsc_term(u[3] - u[20], u[9] - u[23], ka_z, kb_z)
+    v_x, eb_x = bsc_term(u[4] - u[18], u[10] - u[21], ka_x, kb_x)
+    v_y, eb_y = bsc_term(u[5] - u[19], u[11] - u[22], ka_y, kb_y)
+    return (g + u[15] - u[26], u[16] - u[24], u[17] - u[25], cc, sp, cp, v_z, v_x, v_y,
+            eb_z, eb_x, eb_y)
 
 
-def fixed_position_law(x: Sequence[float], lam: float, held: tuple, constants: tuple
-                       ) -> tuple:
-    """The BSC position law (28)-(30) without lambda^: fixed over a step, ``held`` is its
-    value (:func:`bsc_position_law` at 1/mass, evaluated once per step)."""
-    return held
-
+# -- the five controllers' x' and commands ---------------------------------------------------------
+# Each x' is rhs(t, x, held, constants), in the form components.fusion fuses with the RK4 step,
+# and each commands(x, held, constants) gives (T, L, M, N, phi_d, theta_d): the commands and the
+# raw desired attitude. held = (the position law's terms, the attitude law's) and constants =
+# (position, attitude, 1/mass, adaptation, w^2, 2 zeta w) of ControllerBlock._input_terms and
+# setup. The command filter y'' = w^2 (y_raw - y) - 2 zeta w y' acts on phi_d, theta_d.
 
 def hc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of the HC with the inputs held (``ControllerBlock.held_system``): the ITSMC
-    position law (35), (39), (40) of :func:`itsmc_position_law` (non-adaptive, at 1/mass)
-    and the command filter on its raw desired attitude, in the form that
-    :func:`components.fusion.rk4_fused` fuses with the RK4 step (the same operations in the
-    same order as ``held_derivatives``, so the same numbers). ``held``: the held terms of
-    :meth:`ControllerBlock._held_position_terms`; ``constants``: ``_hc_constants``."""
-    a_z0, a_x0, a_y0, lam_cc0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
-    t_min, t_max, s_max, nabla, eps, inv_phi, inv_mass, w2, c1, asin, cos = constants
+    """x' of the HC: the command filter on the raw desired attitude of the ITSMC position law
+    at 1/mass, and the law's integrands."""
+    position_held, _ = held
+    position, _, lam, _, w2, c1 = constants
     phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y = x
-    # ITSMCChannels.stage: S = e' + I, v = I' + nabla S + eps sat(S/Phi)
-    s_z, s_x, s_y = ed_z + i_z, ed_x + i_x, ed_y + i_y
-    q_z, q_x, q_y = s_z * inv_phi, s_x * inv_phi, s_y * inv_phi
-    q_z = -1.0 if q_z < -1.0 else 1.0 if q_z > 1.0 else q_z
-    q_x = -1.0 if q_x < -1.0 else 1.0 if q_x > 1.0 else q_x
-    q_y = -1.0 if q_y < -1.0 else 1.0 if q_y > 1.0 else q_y
-    # thrust_command: T = A_z / (mu^-1 c c) clipped, (Ux, Uy) = (A_x, A_y) / (mu^-1 T)
-    t_raw = (a_z0 + (di_z + nabla * s_z + eps * q_z)) / lam_cc0 if cc > 0.0 else t_min
-    thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
-    if thrust > 0.0:
-        k = 1.0 / (inv_mass * thrust)
-        ux = k * (a_x0 + (di_x + nabla * s_x + eps * q_x))
-        uy = k * (a_y0 + (di_y + nabla * s_y + eps * q_y))
-    else:
-        ux = uy = 0.0
-    # desired_roll_pitch: phi_d = asin(Ux s(psi_d) - Uy c(psi_d)),
-    # theta_d = asin((Ux c(psi_d) + Uy s(psi_d)) / c(phi_d)), arguments clipped
-    tilt_sat = thrust <= 0.0
-    a = ux * sp - uy * cp
-    if a > s_max:
-        a, tilt_sat = s_max, True
-    elif a < -s_max:
-        a, tilt_sat = -s_max, True
-    phi_raw = asin(a)
-    b = (ux * cp + uy * sp) / cos(phi_raw)
-    if b > s_max:
-        b, tilt_sat = s_max, True
-    elif b < -s_max:
-        b, tilt_sat = -s_max, True
-    # I', frozen while T (I_z) or the tilt (I_x, I_y) is clipped
-    d_z = 0.0 if thrust != t_raw else di_z
-    if tilt_sat:
-        d_x = d_y = 0.0
-    else:
-        d_x, d_y = di_x, di_y
-    # the command filter y'' = w^2 (y_raw - y) - 2 zeta w y' on phi_d, theta_d
-    return (phi_fd, w2 * (phi_raw - phi_d) - c1 * phi_fd, theta_fd,
-            w2 * (asin(b) - theta_d) - c1 * theta_fd, d_z, d_x, d_y)
+    _, _, _, phi_raw, theta_raw, _, _, _, d_z, d_x, d_y = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    return (phi_fd, phi_fdd, theta_fd, theta_fdd, d_z, d_x, d_y)
 
 
-def controller_states(position_law: type[_common.BSCChannels | _common.ITSMCChannels],
-                      attitude_law: type[_common.BSCChannels | _common.ITSMCChannels],
-                      adaptive: bool) -> tuple[str, ...]:
+def hc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """The HC's commands: ITSMC position law, BSC attitude law."""
+    position_held, attitude_held = held
+    position, attitude, lam, _, w2, c1 = constants
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y = x
+    thrust, _, _, phi_raw, theta_raw, _, _, _, _, _, _ = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    L, M, N = bsc_attitude(phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd, attitude_held,
+                           attitude)
+    return thrust, L, M, N, phi_raw, theta_raw
+
+
+def ahc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """x' of the AHC: as :func:`hc_rhs` at lambda^, and lambda^' of (53) with S."""
+    position_held, _ = held
+    position, _, _, adaptation, w2, c1 = constants
+    cc = position_held[3]
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y, lam = x
+    thrust, ux, uy, phi_raw, theta_raw, s_z, s_x, s_y, d_z, d_x, d_y = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    d_lam = adaptive_rate(lam, s_z, s_x, s_y, thrust, cc, ux, uy, adaptation)
+    return (phi_fd, phi_fdd, theta_fd, theta_fdd, d_z, d_x, d_y, d_lam)
+
+
+def ahc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """The AHC's commands: ITSMC position law at lambda^, BSC attitude law."""
+    position_held, attitude_held = held
+    position, attitude, _, _, w2, c1 = constants
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y, lam = x
+    thrust, _, _, phi_raw, theta_raw, _, _, _, _, _, _ = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    L, M, N = bsc_attitude(phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd, attitude_held,
+                           attitude)
+    return thrust, L, M, N, phi_raw, theta_raw
+
+
+def itsmc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
+              ) -> tuple[float, ...]:
+    """x' of the ITSMC: as :func:`hc_rhs`, and the attitude law's integrands (frozen while
+    their moment is clipped)."""
+    position_held, attitude_held = held
+    position, attitude, lam, _, w2, c1 = constants
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y, i_phi, i_theta, i_psi = x
+    _, _, _, phi_raw, theta_raw, _, _, _, d_z, d_x, d_y = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    _, _, _, d_phi, d_theta, d_psi = itsmc_attitude(
+        phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd, i_phi, i_theta, i_psi,
+        attitude_held, attitude)
+    return (phi_fd, phi_fdd, theta_fd, theta_fdd, d_z, d_x, d_y, d_phi, d_theta, d_psi)
+
+
+def itsmc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """The ITSMC's commands: ITSMC position and attitude laws."""
+    position_held, attitude_held = held
+    position, attitude, lam, _, w2, c1 = constants
+    phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y, i_phi, i_theta, i_psi = x
+    thrust, _, _, phi_raw, theta_raw, _, _, _, _, _, _ = itsmc_position(
+        i_z, i_x, i_y, lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    L, M, N, _, _, _ = itsmc_attitude(phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd,
+                                      i_phi, i_theta, i_psi, attitude_held, attitude)
+    return thrust, L, M, N, phi_raw, theta_raw
+
+
+def bsc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """x' of the BSC: the command filter on the raw desired attitude, held over the step."""
+    fixed, _ = held
+    _, _, _, _, w2, c1 = constants
+    _, phi_raw, theta_raw = fixed
+    phi_d, phi_fd, theta_d, theta_fd = x
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    return (phi_fd, phi_fdd, theta_fd, theta_fdd)
+
+
+def bsc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """The BSC's commands: the BSC position law (held over the step), BSC attitude law."""
+    fixed, attitude_held = held
+    _, attitude, _, _, w2, c1 = constants
+    thrust, phi_raw, theta_raw = fixed
+    phi_d, phi_fd, theta_d, theta_fd = x
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    L, M, N = bsc_attitude(phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd, attitude_held,
+                           attitude)
+    return thrust, L, M, N, phi_raw, theta_raw
+
+
+def absc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """x' of the ABSC: the command filter on the raw desired attitude of the BSC position law
+    at lambda^, and lambda^' of (46) with e_b."""
+    position_held, _ = held
+    position, _, _, adaptation, w2, c1 = constants
+    cc = position_held[3]
+    phi_d, phi_fd, theta_d, theta_fd, lam = x
+    thrust, ux, uy, phi_raw, theta_raw, eb_z, eb_x, eb_y = bsc_position(lam, position_held,
+                                                                         position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    d_lam = adaptive_rate(lam, eb_z, eb_x, eb_y, thrust, cc, ux, uy, adaptation)
+    return (phi_fd, phi_fdd, theta_fd, theta_fdd, d_lam)
+
+
+def absc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
+    """The ABSC's commands: BSC position law at lambda^, BSC attitude law."""
+    position_held, attitude_held = held
+    position, attitude, _, _, w2, c1 = constants
+    phi_d, phi_fd, theta_d, theta_fd, lam = x
+    thrust, _, _, phi_raw, theta_raw, _, _, _ = bsc_position(lam, position_held, position)
+    phi_fdd = filter_accel(phi_raw, phi_d, phi_fd, w2, c1)
+    theta_fdd = filter_accel(theta_raw, theta_d, theta_fd, w2, c1)
+    L, M, N = bsc_attitude(phi_d, phi_fd, theta_d, theta_fd, phi_fdd, theta_fdd, attitude_held,
+                           attitude)
+    return thrust, L, M, N, phi_raw, theta_raw
+
+
+def controller_states(itsmc_position: bool, itsmc_attitude: bool, adaptive: bool
+                      ) -> tuple[str, ...]:
     """State names of a controller: the command filter, the laws' integrals, lambda^."""
-    return (FILTER_STATES + tuple(position_law.state_names) + tuple(attitude_law.state_names)
+    return (FILTER_STATES + (ITSMC_POSITION_STATES if itsmc_position else ())
+            + (ITSMC_ATTITUDE_STATES if itsmc_attitude else ())
             + (("lambda_hat",) if adaptive else ()))
 
 
@@ -573,9 +483,8 @@ class BSC(ControllerBlock):
 
     model_name = "BiplaneBSC"
     Params = BSCParams
-    position_law = BSCPosition
-    attitude_law = BSCAttitude
-    state_names = controller_states(BSCPosition, BSCAttitude, False)
+    laws = (bsc_rhs, bsc_commands)
+    state_names = controller_states(False, False, False)
     equations = _equations("BSC: backstepping position law (28)-(30) and attitude law (25)-(27).")
 
 
@@ -584,9 +493,10 @@ class ITSMC(ControllerBlock):
 
     model_name = "BiplaneITSMC"
     Params = ITSMCParams
-    position_law = ITSMCPosition
-    attitude_law = ITSMCAttitude
-    state_names = controller_states(ITSMCPosition, ITSMCAttitude, False)
+    laws = (itsmc_rhs, itsmc_commands)
+    itsmc_position = True
+    itsmc_attitude = True
+    state_names = controller_states(True, True, False)
     equations = _equations("ITSMC: sliding-mode position law (35), (39), (40) and attitude law "
                            "(36)-(38).")
 
@@ -596,9 +506,9 @@ class HC(ControllerBlock):
 
     model_name = "BiplaneHC"
     Params = HCParams
-    position_law = ITSMCPosition
-    attitude_law = BSCAttitude
-    state_names = controller_states(ITSMCPosition, BSCAttitude, False)
+    laws = (hc_rhs, hc_commands)
+    itsmc_position = True
+    state_names = controller_states(True, False, False)
     equations = _equations("HC: ITSMC position law (35), (39), (40) and BSC attitude law "
                            "(25)-(27).")
 
@@ -608,10 +518,9 @@ class ABSC(ControllerBlock):
 
     model_name = "BiplaneABSC"
     Params = ABSCParams
-    position_law = BSCPosition
-    attitude_law = BSCAttitude
+    laws = (absc_rhs, absc_commands)
     adaptive = True
-    state_names = controller_states(BSCPosition, BSCAttitude, True)
+    state_names = controller_states(False, False, True)
     equations = _equations("ABSC: adaptive backstepping position law (46)-(48) with lambda^ = "
                            "1/m, BSC attitude law (25)-(27).")
 
@@ -621,10 +530,10 @@ class AHC(ControllerBlock):
 
     model_name = "BiplaneAHC"
     Params = AHCParams
-    position_law = ITSMCPosition
-    attitude_law = BSCAttitude
+    laws = (ahc_rhs, ahc_commands)
+    itsmc_position = True
     adaptive = True
-    state_names = controller_states(ITSMCPosition, BSCAttitude, True)
+    state_names = controller_states(True, False, True)
     equations = _equations("AHC: adaptive ITSMC position law (53)-(56) with lambda^ = 1/m, BSC "
                            "attitude law (25)-(27).")
 

@@ -1,9 +1,9 @@
 """Attitude laws (channels phi, theta, psi): BSC (25-27) and ITSMC (36-38).
 
-Each law is one of the scalar error laws of :mod:`.common` (``BSCAttitude``: backstepping with
-k1..k6; ``ITSMCAttitude``: ITSMC with the ``att_*`` gains) turned into body moments by
-:func:`moment_command`. With p^, q^, r^ = zeta2_phi, zeta2_theta, zeta2_psi and the known
-dynamics of eq. (1)::
+Each law is one of the scalar error laws of :mod:`.common` per channel (:func:`bsc_attitude`:
+backstepping with k1..k6; :func:`itsmc_attitude`: ITSMC with the ``att_*`` gains) turned into
+body moments by :func:`moment_command`. With p^, q^, r^ = zeta2_phi, zeta2_theta, zeta2_psi and
+the known dynamics of eq. (1)::
 
     F_phi   = (b1 r^ + b2 p^) q^
     F_theta = b5 p^ r^ - b6 (p^2 - r^2)
@@ -22,12 +22,12 @@ e_psi = wrap(psi^ - psi_d) to (-pi, pi].
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..airframe import BConstants, solve_roll_yaw
+from ..airframe import solve_roll_yaw
+from ..inlining import inline
 from ..parameters import param
-from .common import BSCChannels, ITSMCChannels
+from .common import bsc_term, itsmc_integrand, itsmc_term
 
 
 @dataclass(frozen=True)
@@ -62,40 +62,68 @@ class ITSMCAttitudeGains:
                            gt=0.0)
 
 
-class BSCAttitude(BSCChannels):
-    """Backstepping attitude law (25)-(27): channels phi, theta, psi with (k1, k2), (k3, k4),
-    (k5, k6)."""
-
-    def __init__(self, p):
-        super().__init__((p.k1, p.k3, p.k5), (p.k2, p.k4, p.k6))
-
-
-class ITSMCAttitude(ITSMCChannels):
-    """ITSMC attitude law (36)-(38): integrals I_phi, I_theta, I_psi with the ``att_*`` gains."""
-
-    state_names = ("I_phi", "I_theta", "I_psi")
-
-    def __init__(self, p):
-        super().__init__(p.att_a, p.att_b, p.att_w, p.att_tau, p.att_nabla, p.att_eps, p.att_Phi,
-                         self.state_names)
-
-
-def moment_command(b: BConstants, v: Sequence[float], rates: Sequence[float],
-                   d: Sequence[float], ref_dd: Sequence[float], torque_max: Sequence[float]
+@inline
+def moment_command(v_phi: float, v_theta: float, v_psi: float, p: float, q: float, r: float,
+                   d_phi: float, d_theta: float, d_psi: float, phi_dd: float, theta_dd: float,
+                   psi_dd: float, b: tuple, limits: tuple
                    ) -> tuple[float, float, float, bool, bool, bool]:
-    """``(L, M, N, L_sat, M_sat, N_sat)`` (N m) from the stabilising terms ``v`` (module doc).
-
-    ``rates`` = (p^, q^, r^), ``d`` = (d^_phi, d^_theta, d^_psi), ``ref_dd`` = (phi_d'', theta_d'',
-    psi_d''); each moment is clipped to +-torque_max and the flags tell which clip was active.
-    """
-    p, q, r = rates[0], rates[1], rates[2]
-    rhs_phi = ref_dd[0] - (b.b1 * r + b.b2 * p) * q - d[0] - v[0]
-    rhs_theta = ref_dd[1] - (b.b5 * p * r - b.b6 * (p * p - r * r)) - d[1] - v[1]
-    rhs_psi = ref_dd[2] - (b.b8 * p - b.b2 * r) * q - d[2] - v[2]
-    l_raw, n_raw = solve_roll_yaw(b, rhs_phi, rhs_psi)
-    m_raw = rhs_theta / b.b7
-    lm, mm, nm = torque_max[0], torque_max[1], torque_max[2]
-    L = -lm if l_raw < -lm else lm if l_raw > lm else l_raw
-    M = -mm if m_raw < -mm else mm if m_raw > mm else m_raw
-    N = -nm if n_raw < -nm else nm if n_raw > nm else n_raw
+    """``(L, M, N, L_clipped, M_clipped, N_clipped)`` (N m) from the stabilising terms ``v``
+    (module doc) at the rates p^, q^, r^, the disturbance estimates d^ and the desired
+    accelerations; ``b`` = (b1, .., b9, b3 b9 - b4^2), ``limits`` = torque_max. Each moment is
+    clipped to +-torque_max and the flags tell which clip was active."""
+    b1, b2, b3, b4, b5, b6, b7, b8, b9, det = b
+    l_max, m_max, n_max = limits
+    rhs_phi = phi_dd - (b1 * r + b2 * p) * q - d_phi - v_phi
+    rhs_theta = theta_dd - (b5 * p * r - b6 * (p * p - r * r)) - d_theta - v_theta
+    rhs_psi = psi_dd - (b8 * p - b2 * r) * q - d_psi - v_psi
+    l_raw, n_raw = solve_roll_yaw(rhs_phi, rhs_psi, b3, b4, b9, det)
+    m_raw = rhs_theta / b7
+    L = -l_max if l_raw < -l_max else l_max if l_raw > l_max else l_raw
+    M = -m_max if m_raw < -m_max else m_max if m_raw > m_max else m_raw
+    N = -n_max if n_raw < -n_max else n_max if n_raw > n_max else n_raw
     return L, M, N, L != l_raw, M != m_raw, N != n_raw
+
+
+@inline
+def bsc_attitude(phi_d: float, phi_fd: float, theta_d: float, theta_fd: float,
+                 phi_fdd: float, theta_fdd: float, held: tuple, constants: tuple
+                 ) -> tuple[float, float, float]:
+    """``(L, M, N)`` of the BSC attitude law (25)-(27) at the command filter's state (phi_d,
+    phi_d', theta_d, theta_d') and accelerations.
+
+    ``held``: phi^, theta^, e_psi = wrap(psi^ - psi_d), p^, q^, r^, e_psi', d^_phi, d^_theta,
+    d^_psi, psi_d''; ``constants``: k1, k3, k5, k2, k4, k6, ``b`` and ``limits`` of
+    :func:`moment_command`."""
+    phi_hat, theta_hat, e_psi, p, q, r, ed_psi, d_phi, d_theta, d_psi, psi_dd = held
+    ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b, limits = constants
+    v_phi, _ = bsc_term(phi_hat - phi_d, p - phi_fd, ka_phi, kb_phi)
+    v_theta, _ = bsc_term(theta_hat - theta_d, q - theta_fd, ka_theta, kb_theta)
+    v_psi, _ = bsc_term(e_psi, ed_psi, ka_psi, kb_psi)
+    L, M, N, _, _, _ = moment_command(v_phi, v_theta, v_psi, p, q, r, d_phi, d_theta, d_psi,
+                                      phi_fdd, theta_fdd, psi_dd, b, limits)
+    return L, M, N
+
+
+@inline
+def itsmc_attitude(phi_d: float, phi_fd: float, theta_d: float, theta_fd: float,
+                   phi_fdd: float, theta_fdd: float, i_phi: float, i_theta: float, i_psi: float,
+                   held: tuple, constants: tuple) -> tuple:
+    """``(L, M, N, I'_phi, I'_theta, I'_psi)`` of the ITSMC attitude law (36)-(38) at the
+    command filter's state and accelerations and the integrals, each integrand frozen while its
+    moment is clipped; ``held`` as :func:`bsc_attitude`, ``constants``: w, tau, a1, a2, nabla,
+    eps, 1/Phi, ``b`` and ``limits`` of :func:`moment_command`."""
+    phi_hat, theta_hat, e_psi, p, q, r, ed_psi, d_phi, d_theta, d_psi, psi_dd = held
+    w, tau, a1, a2, nabla, eps, inv_phi, b, limits = constants
+    e_phi, ed_phi = phi_hat - phi_d, p - phi_fd
+    e_theta, ed_theta = theta_hat - theta_d, q - theta_fd
+    di_phi = itsmc_integrand(e_phi, ed_phi, w, tau, a1, a2)
+    di_theta = itsmc_integrand(e_theta, ed_theta, w, tau, a1, a2)
+    di_psi = itsmc_integrand(e_psi, ed_psi, w, tau, a1, a2)
+    v_phi, _ = itsmc_term(ed_phi, i_phi, di_phi, nabla, eps, inv_phi)
+    v_theta, _ = itsmc_term(ed_theta, i_theta, di_theta, nabla, eps, inv_phi)
+    v_psi, _ = itsmc_term(ed_psi, i_psi, di_psi, nabla, eps, inv_phi)
+    L, M, N, l_clipped, m_clipped, n_clipped = moment_command(
+        v_phi, v_theta, v_psi, p, q, r, d_phi, d_theta, d_psi, phi_fdd, theta_fdd, psi_dd, b,
+        limits)
+    return (L, M, N, 0.0 if l_clipped else di_phi, 0.0 if m_clipped else di_theta,
+            0.0 if n_clipped else di_psi)

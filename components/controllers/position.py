@@ -1,8 +1,9 @@
 """Position laws (channels z, x, y): BSC (28-30), ITSMC (35, 39, 40), ABSC (46-48), AHC (53-56).
 
-Each law is one of the scalar error laws of :mod:`.common` (``BSCPosition``: backstepping with
-k7..k12; ``ITSMCPosition``: ITSMC with the ``pos_*`` gains) turned into a thrust and a thrust
-direction by :func:`thrust_command`, with ``mu`` the mass the law assumes::
+Each law is one of the scalar error laws of :mod:`.common` per channel (:func:`bsc_position`:
+backstepping with k7..k12; :func:`itsmc_position`: ITSMC with the ``pos_*`` gains) turned into
+a thrust and a thrust direction by :func:`thrust_command`, with ``mu`` the mass the law
+assumes::
 
     A_z = g + d^_z - z_d'' + v_z       T  = mu A_z / (c(phi^) c(theta^))   clipped to the limits
     A_x =     d^_x - x_d'' + v_x       Ux = mu A_x / T
@@ -29,8 +30,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..inlining import inline
 from ..parameters import param
-from .common import BSCChannels, ITSMCChannels
+from .common import desired_roll_pitch, itsmc_term
 
 
 @dataclass(frozen=True)
@@ -77,45 +79,72 @@ class AdaptiveParams:
     lambda_max: float = param(1.0 / 5.0, "1/kg", "upper projection bound of lambda^ (P)", gt=0.0)
 
 
-class BSCPosition(BSCChannels):
-    """Backstepping position law (28)-(30): channels z, x, y with (k7, k8), (k9, k10),
-    (k11, k12)."""
-
-    def __init__(self, p):
-        super().__init__((p.k7, p.k9, p.k11), (p.k8, p.k10, p.k12))
-
-
-class ITSMCPosition(ITSMCChannels):
-    """ITSMC position law (35), (39), (40): integrals I_z, I_x, I_y with the ``pos_*`` gains."""
-
-    state_names = ("I_z", "I_x", "I_y")
-
-    def __init__(self, p):
-        super().__init__(p.pos_a, p.pos_b, p.pos_w, p.pos_tau, p.pos_nabla, p.pos_eps, p.pos_Phi,
-                         self.state_names)
-
-
-def thrust_command(v_z: float, v_x: float, v_y: float, d_z: float, d_x: float, d_y: float,
-                   acc_z: float, acc_x: float, acc_y: float, inv_mass: float, cc: float, g: float,
-                   thrust_min: float, thrust_max: float
-                   ) -> tuple[float, float, float, bool]:
-    """``(T, Ux, Uy, saturated)`` from the stabilising terms ``v`` (module doc).
-
-    ``inv_mass`` is 1/mu (1/kg), ``cc`` = c(phi^)c(theta^); T is clipped to
-    [thrust_min, thrust_max] and ``saturated`` tells whether the clip was active.
-    """
-    a_z = g + d_z - acc_z + v_z
-    t_raw = a_z / (inv_mass * cc) if cc > 0.0 else thrust_min
-    thrust = thrust_min if t_raw < thrust_min else thrust_max if t_raw > thrust_max else t_raw
+@inline
+def thrust_command(a_z: float, a_x: float, a_y: float, lam: float, cc: float, t_min: float,
+                   t_max: float) -> tuple[float, float, float, bool]:
+    """``(T, Ux, Uy, clipped)`` from ``A_z, A_x, A_y`` (module doc): ``lam`` is 1/mu (1/kg),
+    ``cc`` = c(phi^)c(theta^); T is clipped to [t_min, t_max] and ``clipped`` tells whether the
+    clip was active."""
+    t_raw = a_z / (lam * cc) if cc > 0.0 else t_min
+    thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
     if thrust > 0.0:
-        k = 1.0 / (inv_mass * thrust)
-        return thrust, k * (d_x - acc_x + v_x), k * (d_y - acc_y + v_y), thrust != t_raw
-    return thrust, 0.0, 0.0, thrust != t_raw
+        k = 1.0 / (lam * thrust)
+        ux = k * a_x
+        uy = k * a_y
+    else:
+        ux = uy = 0.0
+    return thrust, ux, uy, thrust != t_raw
 
 
-def adaptive_rate(p, lam: float, sigma, thrust: float, cc: float, ux: float, uy: float) -> float:
-    """lambda^' of (46) / (53) with the projection onto [lambda_min, lambda_max] (module doc)."""
-    rate = -p.delta * thrust * (sigma[0] * cc + sigma[1] * ux + sigma[2] * uy)
-    if (rate > 0.0 and lam >= p.lambda_max) or (rate < 0.0 and lam <= p.lambda_min):
-        return 0.0
+@inline
+def itsmc_position(i_z: float, i_x: float, i_y: float, lam: float, held: tuple,
+                   constants: tuple) -> tuple:
+    """The ITSMC position law (35), (39), (40) at the integrals ``i_z, i_x, i_y`` and lambda^
+    ``lam``: ``(T, Ux, Uy, phi_d, theta_d, S_z, S_x, S_y, I'_z, I'_x, I'_y)``, the raw desired
+    attitude and the integrands frozen while T (I_z) or the tilt (I_x, I_y) is clipped.
+
+    ``held``: the input parts of A_z, A_x, A_y (g + d^_z - z_d'', d^_x - x_d'', d^_y - y_d''),
+    c(phi^)c(theta^), s(psi_d), c(psi_d), the error rates e' and the integrands I' of z, x, y;
+    ``constants``: t_min, t_max, sin(tilt_max), nabla, eps, 1/Phi."""
+    a_z0, a_x0, a_y0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
+    t_min, t_max, s_max, nabla, eps, inv_phi = constants
+    v_z, s_z = itsmc_term(ed_z, i_z, di_z, nabla, eps, inv_phi)
+    v_x, s_x = itsmc_term(ed_x, i_x, di_x, nabla, eps, inv_phi)
+    v_y, s_y = itsmc_term(ed_y, i_y, di_y, nabla, eps, inv_phi)
+    thrust, ux, uy, t_clipped = thrust_command(a_z0 + v_z, a_x0 + v_x, a_y0 + v_y, lam, cc,
+                                               t_min, t_max)
+    phi_d, theta_d, tilt_clipped = desired_roll_pitch(ux, uy, sp, cp, s_max)
+    d_z = 0.0 if t_clipped else di_z
+    if tilt_clipped or thrust <= 0.0:
+        d_x = d_y = 0.0
+    else:
+        d_x, d_y = di_x, di_y
+    return thrust, ux, uy, phi_d, theta_d, s_z, s_x, s_y, d_z, d_x, d_y
+
+
+@inline
+def bsc_position(lam: float, held: tuple, constants: tuple) -> tuple:
+    """The BSC position law (28)-(30) (ABSC: (46)-(48)) at lambda^ ``lam``: ``(T, Ux, Uy,
+    phi_d, theta_d, e_b_z, e_b_x, e_b_y)``.
+
+    ``held``: the input parts of A_z, A_x, A_y (as :func:`itsmc_position`), c(phi^)c(theta^),
+    s(psi_d), c(psi_d), v and e_b of z, x, y (:func:`.common.bsc_term` of the inputs);
+    ``constants``: t_min, t_max, sin(tilt_max)."""
+    a_z0, a_x0, a_y0, cc, sp, cp, v_z, v_x, v_y, eb_z, eb_x, eb_y = held
+    t_min, t_max, s_max = constants
+    thrust, ux, uy, _ = thrust_command(a_z0 + v_z, a_x0 + v_x, a_y0 + v_y, lam, cc, t_min,
+                                       t_max)
+    phi_d, theta_d, _ = desired_roll_pitch(ux, uy, sp, cp, s_max)
+    return thrust, ux, uy, phi_d, theta_d, eb_z, eb_x, eb_y
+
+
+@inline
+def adaptive_rate(lam: float, sigma_z: float, sigma_x: float, sigma_y: float, thrust: float,
+                  cc: float, ux: float, uy: float, constants: tuple) -> float:
+    """lambda^' of (46) / (53) with the projection onto [lambda_min, lambda_max] (module doc);
+    ``constants``: -delta, lambda_min, lambda_max."""
+    ndelta, lam_min, lam_max = constants
+    rate = ndelta * thrust * (sigma_z * cc + sigma_x * ux + sigma_y * uy)
+    if (rate > 0.0 and lam >= lam_max) or (rate < 0.0 and lam <= lam_min):
+        rate = 0.0
     return rate

@@ -20,9 +20,10 @@ import pytest
 
 from components.airframe import b_constants, thrust_direction, wrap_angle
 from components.controllers import CONTROLLERS
-from components.controllers.common import desired_attitude, sat, sig
+from components.controllers.common import desired_roll_pitch, sat, sig
 from components.parameters import ParameterError, describe, with_overrides
 from components.plant import Plant, PlantParams
+from components.stepping import BlockStepper
 from components.wind import WindParams
 from orchestration.paper.loops import PAPER_MASS_TABLE, paper_loop
 
@@ -126,7 +127,7 @@ def test_desired_attitude_reproduces_ux_uy():
     for _ in range(200):
         ux, uy = rng.uniform(-0.33, 0.33, 2)
         psi = rng.uniform(-math.pi, math.pi)
-        phi, theta, clipped = desired_attitude(ux, uy, psi, s_max)
+        phi, theta, clipped = desired_roll_pitch(ux, uy, math.sin(psi), math.cos(psi), s_max)
         assert not clipped
         vx, vy, _ = thrust_direction(phi, theta, psi)
         assert (vx, vy) == (pytest.approx(ux, abs=1e-12), pytest.approx(uy, abs=1e-12))
@@ -134,9 +135,9 @@ def test_desired_attitude_reproduces_ux_uy():
 
 def test_desired_attitude_clips_the_tilt():
     s_max = math.sin(math.radians(30.0))
-    phi, theta, clipped = desired_attitude(0.9, 0.0, 0.0, s_max)
+    phi, theta, clipped = desired_roll_pitch(0.9, 0.0, 0.0, 1.0, s_max)
     assert clipped and phi == 0.0 and theta == pytest.approx(math.radians(30.0))
-    phi, theta, clipped = desired_attitude(0.0, 0.9, 0.0, s_max)   # Uy > 0 wants negative roll
+    phi, theta, clipped = desired_roll_pitch(0.0, 0.9, 0.0, 1.0, s_max)  # Uy > 0: roll < 0
     assert clipped and phi == pytest.approx(-math.radians(30.0)) and theta == 0.0
 
 
@@ -359,6 +360,122 @@ def test_cached_evaluation_follows_in_place_changes(name):
     fresh = make(name)
     assert y2 == fresh.output(0.0, x, u) and d2 == fresh.derivatives(0.0, x, u)
     assert y2 != y1
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_controller_output_follows_inputs_changed_in_place(name):
+    st = BlockStepper(CONTROLLERS[name]())
+    st.initialize()
+    st.step(0.0, 1e-3)
+    y1 = st.outputs()
+    st.u[5] += 0.5                       # zeta1_y: a position error, the input terms change
+    st.u[27] = 0.3                       # psi_d: its sine and cosine change
+    y2 = st.outputs()
+    assert y2 == CONTROLLERS[name]().output(st.t, st.x, st.u) and y2 != y1
+
+
+# -- the laws against model.md, written out here -------------------------------------------------
+def clamp(v, lo, hi):
+    return lo if v < lo else hi if v > hi else v
+
+
+def reference_position(ctrl, s, u, lam):
+    """(T, Ux, Uy, sigma, I', tilt clipped) of the position law (eqs. 28-30, 35, 39, 40)."""
+    p = ctrl.p
+    zeta1, zeta2, dhat, pos, vel, acc = u[0:6], u[6:12], u[12:18], u[18:21], u[21:24], u[24:27]
+    e = [zeta1[3] - pos[2], zeta1[4] - pos[0], zeta1[5] - pos[1]]      # channels z, x, y
+    ed = [zeta2[3] - vel[2], zeta2[4] - vel[0], zeta2[5] - vel[1]]
+    if "I_z" in s:                                                     # ITSMC
+        a1, a2 = p.pos_b / p.pos_a, p.pos_b / (2.0 * p.pos_a - p.pos_b)
+        di = [p.pos_w * sig(ed[i], a1) + p.pos_tau * sig(e[i], a2) for i in range(3)]
+        sigma = [ed[0] + s["I_z"], ed[1] + s["I_x"], ed[2] + s["I_y"]]
+        v = [di[i] + p.pos_nabla * sigma[i] + p.pos_eps * sat(sigma[i] / p.pos_Phi)
+             for i in range(3)]
+    else:                                                              # BSC
+        ka, kb = (p.k7, p.k9, p.k11), (p.k8, p.k10, p.k12)
+        sigma = [ed[i] + ka[i] * e[i] for i in range(3)]
+        v = [e[i] + kb[i] * sigma[i] + ka[i] * ed[i] for i in range(3)]
+        di = []
+    a = [G + dhat[3] - acc[2] + v[0], dhat[4] - acc[0] + v[1], dhat[5] - acc[1] + v[2]]
+    cc = math.cos(zeta1[0]) * math.cos(zeta1[1])
+    t_raw = a[0] / (lam * cc) if cc > 0.0 else p.thrust_min
+    thrust = clamp(t_raw, p.thrust_min, p.thrust_max)
+    ux, uy = (a[1] / (lam * thrust), a[2] / (lam * thrust)) if thrust > 0.0 else (0.0, 0.0)
+    d_pos = [0.0 if thrust != t_raw else v for v in di[:1]] + di[1:]
+    return thrust, ux, uy, sigma, cc, d_pos
+
+
+def reference_law(ctrl, x, u):
+    """The commands (T, L, M, N) and x' of a controller from model.md's equations: position
+    law, desired attitude, command filter, attitude law (25-27, 36-38), the integrals' freezing
+    and the adaptive law (46, 53) with its projection."""
+    p, b = ctrl.p, ctrl.b
+    s = dict(zip(ctrl.state_names, x))
+    lam = s["lambda_hat"] if ctrl.adaptive else 1.0 / p.mass
+    thrust, ux, uy, sigma, cc, d_pos = reference_position(ctrl, s, u, lam)
+    psi_d, psi_dd = u[27], u[29]
+    s_max = math.sin(p.tilt_max)
+    arg = ux * math.sin(psi_d) - uy * math.cos(psi_d)
+    phi_raw = math.asin(clamp(arg, -s_max, s_max))
+    arg2 = (ux * math.cos(psi_d) + uy * math.sin(psi_d)) / math.cos(phi_raw)
+    theta_raw = math.asin(clamp(arg2, -s_max, s_max))
+    if d_pos and (abs(arg) > s_max or abs(arg2) > s_max or thrust <= 0.0):
+        d_pos[1] = d_pos[2] = 0.0
+    w, zeta = p.filter_w, p.filter_zeta
+    phi_dd = w * w * (phi_raw - s["phi_d"]) - 2.0 * zeta * w * s["phi_d_dot"]
+    theta_dd = w * w * (theta_raw - s["theta_d"]) - 2.0 * zeta * w * s["theta_d_dot"]
+    e = [u[0] - s["phi_d"], u[1] - s["theta_d"], wrap_angle(u[2] - psi_d)]
+    ed = [u[6] - s["phi_d_dot"], u[7] - s["theta_d_dot"], u[8] - u[28]]
+    if "I_phi" in s:
+        a1, a2 = p.att_b / p.att_a, p.att_b / (2.0 * p.att_a - p.att_b)
+        d_att = [p.att_w * sig(ed[i], a1) + p.att_tau * sig(e[i], a2) for i in range(3)]
+        big_s = [ed[0] + s["I_phi"], ed[1] + s["I_theta"], ed[2] + s["I_psi"]]
+        v = [d_att[i] + p.att_nabla * big_s[i] + p.att_eps * sat(big_s[i] / p.att_Phi)
+             for i in range(3)]
+    else:
+        ka, kb = (p.k1, p.k3, p.k5), (p.k2, p.k4, p.k6)
+        v = [e[i] + kb[i] * (ed[i] + ka[i] * e[i]) + ka[i] * ed[i] for i in range(3)]
+        d_att = []
+    P, Q, R = u[6], u[7], u[8]
+    F = [(b.b1 * R + b.b2 * P) * Q, b.b5 * P * R - b.b6 * (P * P - R * R),
+         (b.b8 * P - b.b2 * R) * Q]
+    rhs = [ref - f - d - vi for ref, f, d, vi in zip((phi_dd, theta_dd, psi_dd), F, u[12:15], v)]
+    l_raw, n_raw = np.linalg.solve([[b.b3, b.b4], [b.b4, b.b9]], [rhs[0], rhs[2]])
+    raw = [l_raw, rhs[1] / b.b7, n_raw]
+    moments = [clamp(m, -lim, lim) for m, lim in zip(raw, p.torque_max)]
+    d_att = [0.0 if abs(r) > lim else d for d, r, lim in zip(d_att, raw, p.torque_max)]
+    dx = [s["phi_d_dot"], phi_dd, s["theta_d_dot"], theta_dd, *d_pos, *d_att]
+    if ctrl.adaptive:
+        rate = -p.delta * thrust * (sigma[0] * cc + sigma[1] * ux + sigma[2] * uy)
+        blocked = (rate > 0.0 and lam >= p.lambda_max) or (rate < 0.0 and lam <= p.lambda_min)
+        dx.append(0.0 if blocked else rate)
+    return [thrust, *moments], dx
+
+
+@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("scale", [0.01, 0.5, 30.0])    # unsaturated .. thrust, tilt, moments
+@pytest.mark.parametrize("Ixz", [0.0, 0.4])
+def test_commands_and_derivatives_are_the_equations(name, scale, Ixz):
+    """Output and x' (the laws as the blocks compose them, with the generated commands) against
+    :func:`reference_law` at varied inputs and states, in and out of saturation; the generated
+    commands are the plain composition of the laws to the bit."""
+    ctrl = make(name, Ixz=Ixz)
+    rng = np.random.default_rng(11)
+    clipped = 0
+    for _ in range(12):
+        u = [v + scale * rng.normal() * (abs(v) or 1.0) for v in ctrl.input_starts()]
+        x = ctrl.initialize(0.0, ctrl.initial_state(), u)
+        x = [v + 0.2 * scale * rng.normal() * (abs(v) or 1.0) for v in x]
+        if ctrl.adaptive:
+            x[-1] = float(np.clip(abs(x[-1]), 1.0 / 40.0, 1.0 / 5.0))
+        cmd, dx = reference_law(ctrl, x, u)
+        y = ctrl.output(0.0, x, u)
+        assert y[:4] == pytest.approx(cmd, rel=1e-9, abs=1e-9)
+        assert ctrl.derivatives(0.0, x, u) == pytest.approx(dx, rel=1e-9, abs=1e-9)
+        held = ctrl._input_terms(u)[1]
+        assert y[:4] == list(ctrl.laws[1](x, held, ctrl._constants)[:4])    # plain laws
+        clipped += cmd[0] in (ctrl.p.thrust_min, ctrl.p.thrust_max) or 9.0 in map(abs, cmd[1:])
+    assert clipped > 0 or scale < 30.0                  # the clips were reached
 
 
 # -- bad parameters --------------------------------------------------------------------------------

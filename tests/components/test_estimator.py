@@ -439,3 +439,57 @@ def test_rk4_radius_against_numpy(w0, h):
     for L in (5.0, 10.0, 30.0):
         ref = abs(rk4_matrix(np.array([[-L]]), h)[0, 0])
         assert _rk4_radius([-L], h) == pytest.approx(ref, rel=1e-14)
+
+
+# -- x' against the equations ---------------------------------------------------------------------
+def reference_estimator_derivatives(e: Estimator, x, u):
+    """Eqs. (2), (19)-(21) as model.md writes them, one loop over the six channels."""
+    b, lam = e.b, u[10]
+    T, Lm, M, Nm = u[6], u[7], u[8], u[9]
+    sf, cf = math.sin(x[0]), math.cos(x[0])
+    st, ct = math.sin(x[1]), math.cos(x[1])
+    ss, cs = math.sin(x[2]), math.cos(x[2])
+    a = lam * T
+    cst = cf * st
+    B = (b.b3 * Lm + b.b4 * Nm, b.b7 * M, b.b4 * Lm + b.b9 * Nm,
+         e.p.g - a * cf * ct, -a * (sf * ss + cst * cs), -a * (cst * ss - sf * cs))
+    mu, chi1, chi2 = e.p.mu, e.p.chi1, e.p.chi2
+    d1, d2, d3 = [0.0] * 6, [0.0] * 6, [0.0] * 6
+    for i in range(6):
+        eta1, eta2, eta3, k2, k3 = e.gains[i]
+        err = x[i] - u[i]
+        if i == 2 and (err > math.pi or err <= -math.pi):
+            err = wrap_angle(err)
+        if -mu <= err <= mu:
+            f2, f3 = k2 * err, k3 * err
+        elif err > 0.0:
+            f2, f3 = eta2 * err ** chi1, eta3 * err ** chi2
+        else:
+            f2, f3 = -eta2 * (-err) ** chi1, -eta3 * (-err) ** chi2
+        d1[i] = x[6 + i] - eta1 * err
+        d2[i] = x[12 + i] - f2 + B[i]
+        d3[i] = -f3
+    pr, qr, rr = x[6], x[7], x[8]
+    F = (B[0] + (b.b1 * rr + b.b2 * pr) * qr, B[1] + b.b5 * pr * rr - b.b6 * (pr * pr - rr * rr),
+         B[2] + (b.b8 * pr - b.b2 * rr) * qr, B[3], B[4], B[5])
+    L = e.L
+    return d1 + d2 + d3 + [-L[i] * (x[18 + i] + L[i] * x[6 + i] + F[i]) for i in range(6)]
+
+
+@pytest.mark.parametrize("errors", [
+    (0.001, -0.002, 0.003, -0.004, 0.005, -0.006),     # all linear: the shortcut
+    (0.001, -0.002, 0.003, -0.004, 0.005, 0.2),        # one channel outside
+    (0.3, -0.5, 0.02, -1.0, 2.0, -0.011),              # most outside, both signs
+    (0.0, 0.0, 2 * math.pi + 0.004, 0.0, 0.0, 0.0),    # psi across the wrap, linear
+    (0.0, 0.0, -2 * math.pi - 0.5, 0.0, 0.0, 0.0),     # psi across the wrap, outside
+])
+def test_derivatives_are_eqs_2_and_19_to_21(errors):
+    """x' against the equations written out here (one loop over the channels), inside and
+    outside the linear region of lf and across the psi wrap, with the DO on."""
+    e = Estimator()
+    meas = [0.1, -0.05, 3.0, -4.0, 1.0, 2.0]
+    u = meas + [121.0, 0.3, -0.2, 0.1, 1.0 / 12.5]
+    x = ([m + d for m, d in zip(meas, errors)] + [0.2, -0.1, 0.05, 0.3, -0.4, 0.6]
+         + [1.0, -2.0, 0.5, -0.3, 0.2, 0.1] + [-0.5, 0.4, -0.3, 0.2, -0.1, 0.05])
+    assert e.derivatives(0.0, x, u) == pytest.approx(reference_estimator_derivatives(e, x, u),
+                                                     rel=1e-15, abs=1e-12)

@@ -1,18 +1,20 @@
 """The RK4 step fused with a block's derivative (``components.fusion.rk4_fused``) gives the
-numbers of ``rk4_unrolled`` applied to the same derivative, to the bit, for every block that
+numbers of ``rk4_step`` applied to the same derivative, to the bit, for every block that
 gives a ``held_system`` and its variants (wind models, DO off, coupled inertia, the nonlinear
 ESO region, the psi wrap); what it refuses; and the trajectory's window (only the moving axes
 evaluated) is the full evaluation, at every millisecond and at the start and end of each move.
 """
 from __future__ import annotations
 
+import ast
 import math
 
 import pytest
 
 from components.catalog import MODELS, block_class
 from components.estimator import Estimator, EstimatorParams
-from components.fusion import FusionError, rk4_fused
+from components.fusion import FusionError, _Form, rk4_fused
+from components.inlining import inline
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper, rk4_step
 from components.trajectory import Trajectory
@@ -34,7 +36,7 @@ def blocks():
 
 @pytest.mark.parametrize("block", list(blocks()), ids=lambda b: f"{b.model_name}")
 @pytest.mark.parametrize("scale", [0.01, 0.5])      # 0.5: the ESO outside its linear region
-def test_fused_step_is_the_unrolled_step_to_the_bit(block, scale):
+def test_fused_step_is_rk4_step_to_the_bit(block, scale):
     st = BlockStepper(block)
     st.set_inputs(wobble(st.u, 0.05))
     st.initialize()
@@ -80,6 +82,27 @@ def test_fusion_of_each_form_of_returned_derivative():
     for h in (1e-3, 0.3):
         expected = rk4_step(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
         assert rk4_fused(rhs_returns, 6)(0.0, x, h, 1.7) == expected
+
+
+@inline
+def spring(a, b, k):
+    stiffness, damping = k               # reads no state: once per step
+    return b, -stiffness * a - damping * b
+
+
+def rhs_with_helper(t, x, k):
+    a, b = x
+    da, db = spring(a, b, k)
+    return (da, db + math.sin(t))
+
+
+def test_fusion_writes_helpers_in_and_hoists_what_the_state_does_not_change():
+    fused = rk4_fused(rhs_with_helper, 2)
+    for h in (1e-3, 0.2):
+        expected = rk4_step(lambda t, x: rhs_with_helper(t, x, (4.0, 0.3)), 0.1, [1.0, -0.5], h)
+        assert fused(0.1, [1.0, -0.5], h, (4.0, 0.3)) == expected
+    form = _Form(rhs_with_helper, 2)
+    assert [ast.unparse(s) for s in form.prologue] == ["_i2_stiffness, _i1_damping = k"]
 
 
 def rhs_early_return(t, x):

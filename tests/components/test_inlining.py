@@ -71,7 +71,7 @@ def test_the_inlined_function_gives_the_plain_results(args):
 
 def test_no_call_is_left_and_results_are_not_copied():
     fdef, _ = function_tree(caller)
-    assert expand_function(fdef, globals(), "test") == 9      # sat in term too
+    assert expand_function(fdef, globals(), "test") == 8      # the calls in caller
     calls = {n.func.id for n in ast.walk(fdef) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Name)}
     assert calls == set()                        # only math.sin / math.cos remain (attributes)

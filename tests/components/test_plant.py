@@ -184,7 +184,7 @@ def test_solve_roll_yaw_inverts_the_coupling(Ixz):
     b = plant.b
     rng = np.random.default_rng(5)
     for rhs_phi, rhs_psi in rng.normal(0.0, 2.0, (50, 2)):
-        L, N = solve_roll_yaw(b, rhs_phi, rhs_psi)
+        L, N = solve_roll_yaw(rhs_phi, rhs_psi, b.b3, b.b4, b.b9, b.b3 * b.b9 - b.b4 * b.b4)
         assert b.b3 * L + b.b4 * N == pytest.approx(rhs_phi, abs=1e-12)
         assert b.b4 * L + b.b9 * N == pytest.approx(rhs_psi, abs=1e-12)
         # the plant at rest turns those moments into exactly the requested accelerations
@@ -395,3 +395,16 @@ def test_initial_state_layout():
     x = plant.initial_state()
     assert x == state(phi=0.1, theta=0.2, psi=0.3, x=1.0, y=2.0, z=-3.0)
     assert plant.output(0.0, x, inputs(mass=12.0))[MEAS] == [0.1, 0.2, 0.3, -3.0, 1.0, 2.0]
+
+
+def test_plant_output_follows_inputs_changed_in_place():
+    plant = Plant()
+    st = BlockStepper(plant)
+    st.initialize()
+    st.step(0.0, 1e-3)
+    y1 = st.outputs()
+    st.u[0] = 500.0                      # above thrust_max: saturated
+    st.u[4] = 3.0                        # a force: a disturbance
+    y2 = st.outputs()
+    assert y2 == Plant().output(st.t, st.x, st.u) and y2 != y1
+    assert y2[18] == plant.p.thrust_max and y2[26] == 3.0 / st.u[10]

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import math
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from components.block import Block, Signal
+from components.catalog import MODELS, block_class
 from components.parameters import param, with_overrides
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper, rk4_step
@@ -346,3 +348,26 @@ def test_a_state_from_before_initialisation_is_initialised_again_by_the_next_ste
     st.set_state(before)
     st.step(2.0, 0.1)                   # initializes again, as the first step did
     assert st.x == first
+
+
+def wobble(values, scale, phase=0.0):
+    return [v + scale * (abs(v) or 1.0) * math.sin(1.7 * i + phase) for i, v in enumerate(values)]
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_a_stepped_block_pickles_and_steps_on_the_same(model):
+    """The caches a block keeps between calls (the input terms of the plant and controllers) do not
+    stop it from being pickled mid-run, and the copy steps on to the same numbers."""
+    st = BlockStepper(block_class(model)())
+    st.initialize()
+    for k in range(5):
+        st.set_inputs(wobble(st.u, 0.01, k))
+        st.step(k * 1e-3, 1e-3)
+        st.outputs()
+    copy = pickle.loads(pickle.dumps(st))
+    for k in range(5, 10):
+        u = wobble(st.u, 0.01, k)
+        for s in (st, copy):
+            s.set_inputs(u)
+            s.step(k * 1e-3, 1e-3)
+        assert copy.outputs() == st.outputs() and copy.x == st.x
