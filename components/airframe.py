@@ -1,5 +1,5 @@
 """Airframe constants shared by plant, observer and controllers: inertia, the b constants of
-eq. (1), gravity, actuator limits, and the thrust-direction vector.
+eq. (1), gravity, actuator limits, the thrust-direction vector and the roll-yaw moment solve.
 
 The b constants (eq. 1, with G = Ix Iz - Ixz^2)::
 
@@ -73,17 +73,19 @@ def b_constants(Ixx: float, Iyy: float, Izz: float, Ixz: float = 0.0,
     )
 
 
-def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
-    """(Ux, Uy, c(phi) c(theta)): the third column of Rz(psi) Ry(theta) Rx(phi) (eq. 1).
+@inline
+def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """``(Ux, Uy, c(phi), c(theta))``: the thrust direction of eq. (1), the third column
+    (Ux, Uy, c(phi) c(theta)) of Rz(psi) Ry(theta) Rx(phi), its vertical component as its two
+    factors (the plant and the observer multiply them into different products).
 
     The paper prints Uy ending in c(psi); the rotation requires s(psi) (model.md).
     """
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     ss, cs = math.sin(psi), math.cos(psi)
-    ux = sf * ss + cf * st * cs
-    uy = cf * st * ss - sf * cs
-    return ux, uy, cf * ct
+    cst = cf * st
+    return sf * ss + cst * cs, cst * ss - sf * cs, cf, ct
 
 
 @inline
@@ -92,11 +94,6 @@ def solve_roll_yaw(rhs_phi: float, rhs_psi: float, b3: float, b4: float, b9: flo
     """Solve [b3 b4; b4 b9] [L; N] = [rhs_phi; rhs_psi] for the moments L, N (N m), with
     ``det`` = b3 b9 - b4^2."""
     return (b9 * rhs_phi - b4 * rhs_psi) / det, (b3 * rhs_psi - b4 * rhs_phi) / det
-
-
-def clip(v: float, lo: float, hi: float) -> float:
-    """``v`` limited to ``[lo, hi]``."""
-    return lo if v < lo else hi if v > hi else v
 
 
 def wrap_angle(a: float) -> float:

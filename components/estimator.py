@@ -59,14 +59,9 @@ outputs, read at the step ends, carry the phase of the intra-step ripple: a bias
 defaults and h = 1 ms that is 5e-3 v (attitude) and 7e-4 v (position) in zeta3, 4e-3 v and
 5e-4 v in d^; it grows with h^2 and w0^3 (at w0 = 400 rad/s and 1 ms, zeta3 is unusable).
 
-Speed (issue 11): :func:`eso_do_rhs` runs four times per step inside the fused RK4 step
-(:mod:`components.fusion`), so what it reads per stage is a plain local: -mu, pi and -pi are
-constants (``_held_constants``), not a negation (a new float) and a global per stage and
-channel, and the linear-region test is two comparisons per channel (a chained comparison adds
-stack shuffling): 100.9k -> 93.3k instructions per fused step with the fusion's own savings.
-:meth:`Estimator.held_system` unpacks the inputs and reads the b constants from a plain tuple
-(a named tuple's attributes are generic lookups), and the outputs are one list display over
-the unpacked state. The same operations on the same numbers: the results are the same bits.
+Code: :func:`eso_do_rhs` is x', written once with its equation numbers and the per-channel
+law :func:`eso_lf`; the stepper runs it fused with the RK4 step (:mod:`components.fusion`), so
+the constants it reads (-mu, pi, -pi, -k3, -L) are plain values computed at set-up.
 """
 from __future__ import annotations
 
@@ -75,8 +70,9 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
-from .airframe import AirframeParams, b_constants, wrap_angle
+from .airframe import AirframeParams, b_constants, thrust_direction, wrap_angle
 from .block import Block, Signal
+from .inlining import inline
 from .parameters import ParameterError, param
 from .plant import CHANNELS
 
@@ -152,72 +148,56 @@ def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
     return max(abs(p(h * lam)) for lam in eigenvalues)
 
 
-def eso_gains_lf(eta2: float, eta3: float, k2: float, k3: float, mu: float, chi1: float,
-                 chi2: float) -> Callable[[float], tuple[float, float]]:
-    """``lf2_lf3(e) = (eta2 lf(e, chi1, mu), eta3 lf(e, chi2, mu))`` of eq. (2) for one
-    channel's gains::
+@inline
+def eso_lf(e: float, k2: float, nk3: float, eta2: float, eta3: float, chi1: float, chi2: float,
+           mu: float, nmu: float) -> tuple[float, float]:
+    """``(eta2 lf(e, chi1, mu), -eta3 lf(e, chi2, mu))`` of eq. (2) for one channel::
 
         lf(e, chi, mu) = e / mu^(1 - chi)   if |e| <= mu,   |e|^chi sign(e)   otherwise
 
-    so that it is ``(k2 e, k3 e)`` in the linear region (k2 = eta2 mu^(chi1-1),
-    k3 = eta3 mu^(chi2-1)).
-    """
-    def lf2_lf3(e: float) -> tuple[float, float]:
-        if -mu <= e <= mu:
-            return k2 * e, k3 * e
-        if e > 0.0:
-            return eta2 * e ** chi1, eta3 * e ** chi2
-        return -eta2 * (-e) ** chi1, -eta3 * (-e) ** chi2
-    return lf2_lf3
+    so ``(k2 e, -k3 e)`` in the linear region, with ``k2`` = eta2 mu^(chi1-1), ``nk3`` =
+    -eta3 mu^(chi2-1) and ``nmu`` = -mu (two comparisons: cheaper than a chained one)."""
+    if nmu <= e and e <= mu:
+        f2, f3 = k2 * e, nk3 * e
+    elif e > 0.0:
+        f2, f3 = eta2 * e ** chi1, -eta3 * e ** chi2
+    else:
+        f2, f3 = -eta2 * (-e) ** chi1, eta3 * (-e) ** chi2
+    return f2, f3
 
 
 def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
-           ) -> tuple[float, ...]:
+               ) -> tuple[float, ...]:
     """x' of eqs. (2) and (19)-(21) at the state ``x`` with the inputs held: ``held`` (the
     measurement, lambda T, -lambda T, B_phi, B_theta, B_psi) from :meth:`Estimator.held_system`,
     ``constants`` (``Estimator._held_constants``). Written in the form
     :func:`components.fusion.rk4_fused` fuses with the RK4 step (one return, at the end)."""
     y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
-    (g, b1, b2, b5, b6, b8, coupled, eta1_a, k2_a, nk3_a, eta1_p, k2_p, nk3_p, lf_att,
-     lf_pos, mu, nmu, pi, npi, nL_att, L_att, nL_pos, L_pos, do, sin, cos) = constants
+    (g, b1, b2, b5, b6, b8, attitude, position, mu, nmu, chi1, chi2, pi, npi, nL_att, L_att,
+     nL_pos, L_pos, do) = constants
+    eta1_a, k2_a, nk3_a, eta2_a, eta3_a = attitude
+    eta1_p, k2_p, nk3_p, eta2_p, eta3_p = position
     (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y,
      z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
      z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y,
      n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
     # known-input terms B_z, B_x, B_y at the estimated angles zeta1 (eq. 2)
-    sf, cf = sin(z1_phi), cos(z1_phi)
-    st, ct = sin(z1_theta), cos(z1_theta)
-    ss, cs = sin(z1_psi), cos(z1_psi)
-    cst = cf * st
+    ux, uy, cf, ct = thrust_direction(z1_phi, z1_theta, z1_psi)
     B_z = g - a * cf * ct
-    B_x = na * (sf * ss + cst * cs)
-    B_y = na * (cst * ss - sf * cs)
+    B_x = na * ux
+    B_y = na * uy
     # ESO errors e = zeta1 - y (psi: wrapped to (-pi, pi])
     e_phi, e_theta, e_psi = z1_phi - y_phi, z1_theta - y_theta, z1_psi - y_psi
     e_z, e_x, e_y = z1_z - y_z, z1_x - y_x, z1_y - y_y
     if e_psi > pi or e_psi <= npi:
         e_psi = wrap_angle(e_psi)
-    # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu): k2 e and -k3 e when
-    # every channel is in its linear region -mu <= e <= mu (the usual case; two
-    # comparisons each, cheaper than a chained one), else channel by channel
-    if (nmu <= e_phi and e_phi <= mu and nmu <= e_theta and e_theta <= mu
-            and nmu <= e_psi and e_psi <= mu and nmu <= e_z and e_z <= mu
-            and nmu <= e_x and e_x <= mu and nmu <= e_y and e_y <= mu):
-        f2_phi, d3_phi = k2_a * e_phi, nk3_a * e_phi
-        f2_theta, d3_theta = k2_a * e_theta, nk3_a * e_theta
-        f2_psi, d3_psi = k2_a * e_psi, nk3_a * e_psi
-        f2_z, d3_z = k2_p * e_z, nk3_p * e_z
-        f2_x, d3_x = k2_p * e_x, nk3_p * e_x
-        f2_y, d3_y = k2_p * e_y, nk3_p * e_y
-    else:
-        f2_phi, d3_phi = lf_att(e_phi)
-        f2_theta, d3_theta = lf_att(e_theta)
-        f2_psi, d3_psi = lf_att(e_psi)
-        f2_z, d3_z = lf_pos(e_z)
-        f2_x, d3_x = lf_pos(e_x)
-        f2_y, d3_y = lf_pos(e_y)
-        d3_phi, d3_theta, d3_psi, d3_z, d3_x, d3_y = (-d3_phi, -d3_theta, -d3_psi,
-                                                      -d3_z, -d3_x, -d3_y)
+    # f2 = eta2 lf(e, chi1, mu) and d3 = -eta3 lf(e, chi2, mu)
+    f2_phi, d3_phi = eso_lf(e_phi, k2_a, nk3_a, eta2_a, eta3_a, chi1, chi2, mu, nmu)
+    f2_theta, d3_theta = eso_lf(e_theta, k2_a, nk3_a, eta2_a, eta3_a, chi1, chi2, mu, nmu)
+    f2_psi, d3_psi = eso_lf(e_psi, k2_a, nk3_a, eta2_a, eta3_a, chi1, chi2, mu, nmu)
+    f2_z, d3_z = eso_lf(e_z, k2_p, nk3_p, eta2_p, eta3_p, chi1, chi2, mu, nmu)
+    f2_x, d3_x = eso_lf(e_x, k2_p, nk3_p, eta2_p, eta3_p, chi1, chi2, mu, nmu)
+    f2_y, d3_y = eso_lf(e_y, k2_p, nk3_p, eta2_p, eta3_p, chi1, chi2, mu, nmu)
     # ESO (eq. 2): zeta1' = zeta2 - eta1 e, zeta2' = zeta3 - eta2 lf + B,
     # zeta3' = -eta3 lf
     d1_phi, d2_phi = z2_phi - eta1_a * e_phi, z3_phi - f2_phi + B_phi
@@ -228,16 +208,10 @@ def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
     d1_y, d2_y = z2_y - eta1_p * e_y, z3_y - f2_y + B_y
     if do:
         # DO (eqs. 19-21): n' = -L (n + L v + F), v = zeta2, F = B plus the gyroscopic
-        # terms at p^, q^, r^ = zeta2 of phi, theta, psi (Ixz = 0: b2 = b6 = 0)
-        if coupled:
-            F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
-            F_theta = (B_theta + b5 * z2_phi * z2_psi
-                       - b6 * (z2_phi * z2_phi - z2_psi * z2_psi))
-            F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
-        else:
-            F_phi = B_phi + b1 * z2_psi * z2_theta
-            F_theta = B_theta + b5 * z2_phi * z2_psi
-            F_psi = B_psi + b8 * z2_phi * z2_theta
+        # terms at p^, q^, r^ = zeta2 of phi, theta, psi
+        F_phi = B_phi + (b1 * z2_psi + b2 * z2_phi) * z2_theta
+        F_theta = B_theta + b5 * z2_phi * z2_psi - b6 * (z2_phi * z2_phi - z2_psi * z2_psi)
+        F_psi = B_psi + (b8 * z2_phi - b2 * z2_psi) * z2_theta
         dn_phi = nL_att * (n_phi + L_att * z2_phi + F_phi)
         dn_theta = nL_att * (n_theta + L_att * z2_theta + F_theta)
         dn_psi = nL_att * (n_psi + L_att * z2_psi + F_psi)
@@ -322,37 +296,18 @@ class Estimator(Block):
                     f"expected max_step * {name} < 2.78")
         self.gains = tuple(gains)
         self._b_inputs = (self.b.b3, self.b.b4, self.b.b7, self.b.b9)   # what held_system reads
-        self._set_lf()
         self.L = (p.L_attitude,) * 3 + (p.L_position,) * 3
-        self._g, self._mu, self._chi1, self._chi2 = p.g, mu, chi1, chi2
         self._do = bool(p.do_enabled)
-
-    def _set_lf(self) -> None:
-        """The channel functions eta2 lf, eta3 lf of the attitude and position gains, and the
-        constants :func:`eso_do_rhs` reads: g, b1, b2, b5, b6, b8, whether Ixz couples
-        the axes (else b2 = b4 = b6 = 0 and their terms are left out), eta1, k2 and -k3
-        (attitude, position: zeta3' = -k3 e in the linear region), mu and -mu, pi and -pi
-        (the bounds of the wrapped psi error), -L and L (attitude, position), the DO switch,
-        sin and cos."""
-        p, b, gains = self.p, self.b, self.gains
-        self._lf_attitude = eso_gains_lf(*gains[0][1:], p.mu, p.chi1, p.chi2)
-        self._lf_position = eso_gains_lf(*gains[3][1:], p.mu, p.chi1, p.chi2)
+        # what eso_do_rhs reads besides the held inputs: g, b1, b2, b5, b6, b8, per group
+        # (attitude, position) eta1, k2, -k3, eta2, eta3, then mu and -mu, chi1, chi2, pi and
+        # -pi (the bounds of the wrapped psi error), -L and L (attitude, position), the DO
+        # switch
+        b = self.b
         self._held_constants = (
-            p.g, b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0,
-            gains[0][0], gains[0][3], -gains[0][4], gains[3][0], gains[3][3], -gains[3][4],
-            self._lf_attitude, self._lf_position, p.mu, -p.mu, _PI, -_PI,
-            -p.L_attitude, p.L_attitude, -p.L_position, p.L_position, bool(p.do_enabled),
-            math.sin, math.cos)
-
-    def __getstate__(self) -> dict:
-        # the channel functions are closures: made again on unpickling
-        state = dict(self.__dict__)
-        del state["_lf_attitude"], state["_lf_position"], state["_held_constants"]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._set_lf()
+            p.g, b.b1, b.b2, b.b5, b.b6, b.b8,
+            *((eta1, k2, -k3, eta2, eta3) for eta1, eta2, eta3, k2, k3 in (gains[0], gains[3])),
+            mu, -mu, chi1, chi2, _PI, -_PI, -p.L_attitude, p.L_attitude, -p.L_position,
+            p.L_position, self._do)
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """zeta1 = first measurement (``init_from_measurement``), zeta2 = zeta3 = 0, dhat = 0."""
@@ -382,20 +337,10 @@ class Estimator(Block):
                 b3 * Lm + b4 * Nm, b7 * M, b4 * Lm + b9 * Nm)
         return eso_do_rhs, (held, self._held_constants)
 
-    def disturbance_estimate(self, x: Sequence[float]) -> list[float]:
-        """d^_i = n_i + L_i zeta2_i (eq. 21), or zeros when the DO is off."""
-        if not self._do:
-            return [0.0] * 6
-        L_att, L_pos = self.L[0], self.L[3]
-        return [x[18] + L_att * x[6], x[19] + L_att * x[7], x[20] + L_att * x[8],
-                x[21] + L_pos * x[9], x[22] + L_pos * x[10], x[23] + L_pos * x[11]]
-
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         if not self._do:
             return [*x[0:18], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        # zeta1, zeta2, zeta3 and d^ = n + L zeta2: disturbance_estimate(x), written out (the
-        # state unpacked into names and one list display: 0.9k instructions less than a slice
-        # and six subscripted sums)
+        # zeta1, zeta2, zeta3 and d^ = n + L zeta2 (eq. 21)
         (z1_phi, z1_theta, z1_psi, z1_z, z1_x, z1_y, z2_phi, z2_theta, z2_psi, z2_z, z2_x, z2_y,
          z3_phi, z3_theta, z3_psi, z3_z, z3_x, z3_y, n_phi, n_theta, n_psi, n_z, n_x, n_y) = x
         L_att, L_pos = self.L[0], self.L[3]

@@ -65,7 +65,14 @@ from functools import cache
 from typing import Any, NoReturn
 
 from .inlining import FORBIDDEN as _FORBIDDEN
-from .inlining import PREFIX, clone, expand_function, function_tree, without_docstring
+from .inlining import (
+    PREFIX,
+    clone,
+    compile_function,
+    expand_function,
+    function_tree,
+    without_docstring,
+)
 from .inlining import names as _names
 from .inlining import statements as _statements
 
@@ -85,6 +92,7 @@ class _Form:
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
         self.rhs = rhs
         self._expanded: ast.FunctionDef | None = None
+        self.bound: dict[str, object] = {}        # the inlined helpers' other globals
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
         raw, self.filename = function_tree(rhs)
         self.line = raw.lineno
@@ -175,7 +183,7 @@ class _Form:
         (:mod:`components.inlining`; expanded once, copied for each use)."""
         if self._expanded is None:
             fdef, _ = function_tree(self.rhs)
-            expand_function(fdef, self.rhs.__globals__, self.where)
+            self.bound = expand_function(fdef, self.rhs.__globals__, self.where)[1]
             self._expanded = fdef
         return clone(self._expanded)
 
@@ -293,11 +301,9 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
     name = f"rk4_fused_{rhs.__name__}_{n}"
     func = _statements(f"def {name}(_t, _x, _h{''.join(', ' + p for p in extra)}): pass",
                        form.line)[0]
-    func.body = out                                              # type: ignore[attr-defined]
-    module = ast.fix_missing_locations(ast.Module(body=[func], type_ignores=[]))
-    namespace: dict[str, Any] = {}
-    exec(compile(module, form.filename, "exec"), rhs.__globals__, namespace)
-    step = namespace[name]
+    assert isinstance(func, ast.FunctionDef)
+    func.body = out
+    step = compile_function(func, form.filename, rhs.__globals__, form.bound)
     step.__doc__ = f"RK4 step over {n} states fused with {rhs.__qualname__} (components.fusion)."
     return step
 

@@ -21,8 +21,9 @@ What a helper may be: a module-level function with positional parameters only, w
 an optional docstring) is statements without nested functions, lambdas, comprehensions,
 ``global``/``nonlocal``, ``yield`` or ``return`` except the last statement, which returns the
 result (one expression, or a tuple display of several). It may call other helpers. The names it
-reads besides its parameters and locals (``math``, another function) must be the same objects in
-the module of the function it is written into (checked; the generated code runs there).
+reads besides its parameters and locals (``math``, another function) are those of its own module:
+where the function it is written into has them as other objects, or not at all, the generated
+code reads them from its closure.
 
 Where a helper may be called: as the whole value of an assignment to a name or a tuple of names
 (``q = sat(s)``, ``v, s = term(e, i)``), with positional arguments; a call anywhere else is
@@ -39,7 +40,7 @@ import inspect
 import textwrap
 from collections.abc import Callable, Sequence
 from functools import cache
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -110,7 +111,7 @@ class _Helper:
     """One helper's tree, checked, with the helpers it calls written in: parameters, body,
     returned value, locals, and the globals its code reads (name -> object)."""
 
-    def __init__(self, func: Callable[..., Any]):
+    def __init__(self, func: Callable[..., Any], helpers: dict[Any, _Helper]):
         self.func = func
         where = f"inline helper {func.__module__}.{func.__qualname__}"
         fdef, _ = function_tree(func)
@@ -126,21 +127,46 @@ class _Helper:
                 raise InlineError(f"{where}, line {getattr(node, 'lineno', '?')}: "
                                   f"{type(node).__name__} is not allowed in a helper")
         own = func.__globals__
+        local = names(body, ast.Store) | set(self.params)
+        # a module's attribute (math.sin) is read once, when the code is generated: the
+        # generated code calls it from its closure (a name of its own, _i0_math_sin)
+        body = [cast(ast.stmt, _ModuleAttributes(own, local).visit(stmt)) for stmt in body]
         self.globals: dict[str, object] = {}
-        for g in names(body, ast.Load) - names(body, ast.Store) - set(self.params):
-            if not is_helper(own.get(g)):
+        for g in names(body, ast.Load) - local:
+            if g.startswith(f"{PREFIX}0_"):
+                self.globals[g] = _ModuleAttributes.value(own, g)
+            elif not is_helper(own.get(g)):
                 self.globals[g] = own[g] if g in own else getattr(builtins, g, _MISSING)
         # the helpers it calls, written in (their globals collected into these)
-        inliner = _Inliner(set(), own, self.globals)
+        inliner = _Inliner(set(), own, self.globals, helpers)
         self.body = inliner.expand(body[:-1], own, where)
-        self.value: ast.expr = body[-1].value
+        last = body[-1]
+        assert isinstance(last, ast.Return) and last.value is not None
+        self.value: ast.expr = last.value
         inliner.refuse_calls(self.value, own, where)
         self.stored = names(self.body, ast.Store)
 
 
-@cache
-def _helper(func: Callable[..., Any]) -> _Helper:
-    return _Helper(func)
+class _ModuleAttributes(ast.NodeTransformer):
+    """Replaces ``module.attr`` (a global module of ``namespace``, read) by the name
+    ``_i0_module_attr``."""
+
+    def __init__(self, namespace: dict[str, Any], local: set[str]):
+        self.namespace, self.local = namespace, local
+
+    def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
+        value = node.value
+        if isinstance(node.ctx, ast.Load) and isinstance(value, ast.Name) \
+                and value.id not in self.local \
+                and inspect.ismodule(self.namespace.get(value.id)) and "_" not in value.id:
+            return ast.copy_location(ast.Name(f"{PREFIX}0_{value.id}_{node.attr}", ast.Load()),
+                                     node)
+        return self.generic_visit(node)
+
+    @staticmethod
+    def value(namespace: dict[str, Any], name: str) -> object:
+        module, attr = name[len(PREFIX) + 2:].split("_", 1)
+        return getattr(namespace[module], attr, _MISSING)
 
 
 class _Inliner:
@@ -152,12 +178,19 @@ class _Inliner:
     collects them (a helper's own inliner: they are checked where it is written in)."""
 
     def __init__(self, caller_names: set[str], namespace: dict[str, Any],
-                 collect: dict[str, object] | None = None):
+                 collect: dict[str, object] | None = None,
+                 helpers: dict[Any, _Helper] | None = None):
         self.count = 0                          # names made
+        # the helpers' trees, read once per generated function (not kept: a tree left alive
+        # is work for every later garbage collection of the process)
+        self.helpers: dict[Any, _Helper] = {} if helpers is None else helpers
         self.expanded = 0                       # calls written in
         self.caller_names = caller_names
         self.namespace = namespace
         self.collect = collect
+        #: helpers' globals the function's module does not have (or has as other objects),
+        #: by the names they get in the generated code (``_i0_{name}``): see compile_function
+        self.bound: dict[str, object] = {}
 
     def fresh(self, name: str) -> str:
         self.count += 1
@@ -193,7 +226,10 @@ class _Inliner:
             self.refuse_calls(stmt.targets[0], namespace, where)
             for arg in stmt.value.args:
                 self.refuse_calls(arg, namespace, where)
-            out += self.written_in(stmt, _helper(func), where)
+            helper = self.helpers.get(func)
+            if helper is None:
+                helper = self.helpers[func] = _Helper(func, self.helpers)
+            out += self.written_in(stmt, helper, where)
         return out
 
     def expand_blocks(self, stmt: ast.stmt, namespace: dict[str, Any], where: str) -> None:
@@ -223,9 +259,10 @@ class _Inliner:
         if len(ids) != len(targets) or len(set(named)) != len(named):
             raise InlineError(f"{where}, line {stmt.lineno}: the result of {name} must be "
                               f"assigned to distinct names")
-        self.check_globals(helper, where)
+        globals_ = self.bind_globals(helper, where)
         self.expanded += 1
         rename = {v: self.fresh(v) for v in sorted(helper.stored)}
+        rename.update(globals_)
         fresh = set(rename.values())
         prelude: list[ast.stmt] = []
         constants: dict[str, ast.Constant] = {}
@@ -249,24 +286,32 @@ class _Inliner:
                     ast.copy_location(node, stmt)
         return out
 
-    def check_globals(self, helper: _Helper, where: str) -> None:
-        """The globals of ``helper`` are the same objects where it is written in (or, for a
-        helper's own inliner, collected)."""
-        name = helper.func.__name__
+    def bind_globals(self, helper: _Helper, where: str) -> dict[str, str]:
+        """The globals of ``helper`` where it is written in: a global that is the same object
+        there keeps its name, any other is bound under a name of its own (returned as the
+        renaming); a helper's own inliner collects them instead (checked where it lands)."""
+        name, rename = helper.func.__name__, {}
         for g, obj in sorted(helper.globals.items()):
+            if obj is _MISSING:
+                raise InlineError(f"{where}: {name} reads the global '{g}', which is not "
+                                  f"defined")
             if self.collect is not None:
                 if self.collect.setdefault(g, obj) is not obj:
                     raise InlineError(f"{where}: {name} reads the global '{g}', another object "
                                       f"than the helper calling it does")
                 continue
-            if g in self.caller_names:
-                raise InlineError(f"{where}: {name} reads the global '{g}', a local name of "
-                                  f"the function it is written into")
             ns = self.namespace
             theirs = ns[g] if g in ns else getattr(builtins, g, _MISSING)
-            if obj is _MISSING or obj is not theirs:
-                raise InlineError(f"{where}: {name} reads the global '{g}', which is not the "
-                                  f"same object where it is written in")
+            if obj is theirs and g not in self.caller_names and not g.startswith(PREFIX):
+                continue
+            bound = next((b for b, o in self.bound.items() if o is obj), None)
+            if bound is None:
+                bound = g if g.startswith(f"{PREFIX}0_") else f"{PREFIX}0_{g}"
+                if bound in self.bound:
+                    bound += f"_{len(self.bound)}"
+                self.bound[bound] = obj
+            rename[g] = bound
+        return rename
 
     @staticmethod
     def result(targets: list[str], value: ast.expr, body: list[ast.stmt],
@@ -353,14 +398,32 @@ def clone(node: Any) -> Any:
     return _clone(node)
 
 
-def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str) -> int:
+def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str
+                    ) -> tuple[int, dict[str, object]]:
     """Write the helpers ``fdef`` calls into its body, in place (``namespace``: the globals it
-    runs with); returns how many calls were written in."""
+    runs with); returns how many calls were written in and the helpers' globals it must be
+    compiled with (:func:`compile_function`)."""
     caller = (names([fdef], ast.Store) | names([fdef], ast.Load)
               | {a.arg for a in ast.walk(fdef.args) if isinstance(a, ast.arg)})
     inliner = _Inliner(caller, namespace)
     fdef.body = inliner.expand(fdef.body, namespace, where)
-    return inliner.expanded
+    return inliner.expanded, inliner.bound
+
+
+def compile_function(fdef: ast.FunctionDef, filename: str, namespace: dict[str, Any],
+                     bound: dict[str, object]) -> Any:
+    """The function ``fdef`` defines, compiled in the module ``namespace``, with the names in
+    ``bound`` (helpers' globals, :func:`expand_function`) as variables of its closure."""
+    body: list[ast.stmt] = [fdef]
+    if bound:
+        factory = statements(f"def _bind({', '.join(bound)}): pass", fdef.lineno)[0]
+        assert isinstance(factory, ast.FunctionDef)
+        factory.body = [fdef, *statements(f"return {fdef.name}", fdef.lineno)]
+        body = [factory]
+    module = ast.fix_missing_locations(ast.Module(body=body, type_ignores=[]))
+    local: dict[str, Any] = {}
+    exec(compile(module, filename, "exec"), namespace, local)
+    return local["_bind"](*bound.values()) if bound else local[fdef.name]
 
 
 @cache
@@ -372,13 +435,11 @@ def inlined(func: F) -> F:
     except (OSError, TypeError):
         return func
     fdef.decorator_list = []
-    if not expand_function(fdef, func.__globals__,
-                           f"inlined({func.__module__}.{func.__qualname__})"):
+    count, bound = expand_function(fdef, func.__globals__,
+                                   f"inlined({func.__module__}.{func.__qualname__})")
+    if not count:
         return func
-    module = ast.fix_missing_locations(ast.Module(body=[fdef], type_ignores=[]))
-    namespace: dict[str, Any] = {}
-    exec(compile(module, filename, "exec"), func.__globals__, namespace)
-    out = namespace[fdef.name]
+    out = compile_function(fdef, filename, func.__globals__, bound)
     out.__defaults__, out.__kwdefaults__ = func.__defaults__, func.__kwdefaults__
     out.__doc__, out.__qualname__ = func.__doc__, func.__qualname__
     return out

@@ -13,19 +13,17 @@ d_{x,y,z} = F / m and [d_phi, d_theta, d_psi] = the moment through the same iner
 L, M, N (at Ixz = 0: Mx/Ix, My/Iy, Mz/Iz). The mass is an input, so the in-flight mass change is
 applied by whoever drives it.
 
-Speed (issue 11): the RK4 step is fused with :func:`plant_rhs` (:mod:`components.fusion`); the
-per-step input terms (:meth:`Plant._input_terms`, kept for the outputs read after the step)
-unpack the inputs at once and read the moment limits' negatives and the b constants from plain
-tuples made at set-up: the same operations on the same numbers (a negation is exact).
+Code: x' is :func:`plant_rhs`, run fused with the RK4 step (:mod:`components.fusion`); the
+actuator saturation and the disturbance terms, which depend on the inputs only, are
+:meth:`Plant._input_terms`, computed once per step and kept for the outputs read after it.
 """
 from __future__ import annotations
 
-import math
 import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from .airframe import AirframeParams, LimitParams, b_constants, clip
+from .airframe import AirframeParams, LimitParams, b_constants, thrust_direction
 from .block import Block, HeldNoise, Signal
 from .parameters import param
 
@@ -56,25 +54,16 @@ def plant_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tu
     ``constants`` = ``Plant._f_constants``. Written in the form
     :func:`components.fusion.rk4_fused` fuses with the RK4 step."""
     a, p_in, q_in, r_in, z_in, d_x, d_y = held
-    b1, b2, b5, b6, b8, coupled, sin, cos = constants
+    b1, b2, b5, b6, b8 = constants
     phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
-    # (Ux, Uy, c(phi) c(theta)): thrust_direction(phi, theta, psi), inlined
-    sf, cf = sin(phi), cos(phi)
-    st, ct = sin(theta), cos(theta)
-    ss, cs = sin(psi), cos(psi)
-    cst = cf * st
-    if coupled:
-        p_dot = (b1 * r + b2 * p) * q + p_in
-        q_dot = b5 * p * r - b6 * (p * p - r * r) + q_in
-        r_dot = (b8 * p - b2 * r) * q + r_in
-    else:                    # Ixz = 0: b2 = b6 = 0, their products left out
-        p_dot = b1 * r * q + p_in
-        q_dot = b5 * p * r + q_in
-        r_dot = b8 * p * q + r_in
+    ux, uy, cf, ct = thrust_direction(phi, theta, psi)
+    p_dot = (b1 * r + b2 * p) * q + p_in
+    q_dot = b5 * p * r - b6 * (p * p - r * r) + q_in
+    r_dot = (b8 * p - b2 * r) * q + r_in
     return (p, p_dot, q, q_dot, r, r_dot,             # phi' = p, p', theta' = q, ...
             zd, z_in - a * (cf * ct),                          # z''
-            xd, d_x - a * (sf * ss + cst * cs),                # x'' = -(T/m) Ux + d_x
-            yd, d_y - a * (cst * ss - sf * cs))                # y'' = -(T/m) Uy + d_y
+            xd, d_x - a * ux,                                  # x'' = -(T/m) Ux + d_x
+            yd, d_y - a * uy)                                  # y'' = -(T/m) Uy + d_y
 
 
 class Plant(HeldNoise, Block):
@@ -125,9 +114,8 @@ class Plant(HeldNoise, Block):
         self._limits = (p.thrust_min, p.thrust_max, -lm, lm, -mm, mm, -nm, nm)
         self._b_inputs = (b.b3, b.b4, b.b7, b.b9)
         self._g = p.g
-        # what plant_rhs reads besides the held inputs: b1, b2, b5, b6, b8, whether Ixz
-        # couples the axes (else b2 = b4 = b6 = 0), sin, cos
-        self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8, p.Ixz != 0.0, math.sin, math.cos)
+        # what plant_rhs reads besides the held inputs: b1, b2, b5, b6, b8
+        self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8)
 
     def initial_state(self) -> list[float]:
         p = self.p
@@ -135,26 +123,11 @@ class Plant(HeldNoise, Block):
         return [phi, 0.0, theta, 0.0, psi, 0.0, z, 0.0, x, 0.0, y, 0.0]
 
     # -- the model -----------------------------------------------------------------------------
-    def saturate(self, u: Sequence[float]) -> tuple[float, float, float, float]:
-        """Applied (T, L, M, N) from the commanded ones."""
-        p = self.p
-        lm, mm, nm = p.torque_max
-        return (clip(u[0], p.thrust_min, p.thrust_max), clip(u[1], -lm, lm),
-                clip(u[2], -mm, mm), clip(u[3], -nm, nm))
-
     def _mass(self, u: Sequence[float]) -> float:
         m = u[10]
         if not m > 0.0:
             raise ValueError(f"{self.model_name}: input 'mass' = {m!r} kg; expected a value > 0")
         return m
-
-    def disturbance(self, u: Sequence[float]) -> list[float]:
-        """d_phi, d_theta, d_psi (rad/s2) and d_z, d_x, d_y (m/s2) from the external force and
-        moment inputs."""
-        b, m = self.b, self._mass(u)
-        mx, my, mz = u[7], u[8], u[9]
-        return [b.b3 * mx + b.b4 * mz, b.b7 * my, b.b4 * mx + b.b9 * mz,
-                u[6] / m, u[4] / m, u[5] / m]
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
                                                        tuple[tuple, tuple]]:
@@ -174,8 +147,10 @@ class Plant(HeldNoise, Block):
                 *self._input_terms(u)]
 
     def _input_terms(self, u: Sequence[float]) -> tuple[float, ...]:
-        """``saturate(u) + disturbance(u)``: applied T, L, M, N and d_phi .. d_y, kept for the
-        outputs read after a step with the step's inputs (both written out here)."""
+        """The actuator saturation and the disturbances of eq. (1) (module doc): applied T, L,
+        M, N (each clipped to its limits) and d_phi, d_theta, d_psi, d_z, d_x, d_y from the
+        external force and moment and the mass, kept for the outputs read after a step with the
+        step's inputs."""
         if u == self._terms_u:
             return self._terms
         T, L, M, N, fx, fy, fz, mx, my, mz, m = u

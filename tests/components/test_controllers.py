@@ -129,7 +129,7 @@ def test_desired_attitude_reproduces_ux_uy():
         psi = rng.uniform(-math.pi, math.pi)
         phi, theta, clipped = desired_roll_pitch(ux, uy, math.sin(psi), math.cos(psi), s_max)
         assert not clipped
-        vx, vy, _ = thrust_direction(phi, theta, psi)
+        vx, vy, _, _ = thrust_direction(phi, theta, psi)
         assert (vx, vy) == (pytest.approx(ux, abs=1e-12), pytest.approx(uy, abs=1e-12))
 
 
@@ -174,7 +174,7 @@ def test_constant_disturbance_estimate_is_cancelled(name):
     assert dx == pytest.approx([0.0] * len(dx), abs=1e-12)
     d = (0.0, 0.0, 0.0, -0.5, 0.6, -0.8)
     cmd, att, _, dx, _ = at(ctrl, inputs(dhat=d, **level))
-    ux, uy, _ = thrust_direction(att[0], att[1], att[2])
+    ux, uy, _, _ = thrust_direction(att[0], att[1], att[2])
     assert abs(att[0]) > 0.01 and abs(att[1]) > 0.01
     assert -cmd[0] / m * ux + d[4] == pytest.approx(0.0, abs=1e-12)
     assert -cmd[0] / m * uy + d[5] == pytest.approx(0.0, abs=1e-12)

@@ -8,7 +8,14 @@ import math
 
 import pytest
 
-from components.inlining import InlineError, expand_function, function_tree, inline, inlined
+from components.inlining import (
+    InlineError,
+    compile_function,
+    expand_function,
+    function_tree,
+    inline,
+    inlined,
+)
 
 
 @inline
@@ -71,10 +78,12 @@ def test_the_inlined_function_gives_the_plain_results(args):
 
 def test_no_call_is_left_and_results_are_not_copied():
     fdef, _ = function_tree(caller)
-    assert expand_function(fdef, globals(), "test") == 8      # the calls in caller
+    count, bound = expand_function(fdef, globals(), "test")
+    assert count == 8                                  # the calls in caller
+    assert bound == {"_i0_math_sin": math.sin, "_i0_math_cos": math.cos}   # read once
     calls = {n.func.id for n in ast.walk(fdef) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Name)}
-    assert calls == set()                        # only math.sin / math.cos remain (attributes)
+    assert calls == set(bound)                   # only math.sin and math.cos are called
     code = ast.unparse(fdef)
     assert "s = ed + i" in code                  # term's local s is the caller's s
     assert "a, b = (b, a)" in code
@@ -140,10 +149,14 @@ def test_helpers_that_cannot_be_inlined_are_refused():
         inlined(calls_comprehension)
 
 
-def test_a_global_of_the_helper_must_be_the_callers():
-    namespace = {"trig": trig, "math": None}      # 'math' is another object there
-    source = "def f(v):\n    x, y, z = trig(v)\n    return x\n"
+def test_a_helpers_global_is_its_own_where_the_caller_has_another():
+    """The caller's module has no (or another) ``math``: the written-in trig still reads its
+    own module's ``math`` (through the generated function's closure)."""
+    namespace = {"trig": trig, "math": None, "__builtins__": __builtins__}
+    source = "def f(v):\n    x, y, z = trig(v)\n    return x, y, z\n"
     tree = ast.parse(source).body[0]
     assert isinstance(tree, ast.FunctionDef)
-    with pytest.raises(InlineError, match="global 'math'"):
-        expand_function(tree, namespace, "test")
+    count, bound = expand_function(tree, namespace, "test")
+    assert count == 1 and bound == {"_i0_math_sin": math.sin, "_i0_math_cos": math.cos}
+    f = compile_function(tree, "<test>", namespace, bound)
+    assert f(0.3) == trig(0.3)

@@ -110,7 +110,8 @@ def test_thrust_direction_is_the_third_column_of_rz_ry_rx():
     rng = np.random.default_rng(1)
     for phi, theta, psi in rng.uniform(-math.pi, math.pi, (300, 3)):
         col = rot_zyx(phi, theta, psi)[:, 2]
-        assert thrust_direction(phi, theta, psi) == pytest.approx(list(col), abs=1e-15)
+        ux, uy, c_phi, c_theta = thrust_direction(phi, theta, psi)
+        assert [ux, uy, c_phi * c_theta] == pytest.approx(list(col), abs=1e-15)
 
 
 def test_translational_dynamics_are_gravity_minus_rotated_thrust_plus_force():

@@ -2,7 +2,7 @@
 and spectra, reproducibility and state save/restore, drag, discrete gust, parameter checks.
 
 The closed forms below are transcribed from model.md ('Disturbance: wind') independently of
-components/wind.py, so that a typo in either shows up as a failure.
+components/wind.py and components/turbulence.py, so that a typo in either shows up as a failure.
 """
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ import pytest
 
 from components.parameters import ParameterError, with_overrides
 from components.stepping import BlockStepper
-from components.wind import FILTERS, Wind, WindParams, _cholesky, _solve, _stationary_factor
+from components.turbulence import FILTERS, _cholesky, _solve, stationary_factor
+from components.wind import Wind, WindParams
 
 FT = 0.3048
 KT = 1852.0 / 3600.0
@@ -239,7 +240,7 @@ def test_stationary_factor_solves_the_lyapunov_equation(model):
     """The plain-Python factor: lower triangular, L L^T = P with A P + P A^T + Q = 0 (the
     stationary covariance of the companion states at T = 1), equal to numpy's Kronecker solve."""
     for k, num, den in FILTERS[model]:
-        L = np.array(_stationary_factor(k, num, den))
+        L = np.array(stationary_factor(k, num, den))
         assert np.array_equal(L, np.tril(L))
         A, Q, P_np = numpy_stationary_factor(k, num, den)
         P = L @ L.T
