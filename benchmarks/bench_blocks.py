@@ -22,16 +22,20 @@ fused RK4 step is not counted, as in the timings).
 Counts do not depend on the machine's load, so they compare two versions on a shared machine
 where times scatter by 30 % (the count of one Python bytecode is the same from run to run; a
 C function of libm or the allocator may take another path, so expect a few tenths of a percent).
+A garbage collection of the older generations that falls inside the counted steps in one run
+and not in the other adds its whole cost to them: ``--no-gc`` counts with the collector off
+(``gc.disable()`` in both runs), the cost of the block's own code.
 
 Usage::
 
     python benchmarks/bench_blocks.py [--steps 20000] [--repeat 5] [--step 0.001]
-        [--only BiplanePlant,BiplaneHC] [--compare DIR] [--instructions]
+        [--only BiplanePlant,BiplaneHC] [--compare DIR] [--instructions [--no-gc]]
 """
 from __future__ import annotations
 
 import argparse
 import copy
+import gc
 import json
 import math
 import os
@@ -106,7 +110,8 @@ def _instructions(path: str | None, model: str, args: argparse.Namespace) -> flo
     for steps in (0, args.steps):        # the same inputs prepared, none or all stepped
         run = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
                               sys.executable, __file__, "--only", model, "--steps",
-                              str(args.steps), "--step", str(args.step), "--run", str(steps)],
+                              str(args.steps), "--step", str(args.step), "--run", str(steps),
+                              *(["--no-gc"] if args.no_gc else [])],
                              env=env, capture_output=True, text=True, check=True)
         line = next(ln for ln in run.stderr.splitlines() if "Collected" in ln)
         counts.append(int(line.split()[-1]))
@@ -121,7 +126,8 @@ def instructions(args: argparse.Namespace, models: list[str]) -> int:
         return 1
     other = str(Path(args.compare).resolve()) if args.compare else None
     print(f"instructions per {args.step * 1e3:g} ms step (step + outputs, varied inputs), "
-          f"callgrind, {args.steps} steps" + (f"; before = {other}/components" if other else ""))
+          f"callgrind, {args.steps} steps" + (", garbage collector off" if args.no_gc else "")
+          + (f"; before = {other}/components" if other else ""))
     print(f"  {'block':<18}" + (f" {'before':>12} {'after':>12} {'ratio':>6}" if other
                                  else f" {'instructions':>12}"))
     sums = [0.0, 0.0]
@@ -177,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instructions", action="store_true",
                     help="count instructions per step under valgrind's callgrind instead of "
                     "timing (default --steps 1000)")
+    ap.add_argument("--no-gc", action="store_true",
+                    help="with --instructions: count with the garbage collector off")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # for --compare
     ap.add_argument("--run", type=int, default=None, help=argparse.SUPPRESS)  # --instructions
     args = ap.parse_args(argv)
@@ -188,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         return compare(args, models)
     if args.run is not None:             # one varied-input run, for --instructions
+        if args.no_gc:
+            gc.disable()
         for m in models:
             time_block(m, args.steps, args.step, True, True, args.run)
         return 0
