@@ -248,10 +248,6 @@ class Trajectory(Block):
                     v = s.target
             self._moves.append((starts[axis], [m[0] for m in moves], moves))
         self._eval: Callable[[float], list[float]] = getattr(self, "_" + p.shape)
-        # shape "paper": the times where an axis starts or ends a move, and the window between
-        # two of them last used (_paper_window)
-        self._breaks = sorted({t for _, _, moves in self._moves for m in moves for t in m[:2]})
-        self._window: tuple = (0.0, 0.0, [], ())
 
     # -- the block -----------------------------------------------------------------------------
     def output(self, t: float, x: Sequence[float] = (), u: Sequence[float] = ()) -> list[float]:
@@ -267,41 +263,7 @@ class Trajectory(Block):
         return quintic(t, *moves[k])
 
     def _paper(self, t: float) -> list[float]:
-        """The quintic legs at ``t``: between two successive start or end times of a move
-        (:meth:`_paper_window`) the axes that do not move are constant, so only the moving
-        ones (at most one in the default trajectory) are evaluated; the numbers of
-        :meth:`_paper_axes`."""
-        lo, hi, held, moving = self._window
-        if not lo < t < hi:
-            return self._paper_window(t)
-        out = held[:]
-        for i, j, k, (t0, t1, v0, v1) in moving:     # (a call with *move is not inlined)
-            out[i], out[j], out[k] = quintic(t, t0, t1, v0, v1)
-        return out
-
-    def _paper_window(self, t: float) -> list[float]:
-        """:meth:`_paper_axes` at ``t``, and the window of :meth:`_paper` around ``t``: the open
-        interval between the start or end times of moves on either side, the outputs of the
-        axes constant in it and the moves of the others (output indices of the value, rate and
-        acceleration, move)."""
-        out = self._paper_axes(t)
-        breaks = self._breaks
-        k = bisect_right(breaks, t)
-        if k > 0 and breaks[k - 1] == t:        # at a start or end time: no window
-            self._window = (0.0, 0.0, [], ())
-            return out
-        lo = breaks[k - 1] if k > 0 else -math.inf
-        hi = breaks[k] if k < len(breaks) else math.inf
-        moving = []
-        for axis, (_, starts, moves) in enumerate(self._moves):
-            j = bisect_right(starts, t) - 1
-            if j >= 0 and moves[j][0] < t < moves[j][1]:
-                moving.append(((axis, axis + 3, axis + 6) if axis < 3 else (9, 10, 11))
-                              + (moves[j],))
-        self._window = (lo, hi, out[:], tuple(moving))
-        return out
-
-    def _paper_axes(self, t: float) -> list[float]:
+        """The quintic legs at ``t``: each axis' move at ``t`` (or its last target)."""
         x, vx, ax = self._axis(0, t)
         y, vy, ay = self._axis(1, t)
         z, vz, az = self._axis(2, t)

@@ -1,8 +1,7 @@
 """The RK4 step fused with a block's derivative (``components.fusion.rk4_fused``) gives the
 numbers of ``rk4_step`` applied to the same derivative, to the bit, for every block that
 gives a ``held_system`` and its variants (wind models, DO off, coupled inertia, the nonlinear
-ESO region, the psi wrap); what it refuses; and the trajectory's window (only the moving axes
-evaluated) is the full evaluation, at every millisecond and at the start and end of each move.
+ESO region, the psi wrap); helpers written in and statements hoisted; and what it refuses.
 """
 from __future__ import annotations
 
@@ -17,7 +16,6 @@ from components.fusion import FusionError, _Form, rk4_fused
 from components.inlining import inline
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper, rk4_step
-from components.trajectory import Trajectory
 from components.wind import MODELS as WIND_MODELS
 from components.wind import Wind, WindParams
 
@@ -138,15 +136,3 @@ def rhs_subscript(t, x):
 def test_fusion_refuses_what_it_cannot_fuse(rhs, n, match):
     with pytest.raises(FusionError, match=match):
         rk4_fused(rhs, n)
-
-
-def test_trajectory_window_is_the_full_evaluation():
-    traj = Trajectory()
-    times = [k * 1e-3 for k in range(180001)]
-    times += [t for _, _, moves in traj._moves for m in moves for t in m[:2]]
-    times += [math.nextafter(t, d) for t in times[180001:] for d in (-math.inf, math.inf)]
-    for t in times:
-        got = traj.output(t)
-        assert got == traj._paper_axes(t), t
-        assert [math.copysign(1.0, v) for v in got] == \
-            [math.copysign(1.0, v) for v in traj._paper_axes(t)]
