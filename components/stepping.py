@@ -7,21 +7,17 @@ sample instants, and the outputs are ``g(t + h, x, u)`` evaluated with the input
 read. The FMU wrappers and the master's in-process backend both use it, so an FMU and the bare
 component stepped the same way give the same numbers.
 
-Over a communication step the inputs are held, so the stepper asks the block once per step
-for its derivative as a module-level function of (t, x, held terms)
-(:meth:`Block.held_system`, where a block computes what depends on the inputs only) and
-integrates it with the RK4 step fused with that function (:func:`components.fusion.rk4_fused`:
-no call and no tuple per stage, the held terms unpacked once per step); a block without one is
-integrated by :func:`rk4_step` over its :meth:`Block.derivatives`, the same operations. The
-stepper keeps the sub-step count of the last span (every step of a fixed-step master has the
-same span) and the fused step of the block's last ``rhs``. :meth:`BlockStepper.step` does the
-usual step (initialised, no sample instants, the span of the last step, which was one fused RK4
-step without a projection) in line: the same calls on the same numbers as through
-``_integrate``, without that call and its checks. The block's ``output`` is bound once, as its
-``held_system`` and ``post_step``: a method looked up on the five block classes of a run at one
-place of this code is a look-up Python 3.11 cannot specialise, and so is a call of a bound method
-straight from an attribute (``self.f(...)``), which is why such methods are read into a local
-first.
+Over a communication step the inputs are held, so the stepper asks the block once per step for
+its derivative as a module-level function of (t, x, held terms) (:meth:`Block.held_system`,
+where a block computes what depends on the inputs only) and integrates it with the RK4 step
+fused with that function (:func:`components.fusion.rk4_fused`: no call and no tuple per stage,
+the held terms unpacked once per step); a block without one is integrated by :func:`rk4_step`
+over its :meth:`Block.derivatives`, the same operations. The stepper keeps the sub-step count of
+the last span (every step of a fixed-step master has the same span) and the fused step of the
+block's last ``rhs``. The block's ``output`` is bound once, as its ``held_system`` and
+``post_step``: a method looked up on the five block classes of a run at one place of this code
+is a look-up Python 3.11 cannot specialise, and so is a call of a bound method straight from an
+attribute (``self.f(...)``), which is why such methods are read into a local first.
 """
 from __future__ import annotations
 
@@ -36,8 +32,6 @@ from .fusion import rk4_fused
 #: A sample instant within this fraction of the sample period of a step's end is taken at the end
 #: of that step (masters that accumulate time drift by ~1e-10 s over a long run).
 _SAMPLE_TOL = 1e-6
-#: ``_integrate``'s default ``system``: ask the block's ``held_system`` (which may give None).
-_ASK: Any = object()
 
 
 def rk4_step(f: Callable[[float, Sequence[float]], Sequence[float]], t: float,
@@ -92,9 +86,6 @@ class BlockStepper:
         self._rhs: Any = None                 # the last rhs of held_system and its fused step
         self._fused: Any = None
         self._n_fused = 0
-        # the span of the last step when it was one fused RK4 step and nothing else (step()
-        # then does it in line); NaN, equal to no span, otherwise
-        self._one_fused = math.nan
 
     def __getstate__(self) -> dict[str, Any]:
         # the generated RK4 step is looked up again (by rhs and state size) after unpickling
@@ -106,7 +97,6 @@ class BlockStepper:
         self.__dict__.update(state)
         self.block_output = self.block.output
         self._set_continuous()
-        self._one_fused = math.nan
 
     def _set_continuous(self) -> None:
         """Derive ``_continuous`` (step()'s short way: initialised, no sample instants) from
@@ -154,17 +144,8 @@ class BlockStepper:
         t_end = t + h
         if self._continuous:      # the usual case: initialised, no sample instants
             x = self.x
-            span = t_end - t
-            if span == self._one_fused:   # _integrate's usual case, in line
-                held_system = self._held_system
-                system = held_system(self.u)
-                if system is not None and system[0] is self._rhs and len(x) == self._n_fused:
-                    fused = self._fused
-                    self.x = fused(t, x, span, *system[1])
-                else:
-                    self.x = self._integrate(t, x, span, system)
-            elif x:
-                self.x = self._integrate(t, x, span)
+            if x:
+                self.x = self._integrate(t, x, t_end - t)
             self.t = t_end
             return
         if not self.initialized:
@@ -195,7 +176,10 @@ class BlockStepper:
         self.x = x
         self.t = t_end
 
-    def _integrate(self, t: float, x: list[float], span: float, system: Any = _ASK) -> list[float]:
+    def _integrate(self, t: float, x: list[float], span: float) -> list[float]:
+        """``x`` advanced from ``t`` over ``span`` with the inputs held: RK4 steps of at most
+        ``max_step``, fused with the block's ``rhs`` (or over its ``derivatives``), each
+        followed by its projection."""
         if not x or span <= 0.0:
             return x
         if span == self._span:               # the usual case: every step spans the same
@@ -203,35 +187,33 @@ class BlockStepper:
         else:
             n = math.ceil(span / self.block.max_step - 1e-9)
             self._span, self._n_sub = span, n
-        post_step = self._post_step
-        # the inputs are held over the whole span
-        if system is _ASK:
-            held_system = self._held_system
-            system = None if held_system is None else held_system(self.u)
-        if system is not None:                # the RK4 step fused with the block's rhs
-            rhs, args = system
-            if rhs is self._rhs and len(x) == self._n_fused:
-                fused = self._fused
-            else:
-                fused = rk4_fused(rhs, len(x))
-                self._rhs, self._fused, self._n_fused = rhs, fused, len(x)
-            if n <= 1:
-                x = fused(t, x, span, *args)
-                if post_step is None:
-                    self._one_fused = span
-                    return x
-                return post_step(x)
-            h = span / n
-            for i in range(n):
-                x = fused(t + i * h, x, h, *args)
-                if post_step is not None:
-                    x = post_step(x)
-            return x
-        derivatives, u = self.block.derivatives, self.u
+        held_system = self._held_system      # the inputs are held over the whole span
+        system = None if held_system is None else held_system(self.u)
+        if system is None:
+            return self._integrate_derivatives(t, x, span, n)
+        rhs, args = system
+        if rhs is not self._rhs or len(x) != self._n_fused:
+            self._rhs, self._fused, self._n_fused = rhs, rk4_fused(rhs, len(x)), len(x)
+        fused, post_step = self._fused, self._post_step
+        if n <= 1:                           # the usual case: one RK4 step over the span
+            x = fused(t, x, span, *args)
+            return x if post_step is None else post_step(x)
+        h = span / n
+        for i in range(n):
+            x = fused(t + i * h, x, h, *args)
+            if post_step is not None:
+                x = post_step(x)
+        return x
+
+    def _integrate_derivatives(self, t: float, x: list[float], span: float, n: int
+                               ) -> list[float]:
+        """:meth:`_integrate` of a block without a ``held_system``: ``n`` RK4 steps
+        (:func:`rk4_step`) of its ``derivatives``."""
+        derivatives, u, post_step = self.block.derivatives, self.u, self._post_step
 
         def f(t: float, x: Sequence[float]) -> Sequence[float]:
             return derivatives(t, x, u)
-        if n <= 1:                           # one RK4 step over the span
+        if n <= 1:
             x = rk4_step(f, t, x, span)
             return x if post_step is None else post_step(x)
         h = span / n

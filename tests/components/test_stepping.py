@@ -317,21 +317,24 @@ def test_state_restores_into_a_fresh_stepper():
     assert run(other, 40, 40) == reference
 
 
-# -- the short way of step() -----------------------------------------------------------------------
-class LongWay(BlockStepper):
-    """A stepper that never takes step()'s short way: every step through ``_integrate``."""
-
-    def step(self, t: float, h: float) -> None:
-        self._continuous = False
-        super().step(t, h)
-
-
+# -- a fused block against rk4_step over its derivatives -------------------------------------------
 @pytest.mark.parametrize("h", [0.001, 0.0025, 0.01])    # one RK4 step, and 3 or 10 sub-steps
-def test_the_usual_step_in_line_gives_the_numbers_of_the_long_way(h):
+def test_a_fused_block_steps_as_rk4_step_over_its_derivatives(h):
+    """The stepper (the RK4 step fused with the plant's rhs) gives the states of rk4_step over
+    the plant's derivatives with the step's inputs, sub-steps evenly split, to the bit."""
     block = Plant(with_overrides(PlantParams, {"max_step": 0.001}, "BiplanePlant"))
-    short, long = BlockStepper(block), LongWay(Plant(block.p))
-    assert run(short, 0, 40, h) == run(long, 0, 40, h)
-    assert math.isnan(short._one_fused) == (h != 0.001)     # the short way taken: one RK4 step
+    st = BlockStepper(block)
+    st.initialize()
+    x = list(st.x)
+    n_sub = math.ceil(h / 0.001 - 1e-9)
+    for k in range(40):
+        t = k * h
+        run(st, k, 1, h)
+        u = list(st.u)
+        sub = ((t + h) - t) / n_sub
+        for i in range(n_sub):
+            x = rk4_step(lambda t, x, u=u: block.derivatives(t, x, u), t + i * sub, x, sub)
+        assert st.x == x
 
 
 def test_a_state_from_before_initialisation_is_initialised_again_by_the_next_step():
