@@ -71,6 +71,8 @@ from .inlining import (
     compile_function,
     expand_function,
     function_tree,
+    loads_and_stores,
+    walk,
     without_docstring,
 )
 from .inlining import names as _names
@@ -91,8 +93,6 @@ class _Form:
 
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
         self.rhs = rhs
-        self._expanded: ast.FunctionDef | None = None
-        self.bound: dict[str, object] = {}        # the inlined helpers' other globals
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
         raw, self.filename = function_tree(rhs)
         self.line = raw.lineno
@@ -105,7 +105,8 @@ class _Form:
                           | set(self.params) if _RESERVED.fullmatch(v))
         if reserved:
             self.fail(f"names {reserved} are reserved for the generated step")
-        fdef = self.parse()
+        self.bound = expand_function(raw, rhs.__globals__, self.where)[1]
+        self._expanded = fdef = raw
         t_name, x_name = self.params[:2]
         body = self.body(fdef)
         k = 0          # the prologue: the leading statements that read neither t nor x
@@ -138,13 +139,13 @@ class _Form:
         step with the prologue (such as a helper's unpacking of a held tuple)."""
         variant = {*self.params[:2], *(v for v in self.states if v is not None)}
         counts: dict[str, int] = {}
-        for node in ast.walk(ast.Module(body=stage, type_ignores=[])):
+        for node in walk(stage):
             if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
                 counts[node.id] = counts.get(node.id, 0) + 1
         read: set[str] = set()
         hoisted = []
         for i, stmt in enumerate(stage[:-1]):
-            loads, stores = _names([stmt], ast.Load), _names([stmt], ast.Store)
+            loads, stores = loads_and_stores([stmt])
             if isinstance(stmt, ast.Assign) and not loads & variant and not stores & read \
                     and all(counts[v] == 1 for v in stores):
                 hoisted.append(i)
@@ -160,7 +161,7 @@ class _Form:
         return [stmt for i, stmt in enumerate(body[self.skip:]) if i not in skip]
 
     def check(self, stage: list[ast.stmt], outer: set[str]) -> None:
-        for sub in (s for node in stage for s in ast.walk(node)):
+        for sub in walk(stage):
             if isinstance(sub, _FORBIDDEN) and sub is not stage[-1]:
                 self.fail(f"line {getattr(sub, 'lineno', '?')}: {type(sub).__name__} is not "
                           f"allowed in the stage body")
@@ -181,10 +182,6 @@ class _Form:
     def parse(self) -> ast.FunctionDef:
         """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in
         (:mod:`components.inlining`; expanded once, copied for each use)."""
-        if self._expanded is None:
-            fdef, _ = function_tree(self.rhs)
-            self.bound = expand_function(fdef, self.rhs.__globals__, self.where)[1]
-            self._expanded = fdef
         return clone(self._expanded)
 
     @staticmethod
@@ -196,7 +193,7 @@ def _pure(node: ast.expr) -> bool:
     """Is ``node`` arithmetic on names and numbers only (nothing called, looked up or
     indexed), so that where it is evaluated changes nothing but the time?"""
     return all(isinstance(n, (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.operator,
-                              ast.unaryop, ast.Load)) for n in ast.walk(node))
+                              ast.unaryop, ast.Load)) for n in walk([node]))
 
 
 def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) -> list[str]:
@@ -229,7 +226,7 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
         k_refs[0] = [f"_k1_{i}" for i in range(n)]
     if inputs:
         out += _statements("; ".join(inputs), line)
-    for sub in (sub for node in stage for sub in ast.walk(node)):
+    for sub in walk(stage):
         if isinstance(sub, ast.Name) and sub.id in mapping:
             sub.id = mapping[sub.id]
     out += stage[:-1]
@@ -274,12 +271,27 @@ def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
 
 @cache
 def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
-    """The classical RK4 step ``step(t, x, h, *args)`` of ``x' = rhs(t, x, *args)`` over ``n``
-    states, fused with ``rhs`` (module documentation): the numbers of
-    ``rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit.
+    """The classical RK4 step of ``x' = rhs(t, x, *args)`` fused with ``rhs`` (module doc).
 
-    Raises :class:`FusionError` when ``rhs`` is not of the fusable form; when its source is not
-    available (``OSError`` of ``inspect.getsource``), the step is that unfused call.
+    Parameters
+    ----------
+    rhs : function
+        A module-level ``rhs(t, x, *args)`` of the form the module documentation describes.
+    n : int
+        The number of states.
+
+    Returns
+    -------
+    function
+        ``step(t, x, h, *args)``, the state at ``t + h`` as a list: the numbers of
+        ``rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit. Made once per
+        ``rhs`` and ``n``; when the source of ``rhs`` is not available, that unfused call.
+
+    Raises
+    ------
+    FusionError
+        ``rhs`` is not of the fusable form (a helper it calls that cannot be inlined:
+        :class:`components.inlining.InlineError`).
     """
     if n < 1:
         raise FusionError(f"rk4_fused: {n} states; expected at least 1")

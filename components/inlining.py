@@ -7,14 +7,13 @@ passed to :func:`inlined`. The generated code has every call of a marked helper 
 helper's body, its parameters bound to the call's arguments and its local names renamed apart:
 the same operations on the same numbers as the call, without the call::
 
-    @inline                                   def step_rhs(t, x, k):
-    def sat(s):                                   a, b = x
-        return -1.0 if s < -1.0 \\                 q = k * a
-            else 1.0 if s > 1.0 else s            q = -1.0 if q < -1.0 else 1.0 if q > 1.0 else q
-                                                  return (b, -q)
-    def rhs(t, x, k):
+    @inline                               # what the fused step or inlined(rhs) runs:
+    def sat(s):                               a, b = x
+        return min(max(s, -1.0), 1.0)         _i1_s = k * a
+                                              q = min(max(_i1_s, -1.0), 1.0)
+    def rhs(t, x, k):                         return (b, -q)
         a, b = x
-        q = sat(k * a)        # -> the helper's body in place of the call, its result named q
+        q = sat(k * a)        # the helper's body in place of the call, its result named q
         return (b, -q)
 
 What a helper may be: a module-level function with positional parameters only, whose body (after
@@ -23,7 +22,8 @@ an optional docstring) is statements without nested functions, lambdas, comprehe
 result (one expression, or a tuple display of several). It may call other helpers. The names it
 reads besides its parameters and locals (``math``, another function) are those of its own module:
 where the function it is written into has them as other objects, or not at all, the generated
-code reads them from its closure.
+code reads them from its closure; an attribute of a module (``math.sin``) is read once, when the
+code is generated.
 
 Where a helper may be called: as the whole value of an assignment to a name or a tuple of names
 (``q = sat(s)``, ``v, s = term(e, i)``), with positional arguments; a call anywhere else is
@@ -60,8 +60,18 @@ class InlineError(ValueError):
 
 
 def inline(func: F) -> F:
-    """Mark ``func`` as a helper written into the functions that call it (module documentation);
-    called directly, it is the plain function."""
+    """Mark ``func`` as a helper written into the functions that call it.
+
+    Parameters
+    ----------
+    func : function
+        A module-level function of the form the module documentation describes.
+
+    Returns
+    -------
+    function
+        ``func`` itself, marked: called directly, it is the plain function.
+    """
     setattr(func, _MARK, True)
     return func
 
@@ -71,10 +81,36 @@ def is_helper(obj: object) -> bool:
     return inspect.isfunction(obj) and getattr(obj, _MARK, False) is True
 
 
+def walk(nodes: Sequence[ast.AST]) -> list[ast.AST]:
+    """Every node of the trees ``nodes`` (``ast.walk`` of each, as one list: faster)."""
+    out: list[ast.AST] = []
+    todo = list(nodes)
+    AST = ast.AST
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        for field in node._fields:
+            value = getattr(node, field, None)
+            if type(value) is list:
+                todo += [v for v in value if isinstance(v, AST)]
+            elif isinstance(value, AST):
+                todo.append(value)
+    return out
+
+
 def names(nodes: Sequence[ast.AST], ctx: type) -> set[str]:
     """The names of the context ``ctx`` (``ast.Load``, ``ast.Store``) in ``nodes``."""
-    return {n.id for node in nodes for n in ast.walk(node)
-            if isinstance(n, ast.Name) and isinstance(n.ctx, ctx)}
+    return {n.id for n in walk(nodes) if type(n) is ast.Name and isinstance(n.ctx, ctx)}
+
+
+def loads_and_stores(nodes: Sequence[ast.AST]) -> tuple[set[str], set[str]]:
+    """The names read and the names assigned in ``nodes`` (one walk)."""
+    loads: set[str] = set()
+    stores: set[str] = set()
+    for n in walk(nodes):
+        if type(n) is ast.Name:
+            (loads if isinstance(n.ctx, ast.Load) else stores).add(n.id)
+    return loads, stores
 
 
 def statements(source: str, line: int) -> list[ast.stmt]:
@@ -122,7 +158,7 @@ class _Helper:
         body = without_docstring(fdef.body)
         if not body or not isinstance(body[-1], ast.Return) or body[-1].value is None:
             raise InlineError(f"{where}: expected the result returned by the last statement")
-        for node in (sub for stmt in body[:-1] for sub in ast.walk(stmt)):
+        for node in walk(body[:-1]):
             if isinstance(node, FORBIDDEN):
                 raise InlineError(f"{where}, line {getattr(node, 'lineno', '?')}: "
                                   f"{type(node).__name__} is not allowed in a helper")
@@ -169,6 +205,10 @@ class _ModuleAttributes(ast.NodeTransformer):
         return getattr(namespace[module], attr, _MISSING)
 
 
+#: The helpers' checked trees, made once per process (a few thousand nodes in all).
+_HELPERS: dict[Any, _Helper] = {}
+
+
 class _Inliner:
     """Writes the helpers' bodies into a function's statements; the names it makes are
     ``_i{n}_{name}``, numbered in the order met (so the same tree gives the same names).
@@ -181,9 +221,7 @@ class _Inliner:
                  collect: dict[str, object] | None = None,
                  helpers: dict[Any, _Helper] | None = None):
         self.count = 0                          # names made
-        # the helpers' trees, read once per generated function (not kept: a tree left alive
-        # is work for every later garbage collection of the process)
-        self.helpers: dict[Any, _Helper] = {} if helpers is None else helpers
+        self.helpers: dict[Any, _Helper] = _HELPERS if helpers is None else helpers
         self.expanded = 0                       # calls written in
         self.caller_names = caller_names
         self.namespace = namespace
@@ -205,7 +243,7 @@ class _Inliner:
 
     def refuse_calls(self, node: ast.AST, namespace: dict[str, Any], where: str) -> None:
         """Raise :class:`InlineError` for a helper called anywhere in ``node``."""
-        for sub in ast.walk(node):
+        for sub in walk([node]):
             if isinstance(sub, ast.Call) and self.helper_of(sub, namespace) is not None:
                 raise InlineError(
                     f"{where}, line {sub.lineno}: the helper {ast.unparse(sub.func)} is called "
@@ -280,10 +318,9 @@ class _Inliner:
         body = prelude + [_clone(s, rename, constants) for s in helper.body]
         value = _clone(helper.value, rename, constants)
         out = body + self.result(ids, value, body, fresh)
-        for stmt_out in out:                                   # at the line of the call
-            for node in ast.walk(stmt_out):
-                if isinstance(node, (ast.stmt, ast.expr)):
-                    ast.copy_location(node, stmt)
+        for node in walk(out):                                 # at the line of the call
+            if isinstance(node, (ast.stmt, ast.expr)):
+                ast.copy_location(node, stmt)
         return out
 
     def bind_globals(self, helper: _Helper, where: str) -> dict[str, str]:
@@ -336,10 +373,9 @@ class _Inliner:
             else:
                 rest.append((t, v))
         if taken:
-            for stmt in body:
-                for sub in ast.walk(stmt):
-                    if isinstance(sub, ast.Name) and sub.id in taken:
-                        sub.id = taken[sub.id]
+            for sub in walk(body):
+                if type(sub) is ast.Name and sub.id in taken:
+                    sub.id = taken[sub.id]
         rest = [(t, _clone(v, taken, {})) for t, v in rest]
         if len(rest) == 1:
             return [ast.Assign(targets=[ast.Name(rest[0][0], ast.Store())], value=rest[0][1])]
@@ -357,7 +393,7 @@ _PURE = (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.BoolOp, ast.Compare
 
 def _pure(node: ast.expr) -> bool:
     """Is ``node`` arithmetic and comparisons on names and numbers only?"""
-    return all(isinstance(n, _PURE) for n in ast.walk(node))
+    return all(isinstance(n, _PURE) for n in walk([node]))
 
 
 def _store_tuple(ids: list[str]) -> ast.Tuple:
@@ -400,11 +436,28 @@ def clone(node: Any) -> Any:
 
 def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str
                     ) -> tuple[int, dict[str, object]]:
-    """Write the helpers ``fdef`` calls into its body, in place (``namespace``: the globals it
-    runs with); returns how many calls were written in and the helpers' globals it must be
-    compiled with (:func:`compile_function`)."""
+    """Write the helpers ``fdef`` calls into its body, in place.
+
+    Parameters
+    ----------
+    fdef : ast.FunctionDef
+        The function's tree (changed in place).
+    namespace : dict
+        The globals it will run with (where the helpers are looked up).
+    where : str
+        Names the function in the :class:`InlineError` raised for a call or helper that cannot
+        be inlined.
+
+    Returns
+    -------
+    count : int
+        How many calls were written in.
+    bound : dict
+        The helpers' globals the function must be compiled with (:func:`compile_function`),
+        by the names they have in it.
+    """
     caller = (names([fdef], ast.Store) | names([fdef], ast.Load)
-              | {a.arg for a in ast.walk(fdef.args) if isinstance(a, ast.arg)})
+              | {a.arg for a in walk([fdef.args]) if isinstance(a, ast.arg)})
     inliner = _Inliner(caller, namespace)
     fdef.body = inliner.expand(fdef.body, namespace, where)
     return inliner.expanded, inliner.bound
@@ -412,8 +465,23 @@ def expand_function(fdef: ast.FunctionDef, namespace: dict[str, Any], where: str
 
 def compile_function(fdef: ast.FunctionDef, filename: str, namespace: dict[str, Any],
                      bound: dict[str, object]) -> Any:
-    """The function ``fdef`` defines, compiled in the module ``namespace``, with the names in
-    ``bound`` (helpers' globals, :func:`expand_function`) as variables of its closure."""
+    """The function ``fdef`` defines, compiled.
+
+    Parameters
+    ----------
+    fdef : ast.FunctionDef
+        Its tree, line numbers set.
+    filename : str
+        The file its tracebacks name.
+    namespace : dict
+        The module globals it runs with.
+    bound : dict
+        Names it reads from its closure and their values (:func:`expand_function`).
+
+    Returns
+    -------
+    function
+    """
     body: list[ast.stmt] = [fdef]
     if bound:
         factory = statements(f"def _bind({', '.join(bound)}): pass", fdef.lineno)[0]
@@ -428,8 +496,24 @@ def compile_function(fdef: ast.FunctionDef, filename: str, namespace: dict[str, 
 
 @cache
 def inlined(func: F) -> F:
-    """``func`` with the helpers it calls written in (module documentation): the same results,
-    without the calls; ``func`` itself when it calls none (or its source is not available)."""
+    """``func`` with the helpers it calls written in (module documentation).
+
+    Parameters
+    ----------
+    func : function
+        A function whose source is available.
+
+    Returns
+    -------
+    function
+        The same results without the calls, made once per ``func``; ``func`` itself when it
+        calls no helper or its source is not available.
+
+    Raises
+    ------
+    InlineError
+        A call of a helper, or a helper, that cannot be inlined.
+    """
     try:
         fdef, filename = function_tree(func)
     except (OSError, TypeError):
