@@ -255,19 +255,17 @@ class Trajectory(Block):
         return self._eval(t)
 
     # -- shapes ---------------------------------------------------------------------------------
-    def _axis(self, i: int, t: float) -> tuple[float, float, float]:
-        v0, starts, moves = self._moves[i]
-        k = bisect_right(starts, t) - 1
-        if k < 0:
-            return v0, 0.0, 0.0
-        return quintic(t, *moves[k])
-
     def _paper(self, t: float) -> list[float]:
-        """The quintic legs at ``t``: each axis' move at ``t`` (or its last target)."""
-        x, vx, ax = self._axis(0, t)
-        y, vy, ay = self._axis(1, t)
-        z, vz, az = self._axis(2, t)
-        psi, dpsi, ddpsi = self._axis(3, t)
+        """The quintic legs at ``t``: each axis' move at ``t`` (or the target before it)."""
+        values: list[float] = []
+        for v0, starts, moves in self._moves:          # x, y, z, psi
+            k = bisect_right(starts, t) - 1
+            if k < 0:
+                values += (v0, 0.0, 0.0)
+            else:
+                t0, t1, a, b = moves[k]
+                values += quintic(t, t0, t1, a, b)
+        x, vx, ax, y, vy, ay, z, vz, az, psi, dpsi, ddpsi = values
         return [x, y, z, vx, vy, vz, ax, ay, az, psi, dpsi, ddpsi]
 
     def _hover(self, t: float) -> list[float]:
