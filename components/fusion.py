@@ -26,71 +26,66 @@ made from its syntax tree (``inspect.getsource``, ``ast``)::
 
 Each stage is the body of ``rhs`` with the state names bound to the stage's state and its
 ``return`` turned into the stage's derivatives ``_k1_0`` ..: the next stage overwrites the body's
-names, so that its floats are freed and reused, which is what makes the fused step faster than
-the calls (with every stage's names kept apart it was not).
+names, so that its floats are freed and reused (with every stage's names kept apart the fused
+step was no faster than the calls). What else keeps it short:
 
-Speed (issue 11), the same operations with fewer instructions:
-
+- the helpers ``rhs`` calls that are marked :func:`components.inlining.inline` (one channel of a
+  law, ``thrust_direction``, ``sat``) are written in (:mod:`components.inlining`), so a law is
+  written once as small functions and composed in ``rhs`` without a call per stage;
+- a statement of the stage body that reads neither ``t`` nor the state, directly or through a
+  name the stage assigns (a helper unpacking a held tuple), is moved to the prologue;
 - a derivative that ``rhs`` returns by a local name (``d1 = ...; return (d1, ...)``) is not
   copied: in stages 1-3 that name is the stage's ``_k{s}_i`` throughout the stage body (a state
   returned as it is, the plant's ``phi' = p``, is then assigned as ``_k{s}_i``), in stage 4 the
   final update reads the name itself, and a stage 4 derivative that is arithmetic only (names,
   numbers, operators: nothing called, where it is evaluated changes nothing) is written into the
-  update, ``_x0 + _h6 * (_k1_0 + (a - b * e))``: one store and load less per derivative;
-- k2 and k3 are deleted before the last stage only when the floats alive then (3 n derivatives
-  and the stage's names) outgrow CPython's free list of 100 floats (the estimator's 24 states:
-  then the last stage's floats come from the list, -2.3k instructions per step); below that
-  (plant, wind) the ``del`` costs more than it saves (+0.3-0.4k).
+  update, ``_x0 + _h6 * (_k1_0 + (a - b * e))``.
 
-The arithmetic is that of :func:`components.stepping.rk4_unrolled` applied to ``rhs``, operation for
+The arithmetic is that of :func:`components.rk4.rk4_step` applied to ``rhs``, operation for
 operation (k1 + 2 (k2 + k3) is added before the last stage, k4 after it: the same sums in the same
 order), so the results are the same to the bit (``tests/components/test_fusion.py``). The
-generated code keeps the line numbers of ``rhs``: a traceback points into its source. (As the
-stages share names, a name that ``rhs`` reads before any assignment on some path would read the
-last stage's value where ``rhs`` itself raises ``UnboundLocalError``: the tests call both.)
+generated code keeps the line numbers of ``rhs`` (an inlined helper's at the line of its call): a
+traceback points into its source. (As the stages share names, a name that ``rhs`` reads before
+any assignment on some path would read the last stage's value where ``rhs`` itself raises
+``UnboundLocalError``: the tests call both.)
 
 What ``rhs`` may contain: first the prologue (statements that read neither ``t`` nor ``x``), then
 optionally the unpacking of the state into names (``z1, z2, _ = x``; ``_`` for a state not read),
 then any statements without nested functions, lambdas, comprehensions, ``global``/``nonlocal``
 or ``return`` except the last statement, which returns the derivatives (a tuple display of ``n``
 items, or any expression giving ``n`` floats). Its state names must not be assigned to and its
-local names must not be those of the prologue.
+local names must not be those of the prologue (``_`` excepted).
 """
 from __future__ import annotations
 
 import ast
-import inspect
 import re
-import textwrap
 from collections.abc import Callable, Sequence
 from functools import cache
 from typing import Any, NoReturn
 
-_FORBIDDEN = (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, ast.ListComp,
-              ast.SetComp, ast.DictComp, ast.GeneratorExp, ast.Global, ast.Nonlocal, ast.Return,
-              ast.Yield, ast.YieldFrom, ast.Await, ast.NamedExpr)
+from .inlining import FORBIDDEN as _FORBIDDEN
+from .inlining import (
+    PREFIX,
+    clone,
+    compile_function,
+    expand_function,
+    function_tree,
+    loads_and_stores,
+    walk,
+    without_docstring,
+)
+from .inlining import names as _names
+from .inlining import statements as _statements
+from .rk4 import rk4_step
 
-
-#: Floats CPython 3.11 keeps for reuse once freed (``PyFloat_MAXFREELIST``).
-_FLOAT_FREE_LIST = 100
-
-#: Names the generated step uses for itself, not allowed in ``rhs``.
-_RESERVED = re.compile(r"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)")
+#: Names the generated step uses for itself (and the inlined helpers' locals), not allowed in
+#: ``rhs``.
+_RESERVED = re.compile(rf"_(x\d*|h|hh|h6|t|t_half|t_end|k\d+_\d+)|{PREFIX}\d+_\w*")
 
 
 class FusionError(ValueError):
     """``rhs`` is not of the form :func:`rk4_fused` can fuse (module documentation)."""
-
-
-def _names(nodes: Sequence[ast.AST], ctx: type) -> set[str]:
-    return {n.id for node in nodes for n in ast.walk(node)
-            if isinstance(n, ast.Name) and isinstance(n.ctx, ctx)}
-
-
-def _statements(source: str, line: int) -> list[ast.stmt]:
-    """``source`` parsed, its statements at line ``line`` (``;``-separated source on one line
-    keeps them all there)."""
-    return ast.parse("\n" * (line - 1) + source).body
 
 
 class _Form:
@@ -98,21 +93,21 @@ class _Form:
     state names, the names the stage body assigns and reads, and its line numbers."""
 
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
-        lines, first = inspect.getsourcelines(rhs)
-        self.filename = inspect.getsourcefile(rhs) or "<rk4_fused>"
-        self.source, self.first = textwrap.dedent("".join(lines)), first
+        self.rhs = rhs
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
-        fdef = self.parse()
-        self.line = fdef.lineno
-        a = fdef.args
+        raw, self.filename = function_tree(rhs)
+        self.line = raw.lineno
+        a = raw.args
         if len(a.args) < 2 or a.vararg or a.kwarg or a.kwonlyargs or a.defaults \
-                or a.posonlyargs or fdef.decorator_list:
+                or a.posonlyargs or raw.decorator_list:
             self.fail("expected a plain function rhs(t, x, *args)")
         self.params = [p.arg for p in a.args]
-        reserved = sorted(v for v in _names([fdef], ast.Load) | _names([fdef], ast.Store)
+        reserved = sorted(v for v in _names([raw], ast.Load) | _names([raw], ast.Store)
                           | set(self.params) if _RESERVED.fullmatch(v))
         if reserved:
             self.fail(f"names {reserved} are reserved for the generated step")
+        self.bound = expand_function(raw, rhs.__globals__, self.where)[1]
+        self._expanded = fdef = raw
         t_name, x_name = self.params[:2]
         body = self.body(fdef)
         k = 0          # the prologue: the leading statements that read neither t nor x
@@ -134,10 +129,40 @@ class _Form:
                 self.fail(f"the state unpacking has {len(elts)} targets; expected {n} names")
             self.states = [None if e.id == "_" else e.id for e in elts]
         self.skip = k + self.unpacks              # statements before the stage body
-        self.check(body[self.skip:], set(self.params) | _names(self.prologue, ast.Store))
+        self.hoisted = self.invariant(body[self.skip:])
+        self.prologue += [body[self.skip + i] for i in self.hoisted]
+        self.check(self.stage_body(body), set(self.params) | _names(self.prologue, ast.Store))
+
+    def invariant(self, stage: list[ast.stmt]) -> list[int]:
+        """Indices of the assignments of the stage body that read neither the time nor the
+        state, directly or through a name assigned in the stage, and assign names assigned
+        nowhere else and not read before: the same value at every stage, computed once per
+        step with the prologue (such as a helper's unpacking of a held tuple)."""
+        variant = {*self.params[:2], *(v for v in self.states if v is not None)}
+        counts: dict[str, int] = {}
+        for node in walk(stage):
+            if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                counts[node.id] = counts.get(node.id, 0) + 1
+        read: set[str] = set()
+        hoisted = []
+        for i, stmt in enumerate(stage[:-1]):
+            loads, stores = loads_and_stores([stmt])
+            if isinstance(stmt, ast.Assign) and not loads & variant and not stores & read \
+                    and all(counts[v] == 1 for v in stores):
+                hoisted.append(i)
+            else:
+                variant |= stores
+            read |= loads
+        return hoisted
+
+    def stage_body(self, body: list[ast.stmt]) -> list[ast.stmt]:
+        """The statements of one stage in ``body`` (a parse of ``rhs``): after the prologue and
+        the state's unpacking, without the hoisted ones."""
+        skip = set(self.hoisted)
+        return [stmt for i, stmt in enumerate(body[self.skip:]) if i not in skip]
 
     def check(self, stage: list[ast.stmt], outer: set[str]) -> None:
-        for sub in (s for node in stage for s in ast.walk(node)):
+        for sub in walk(stage):
             if isinstance(sub, _FORBIDDEN) and sub is not stage[-1]:
                 self.fail(f"line {getattr(sub, 'lineno', '?')}: {type(sub).__name__} is not "
                           f"allowed in the stage body")
@@ -147,34 +172,29 @@ class _Form:
         states = {v for v in self.states if v is not None}
         if stored & states:
             self.fail(f"state names {sorted(stored & states)} are assigned")
-        if stored & outer:
-            self.fail(f"names {sorted(stored & outer)} of the prologue or parameters are "
-                      f"assigned in the stage body")
+        if stored & outer - {"_"}:
+            self.fail(f"names {sorted(stored & outer - {'_'})} of the prologue or parameters "
+                      f"are assigned in the stage body")
         self.local = stored | states
 
     def fail(self, message: str) -> NoReturn:
         raise FusionError(f"{self.where}: {message}")
 
     def parse(self) -> ast.FunctionDef:
-        """A fresh tree of ``rhs`` at its line numbers (cheaper than copying one)."""
-        fdef = _statements(self.source, self.first)[0]
-        if not isinstance(fdef, ast.FunctionDef):
-            self.fail("expected a function")
-        return fdef
+        """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in
+        (:mod:`components.inlining`; expanded once, copied for each use)."""
+        return clone(self._expanded)
 
     @staticmethod
     def body(fdef: ast.FunctionDef) -> list[ast.stmt]:
-        body = list(fdef.body)
-        if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
-            body = body[1:]                                          # the docstring
-        return body
+        return without_docstring(list(fdef.body))
 
 
 def _pure(node: ast.expr) -> bool:
     """Is ``node`` arithmetic on names and numbers only (nothing called, looked up or
     indexed), so that where it is evaluated changes nothing but the time?"""
     return all(isinstance(n, (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.operator,
-                              ast.unaryop, ast.Load)) for n in ast.walk(node))
+                              ast.unaryop, ast.Load)) for n in walk([node]))
 
 
 def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) -> list[str]:
@@ -185,7 +205,7 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
     mapping = {form.params[0]: ("_t", "_t_half", "_t_half", "_t_end")[s - 1]}
     if s == 1:
         mapping.update({name: f"_x{i}" for i, name in enumerate(form.states) if name})
-    stage = form.body(form.parse())[form.skip:]
+    stage = form.stage_body(form.body(form.parse()))
     value = stage[-1].value                                       # type: ignore[attr-defined]
     tuple_form = isinstance(value, ast.Tuple) and not any(isinstance(e, ast.Starred)
                                                           for e in value.elts)
@@ -204,16 +224,10 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
     if s == 4:            # k1 + 2 (k2 + k3): three stages' derivatives freed before the last
         a, b, c = k_refs
         inputs += [f"_k1_{i} = {a[i]} + 2.0 * ({b[i]} + {c[i]})" for i in range(n)]
-        temps = list(dict.fromkeys(r for refs in k_refs[1:] for r in refs if r.startswith("_k")))
-        # k2 and k3 deleted when the floats alive (the three stages' derivatives and the
-        # stage's names) would outgrow the interpreter's free list of floats: the last stage
-        # then takes its floats from the list (else deleting them costs more than it saves)
-        if temps and 3 * n + len(form.local) > _FLOAT_FREE_LIST:
-            inputs.append(f"del {', '.join(temps)}")
         k_refs[0] = [f"_k1_{i}" for i in range(n)]
     if inputs:
         out += _statements("; ".join(inputs), line)
-    for sub in (sub for node in stage for sub in ast.walk(node)):
+    for sub in walk(stage):
         if isinstance(sub, ast.Name) and sub.id in mapping:
             sub.id = mapping[sub.id]
     out += stage[:-1]
@@ -258,12 +272,27 @@ def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
 
 @cache
 def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
-    """The classical RK4 step ``step(t, x, h, *args)`` of ``x' = rhs(t, x, *args)`` over ``n``
-    states, fused with ``rhs`` (module documentation): the numbers of
-    ``rk4_unrolled(n)(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit.
+    """The classical RK4 step of ``x' = rhs(t, x, *args)`` fused with ``rhs`` (module doc).
 
-    Raises :class:`FusionError` when ``rhs`` is not of the fusable form; when its source is not
-    available (``OSError`` of ``inspect.getsource``), the step is that unfused call.
+    Parameters
+    ----------
+    rhs : function
+        A module-level ``rhs(t, x, *args)`` of the form the module documentation describes.
+    n : int
+        The number of states.
+
+    Returns
+    -------
+    function
+        ``step(t, x, h, *args)``, the state at ``t + h`` as a list: the numbers of
+        ``rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)``, to the bit. Made once per
+        ``rhs`` and ``n``; when the source of ``rhs`` is not available, that unfused call.
+
+    Raises
+    ------
+    FusionError
+        ``rhs`` is not of the fusable form (a helper it calls that cannot be inlined:
+        :class:`components.inlining.InlineError`).
     """
     if n < 1:
         raise FusionError(f"rk4_fused: {n} states; expected at least 1")
@@ -285,20 +314,16 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
     name = f"rk4_fused_{rhs.__name__}_{n}"
     func = _statements(f"def {name}(_t, _x, _h{''.join(', ' + p for p in extra)}): pass",
                        form.line)[0]
-    func.body = out                                              # type: ignore[attr-defined]
-    module = ast.fix_missing_locations(ast.Module(body=[func], type_ignores=[]))
-    namespace: dict[str, Any] = {}
-    exec(compile(module, form.filename, "exec"), rhs.__globals__, namespace)
-    step = namespace[name]
+    assert isinstance(func, ast.FunctionDef)
+    func.body = out
+    step = compile_function(func, form.filename, rhs.__globals__, form.bound)
     step.__doc__ = f"RK4 step over {n} states fused with {rhs.__qualname__} (components.fusion)."
     return step
 
 
 def _unfused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
     """The step :func:`rk4_fused` makes, as a call of ``rhs`` per stage (no source)."""
-    from .stepping import rk4_unrolled
-    rk4 = rk4_unrolled(n)
 
     def step(t: float, x: Sequence[float], h: float, *args: Any) -> list[float]:
-        return rk4(lambda t, x: rhs(t, x, *args), t, x, h)
+        return rk4_step(lambda t, x: rhs(t, x, *args), t, x, h)
     return step

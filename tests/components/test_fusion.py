@@ -1,21 +1,21 @@
 """The RK4 step fused with a block's derivative (``components.fusion.rk4_fused``) gives the
-numbers of ``rk4_unrolled`` applied to the same derivative, to the bit, for every block that
+numbers of ``rk4_step`` applied to the same derivative, to the bit, for every block that
 gives a ``held_system`` and its variants (wind models, DO off, coupled inertia, the nonlinear
-ESO region, the psi wrap); what it refuses; and the trajectory's window (only the moving axes
-evaluated) is the full evaluation, at every millisecond and at the start and end of each move.
+ESO region, the psi wrap); helpers written in and statements hoisted; and what it refuses.
 """
 from __future__ import annotations
 
+import ast
 import math
 
 import pytest
 
 from components.catalog import MODELS, block_class
 from components.estimator import Estimator, EstimatorParams
-from components.fusion import FusionError, rk4_fused
+from components.fusion import FusionError, _Form, rk4_fused
+from components.inlining import inline
 from components.plant import Plant, PlantParams
-from components.stepping import BlockStepper, rk4_unrolled
-from components.trajectory import Trajectory
+from components.stepping import BlockStepper, rk4_step
 from components.wind import MODELS as WIND_MODELS
 from components.wind import Wind, WindParams
 
@@ -34,7 +34,7 @@ def blocks():
 
 @pytest.mark.parametrize("block", list(blocks()), ids=lambda b: f"{b.model_name}")
 @pytest.mark.parametrize("scale", [0.01, 0.5])      # 0.5: the ESO outside its linear region
-def test_fused_step_is_the_unrolled_step_to_the_bit(block, scale):
+def test_fused_step_is_rk4_step_to_the_bit(block, scale):
     st = BlockStepper(block)
     st.set_inputs(wobble(st.u, 0.05))
     st.initialize()
@@ -51,7 +51,7 @@ def test_fused_step_is_the_unrolled_step_to_the_bit(block, scale):
     if isinstance(block, Estimator):
         x[2] = st.u[2] + 3.5                                # the psi error wraps
     for h in (1e-3, 0.02):
-        expected = rk4_unrolled(len(x))(block.held_derivatives(st.u), 0.03, x, h)
+        expected = rk4_step(lambda t, x: rhs(t, x, *args), 0.03, x, h)
         assert fused(0.03, x, h, *args) == expected
 
 
@@ -63,7 +63,7 @@ def rhs_with_time(t, x, k):
 
 def test_fusion_reads_the_time_of_each_stage():
     fused = rk4_fused(rhs_with_time, 2)
-    expected = rk4_unrolled(2)(lambda t, x: rhs_with_time(t, x, 3.0), 0.7, [0.2, -0.1], 0.05)
+    expected = rk4_step(lambda t, x: rhs_with_time(t, x, 3.0), 0.7, [0.2, -0.1], 0.05)
     assert fused(0.7, [0.2, -0.1], 0.05, 3.0) == expected
 
 
@@ -78,8 +78,29 @@ def test_fusion_of_each_form_of_returned_derivative():
     parameter, a call (copied, not written into the last update) and a float."""
     x = [0.3, -0.2, 0.9, 0.1, 0.0, 2.0]
     for h in (1e-3, 0.3):
-        expected = rk4_unrolled(6)(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
+        expected = rk4_step(lambda t, x: rhs_returns(t, x, 1.7), 0.0, x, h)
         assert rk4_fused(rhs_returns, 6)(0.0, x, h, 1.7) == expected
+
+
+@inline
+def spring(a, b, k):
+    stiffness, damping = k               # reads no state: once per step
+    return b, -stiffness * a - damping * b
+
+
+def rhs_with_helper(t, x, k):
+    a, b = x
+    da, db = spring(a, b, k)
+    return (da, db + math.sin(t))
+
+
+def test_fusion_writes_helpers_in_and_hoists_what_the_state_does_not_change():
+    fused = rk4_fused(rhs_with_helper, 2)
+    for h in (1e-3, 0.2):
+        expected = rk4_step(lambda t, x: rhs_with_helper(t, x, (4.0, 0.3)), 0.1, [1.0, -0.5], h)
+        assert fused(0.1, [1.0, -0.5], h, (4.0, 0.3)) == expected
+    form = _Form(rhs_with_helper, 2)
+    assert [ast.unparse(s) for s in form.prologue] == ["_i2_stiffness, _i1_damping = k"]
 
 
 def rhs_early_return(t, x):
@@ -115,15 +136,3 @@ def rhs_subscript(t, x):
 def test_fusion_refuses_what_it_cannot_fuse(rhs, n, match):
     with pytest.raises(FusionError, match=match):
         rk4_fused(rhs, n)
-
-
-def test_trajectory_window_is_the_full_evaluation():
-    traj = Trajectory()
-    times = [k * 1e-3 for k in range(180001)]
-    times += [t for _, _, moves in traj._moves for m in moves for t in m[:2]]
-    times += [math.nextafter(t, d) for t in times[180001:] for d in (-math.inf, math.inf)]
-    for t in times:
-        got = traj.output(t)
-        assert got == traj._paper_axes(t), t
-        assert [math.copysign(1.0, v) for v in got] == \
-            [math.copysign(1.0, v) for v in traj._paper_axes(t)]

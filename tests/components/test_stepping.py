@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import math
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from components.block import Block, Signal
+from components.catalog import MODELS, block_class
 from components.parameters import param, with_overrides
 from components.plant import Plant, PlantParams
 from components.stepping import BlockStepper, rk4_step
@@ -99,14 +101,14 @@ class Clocked(Block):
 
 # -- RK4 -------------------------------------------------------------------------------------------
 def test_rk4_is_fourth_order_on_exponential_decay():
-    def f(t, x, u):
+    def f(t, x):
         return [-x[0]]
 
     errors = []
     for n in (10, 20, 40, 80):
         h, x = 1.0 / n, [1.0]
         for i in range(n):
-            x = rk4_step(f, i * h, x, [], h)
+            x = rk4_step(f, i * h, x, h)
         errors.append(abs(x[0] - math.exp(-1.0)))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert orders == pytest.approx([4.0] * 3, abs=0.1)
@@ -115,7 +117,7 @@ def test_rk4_is_fourth_order_on_exponential_decay():
 def test_rk4_one_step_is_the_taylor_polynomial():
     # for x' = -x one RK4 step multiplies by 1 - h + h^2/2 - h^3/6 + h^4/24
     h = 0.3
-    assert rk4_step(lambda t, x, u: [-x[0]], 0.0, [2.0], [], h)[0] == pytest.approx(
+    assert rk4_step(lambda t, x: [-x[0]], 0.0, [2.0], h)[0] == pytest.approx(
         2.0 * (1 - h + h ** 2 / 2 - h ** 3 / 6 + h ** 4 / 24), rel=1e-15)
 
 
@@ -137,7 +139,7 @@ def test_substeps_are_at_most_max_step_and_evenly_split(h, n_sub):
     assert block.calls == 4 * n_sub
     x = [1.0]
     for i in range(n_sub):
-        x = rk4_step(block.derivatives, i * h / n_sub, x, [], h / n_sub)
+        x = rk4_step(lambda t, x: block.derivatives(t, x, []), i * h / n_sub, x, h / n_sub)
     assert st.x == x
 
 
@@ -153,7 +155,7 @@ def test_substep_count_follows_the_span_from_step_to_step():
         assert block.calls == 4 * n_sub
         sub = ((t + h) - t) / n_sub          # the span as the stepper sees it, split evenly
         for i in range(n_sub):
-            x = rk4_step(block.derivatives, t + i * sub, x, [], sub)
+            x = rk4_step(lambda t, x: block.derivatives(t, x, []), t + i * sub, x, sub)
         t += h
         assert st.x == x
 
@@ -315,21 +317,24 @@ def test_state_restores_into_a_fresh_stepper():
     assert run(other, 40, 40) == reference
 
 
-# -- the short way of step() -----------------------------------------------------------------------
-class LongWay(BlockStepper):
-    """A stepper that never takes step()'s short way: every step through ``_integrate``."""
-
-    def step(self, t: float, h: float) -> None:
-        self._continuous = False
-        super().step(t, h)
-
-
+# -- a fused block against rk4_step over its derivatives -------------------------------------------
 @pytest.mark.parametrize("h", [0.001, 0.0025, 0.01])    # one RK4 step, and 3 or 10 sub-steps
-def test_the_usual_step_in_line_gives_the_numbers_of_the_long_way(h):
+def test_a_fused_block_steps_as_rk4_step_over_its_derivatives(h):
+    """The stepper (the RK4 step fused with the plant's rhs) gives the states of rk4_step over
+    the plant's derivatives with the step's inputs, sub-steps evenly split, to the bit."""
     block = Plant(with_overrides(PlantParams, {"max_step": 0.001}, "BiplanePlant"))
-    short, long = BlockStepper(block), LongWay(Plant(block.p))
-    assert run(short, 0, 40, h) == run(long, 0, 40, h)
-    assert math.isnan(short._one_fused) == (h != 0.001)     # the short way taken: one RK4 step
+    st = BlockStepper(block)
+    st.initialize()
+    x = list(st.x)
+    n_sub = math.ceil(h / 0.001 - 1e-9)
+    for k in range(40):
+        t = k * h
+        run(st, k, 1, h)
+        u = list(st.u)
+        sub = ((t + h) - t) / n_sub
+        for i in range(n_sub):
+            x = rk4_step(lambda t, x, u=u: block.derivatives(t, x, u), t + i * sub, x, sub)
+        assert st.x == x
 
 
 def test_a_state_from_before_initialisation_is_initialised_again_by_the_next_step():
@@ -346,3 +351,26 @@ def test_a_state_from_before_initialisation_is_initialised_again_by_the_next_ste
     st.set_state(before)
     st.step(2.0, 0.1)                   # initializes again, as the first step did
     assert st.x == first
+
+
+def wobble(values, scale, phase=0.0):
+    return [v + scale * (abs(v) or 1.0) * math.sin(1.7 * i + phase) for i, v in enumerate(values)]
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_a_stepped_block_pickles_and_steps_on_the_same(model):
+    """The caches a block keeps between calls (the input terms of the plant and controllers) do not
+    stop it from being pickled mid-run, and the copy steps on to the same numbers."""
+    st = BlockStepper(block_class(model)())
+    st.initialize()
+    for k in range(5):
+        st.set_inputs(wobble(st.u, 0.01, k))
+        st.step(k * 1e-3, 1e-3)
+        st.outputs()
+    copy = pickle.loads(pickle.dumps(st))
+    for k in range(5, 10):
+        u = wobble(st.u, 0.01, k)
+        for s in (st, copy):
+            s.set_inputs(u)
+            s.step(k * 1e-3, 1e-3)
+        assert copy.outputs() == st.outputs() and copy.x == st.x
