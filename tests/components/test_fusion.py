@@ -100,7 +100,8 @@ def test_fusion_writes_helpers_in_and_hoists_what_the_state_does_not_change():
         expected = rk4_step(lambda t, x: rhs_with_helper(t, x, (4.0, 0.3)), 0.1, [1.0, -0.5], h)
         assert fused(0.1, [1.0, -0.5], h, (4.0, 0.3)) == expected
     form = _Form(rhs_with_helper, 2)
-    assert [ast.unparse(s) for s in form.prologue] == ["_i2_stiffness, _i1_damping = k"]
+    assert [ast.dump(s) for s in form.prologue] == [       # the tree: its text differs by version
+        ast.dump(ast.parse("_i2_stiffness, _i1_damping = k").body[0])]
 
 
 def rhs_early_return(t, x):

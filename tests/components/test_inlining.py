@@ -86,7 +86,8 @@ def test_no_call_is_left_and_results_are_not_copied():
     assert calls == set(bound)                   # only math.sin and math.cos are called
     code = ast.unparse(fdef)
     assert "s = ed + i" in code                  # term's local s is the caller's s
-    assert "a, b = (b, a)" in code
+    swap = ast.dump(ast.parse("a, b = (b, a)").body[0])    # as a tree: unparse differs by version
+    assert any(ast.dump(st) == swap for st in fdef.body)
 
 
 def test_a_function_without_helpers_is_itself():
