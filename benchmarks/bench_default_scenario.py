@@ -40,10 +40,10 @@ import time
 from pathlib import Path
 
 from orchestration.api import load_scenario
-from orchestration.cli import SCENARIO_DIR
 from orchestration.cosim.master import Master
 from orchestration.cosim.results import format_statistics
 from orchestration.cosim.scenario import Overrides
+from orchestration.project import SCENARIO_DIR
 
 
 def run(backend: str, stop: float | None, out: Path, fmu_dir: Path | None,

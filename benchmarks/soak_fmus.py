@@ -170,9 +170,9 @@ def master_runs(runs: int, stop: float, fmu_dir: Path | None,
                 collect: bool = False) -> dict[str, Any]:
     """``runs`` runs of the default scenario shortened to ``stop`` s, one scenario loaded once."""
     from orchestration.api import load_scenario
-    from orchestration.cli import SCENARIO_DIR
     from orchestration.cosim.master import Master
     from orchestration.cosim.scenario import Overrides
+    from orchestration.project import SCENARIO_DIR
 
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=stop), fmu_dir=fmu_dir)
     done = failures = steps = 0

@@ -25,10 +25,10 @@ import numpy as np
 
 from orchestration.api import load_scenario
 from orchestration.build import FMUS_DIR
-from orchestration.cli import SCENARIO_DIR
 from orchestration.cosim.master import Master
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides, Scenario
+from orchestration.project import SCENARIO_DIR
 
 #: The tree whose code runs (the FMUs are built from it).
 REPO = FMUS_DIR.parent

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from orchestration import load_scenario
-from orchestration.cli import SCENARIO_DIR, main
+from orchestration.cli import main
 from orchestration.cosim.master import Master
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides
+from orchestration.project import SCENARIO_DIR
 
 pytestmark = pytest.mark.slow
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestration import load_scenario, simulate
-from orchestration.cli import SCENARIO_DIR
+from orchestration.project import SCENARIO_DIR
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 

@@ -166,7 +166,7 @@ def scenario_docs(draw, fmu_paths: list[str]) -> dict:
 def _default_doc() -> dict:
     import tomllib
 
-    from orchestration.cli import SCENARIO_DIR
+    from orchestration.project import SCENARIO_DIR
     return tomllib.loads((SCENARIO_DIR / "default.toml").read_text(encoding="utf-8"))
 
 

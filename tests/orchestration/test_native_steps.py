@@ -22,11 +22,11 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.build import build_fmus
-from orchestration.cli import SCENARIO_DIR
 from orchestration.cosim import algorithm, native_steps
 from orchestration.cosim.master import Master, RunInterrupted, SimulationError
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.scenario import Overrides
+from orchestration.project import SCENARIO_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
 HELD, RELEASED, PYTHON = "native, GIL held", "native, GIL released", "python"

@@ -15,9 +15,10 @@ else:
     import tomli as tomllib
 
 from orchestration import load_scenario
-from orchestration.cli import SCENARIO_DIR, main
+from orchestration.cli import main
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.scenario import ScenarioError
+from orchestration.project import SCENARIO_DIR
 from orchestration.toml_export import write_toml
 
 PAPER_DIR = SCENARIO_DIR / "paper"

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from orchestration import load_scenario
-from orchestration.cli import SCENARIO_DIR
+from orchestration.project import SCENARIO_DIR
 
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
 

@@ -29,12 +29,13 @@ from lxml import etree
 from components.catalog import MODELS
 from orchestration import load_scenario
 from orchestration.build import build_fmus
-from orchestration.cli import SCENARIO_DIR, main
+from orchestration.cli import main
 from orchestration.cosim import ssp
 from orchestration.cosim.master import Master
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides, ScenarioError
+from orchestration.project import SCENARIO_DIR
 from orchestration.ssp_export import write_ssp
 from orchestration.toml_export import write_toml
 

@@ -8,8 +8,9 @@ from __future__ import annotations
 import pytest
 
 from orchestration import load_scenario
-from orchestration.cli import SCENARIO_DIR, main
+from orchestration.cli import main
 from orchestration.cosim.scenario import MAX_STEPS, Overrides, ScenarioError
+from orchestration.project import SCENARIO_DIR
 
 DEFAULT = SCENARIO_DIR / "default.toml"
 TABLE = """
