@@ -41,7 +41,7 @@ from pathlib import Path
 
 from orchestration.api import load_scenario
 from orchestration.cosim.master import Master
-from orchestration.cosim.results import format_statistics
+from orchestration.cosim.run_statistics import format_statistics
 from orchestration.cosim.scenario import Overrides
 from orchestration.project import SCENARIO_DIR
 
@@ -70,7 +70,7 @@ int fmi2DoStep(void *c, double t, double h, int no_set_state_prior) { return 0; 
 
 def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
     """Print the master's own CPU time per base step, every FMI call of the loop a stub."""
-    from orchestration.cosim.results import ResultsWriter
+    from orchestration.cosim.results_writer import ResultsWriter
 
     if shutil.which("cc") is None:
         print("--master needs a C compiler (cc) for the stub FMI functions")

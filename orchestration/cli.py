@@ -7,7 +7,7 @@ Each subcommand maps its arguments onto one library call:
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
   missing or stale FMUs), :class:`orchestration.cosim.master.Master`, then
   :func:`orchestration.plots.plot_results`; ``--stats`` times every call and prints the run
-  statistics (:func:`orchestration.cosim.results.format_statistics`);
+  statistics (:func:`orchestration.cosim.run_statistics.format_statistics`);
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
 - ``validate SCENARIO [...]``: :func:`orchestration.cosim.files.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
@@ -15,7 +15,7 @@ Each subcommand maps its arguments onto one library call:
   ``inspect SCENARIO.toml``: the scenario as the loader reads it, an overlay with its bases
   merged (:func:`orchestration.cosim.overlay.read_tables`; nothing is checked: ``validate`` checks);
   ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
-  and run statistics (:func:`orchestration.cosim.results.describe_results`).
+  and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
@@ -74,7 +74,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 def _check_out_folder(out: Path, overwrite: bool) -> None:
     """Refuse a results folder in use, or holding earlier results without ``--overwrite``: said
     before loading (which may build FMUs); the writer checks again under its lock."""
-    from .cosim.results import FolderInUse, ResultsExist, folder_holder, previous_results
+    from .cosim.results_folder import FolderInUse, ResultsExist, folder_holder, previous_results
 
     holder = folder_holder(out) if out.is_dir() else None
     if holder is not None:
@@ -160,7 +160,7 @@ def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: l
               f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
               file=sys.stderr)
     if args.stats and summary.statistics is not None:
-        from .cosim.results import format_statistics
+        from .cosim.run_statistics import format_statistics
         print(format_statistics(summary.statistics,
                                 {n: i.model_name for n, i in sc.instances.items()}))
 
@@ -200,7 +200,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     from .cosim.interface import fmu_interface
-    from .cosim.results import METADATA_NAME, describe_results
+    from .cosim.results_folder import METADATA_NAME
+    from .cosim.run_statistics import describe_results
 
     path = Path(args.fmu)
     if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
@@ -365,7 +366,7 @@ def _error_status(e: BaseException) -> tuple[int, str]:
     """Exit status and message of an error that ended a subcommand."""
     from .build import BuildError
     from .cosim.interface import InterfaceError
-    from .cosim.results import OutputError, ResultsExist, ResultsMissing
+    from .cosim.results_folder import OutputError, ResultsExist, ResultsMissing
     from .cosim.scenario import ScenarioError
 
     if isinstance(e, ScenarioError):

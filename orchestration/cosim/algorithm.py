@@ -44,7 +44,7 @@ reads, at the same moment) into a buffer, and the rows of a chunk are recorded a
 before a failure or a stop before it is raised or returned): a chunk no longer ends every
 recording instant (10 base steps by default) to call back into Python for one row. The rows
 are the doubles :meth:`row` would have given; the writer writes them from C as ``repr`` does
-(:meth:`row_formatter`, :class:`orchestration.cosim.results.ResultsWriter`).
+(:meth:`row_formatter`, :class:`orchestration.cosim.results_writer.ResultsWriter`).
 """
 from __future__ import annotations
 
@@ -522,10 +522,10 @@ class Algorithm:
 
     def statistics(self, steps: int, loop_time: float, timed: bool) -> dict[str, Any]:
         """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time``
-        s (see :func:`orchestration.cosim.results.format_statistics`): per instance its steps and
-        calls (with ``timed``: the time in each kind of call, their sum and its share of the
-        loop), and the master's own time (the loop minus the instances' calls, the recorders
-        included) and share. Without ``timed`` only the counts and the loop time."""
+        s (see :func:`orchestration.cosim.run_statistics.format_statistics`): per instance its
+        steps and calls (with ``timed``: the time in each kind of call, their sum and its share
+        of the loop), and the master's own time (the loop minus the instances' calls, the
+        recorders included) and share. Without ``timed`` only the counts and the loop time."""
         instances: dict[str, Any] = {}
         spent = 0
         for name in self.order:

@@ -19,7 +19,7 @@ propagation (also to a fixed point) gives consistent values at the start time.
 Responsibilities: :mod:`orchestration.cosim.algorithm` lays the data out and steps (numpy only, the
 hot loop); this module owns the life cycle around it (creating, initialising, terminating and
 freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
-the observers: the recorders (:class:`~orchestration.cosim.results.ResultsWriter`,
+the observers: the recorders (:class:`~orchestration.cosim.results_writer.ResultsWriter`,
 :class:`~orchestration.cosim.results.MemoryRecorder`) at every recording instant (the native loop's
 rows after each of its chunks, :meth:`Master._record_rows`), ``progress`` every
 :data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
@@ -67,7 +67,9 @@ from . import interruption
 from .algorithm import Algorithm, NonFinite, Simulator
 from .fmu_instance import STATUS, InstanceError
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
-from .results import MemoryRecorder, OutputError, ResultsWriter, describe_os_error
+from .results import MemoryRecorder
+from .results_folder import OutputError, describe_os_error
+from .results_writer import ResultsWriter
 from .scenario import Scenario
 
 #: How many base steps run between two progress reports and flushes.
@@ -153,7 +155,7 @@ class RunSummary:
     error: str | None = None
     notes: list[str] = field(default_factory=list)
     #: the stepping loop's statistics (``metadata.json``'s "statistics";
-    #: :func:`orchestration.cosim.results.format_statistics`)
+    #: :func:`orchestration.cosim.run_statistics.format_statistics`)
     statistics: dict[str, Any] | None = None
 
     @property
@@ -175,7 +177,7 @@ class Master:
         Most propagation sweeps during initialisation.
     overwrite : bool
         Replace the results of an earlier run in ``out_dir`` (else
-        :class:`~orchestration.cosim.results.ResultsExist`).
+        :class:`~orchestration.cosim.results_folder.ResultsExist`).
     handle_signals : bool
         Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
     recorder : MemoryRecorder, optional

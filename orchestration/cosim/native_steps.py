@@ -17,7 +17,7 @@ steps, so that they become one ctypes call per chunk. This module holds what tha
   ``run(n0, n1)``; :meth:`NativeSteps.record`: the recorded rows copied by the C loop;
 * :func:`row_formatter`: ``bp_format_row`` and ``bp_format_rows``, the results file's lines
   with each double as ``repr`` writes it (Ryu; :func:`ryu_tables` are its exact tables), for
-  :class:`orchestration.cosim.results.ResultsWriter`.
+  :class:`orchestration.cosim.results_writer.ResultsWriter`.
 
 :class:`orchestration.cosim.algorithm.Algorithm` decides whether a plan steps natively, cuts the run
 into chunks (ending at every recording instant unless the C loop records), and raises for a

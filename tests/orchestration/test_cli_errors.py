@@ -20,7 +20,8 @@ import pytest
 from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.cosim.master import Master, SimulationError
-from orchestration.cosim.results import LOCK_NAME, read_results
+from orchestration.cosim.results import read_results
+from orchestration.cosim.results_folder import LOCK_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
 

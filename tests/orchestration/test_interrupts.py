@@ -19,7 +19,8 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cosim.master import Master, RunInterrupted
-from orchestration.cosim.results import LOCK_NAME, read_results
+from orchestration.cosim.results import read_results
+from orchestration.cosim.results_folder import LOCK_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,7 +111,8 @@ def test_a_second_run_into_a_running_folder_is_refused_and_earlier_results_kept(
         assert second.returncode == 1, err
         assert f"is in use by another run (pid {first.pid}" in err and "Traceback" not in err
     # through the API (no early check in the CLI): the writer's own lock refuses it
-    from orchestration.cosim.results import FolderInUse, ResultsWriter
+    from orchestration.cosim.results_folder import FolderInUse
+    from orchestration.cosim.results_writer import ResultsWriter
     with pytest.raises(FolderInUse, match=f"pid {first.pid}"):
         ResultsWriter(out, ["x"], {})
     first.send_signal(signal.SIGINT)

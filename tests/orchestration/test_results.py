@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from orchestration.cosim.results import ResultsWriter, read_results
+from orchestration.cosim.results import read_results
+from orchestration.cosim.results_writer import ResultsWriter
 
 
 def test_rows_round_trip_exactly_and_metadata_records_the_outcome(tmp_path):

@@ -1,0 +1,142 @@
+"""The run statistics and a results folder, as text: ``run --stats`` and ``inspect DIR``.
+
+The metadata's ``"statistics"`` (written when the run ends) describe the stepping loop: its wall
+and CPU time, and per instance its steps and calls and, when the calls were timed
+(``biplane-cosim run --stats``), the time in its ``fmi2SetReal``, ``fmi2DoStep`` and
+``fmi2GetReal`` and their share of the loop, and the master's own time (the loop minus the
+instances' calls: gathering inputs, NaN checks, recording). :func:`format_statistics` prints
+them as a table, :func:`describe_results` a whole results folder (``biplane-cosim inspect
+DIR``).
+"""
+from __future__ import annotations
+
+import errno
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from .results_folder import CSV_NAME, METADATA_NAME, OutputError, ResultsMissing
+
+
+def _num(x: Any, fmt: str, none: str = "-") -> str:
+    return format(x, fmt) if isinstance(x, (int, float)) and not isinstance(x, bool) \
+        and math.isfinite(x) else none
+
+
+def format_statistics(stats: dict[str, Any], models: dict[str, str] | None = None) -> str:
+    """The run statistics of ``metadata.json`` (``"statistics"``) as a text table: a line on
+    the loop, then per instance its steps, the mean time per call of ``fmi2SetReal``,
+    ``fmi2DoStep`` and ``fmi2GetReal`` (us), their total (s) and share of the loop, then the
+    master's own time and share; ``models``: model name by instance, shown beside it."""
+    models = models or {}
+    steps, loop = stats.get("steps"), stats.get("loop_time_s")
+    timed = bool(stats.get("timed_calls"))
+    head = f"stepping loop: {_num(steps, 'd')} base steps in {_num(loop, '.3f')} s"
+    if isinstance(steps, int) and steps > 0 and isinstance(loop, (int, float)) and loop > 0:
+        head += f" ({steps / loop:,.0f} steps/s, {1e6 * loop / steps:.1f} us per base step)"
+    cpu = stats.get("loop_cpu_s")
+    if cpu is not None:
+        head += f", CPU {_num(cpu, '.3f')} s"
+    insts: dict[str, Any] = stats.get("instances") or {}
+    if not isinstance(insts, dict):
+        insts = {}
+    names = [f"{n} ({models[n]})" if models.get(n) else n for n in insts]
+    width = max([len("master (loop minus the instances)"), *map(len, names)])
+    lines = [head, f"  {'instance':<{width}}  {'steps':>8}  {'set us':>8}  {'step us':>8}  "
+                   f"{'get us':>8}  {'total s':>8}  {'share':>7}"]
+    for label, row in zip(names, insts.values()):
+        row = row if isinstance(row, dict) else {}
+        calls, times = row.get("calls") or {}, row.get("time_s") or {}
+        per = []
+        for kind in ("set_inputs", "do_step", "get_outputs"):
+            n, t = calls.get(kind), times.get(kind)
+            per.append(_num(1e6 * t / n, ".2f") if n and isinstance(t, (int, float)) else "-")
+        share = row.get("share")
+        lines.append(f"  {label:<{width}}  {_num(row.get('steps'), 'd'):>8}  {per[0]:>8}  "
+                     f"{per[1]:>8}  {per[2]:>8}  {_num(times.get('total'), '.3f'):>8}  "
+                     f"{_num(100 * share if share is not None else None, '.1f') + ' %':>7}")
+    master = stats.get("master")
+    if timed and master:
+        share = master.get("share")
+        lines.append(f"  {'master (loop minus the instances)':<{width}}  {'':>8}  {'':>8}  "
+                     f"{'':>8}  {'':>8}  {_num(master.get('time_s'), '.3f'):>8}  "
+                     f"{_num(100 * share if share is not None else None, '.1f') + ' %':>7}")
+        rec = master.get("recording_time_s")
+        if rec is not None and isinstance(loop, (int, float)) and loop > 0:
+            lines.append(f"  {'  of which recording':<{width}}  {'':>8}  {'':>8}  {'':>8}  "
+                         f"{'':>8}  {_num(rec, '.3f'):>8}  {_num(100 * rec / loop, '.1f'):>5} %")
+        own = master.get("time_s")
+        if isinstance(steps, int) and steps > 0 and isinstance(own, (int, float)):
+            lines.append(f"  the master's own time: {1e6 * own / steps:.2f} us per base step"
+                         + (f" ({1e6 * rec / steps:.2f} us recording)"
+                            if isinstance(rec, (int, float)) else ""))
+    else:
+        lines.append("  (calls not timed: run with --stats for the time of each call)")
+    return "\n".join(lines)
+
+
+def describe_results(path: str | Path) -> str:
+    """What a results folder holds, from its ``metadata.json``: the scenario, status, timing,
+    the instances and the run statistics (``biplane-cosim inspect DIR``).
+
+    Raises
+    ------
+    ResultsMissing
+        No ``metadata.json`` in the folder.
+    OutputError
+        It cannot be read or is not JSON.
+    """
+    folder = Path(path)
+    meta_path = folder / METADATA_NAME if folder.is_dir() else folder
+    folder = meta_path.parent
+    if not meta_path.is_file():
+        raise ResultsMissing(errno.ENOENT, f"{folder} holds no results ({METADATA_NAME} is "
+                                           f"missing)")
+    try:
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise OutputError(errno.EINVAL, f"cannot read {meta_path}: {e}") from None
+    if not isinstance(meta, dict):
+        raise OutputError(errno.EINVAL, f"{meta_path} is not the metadata of a run")
+    def part(key: str, kind: type) -> Any:
+        value = meta.get(key)
+        return value if isinstance(value, kind) else kind()
+
+    scenario = part("scenario", dict)
+    lines = [f"{folder}  (results of a run: {METADATA_NAME})"]
+    if scenario.get("title") or scenario.get("file"):
+        lines.append(f"  {scenario.get('title') or '-'}  (scenario {scenario.get('file') or '-'})")
+    lines.append(f"  status {meta.get('status')}; backend {meta.get('backend')}, "
+                 f"{meta.get('algorithm')}; {meta.get('start')} s to {meta.get('stop')} s, base "
+                 f"step {meta.get('base_step')} s ({meta.get('n_steps')} steps)")
+    done = f"  started {meta.get('started')}"
+    if meta.get("wall_time_s") is not None:
+        done += (f", wall time {_num(meta.get('wall_time_s'), '.2f')} s; "
+                 f"{meta.get('steps_done')} base steps done in "
+                 f"{_num(meta.get('loop_time_s'), '.2f')} s "
+                 f"({_num(meta.get('steps_per_second'), ',.0f')} steps/s)")
+    if meta.get("rows") is not None:
+        done += f"; {meta.get('rows')} rows in {CSV_NAME}"
+    lines.append(done)
+    if meta.get("error"):
+        lines.append("  error: " + str(meta["error"]).split("\n")[0])
+    instances = part("instances", dict)
+    if instances:
+        lines.append("\ninstances (in stepping order: "
+                     + " -> ".join(map(str, part("order", list))) + "):")
+        width = max(map(len, instances))
+        for name, info in instances.items():
+            info = info if isinstance(info, dict) else {}
+            lines.append(f"  {name:<{width}}  {info.get('model') or '-'}, step "
+                         f"{info.get('step')} s, {info.get('fmu') or '(in-process)'}")
+    stats = meta.get("statistics")
+    lines.append("")
+    if isinstance(stats, dict):
+        models = {n: str(i["model"]) for n, i in instances.items()
+                  if isinstance(i, dict) and i.get("model")}
+        lines.append(format_statistics(stats, models))
+    else:
+        lines.append("no run statistics (the run ended before stepping, or was made by a "
+                     "version without them)")
+    return "\n".join(lines)
