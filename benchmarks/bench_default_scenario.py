@@ -41,6 +41,7 @@ from pathlib import Path
 
 from orchestration.api import load_scenario
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.run_statistics import format_statistics
 from orchestration.cosim.scenario import Overrides
 from orchestration.project import SCENARIO_DIR
@@ -52,7 +53,7 @@ def run(backend: str, stop: float | None, out: Path, fmu_dir: Path | None,
     w0, c0 = time.perf_counter(), time.process_time()
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=stop, order=order),
                        fmu_dir=fmu_dir, backend=backend)
-    master = Master(sc, out, time_calls=time_calls)
+    master = Master(sc, [CsvRecorder(out)], time_calls=time_calls)
     summary = master.run()
     return {"wall": time.perf_counter() - w0, "cpu": time.process_time() - c0,
             "summary": summary, "order": master.order,
@@ -70,7 +71,8 @@ int fmi2DoStep(void *c, double t, double h, int no_set_state_prior) { return 0; 
 
 def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
     """Print the master's own CPU time per base step, every FMI call of the loop a stub."""
-    from orchestration.cosim.results_writer import ResultsWriter
+    from orchestration.cosim.master import _Run
+    from orchestration.cosim.observers import RunStart
 
     if shutil.which("cc") is None:
         print("--master needs a C compiler (cc) for the stub FMI functions")
@@ -83,12 +85,13 @@ def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
         subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-o", str(tmp / "stub.so"),
                         str(tmp / "stub.c")], check=True)
         stub = ctypes.CDLL(str(tmp / "stub.so"))
-        master = Master(sc)
-        master._sinks = []
-        sims: dict = {}
+        csv = CsvRecorder(tmp / "out")
+        master = Master(sc, [csv])
+        run = _Run()
+        sims = run.sims
         master._make_simulators(tmp, sims)       # the master's own set-up, real FMUs
         try:
-            master._initialise(sims)
+            master._initialise(run, None)
             dlls = {name: sim._fmu.dll for name, sim in sims.items()}
             for sim in sims.values():            # hot_calls() binds the stub's functions
                 sim._fmu.dll = stub
@@ -96,23 +99,23 @@ def master_cost(steps: int, algorithm: str | None, fmu_dir: Path | None) -> int:
             plan = algo.plan()
             for sim, dll in zip(sims.values(), dlls.values()):
                 sim._fmu.dll = dll
-            writer = ResultsWriter(tmp / "out", sc.recording.columns, {},
-                                   formatter=algo.row_formatter())
-            master._sinks = [writer]
+            csv.run_started(RunStart(sc, master.order, master.notes, {}, algo.row_formatter()))
+            record, record_rows = master._recorders()
             print(f"the master's own CPU time per base step of the default scenario "
                   f"({sc.simulation.algorithm}, 5 instances, every FMI call of the loop a stub "
                   f"returning fmi2OK; best of 3 x {steps} steps):")
-            for label, record, timed in (("no recording", None, False),
-                                         ("CSV row every 10 steps", master._record, False),
-                                         ("CSV, calls timed (--stats)", master._record, True)):
+            for label, rec, timed in (("no recording", None, False),
+                                      ("CSV row every 10 steps", record, False),
+                                      ("CSV, calls timed (--stats)", record, True)):
                 times = []
                 for _ in range(3):
                     c0 = time.process_time()
-                    algo.advance(0, steps, plan, [0], record, timed,
-                                 master._record_rows if record else None)
+                    algo.advance(0, steps, plan, [0], rec, timed,
+                                 record_rows if rec else None)
                     times.append(time.process_time() - c0)
                 print(f"  {label:<28} {1e6 * min(times) / steps:6.2f} us")
-            writer.close("ok")
+            assert csv.writer is not None
+            csv.writer.close("ok")
         finally:
             master._cleanup(sims, tmp)
     return 0

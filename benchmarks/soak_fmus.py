@@ -180,7 +180,7 @@ def master_runs(runs: int, stop: float, fmu_dir: Path | None,
     t0 = time.perf_counter()
     for k in range(runs):
         try:
-            summary = Master(sc, None).run()
+            summary = Master(sc).run()
             if summary.status != "ok":
                 raise RuntimeError(f"status {summary.status}: {summary.error}")
             steps = summary.steps

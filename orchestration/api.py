@@ -33,8 +33,9 @@ from typing import Any
 from .cosim import files
 from .cosim.loader import from_tables, step_count
 from .cosim.master import Master, RunInterrupted, SimulationError
+from .cosim.observers import CsvRecorder, MemoryRecorder, Observer, RunMetadata
 from .cosim.resolver import Resolver
-from .cosim.results import MemoryRecorder, Results, read_results
+from .cosim.results import Results, read_results
 from .cosim.scenario import Overrides, Scenario, ScenarioError
 from .project import ProjectResolver
 
@@ -286,14 +287,16 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
         scenario = load_scenario(scenario)
     if stop is not None and stop != scenario.simulation.stop:
         scenario = with_stop(scenario, stop)
-    rows = 1 + scenario.simulation.n_steps // max(1, scenario.recording.ratio)
-    recorder = MemoryRecorder(scenario.recording.columns, rows)
-    master = Master(scenario, out_dir, progress, overwrite=overwrite,
-                    handle_signals=handle_signals, recorder=recorder, time_calls=time_calls)
+    memory, metadata = MemoryRecorder(), RunMetadata()
+    observers: list[Observer] = [memory, metadata]
+    if out_dir is not None:   # first: a row it cannot write is not kept in memory either
+        observers.insert(0, CsvRecorder(out_dir, overwrite=overwrite))
+    master = Master(scenario, observers, progress=progress, handle_signals=handle_signals,
+                    time_calls=time_calls)
     out = Path(out_dir) if out_dir is not None else None
     try:
         summary = master.run()
     except (SimulationError, RunInterrupted) as e:
-        e.results = recorder.results(master.metadata, out, e.summary)
+        e.results = memory.results(metadata.metadata, out, e.summary)
         raise
-    return recorder.results(master.metadata, out, summary)
+    return memory.results(metadata.metadata, out, summary)

@@ -88,6 +88,7 @@ def _check_out_folder(out: Path, overwrite: bool) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .cosim.master import Master, RunInterrupted, RunSummary, SimulationError, VersionMismatch
+    from .cosim.observers import CsvRecorder
     from .plots import plot_results
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
@@ -104,7 +105,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         def progress(done: int, total: int) -> None:
             shown.update(done - shown.n)
-    master = Master(sc, out, progress, overwrite=args.overwrite, time_calls=args.stats)
+    master = Master(sc, [CsvRecorder(out, overwrite=args.overwrite)], progress=progress,
+                    time_calls=args.stats)
     failed: SimulationError | None = None
     summary: RunSummary | None
     try:

@@ -18,37 +18,35 @@ propagation (also to a fixed point) gives consistent values at the start time.
 
 Responsibilities: :mod:`orchestration.cosim.algorithm` lays the data out and steps (numpy only, the
 hot loop); this module owns the life cycle around it (creating, initialising, terminating and
-freeing the simulators, signals, the temporary folder), turns failures into messages, and calls
-the observers: the recorders (:class:`~orchestration.cosim.results_writer.ResultsWriter`,
-:class:`~orchestration.cosim.results.MemoryRecorder`) at every recording instant (the native loop's
-rows after each of its chunks, :meth:`Master._record_rows`), ``progress`` every
-:data:`CHUNK_STEPS` base steps, and the metadata (:attr:`Master.metadata`, written by the writer
-when the run starts and ends).
+freeing the simulators, signals, the temporary folder), turns failures into messages, and tells
+the observers its caller attached (:mod:`orchestration.cosim.observers`: the run started, every
+recorded row, or the native loop's rows after each of its chunks, every :data:`CHUNK_STEPS` base
+steps, the run ended); it writes no file itself.
 
 Parameters and bound inputs are set before entering initialisation mode (allowed for every
 non-constant parameter, whatever its ``initial``), so the FMUs see them when they set up.
 
 Failures (an FMU returning Discard, Error or Fatal, or an output that is NaN or infinite) stop
 the run with a :class:`SimulationError` naming the instance, the FMI function, the simulation
-time and the FMU's log lines; the rows recorded so far stay in the CSV, and every instance is
-terminated and freed (but an instance is never called again after Fatal). A results file
-that cannot be written (a full disk) stops the run the same way, blamed on the file, not an FMU.
+time and the FMU's log lines; the rows recorded so far stay with the observers (in the CSV), and
+every instance is terminated and freed (but an instance is never called again after Fatal). A
+results file that cannot be written (a full disk) stops the run the same way, blamed on the file,
+not an FMU.
 
 Interruptions: while :meth:`Master.run` goes it holds its own SIGINT and SIGTERM handlers (in
 the main thread; the previous ones are restored afterwards). They only set a flag, checked once
 per base step, so no KeyboardInterrupt is ever raised inside an FMU call (pythonfmu would turn it
 into fmi2Fatal); the run stops at the next step boundary, every instance is terminated and freed,
-the temporary folder is removed, the rows so far and the metadata (status "interrupted",
-``steps_done`` exact) are written, and :class:`RunInterrupted` (a ``KeyboardInterrupt``) is
-raised.
+the temporary folder is removed, the observers are told (status "interrupted", ``steps_done``
+exact: the rows so far and the metadata are written), and :class:`RunInterrupted` (a
+``KeyboardInterrupt``) is raised.
 """
 from __future__ import annotations
 
 import ctypes
-import datetime
 import gc
 import math
-import platform
+import os
 import re
 import shutil
 import signal
@@ -56,7 +54,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -66,10 +64,9 @@ import numpy as np
 from . import interruption
 from .algorithm import Algorithm, NonFinite, Simulator
 from .fmu_instance import STATUS, InstanceError
+from .observers import Observer, RunEnd, RunStart
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
-from .results import MemoryRecorder
 from .results_folder import OutputError, describe_os_error
-from .results_writer import ResultsWriter
 from .scenario import Scenario
 
 #: How many base steps run between two progress reports and flushes.
@@ -164,44 +161,51 @@ class RunSummary:
 
 
 class Master:
-    """Runs one validated :class:`~orchestration.cosim.scenario.Scenario`.
+    """Runs one validated :class:`~orchestration.cosim.scenario.Scenario` and tells its
+    observers.
 
     Parameters
     ----------
     scenario : Scenario
-    out_dir : path, optional
-        Results folder (CSV and metadata); None records nothing.
+    observers : sequence of Observer
+        Told of the run as it goes (:mod:`orchestration.cosim.observers`): a
+        :class:`~orchestration.cosim.observers.CsvRecorder` for a results folder, a
+        :class:`~orchestration.cosim.observers.MemoryRecorder` for the rows in memory, a
+        :class:`~orchestration.cosim.observers.RunMetadata` for the metadata; none: nothing is
+        recorded.
     progress : callable, optional
         ``progress(steps_done, steps_total)``, called every :data:`CHUNK_STEPS` base steps.
     init_sweeps : int
         Most propagation sweeps during initialisation.
-    overwrite : bool
-        Replace the results of an earlier run in ``out_dir`` (else
-        :class:`~orchestration.cosim.results_folder.ResultsExist`).
     handle_signals : bool
         Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
-    recorder : MemoryRecorder, optional
-        Also (or instead of ``out_dir``) keep the recorded rows in memory.
     time_calls : bool
         Time every instance's ``fmi2SetReal``, ``fmi2DoStep`` and ``fmi2GetReal`` in the
         stepping loop (the run statistics then give each instance's time and share of the loop
         and the master's own; without it only the loop time and the call counts). Costs
         ``benchmarks/bench_default_scenario.py`` measures (about 2 us per base step of 5 FMUs).
+
+    Examples
+    --------
+    A run recorded into a folder and in memory:
+
+    >>> from orchestration.cosim.observers import CsvRecorder, MemoryRecorder
+    >>> memory = MemoryRecorder()
+    >>> summary = Master(scenario, [CsvRecorder("results/run"), memory]).run()  # doctest: +SKIP
     """
 
-    def __init__(self, scenario: Scenario, out_dir: str | Path | None = None,
+    def __init__(self, scenario: Scenario, observers: Sequence[Observer] = (), *,
                  progress: Callable[[int, int], None] | None = None, init_sweeps: int = 10,
-                 overwrite: bool = True, handle_signals: bool = True,
-                 recorder: MemoryRecorder | None = None, time_calls: bool = False):
+                 handle_signals: bool = True, time_calls: bool = False):
+        if isinstance(observers, (str, os.PathLike)):
+            raise TypeError("Master(scenario, observers): a results folder is an observer's, "
+                            "Master(scenario, [CsvRecorder(out_dir)]) "
+                            "(orchestration.cosim.observers)")
         self.sc = scenario
-        self.recorder = recorder
+        self.observers: list[Observer] = list(observers)
         self.time_calls = time_calls
-        #: What the run wrote into ``metadata.json`` (filled by :meth:`run`).
-        self.metadata: dict[str, Any] = {}
-        self.out_dir = Path(out_dir) if out_dir is not None else None
         self.progress = progress
         self.init_sweeps = init_sweeps
-        self.overwrite = overwrite
         self.handle_signals = handle_signals
         #: the number of the signal that asked the run to stop (0: none); one C int, so that
         #: the hot loop reads it through a local name and the native stepping loop
@@ -214,18 +218,57 @@ class Master:
         self.order = self.algorithm.order
         self.notes: list[str] = self.algorithm.notes
 
-    # -- set-up ----------------------------------------------------------------------------------
-    def _record(self, t: float) -> None:
-        """The recorded row at time ``t`` (s) to every recorder (the CSV writer, memory)."""
-        row = self.algorithm.row()
-        for sink in self._sinks:
-            sink.write(t, row)
+    # -- the observers ---------------------------------------------------------------------------
+    def _recorders(self) -> tuple[Callable[[float], None] | None,
+                                  Callable[[np.ndarray], None] | None]:
+        """``(record(t), record_rows(rows))`` for the stepping loop: the recorded row at time
+        ``t`` (s), or a chunk's rows (``rows[i]``: the time, then the row), to every observer
+        that records; (None, None) when none does."""
+        recording = [o for o in self.observers if o.records]
+        if not recording:
+            return None, None
+        row = self.algorithm.row
+        if len(recording) == 1:
+            one = recording[0].record
 
-    def _record_rows(self, rows: np.ndarray) -> None:
-        """Recorded rows (``rows[i]``: the time in s, then the row at that time), as
-        :meth:`_record` records each, to every recorder (the native loop's chunks)."""
-        for sink in self._sinks:
-            sink.write_rows(rows)
+            def record(t: float) -> None:
+                one(t, row())
+            return record, recording[0].record_rows
+        each = tuple(o.record for o in recording)
+        each_rows = tuple(o.record_rows for o in recording)
+
+        def record_all(t: float) -> None:
+            values = row()
+            for rec in each:
+                rec(t, values)
+
+        def record_rows_all(rows: np.ndarray) -> None:
+            for rec in each_rows:
+                rec(rows)
+        return record_all, record_rows_all
+
+    def _start_observers(self, start: RunStart) -> None:
+        """Tell every observer the run starts; if one raises, the ones before it are ended
+        ("failed") and the exception goes on."""
+        for i, o in enumerate(self.observers):
+            try:
+                o.run_started(start)
+            except BaseException as e:
+                end = RunEnd(0.0, 0.0, 0, self.t0, math.nan, self.notes, None, None, None, {},
+                             "failed", f"{type(e).__name__}: {e}")
+                self._end_observers(end, self.observers[:i])
+                raise
+
+    @staticmethod
+    def _end_observers(end: RunEnd, observers: Sequence[Observer]) -> list[str]:
+        """Tell ``observers`` the run ended; the problems they met (never raises)."""
+        problems = []
+        for o in observers:
+            try:
+                problems += o.run_ended(end)
+            except Exception as e:     # an observer that broke its promise: said, not raised
+                problems.append(f"{type(o).__name__}.run_ended raised {type(e).__name__}: {e}")
+        return problems
 
     # -- simulators ------------------------------------------------------------------------------
     def _check_fmus(self) -> dict[str, Any]:
@@ -272,7 +315,7 @@ class Master:
 
     # -- the run ---------------------------------------------------------------------------------
     def run(self) -> RunSummary:
-        """Initialise, step to the stop time and record; see the module docstring.
+        """Initialise, step to the stop time and tell the observers; see the module docstring.
 
         Raises
         ------
@@ -283,8 +326,8 @@ class Master:
         RunInterrupted
             SIGINT or SIGTERM stopped the run (results so far kept; ``summary`` attached).
         OutputError
-            The results folder cannot be claimed or created, or no temporary folder can be made
-            (nothing was run).
+            An observer cannot claim or create its results folder, or no temporary folder can
+            be made (nothing was run).
         """
         # a signal the command line noted while a library swallowed its KeyboardInterrupt
         # (orchestration.cosim.interruption): the run stops at its first step
@@ -317,109 +360,120 @@ class Master:
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
-    # C901: the life cycle (set-up, the loop, each outcome, clean-up) reads best in the order it
-    # runs; the stepping itself is apart (algorithm.py).
-    def _run(self) -> RunSummary:  # noqa: C901
-        sc = self.sc
+    def _run(self) -> RunSummary:
+        """The run in its stages: the start (the FMUs checked, a temporary folder, the
+        observers told), the simulation, the end (clean-up, the observers told), the outcome."""
         wall0 = time.perf_counter()
-        stamps = self._check_fmus() if sc.backend == "fmu" else {}
+        stamps = self._check_fmus() if self.sc.backend == "fmu" else {}
+        scratch = self._scratch()       # removes the folder when it goes, whatever happens
+        tmp = Path(scratch.name)
         try:
-            # the object removes the folder if a signal comes before the try below is entered
-            scratch = interruption.temporary_directory(prefix="biplane-cosim-")
-            tmp = Path(scratch.name)
+            self._start_observers(RunStart(self.sc, self.order, self.notes, stamps,
+                                           self.algorithm.row_formatter()))
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        run = _Run()
+        try:
+            self._simulate(run, tmp)
+        except (InstanceError, NonFinite, OutputError) as e:
+            run.fail(self._error(e, run))
+        except KeyboardInterrupt:       # signals not handled here (not the main thread)
+            run.status = "interrupted"
+            raise
+        except BaseException as e:
+            run.fail(SimulationError(f"{type(e).__name__}: {e}"))
+            raise
+        finally:
+            summary = self._finish(run, tmp, wall0)
+        if run.error is not None:
+            run.error.summary = summary
+            raise run.error
+        if run.status == "interrupted":
+            raise RunInterrupted(self._stop[0], self.t0 + summary.steps * self.h, summary)
+        return summary
+
+    @staticmethod
+    def _scratch() -> tempfile.TemporaryDirectory[str]:
+        """A new temporary folder for the FMUs' files (:meth:`_cleanup` removes it; the object
+        does too, if a signal comes before the run's ``try`` is entered)."""
+        try:
+            return interruption.temporary_directory(prefix="biplane-cosim-")
         except OSError as e:
             raise OutputError(e.errno, f"cannot create a temporary folder in "
                                        f"{tempfile.gettempdir()}: {describe_os_error(e)} (set "
                                        f"TMPDIR to a writable folder)") from None
+
+    def _simulate(self, run: _Run, tmp: Path) -> None:
+        """Instantiate, initialise and step; ``run`` says how far it got."""
+        record, record_rows = self._recorders()
+        self._make_simulators(tmp, run.sims)
+        self._initialise(run, record)
+        loop0, cpu0 = time.perf_counter(), time.process_time()
         try:
-            self.metadata = self._metadata(stamps)
-            writer = (ResultsWriter(self.out_dir, sc.recording.columns, self.metadata,
-                                    overwrite=self.overwrite,
-                                    formatter=self.algorithm.row_formatter())
-                      if self.out_dir is not None else None)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        self.writer = writer
-        self._sinks = [s for s in (writer, self.recorder) if s is not None]
-        sims: dict[str, Simulator] = {}
-        status, error, steps_done, loop_time, loop_cpu = "ok", None, 0, 0.0, 0.0
-        self._n_done = 0
-        self._phase = "instantiation"
-        try:
-            self._make_simulators(tmp, sims)
-            self._initialise(sims)
-            loop0, cpu0 = time.perf_counter(), time.process_time()
-            try:
-                steps_done = self._loop()
-            finally:
-                loop_time = time.perf_counter() - loop0
-                loop_cpu = time.process_time() - cpu0
-            if self._stop[0]:
-                status = "interrupted"
-        except InstanceError as e:
-            status, error = "failed", self._instance_error(e)
-        except NonFinite as e:
-            status, error = "failed", self._non_finite_error(e)
-        except OutputError as e:
-            status = "failed"
-            error = SimulationError(f"{e} (at t = {self.t0 + self._n_done * self.h:.9g} s)",
-                                    function="writing the results",
-                                    time=self.t0 + self._n_done * self.h)
-        except KeyboardInterrupt:       # signals not handled here (not the main thread)
-            status = "interrupted"
-            raise
-        except BaseException as e:
-            status = "failed"
-            error = SimulationError(f"{type(e).__name__}: {e}")
-            raise
+            run.steps_done = self._loop(run, record, record_rows)
         finally:
-            cleanup_notes = self._cleanup(sims, tmp)
-            self.notes += cleanup_notes
-            if status != "ok":
-                steps_done = self._n_done
-            statistics = (dict(self.algorithm.statistics(steps_done, loop_time,
-                                                         self.time_calls), loop_cpu_s=loop_cpu)
-                          if self._phase == "stepping" else None)
-            summary = RunSummary(status, self.out_dir, steps_done,
-                                 time.perf_counter() - wall0, loop_time, self.order,
-                                 str(error) if error else None, list(self.notes), statistics)
-            t_reached = self.t0 + steps_done * self.h
-            failure = interrupted = None
-            if error is not None:
-                failure = {"instance": error.instance or None,
-                           "function": error.function or None,
-                           "time": error.time, "status": error.status, "log": error.log}
-            if status == "interrupted":
-                interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
-            outcome = dict(
-                wall_time_s=summary.wall_time, loop_time_s=loop_time, steps_done=steps_done,
-                time_reached=t_reached, steps_per_second=summary.steps_per_second,
-                notes=self.notes, failure=failure, interrupted=interrupted,
-                statistics=statistics,
-                fmu_log={n: list(u.log)[-50:] for n, u in sims.items() if u.log})
-            self.metadata.update(outcome, status=status, error=str(error) if error else None)
-            if writer is not None:
-                problems = writer.close(status, str(error) if error else None, **outcome)
-                if problems and error is None and status == "ok":
-                    status = summary.status = "failed"
-                    error = SimulationError("; ".join(problems), function="writing the results",
-                                            time=t_reached)
-                    summary.error = str(error)
-                summary.notes += problems
+            run.loop_time = time.perf_counter() - loop0
+            run.loop_cpu = time.process_time() - cpu0
+        if self._stop[0]:
+            run.status = "interrupted"
+
+    def _error(self, e: InstanceError | NonFinite | OutputError, run: _Run) -> SimulationError:
+        """The :class:`SimulationError` of a failure that stops the run."""
+        if isinstance(e, InstanceError):
+            return self._instance_error(e, run.phase)
+        if isinstance(e, NonFinite):
+            return self._non_finite_error(e, run.phase)
+        t = self.t0 + run.n_done * self.h
+        return SimulationError(f"{e} (at t = {t:.9g} s)", function="writing the results",
+                               time=t)
+
+    def _finish(self, run: _Run, tmp: Path, wall0: float) -> RunSummary:
+        """Clean up and tell the observers how the run ended; what it did. A problem an
+        observer met (a full disk) fails a run that was ok."""
+        self.notes += self._cleanup(run.sims, tmp)
+        steps_done = run.steps_done if run.status == "ok" else run.n_done
+        statistics = (dict(self.algorithm.statistics(steps_done, run.loop_time,
+                                                     self.time_calls), loop_cpu_s=run.loop_cpu)
+                      if run.phase == "stepping" else None)
+        error = run.error
+        summary = RunSummary(run.status, self._results_dir(), steps_done,
+                             time.perf_counter() - wall0, run.loop_time, self.order,
+                             str(error) if error else None, list(self.notes), statistics)
+        t_reached = self.t0 + steps_done * self.h
+        failure = interrupted = None
         if error is not None:
-            error.summary = summary
-            raise error
-        if status == "interrupted":
-            raise RunInterrupted(self._stop[0], t_reached, summary)
+            failure = {"instance": error.instance or None, "function": error.function or None,
+                       "time": error.time, "status": error.status, "log": error.log}
+        if run.status == "interrupted":
+            interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
+        end = RunEnd(summary.wall_time, run.loop_time, steps_done, t_reached,
+                     summary.steps_per_second, self.notes, failure, interrupted, statistics,
+                     {n: list(u.log)[-50:] for n, u in run.sims.items() if u.log}, run.status,
+                     str(error) if error else None)
+        problems = self._end_observers(end, self.observers)
+        if problems and error is None and run.status == "ok":
+            run.fail(SimulationError("; ".join(problems), function="writing the results",
+                                     time=t_reached))
+            summary.status, summary.error = run.status, str(run.error)
+        summary.notes += problems
         return summary
 
-    def _initialise(self, sims: dict[str, Simulator]) -> None:
-        sc = self.sc
+    def _results_dir(self) -> Path | None:
+        """The results folder of the first observer that writes one (``results_dir``)."""
+        for o in self.observers:
+            folder = getattr(o, "results_dir", None)
+            if folder is not None:
+                return Path(folder)
+        return None
+
+    def _initialise(self, run: _Run, record: Callable[[float], None] | None) -> None:
+        """Instantiate, set the values, initialise, propagate; the first row recorded."""
+        sc, sims = self.sc, run.sims
         self.algorithm.bind(sims)
         for u in sims.values():
             u.instantiate(sc.simulation.start, sc.simulation.stop)
-        self._phase = "initialisation"
+        run.phase = "initialisation"
         for name, u in sims.items():
             if sc.instances[name].parameters:
                 u.set_values(sc.instances[name].parameters)
@@ -430,9 +484,9 @@ class Master:
         for name in self.order:
             sims[name].exit_initialization()
         self._propagate("after initialisation")
-        self._phase = "stepping"
-        if self._sinks:
-            self._record(self.t0)
+        run.phase = "stepping"
+        if record is not None:
+            record(self.t0)
 
     def _propagate(self, when: str) -> None:
         """Outputs to connected inputs until nothing changes; a note if they never settle."""
@@ -440,26 +494,25 @@ class Master:
             self.notes.append(f"initialisation ({when}) did not reach a fixed point in "
                               f"{self.init_sweeps} sweeps (an algebraic loop?)")
 
-    def _loop(self) -> int:
+    def _loop(self, run: _Run, record: Callable[[float], None] | None,
+              record_rows: Callable[[np.ndarray], None] | None) -> int:
         """Step to the stop time or to the first step boundary after a signal; returns the
-        number of base steps done."""
+        number of base steps done (``run.n_done`` follows it)."""
         n, total = 0, self.n_total
-        writer = self.writer
         algorithm = self.algorithm
         plan = algorithm.plan()
         stop = self._stop
-        record = self._record if self._sinks else None
-        record_rows = self._record_rows if self._sinks else None
+        observers = self.observers
         while n < total and not stop[0]:
             end = min(total, n + CHUNK_STEPS)
             try:
                 n = algorithm.advance(n, end, plan, stop, record, self.time_calls, record_rows)
             except Exception:
-                self._n_done = algorithm.n_done
+                run.n_done = algorithm.n_done
                 raise
-            self._n_done = n
-            if writer is not None:
-                writer.flush()
+            run.n_done = n
+            for o in observers:
+                o.stepped(n, total)
             if self.progress is not None:
                 self.progress(n, total)
         return n
@@ -481,12 +534,12 @@ class Master:
                 else f"\nLog of '{name}':")
         return head + "".join("\n  " + line.replace("\n", "\n  ") for line in tail)
 
-    def _instance_error(self, e: InstanceError) -> SimulationError:
+    def _instance_error(self, e: InstanceError, phase: str) -> SimulationError:
         t = self._time_of(e)
         status = STATUS[e.status] if e.status is not None and 0 <= e.status < 6 else None
         what = f"returned {status}" if status else "failed"
-        where = f"at t = {t:.9g} s" if self._phase == "stepping" else \
-            f"during {self._phase} (t = {t:.9g} s)"
+        where = f"at t = {t:.9g} s" if phase == "stepping" else \
+            f"during {phase} (t = {t:.9g} s)"
         msg = f"{self._describe(e.instance)}: {e.function} {what} {where}"
         if e.detail:
             msg += f" ({e.detail})"
@@ -495,21 +548,21 @@ class Master:
         msg += self._quote_log(e.instance, e.log)
         return SimulationError(msg, e.instance, e.function, t, status, e.log)
 
-    def _non_finite_error(self, e: NonFinite) -> SimulationError:
+    def _non_finite_error(self, e: NonFinite, phase: str) -> SimulationError:
         entry = e.entry
         n = getattr(e, "n", None)
         bad = [i for i, v in enumerate(entry.out.tolist()) if not math.isfinite(v)]
         i = bad[0] if bad else 0
         value = entry.out[i]
         kind = "NaN" if math.isnan(value) else ("+inf" if value > 0 else "-inf")
-        if self._phase == "stepping" and n is not None:
+        if phase == "stepping" and n is not None:
             t_out = self.t0 + (n + entry.ratio if n + entry.ratio <= self.n_total
                                else self.n_total) * self.h
             when = (f"at t = {t_out:.9g} s (read by fmi2GetReal after fmi2DoStep from "
                     f"t = {self.t0 + n * self.h:.9g} s)")
         else:
             t_out = self.t0
-            when = f"at t = {t_out:.9g} s (read by fmi2GetReal during {self._phase})"
+            when = f"at t = {t_out:.9g} s (read by fmi2GetReal during {phase})"
         others = f" ({len(bad)} non-finite outputs)" if len(bad) > 1 else ""
         log = list(entry.sim.log)
         msg = (f"{self._describe(entry.name)}: output '{entry.out_names[i]}' is {kind} "
@@ -541,35 +594,24 @@ class Master:
         gc.collect()
         return notes
 
-    def _metadata(self, stamps: dict[str, Any]) -> dict[str, Any]:
-        sc, sim = self.sc, self.sc.simulation
-        import fmpy
 
-        instances = {}
-        for name, inst in sc.instances.items():
-            iface = inst.interface
-            instances[name] = {
-                "model": iface.model_name, "fmu": str(inst.path) if inst.path else None,
-                "guid": iface.guid, "version": iface.version,
-                "generation_tool": iface.generation_tool, "step": inst.step,
-                "ratio": inst.ratio, "parameters": inst.parameters,
-                "stamp": stamps.get(str(inst.path)) if inst.path else None}
-        return {
-            "scenario": {"file": str(sc.path) if sc.path else None, "title": sc.title,
-                         "content": sc.text},
-            "backend": sc.backend, "start": sim.start, "stop": sim.stop,
-            "base_step": sim.base_step, "n_steps": sim.n_steps, "algorithm": sim.algorithm,
-            "order": self.order, "record_interval": sc.recording.interval,
-            "instances": instances, "connections": [c.text for c in sc.connections],
-            "timetables": [{"target": f"{t.target}.{t.variable}", "times": t.times,
-                            "values": t.values, "interpolation": t.interpolation}
-                           for t in sc.timetables],
-            "warnings": sc.warnings, "notes": self.notes,
-            "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
-                         "numpy": np.__version__,
-                         **(sc.resolver.versions() if sc.resolver is not None else {})},
-        }
+@dataclass
+class _Run:
+    """How far one run got, filled as it goes: its simulators, its phase, the base steps done
+    (``n_done``, kept up to date while stepping; ``steps_done`` when the loop returned), the
+    loop's wall and CPU time, its status and error."""
+
+    sims: dict[str, Simulator] = field(default_factory=dict)
+    phase: str = "instantiation"
+    n_done: int = 0
+    steps_done: int = 0
+    loop_time: float = 0.0
+    loop_cpu: float = 0.0
+    status: str = "ok"
+    error: SimulationError | None = None
+
+    def fail(self, error: SimulationError) -> None:
+        self.status, self.error = "failed", error
 
 
 def _signal_name(signum: int) -> str:

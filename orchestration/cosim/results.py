@@ -2,7 +2,8 @@
 
 :func:`read_results` reads a results folder (``results.csv`` and ``metadata.json``, written by
 :class:`~orchestration.cosim.results_writer.ResultsWriter`) back: time and signals as numpy
-arrays, the same values a run kept in memory gives (:class:`MemoryRecorder`).
+arrays, the same values a run kept in memory gives
+(:class:`~orchestration.cosim.observers.MemoryRecorder`).
 :func:`json_safe` and :func:`dumps_strict` make the strict JSON the metadata is written in
 (non-finite numbers as ``null``).
 """
@@ -11,7 +12,6 @@ from __future__ import annotations
 import errno
 import json
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,56 +44,6 @@ def json_safe(obj: Any) -> Any:
 def dumps_strict(obj: Any) -> str:
     """Strict JSON text of ``obj`` (see :func:`json_safe`), indented."""
     return json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
-
-
-class MemoryRecorder:
-    """Recorded rows kept in memory: one float64 array preallocated for ``rows`` rows.
-
-    The master calls :meth:`write` as it calls :meth:`ResultsWriter.write`; :meth:`results`
-    gives the rows written so far (all of them, or those before a failure) as :class:`Results`.
-
-    Parameters
-    ----------
-    columns : sequence of str
-        Signal names (without ``time``).
-    rows : int
-        Rows to preallocate: ``1 + n_steps // recording_ratio`` for a whole run.
-    """
-
-    def __init__(self, columns: Sequence[str], rows: int):
-        self.columns = list(columns)
-        self.time = np.empty(rows)
-        self.data = np.empty((rows, len(self.columns)))
-        self.rows = 0
-
-    def write(self, t: float, row: np.ndarray) -> None:
-        """Store one row (time ``t`` in s, then the values in column order)."""
-        i = self.rows
-        if i == len(self.time):         # more rows than planned (never in a run): grow
-            self.time = np.resize(self.time, 2 * i + 1)
-            self.data = np.resize(self.data, (2 * i + 1, len(self.columns)))
-        self.time[i] = t
-        self.data[i] = row
-        self.rows = i + 1
-
-    def write_rows(self, rows: np.ndarray) -> None:
-        """Store rows: ``rows[i]`` is (time in s, then the values in column order)."""
-        i, k = self.rows, len(rows)
-        while i + k > len(self.time):   # more rows than planned (never in a run): grow
-            self.time = np.resize(self.time, 2 * len(self.time) + 1)
-            self.data = np.resize(self.data, (len(self.time), len(self.columns)))
-        self.time[i:i + k] = rows[:, 0]
-        self.data[i:i + k] = rows[:, 1:]
-        self.rows = i + k
-
-    def results(self, metadata: dict[str, Any] | None = None, path: Path | None = None,
-                summary: Any = None) -> Results:
-        """The rows written so far as :class:`Results` (each signal a column view)."""
-        n = self.rows
-        data = self.data[:n]
-        signals = {name: data[:, j] for j, name in enumerate(self.columns)}
-        return Results(time=self.time[:n], signals=signals, metadata=dict(metadata or {}),
-                       path=path, summary=summary)
 
 
 @dataclass

@@ -119,6 +119,7 @@ def run_task(task: Task) -> Outcome:
     """
     from orchestration.api import load_scenario
     from orchestration.cosim.master import Master, SimulationError
+    from orchestration.cosim.observers import CsvRecorder
     from orchestration.cosim.results import read_results
     from orchestration.cosim.scenario import Overrides
 
@@ -131,7 +132,7 @@ def run_task(task: Task) -> Outcome:
         sc = load_scenario(task.scenario, ov, backend=task.backend, fmu_dir=task.fmu_dir,
                            build=task.build)
         try:
-            Master(sc, out).run()
+            Master(sc, [CsvRecorder(out)]).run()
         except SimulationError as e:
             return Outcome(task.run, task.seed, "failed", time.perf_counter() - t0, None, str(e),
                            str(out))

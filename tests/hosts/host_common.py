@@ -26,6 +26,7 @@ import numpy as np
 from orchestration.api import load_scenario
 from orchestration.build import FMUS_DIR
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides, Scenario
 from orchestration.project import SCENARIO_DIR
@@ -62,7 +63,7 @@ def load(path: Path, fmu_dir: Path, **overrides: Any) -> Scenario:
 
 def our_run(sc: Scenario, out: Path) -> dict[str, np.ndarray]:
     """``sc`` run by our master: ``time`` and each recorded column (rows after the start)."""
-    Master(sc, out).run()
+    Master(sc, [CsvRecorder(out)]).run()
     r = read_results(out)
     return {"time": r.time[1:], **{name: r[name][1:] for name in r.signals}}
 

@@ -20,6 +20,7 @@ import pytest
 from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.cosim.master import Master, SimulationError
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
 from orchestration.cosim.results_folder import LOCK_NAME
 
@@ -172,7 +173,7 @@ def test_an_unsafe_archive_is_refused_by_the_master_too(write_scenario, test_fmu
     sc = load_scenario(write_scenario(SMALL.replace("{CosimFirstOrder}", fmu.as_posix())))
     with_entry(test_fmus["CosimFirstOrder"], fmu, "../../escaped.txt")
     with pytest.raises(SimulationError) as info:
-        Master(sc, tmp_path / "out").run()
+        Master(sc, [CsvRecorder(tmp_path / "out")]).run()
     assert "extracting the FMU" in str(info.value) and "'..' component" in str(info.value)
     assert not list(tmp_path.rglob("escaped.txt"))
     meta = strict_json(tmp_path / "out" / "metadata.json")
@@ -192,7 +193,7 @@ def test_metadata_of_an_early_failure_is_strict_json(write_scenario, tmp_path):
     sc = load_scenario(path, backend="inprocess")
     sc.instances["plant"].parameters["mass"] = 0.0     # past the loader (which refuses it)
     with pytest.raises(SimulationError):
-        Master(sc, tmp_path / "out").run()
+        Master(sc, [CsvRecorder(tmp_path / "out")]).run()
     meta = strict_json(tmp_path / "out" / "metadata.json")
     assert meta["status"] == "failed" and meta["steps_per_second"] is None
     assert meta["steps_done"] == 0
@@ -268,7 +269,7 @@ def test_after_a_run_nothing_in_the_process_points_into_its_removed_temp_folder(
     import pythonfmu
     import pythonfmu.builder
 
-    Master(load_scenario(write_scenario(SMALL)), tmp_path / "out").run()
+    Master(load_scenario(write_scenario(SMALL)), [CsvRecorder(tmp_path / "out")]).run()
     assert not [p for p in sys.path if "biplane-cosim-" in str(p)]
     assert "biplane-cosim-" not in pythonfmu.__file__
     assert list((pythonfmu.builder.HERE / "resources" / "binaries").rglob("*.so"))

@@ -14,6 +14,7 @@ import pytest
 from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides
 from orchestration.project import SCENARIO_DIR
@@ -51,7 +52,7 @@ def test_fmus_and_in_process_components_give_the_same_numbers(tmp_path):
     for backend in ("fmu", "inprocess"):
         sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=2.0),
                            backend=backend)
-        Master(sc, tmp_path / backend).run()
+        Master(sc, [CsvRecorder(tmp_path / backend)]).run()
         runs[backend] = read_results(tmp_path / backend)
     a, b = runs["fmu"], runs["inprocess"]
     assert list(a.signals) == list(b.signals)

@@ -19,6 +19,7 @@ import pytest
 
 from orchestration import load_scenario
 from orchestration.cosim.master import Master, RunInterrupted
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
 from orchestration.cosim.results_folder import LOCK_NAME
 
@@ -147,7 +148,7 @@ def test_the_lock_of_a_run_that_died_is_taken_over(write_scenario, tmp_path):
         fmu = "{CosimFirstOrder}"
         parameters = { u = 1.0 }
         """)
-    Master(load_scenario(path), out).run()
+    Master(load_scenario(path), [CsvRecorder(out)]).run()
     meta = strict_json(out / "metadata.json")
     assert meta["status"] == "ok" and meta["lock_taken_over"]["pid"] == dead.pid
     assert not (out / LOCK_NAME).exists()
@@ -177,7 +178,7 @@ def test_the_master_api_raises_run_interrupted_and_restores_the_handlers(write_s
             os.kill(os.getpid(), signal.SIGTERM)
 
     with pytest.raises(RunInterrupted) as info:
-        Master(load_scenario(path), tmp_path / "out", progress).run()
+        Master(load_scenario(path), [CsvRecorder(tmp_path / "out")], progress=progress).run()
     e = info.value
     assert isinstance(e, KeyboardInterrupt) and e.exit_status == 143
     assert 3000 <= e.summary.steps <= 3001 and e.summary.status == "interrupted"

@@ -21,6 +21,7 @@ from orchestration import (
     simulate,
 )
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.scenario import Overrides
 
 A1, K1, A2, K2 = 1.0, 0.5, 2.0, 1.0
@@ -166,7 +167,7 @@ signals = ["hold.u", "hold.y", "ramp.u"]
 
 def test_time_tables_hold_or_interpolate_and_feed_the_inputs(write_scenario, tmp_path):
     sc = load_scenario(write_scenario(TABLES))
-    Master(sc, tmp_path / "tables").run()
+    Master(sc, [CsvRecorder(tmp_path / "tables")]).run()
     r = read_results(tmp_path / "tables")
     # the row at t_{n+1} shows the input held over the step from t_n (and at t0 its value at t0)
     t_in = np.concatenate([[0.0], r.time[:-1]])
@@ -191,7 +192,7 @@ def test_held_tables_change_at_the_steps_their_values_say(write_scenario, tmp_pa
         "values = [1.0, 2.0, 3.0]", f"values = {values}")
     sc = load_scenario(write_scenario(text))
     table = next(tt for tt in sc.timetables if tt.target == "hold")
-    Master(sc, tmp_path / "tables").run()
+    Master(sc, [CsvRecorder(tmp_path / "tables")]).run()
     r = read_results(tmp_path / "tables")
     expected = [table.value(0.0)] + [table.value(0.0 + n * 0.1) for n in range(10)]
     assert r["hold.u"].tolist() == expected
@@ -226,7 +227,7 @@ def chain(x):
 def test_initialisation_propagates_through_feedthrough_chains(write_scenario, tmp_path,
                                                               algorithm):
     sc = load_scenario(write_scenario(CHAIN.format(algorithm=algorithm)))
-    master = Master(sc, tmp_path / algorithm)
+    master = Master(sc, [CsvRecorder(tmp_path / algorithm)])
     assert master.order == ["src", "g1", "g2"]
     master.run()
     r = read_results(tmp_path / algorithm)
@@ -259,7 +260,7 @@ def test_in_process_backend_falls_at_the_analytic_rate(write_scenario, tmp_path)
     sc = load_scenario(path, Overrides(set=["plant.cmd[2]=0", "plant.cmd[3]=0", "plant.cmd[4]=0"]),
                        backend="inprocess")
     assert sc.warnings == []
-    Master(sc, tmp_path / "fall").run()
+    Master(sc, [CsvRecorder(tmp_path / "fall")]).run()
     r = read_results(tmp_path / "fall")
     g = 9.8
     np.testing.assert_allclose(r["plant.state[7]"], 0.5 * g * r.time ** 2, rtol=1e-12, atol=1e-15)

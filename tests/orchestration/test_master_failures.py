@@ -17,6 +17,7 @@ import pytest
 from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.cosim.master import Master, SimulationError, VersionMismatch
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -45,7 +46,7 @@ def faulty(write_scenario, tmp_path, mode):
 
 def run_failing(path, out):
     with pytest.raises(SimulationError) as info:
-        Master(load_scenario(path), out).run()
+        Master(load_scenario(path), [CsvRecorder(out)]).run()
     return info.value
 
 
@@ -90,7 +91,7 @@ def test_a_nan_output_stops_a_jacobi_run_the_same_way(write_scenario, tmp_path, 
     path, marker = faulty(write_scenario, tmp_path, mode=3)
     path.write_text(path.read_text().replace("[simulation]", '[simulation]\nalgorithm = "jacobi"'))
     with pytest.raises(SimulationError) as info:
-        Master(load_scenario(path), tmp_path / "out", time_calls=time_calls).run()
+        Master(load_scenario(path), [CsvRecorder(tmp_path / "out")], time_calls=time_calls).run()
     err = info.value
     assert (err.instance, err.function, err.time) == ("f", "fmi2GetReal", pytest.approx(0.5))
     assert "instance 'f' (model CosimFaulty): output 'y' is NaN at t = 0.5 s (read by " \
@@ -142,7 +143,7 @@ def test_a_failing_block_in_process_is_reported_like_an_fmu(write_scenario, tmp_
     # the loader rejects mass = 0 (its input range, test_loader.py); one that gets past it
     sc.instances["plant"].parameters["mass"] = 0.0
     with pytest.raises(SimulationError) as info:
-        Master(sc, tmp_path / "ip").run()
+        Master(sc, [CsvRecorder(tmp_path / "ip")]).run()
     msg = str(info.value)
     assert "instance 'plant' (model BiplanePlant)" in msg and "during initialisation" in msg
     assert "input 'mass' = 0.0 kg" in msg        # the block's own message, from its traceback
@@ -173,7 +174,7 @@ def test_fmus_built_from_different_components_are_refused_before_instantiation(
         parameters = {{ u = 1.0, select = 0 }}
         """)
     with pytest.raises(VersionMismatch) as info:
-        Master(load_scenario(path), tmp_path / "out").run()
+        Master(load_scenario(path), [CsvRecorder(tmp_path / "out")]).run()
     msg = str(info.value)
     assert "GainA.fmu" in msg and "aaaa" in msg and "GainB.fmu" in msg and "bbbb" in msg
     assert not (tmp_path / "out").exists()          # nothing ran

@@ -24,6 +24,7 @@ from orchestration import load_scenario
 from orchestration.build import build_fmus
 from orchestration.cosim import algorithm, native_steps
 from orchestration.cosim.master import Master, RunInterrupted, SimulationError
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.scenario import Overrides
 from orchestration.project import SCENARIO_DIR
@@ -47,7 +48,7 @@ def outcome(path: Path, out: Path, native: bool, overrides: Overrides | None = N
             **kw) -> dict:
     """One run: how it stepped, its CSV bytes, its metadata's outcome and its error text."""
     sc = load_scenario(path, overrides, **kw)
-    master = Master(sc, out)
+    master = Master(sc, [CsvRecorder(out)])
     master.algorithm.native = native
     error = None
     try:
@@ -277,10 +278,10 @@ def test_without_a_compiler_it_warns_once_and_steps_in_python(write_scenario, tm
 def test_in_process_blocks_and_timed_calls_step_in_python(fmu_dir, tmp_path):
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=0.05), fmu_dir=fmu_dir,
                        build=False, backend="inprocess")
-    assert Master(sc, tmp_path / "inprocess").run().statistics["stepping"] == PYTHON
+    assert Master(sc, [CsvRecorder(tmp_path / "inprocess")]).run().statistics["stepping"] == PYTHON
     sc = load_scenario(SCENARIO_DIR / "default.toml", Overrides(stop=0.05), fmu_dir=fmu_dir,
                        build=False)
-    timed = Master(sc, tmp_path / "timed", time_calls=True).run().statistics
+    timed = Master(sc, [CsvRecorder(tmp_path / "timed")], time_calls=True).run().statistics
     assert timed["stepping"] == PYTHON and timed["timed_calls"] is True
 
 

@@ -12,6 +12,7 @@ from orchestration import load_scenario, read_results, simulate
 from orchestration.cli import main
 from orchestration.cosim import algorithm
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 
 # a <-> b coupled (b every 2 base steps); c free-running (no inputs set); g reads a.x and no
 # output of g is read (no get)
@@ -61,7 +62,7 @@ def check_counts(stats):
 def test_timed_statistics_count_every_call_and_sum_to_at_most_the_loop(write_scenario, tmp_path,
                                                                        algo):
     sc = load_scenario(write_scenario(SCENARIO.format(algorithm=algo)))
-    summary = Master(sc, tmp_path / "out", time_calls=True).run()
+    summary = Master(sc, [CsvRecorder(tmp_path / "out")], time_calls=True).run()
     stats = summary.statistics
     assert stats["timed_calls"] is True
     check_counts(stats)

@@ -32,6 +32,7 @@ from orchestration.build import build_fmus
 from orchestration.cli import main
 from orchestration.cosim import ssp
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides, ScenarioError
@@ -93,7 +94,7 @@ def assert_valid(archive: Path) -> etree._ElementTree:
 
 
 def run(sc, out: Path):
-    Master(sc, out).run()
+    Master(sc, [CsvRecorder(out)]).run()
     return read_results(out)
 
 

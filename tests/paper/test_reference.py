@@ -27,6 +27,7 @@ import pytest
 from components.trajectory import minimum_jerk_peaks
 from orchestration import load_scenario
 from orchestration.cosim.master import Master
+from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.overlay import read_tables
 from orchestration.cosim.results import read_results
 from orchestration.cosim.scenario import Overrides
@@ -61,7 +62,7 @@ def position(signals) -> np.ndarray:
 
 def cosim(path, h, out, backend="inprocess"):
     sc = load_scenario(path, Overrides(stop=STOP, base_step=h), backend=backend)
-    Master(sc, out).run()
+    Master(sc, [CsvRecorder(out)]).run()
     return read_results(out)
 
 
