@@ -1,6 +1,6 @@
 """The in-process backend: a ``components`` block stepped like an FMU, without FMI.
 
-:class:`BlockInstance` is a :class:`orchestration.cosim.algorithm.Simulator` like
+:class:`BlockInstance` is a :class:`orchestration.cosim.simulator.Simulator` like
 :class:`~orchestration.cosim.fmu_instance.FmuInstance` (bind buffers, set inputs, do a step, get
 outputs) over :class:`components.stepping.BlockStepper`, the stepper the FMU wrappers use. The
 master runs either backend with the same loop, so a scenario run both ways measures the FMI

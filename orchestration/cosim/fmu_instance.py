@@ -1,7 +1,7 @@
 """One FMI 2.0 co-simulation instance, driven through fmpy's low-level calls.
 
 :class:`FmuInstance` is the master's view of an FMU instance (an
-:class:`orchestration.cosim.algorithm.Simulator`). Per step it makes exactly three C calls,
+:class:`orchestration.cosim.simulator.Simulator`). Per step it makes exactly three C calls,
 ``fmi2SetReal`` (the connected inputs), ``fmi2DoStep`` and ``fmi2GetReal`` (the outputs read by
 connections or the recorder), on value-reference arrays resolved once and on preallocated buffers
 (numpy arrays shared with the master, passed as C pointers): no per-step allocation or lookup.

@@ -62,12 +62,14 @@ from typing import Any
 import numpy as np
 
 from . import interruption
-from .algorithm import Algorithm, NonFinite, Simulator
+from .algorithm import Algorithm
 from .fmu_instance import STATUS, InstanceError
+from .layout import NonFinite
 from .observers import Observer, RunEnd, RunStart
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
 from .results_folder import OutputError, describe_os_error
 from .scenario import Scenario
+from .simulator import Simulator
 
 #: How many base steps run between two progress reports and flushes.
 CHUNK_STEPS = 1000

@@ -1,6 +1,6 @@
 """The native stepping loop, Python side: ``orchestration/cosim/native/steps.c`` through ctypes.
 
-With FMUs, a base step of the Python loop (:mod:`orchestration.cosim.algorithm`) is about 15 ctypes
+With FMUs, a base step of the Python loop (:mod:`orchestration.cosim.coupling`) is about 15 ctypes
 calls (gather, ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal`` and a check per instance); the C
 loop makes the same calls with the same doubles in the same order for a whole chunk of base
 steps, so that they become one ctypes call per chunk. This module holds what that takes:
@@ -45,7 +45,8 @@ import numpy as np
 from .ccompile import compile_library, compiler
 
 if TYPE_CHECKING:
-    from .algorithm import Call, StopFlag
+    from .plan import Call
+    from .simulator import StopFlag
 
 #: The C source of the native stepping loop.
 SOURCE = Path(__file__).resolve().parent / "native" / "steps.c"
@@ -244,7 +245,7 @@ def bp_entry(c: Call, clock: ctypes.c_double) -> BpEntry | None:
     """The C loop's entry for one due instance: exactly the calls its hot calls bound (the
     same functions, component, value references, buffers and step), or None if they are not
     plain bound C functions over the layout's buffers (the Python loop then steps)."""
-    _, set_in, do, get, _, _, step, e = c
+    set_in, do, get, step, e = c.set_in, c.do, c.get, c.step, c.entry
     d = c_call(do, 4)
     if d is None or d[1][1] is not clock or d[1][2].value != step or d[1][3].value != 1:
         return None
@@ -291,8 +292,8 @@ class NativeSteps:
         self.entries = (BpEntry * len(calls))(*entries)
         self._keep: list[Any] = []
         for c, be in zip(calls, self.entries):
-            if c[7].take is not None:
-                take = np.ascontiguousarray(c[7].take, dtype=np.int64)
+            if c.entry.take is not None:
+                take = np.ascontiguousarray(c.entry.take, dtype=np.int64)
                 self._keep.append(take)
                 be.take = take.ctypes.data
         steps = np.array([c[0] for c in changes], dtype=np.int64)

@@ -54,7 +54,7 @@ class Resolver(Protocol):
         ...
 
     def block_instance(self, name: str, interface: Interface) -> Any:
-        """An in-process instance (an :class:`orchestration.cosim.algorithm.Simulator`)."""
+        """An in-process instance (an :class:`orchestration.cosim.simulator.Simulator`)."""
         ...
 
     def input_range_problem(self, owner: str, model: str, variable: str,

@@ -4,19 +4,57 @@ The metadata's ``"statistics"`` (written when the run ends) describe the steppin
 and CPU time, and per instance its steps and calls and, when the calls were timed
 (``biplane-cosim run --stats``), the time in its ``fmi2SetReal``, ``fmi2DoStep`` and
 ``fmi2GetReal`` and their share of the loop, and the master's own time (the loop minus the
-instances' calls: gathering inputs, NaN checks, recording). :func:`format_statistics` prints
-them as a table, :func:`describe_results` a whole results folder (``biplane-cosim inspect
-DIR``).
+instances' calls: gathering inputs, NaN checks, recording): :func:`loop_statistics` makes
+them from the stepping loop's entries, :func:`format_statistics` prints them as a table,
+:func:`describe_results` a whole results folder (``biplane-cosim inspect DIR``).
 """
 from __future__ import annotations
 
 import errno
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .results_folder import CSV_NAME, METADATA_NAME, OutputError, ResultsMissing
+
+if TYPE_CHECKING:
+    from .layout import Entry
+
+
+def loop_statistics(entries: Sequence[Entry], steps: int, loop_time: float, timed: bool,
+                    stepping: str, recording_ns: int = 0) -> dict[str, Any]:
+    """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time`` s:
+    per instance (``entries``, in stepping order) its steps and calls (with ``timed``: the time
+    in each kind of call, their sum and its share of the loop), and the master's own time (the
+    loop minus the instances' calls, the recorders included, ``recording_ns`` of them) and
+    share. Without ``timed`` only the counts and the loop time; ``stepping`` says how the loop
+    stepped ("python", "native, ...")."""
+    instances: dict[str, Any] = {}
+    spent = 0
+    for e in entries:
+        n = e.acc[3] if timed else -(-steps // e.ratio)
+        has_in, has_out = e.take is not None, len(e.out) > 0
+        row: dict[str, Any] = {"ratio": e.ratio, "steps": n, "calls": {
+            "set_inputs": n if has_in else 0, "do_step": n,
+            "get_outputs": n if has_out else 0}}
+        if timed:
+            set_ns, do_ns, get_ns = e.acc[:3]
+            total = set_ns + do_ns + get_ns
+            spent += total
+            row["time_s"] = {"set_inputs": set_ns * 1e-9, "do_step": do_ns * 1e-9,
+                             "get_outputs": get_ns * 1e-9, "total": total * 1e-9}
+            row["share"] = total * 1e-9 / loop_time if loop_time > 0 else None
+        instances[e.name] = row
+    out: dict[str, Any] = {"timed_calls": timed, "steps": steps, "loop_time_s": loop_time,
+                           "stepping": "python" if timed else stepping,
+                           "instances": instances}
+    if timed:
+        own = loop_time - spent * 1e-9
+        out["master"] = {"time_s": own, "share": own / loop_time if loop_time > 0 else None,
+                         "recording_time_s": recording_ns * 1e-9}
+    return out
 
 
 def _num(x: Any, fmt: str, none: str = "-") -> str:

@@ -10,7 +10,7 @@ import pytest
 
 from orchestration import load_scenario, read_results, simulate
 from orchestration.cli import main
-from orchestration.cosim import algorithm
+from orchestration.cosim import plan
 from orchestration.cosim.master import Master
 from orchestration.cosim.observers import CsvRecorder
 
@@ -106,7 +106,7 @@ def test_timing_and_a_cycle_computed_per_step_change_no_number(write_scenario, t
     path = write_scenario(SCENARIO.format(algorithm="gauss-seidel"))
     plain = simulate(load_scenario(path))
     timed = simulate(load_scenario(path), time_calls=True)
-    monkeypatch.setattr(algorithm, "MAX_PLAN", 1)
+    monkeypatch.setattr(plan, "MAX_PLAN", 1)
     computed = simulate(load_scenario(path), time_calls=True)
     check_counts(computed.summary.statistics)
     for r in (timed, computed):
