@@ -63,104 +63,25 @@ import numpy as np
 
 from . import interruption
 from .algorithm import Algorithm
-from .fmu_instance import STATUS, InstanceError
+from .fmu_instance import InstanceError
 from .layout import NonFinite
 from .observers import Observer, RunEnd, RunStart
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
 from .results_folder import OutputError, describe_os_error
+from .run_outcome import (
+    SIGNAL_EXIT_STATUS,
+    RunInterrupted,
+    RunSummary,
+    SimulationError,
+    instance_error,
+    non_finite_error,
+    signal_name,
+)
 from .scenario import Scenario
 from .simulator import Simulator
 
 #: How many base steps run between two progress reports and flushes.
 CHUNK_STEPS = 1000
-#: FMU log lines quoted in an error message.
-LOG_LINES_IN_MESSAGE = 20
-
-
-class SimulationError(RuntimeError):
-    """A run stopped by a failing instance; the results recorded before it are kept.
-
-    Attributes
-    ----------
-    instance, function : str
-    time : float
-        Simulation time of the failure, s.
-    status : str or None
-        "Discard", "Error", "Fatal", or None (non-finite output, an exception in-process).
-    log : list of str
-        The instance's own log lines.
-    summary : RunSummary or None
-        Filled in by :meth:`Master.run`.
-    """
-
-    def __init__(self, message: str, instance: str = "", function: str = "",
-                 time: float = math.nan, status: str | None = None,
-                 log: list[str] | None = None):
-        super().__init__(message)
-        self.instance = instance
-        self.function = function
-        self.time = time
-        self.status = status
-        self.log = list(log or [])
-        self.summary: RunSummary | None = None
-        #: The rows recorded before the failure (:func:`orchestration.api.simulate` fills it).
-        self.results: Any = None
-
-
-#: Exit status of a command stopped by a signal (128 + its number, as shells report it).
-SIGNAL_EXIT_STATUS: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """A run stopped at a step boundary by SIGINT (Ctrl-C) or SIGTERM; the results so far are
-    kept and the metadata says "interrupted".
-
-    Attributes
-    ----------
-    signum : int
-    time : float
-        Simulation time reached, s.
-    summary : RunSummary
-    """
-
-    def __init__(self, signum: int, time: float, summary: RunSummary):
-        self.signum = signum
-        self.time = time
-        self.summary = summary
-        #: The rows recorded before the signal (:func:`orchestration.api.simulate` fills it).
-        self.results: Any = None
-        super().__init__(f"interrupted by {self.signal_name} at t = {time:.9g} s "
-                         f"({summary.steps} base steps done)")
-
-    @property
-    def signal_name(self) -> str:
-        return interruption.name(self.signum)
-
-    @property
-    def exit_status(self) -> int:
-        return SIGNAL_EXIT_STATUS.get(self.signum, 128 + self.signum)
-
-
-@dataclass
-class RunSummary:
-    """What a run did: status, where the results are, timing."""
-
-    status: str
-    results_dir: Path | None
-    steps: int
-    wall_time: float
-    loop_time: float
-    order: list[str]
-    error: str | None = None
-    notes: list[str] = field(default_factory=list)
-    #: the stepping loop's statistics (``metadata.json``'s "statistics";
-    #: :func:`orchestration.cosim.run_statistics.format_statistics`)
-    statistics: dict[str, Any] | None = None
-
-    @property
-    def steps_per_second(self) -> float:
-        return self.steps / self.loop_time if self.loop_time > 0 else math.nan
-
 
 class Master:
     """Runs one validated :class:`~orchestration.cosim.scenario.Scenario` and tells its
@@ -423,9 +344,9 @@ class Master:
     def _error(self, e: InstanceError | NonFinite | OutputError, run: _Run) -> SimulationError:
         """The :class:`SimulationError` of a failure that stops the run."""
         if isinstance(e, InstanceError):
-            return self._instance_error(e, run.phase)
+            return instance_error(e, run.phase, self.sc)
         if isinstance(e, NonFinite):
-            return self._non_finite_error(e, run.phase)
+            return non_finite_error(e, run.phase, self.sc)
         t = self.t0 + run.n_done * self.h
         return SimulationError(f"{e} (at t = {t:.9g} s)", function="writing the results",
                                time=t)
@@ -448,7 +369,7 @@ class Master:
             failure = {"instance": error.instance or None, "function": error.function or None,
                        "time": error.time, "status": error.status, "log": error.log}
         if run.status == "interrupted":
-            interrupted = {"signal": _signal_name(self._stop[0]), "time": t_reached}
+            interrupted = {"signal": signal_name(self._stop[0]), "time": t_reached}
         end = RunEnd(summary.wall_time, run.loop_time, steps_done, t_reached,
                      summary.steps_per_second, self.notes, failure, interrupted, statistics,
                      {n: list(u.log)[-50:] for n, u in run.sims.items() if u.log}, run.status,
@@ -519,58 +440,6 @@ class Master:
                 self.progress(n, total)
         return n
 
-    # -- failures and the way out ----------------------------------------------------------------
-    def _time_of(self, exc: Any) -> float:
-        n = getattr(exc, "n", None)
-        return self.t0 + n * self.h if n is not None else self.t0
-
-    def _describe(self, name: str) -> str:
-        return f"instance '{name}' (model {self.sc.instances[name].model_name})"
-
-    @staticmethod
-    def _quote_log(name: str, log: list[str]) -> str:
-        if not log:
-            return f"\nThe FMU of '{name}' logged nothing."
-        tail = log[-LOG_LINES_IN_MESSAGE:]
-        head = (f"\nLog of '{name}' (last {len(tail)} of {len(log)} lines):" if len(log) > len(tail)
-                else f"\nLog of '{name}':")
-        return head + "".join("\n  " + line.replace("\n", "\n  ") for line in tail)
-
-    def _instance_error(self, e: InstanceError, phase: str) -> SimulationError:
-        t = self._time_of(e)
-        status = STATUS[e.status] if e.status is not None and 0 <= e.status < 6 else None
-        what = f"returned {status}" if status else "failed"
-        where = f"at t = {t:.9g} s" if phase == "stepping" else \
-            f"during {phase} (t = {t:.9g} s)"
-        msg = f"{self._describe(e.instance)}: {e.function} {what} {where}"
-        if e.detail:
-            msg += f" ({e.detail})"
-        if status == "Fatal":
-            msg += "; the instance is not called again (FMI forbids any call after Fatal)"
-        msg += self._quote_log(e.instance, e.log)
-        return SimulationError(msg, e.instance, e.function, t, status, e.log)
-
-    def _non_finite_error(self, e: NonFinite, phase: str) -> SimulationError:
-        entry = e.entry
-        n = getattr(e, "n", None)
-        bad = [i for i, v in enumerate(entry.out.tolist()) if not math.isfinite(v)]
-        i = bad[0] if bad else 0
-        value = entry.out[i]
-        kind = "NaN" if math.isnan(value) else ("+inf" if value > 0 else "-inf")
-        if phase == "stepping" and n is not None:
-            t_out = self.t0 + (n + entry.ratio if n + entry.ratio <= self.n_total
-                               else self.n_total) * self.h
-            when = (f"at t = {t_out:.9g} s (read by fmi2GetReal after fmi2DoStep from "
-                    f"t = {self.t0 + n * self.h:.9g} s)")
-        else:
-            t_out = self.t0
-            when = f"at t = {t_out:.9g} s (read by fmi2GetReal during {phase})"
-        others = f" ({len(bad)} non-finite outputs)" if len(bad) > 1 else ""
-        log = list(entry.sim.log)
-        msg = (f"{self._describe(entry.name)}: output '{entry.out_names[i]}' is {kind} "
-               f"{when}{others}" + self._quote_log(entry.name, log))
-        return SimulationError(msg, entry.name, "fmi2GetReal", t_out, None, log)
-
     def _cleanup(self, sims: dict[str, Simulator], tmp: Path) -> list[str]:
         """Terminate and free every instance that may still be called; never raises."""
         notes = []
@@ -614,10 +483,3 @@ class _Run:
 
     def fail(self, error: SimulationError) -> None:
         self.status, self.error = "failed", error
-
-
-def _signal_name(signum: int) -> str:
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return str(signum)
