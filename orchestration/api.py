@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from .cosim import files
-from .cosim.loader import from_tables, step_count
+from .cosim.checks import step_count
+from .cosim.loader import from_tables
 from .cosim.master import Master, RunInterrupted, SimulationError
 from .cosim.observers import CsvRecorder, MemoryRecorder, Observer, RunMetadata
 from .cosim.resolver import Resolver

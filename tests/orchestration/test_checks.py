@@ -1,14 +1,14 @@
 """The loader's semantic checks are pure functions: variables in, the problems out."""
 from __future__ import annotations
 
-from orchestration.cosim.interface import Interface, Variable
-from orchestration.cosim.loader import (
+from orchestration.cosim.checks import (
     connection_problems,
     order_problems,
     range_problem,
     table_problems,
     unconnected_warnings,
 )
+from orchestration.cosim.interface import Interface, Variable
 
 
 def var(name, causality, type_="Real", **kw):

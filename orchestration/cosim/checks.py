@@ -1,0 +1,190 @@
+"""The loader's semantic checks as pure functions: the variables in, the problems out.
+
+libcosim's ``is_valid_connection(source, target, reason)`` shape: each says why something is not
+valid (an empty list or "" when it is), and knows nothing of files, lines or the loader's pass;
+:mod:`orchestration.cosim.semantics` places what they say.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .endpoints import WiringError
+from .interface import Interface, Variable
+from .names import suggest
+from .scenario import INTERPOLATIONS, MAX_STEPS
+
+#: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
+INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+def is_number(v: Any) -> bool:
+    """A number as TOML gives it: an int or a float, not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def whole_ratio(step: float, base: float) -> int | None:
+    """``step / base`` if it is a whole number >= 1 (to 1e-9 relative), else None."""
+    ratio = step / base
+    if not math.isfinite(ratio):
+        return None
+    k = int(round(ratio))
+    if k >= 1 and abs(k * base - step) <= 1e-9 * max(step, base):
+        return k
+    return None
+
+
+# -- semantic checks: pure functions returning the problems (libcosim's is_valid_connection) ------
+def connection_problems(src: tuple[str, list[Variable]], dst: tuple[str, list[Variable]],
+                        src_text: str, dst_text: str) -> list[str]:
+    """Why output elements ``src`` (instance, variables) cannot feed input elements ``dst``
+    pairwise: causalities, element counts, types (Real only). Empty if they can."""
+    (s_inst, s_vars), (d_inst, d_vars) = src, dst
+    out = []
+    bad_src = [v for v in s_vars if v.causality != "output"]
+    if bad_src:
+        v = bad_src[0]
+        out.append(f"the source '{s_inst}.{v.name}' is an {v.causality}; a connection goes "
+                   f"from an output to an input")
+    bad_dst = [v for v in d_vars if v.causality != "input"]
+    if bad_dst:
+        v = bad_dst[0]
+        out.append(f"the destination '{d_inst}.{v.name}' is an {v.causality}; a connection goes "
+                   f"from an output to an input")
+    if len(s_vars) != len(d_vars):
+        out.append(f"{len(s_vars)} source elements ('{src_text}') for {len(d_vars)} "
+                   f"destination elements ('{dst_text}')")
+    for sv, dv in zip(s_vars, d_vars, strict=False):
+        if sv.type != dv.type:
+            out.append(f"type mismatch: '{s_inst}.{sv.name}' is {sv.type}, '{d_inst}.{dv.name}' "
+                       f"is {dv.type}")
+            break
+        if sv.type != "Real":
+            out.append(f"'{s_inst}.{sv.name}' is {sv.type}; the master connects Real variables "
+                       f"only")
+            break
+    return out
+
+
+def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
+    """Why ``times`` and ``values`` (s, as written) with ``interpolation`` are not a time table:
+    non-empty lists of finite numbers, as many of each, times not decreasing."""
+    out = []
+    if (not isinstance(times, list) or not isinstance(values, list) or not times
+            or not all(is_number(v) for v in times + values)):
+        out.append("'times' and 'values' must be non-empty lists of numbers")
+    elif not all(math.isfinite(v) for v in times + values):
+        bad = next(v for v in times + values if not math.isfinite(v))
+        which = "times" if any(not math.isfinite(v) for v in times) else "values"
+        out.append(f"{which} must be finite numbers; got {bad!r}")
+    elif len(times) != len(values):
+        out.append(f"{len(times)} times for {len(values)} values")
+    elif any(b < a for a, b in zip(times, times[1:], strict=False)):
+        out.append("'times' must not decrease")
+    if interpolation not in INTERPOLATIONS:
+        out.append(f"interpolation {interpolation!r}; expected one of {', '.join(INTERPOLATIONS)}")
+    return out
+
+
+def order_problems(order: list[str], instances: list[str], unresolved: set[str]) -> list[str]:
+    """Why ``order`` is not a Gauss-Seidel order of ``instances`` (each once; ``unresolved``
+    instances are already reported and neither required nor refused)."""
+    out = [f"order names unknown instance '{n}'{suggest(n, instances)}"
+           for n in order if n not in unresolved and n not in instances]
+    dup = sorted({n for n in order if order.count(n) > 1})
+    if dup:
+        out.append(f"order lists {', '.join(dup)} more than once")
+    missing = [n for n in instances if n not in order and n not in unresolved]
+    if missing:
+        out.append(f"order must list every instance; missing {', '.join(missing)}")
+    return out
+
+
+def range_problem(var: Variable, value: float) -> str:
+    """Why ``value`` is outside the min and max the model description gives ``var`` ("" if
+    inside)."""
+    if var.min is not None and value < var.min or var.max is not None and value > var.max:
+        lo = "-inf" if var.min is None else var.min
+        hi = "inf" if var.max is None else var.max
+        return (f"{var.causality} '{var.name}' = {value!r} is outside [{lo}, {hi}] (its min and "
+                f"max in the model)")
+    return ""
+
+
+def type_problem(var: Variable, value: Any) -> str:
+    """Why ``value`` is not a value of ``var``'s type (when :func:`typed_value` refuses it)."""
+    kind = f"a {var.type} value"
+    if is_number(value) and var.type == "Real":
+        kind = "a finite Real value"
+    elif isinstance(value, int) and var.type in ("Integer", "Enumeration"):
+        kind = f"an Integer value in [{INT_MIN}, {INT_MAX}] (FMI 2.0's C int)"
+    return f"{var.causality} '{var.name}' is {var.type}; {value!r} is not {kind}"
+
+
+def unconnected_warnings(name: str, iface: Interface, driven: set[str]) -> list[str]:
+    """A warning for every input of instance ``name`` not in ``driven`` (no source, no bound
+    value): whole vectors once, with their start values."""
+    free = [v for v in iface.of_causality("input") if v.name not in driven]
+    if not free:
+        return []
+    free_names = {v.name for v in free}
+    reported: set[str] = set()
+    out = []
+    for base in iface.names():
+        elems = iface.vector(base)
+        if elems is None or base in reported or not set(elems) <= free_names or elems == [base]:
+            continue
+        starts = tuple(iface.variables[e].start for e in elems)
+        out.append(f"instance '{name}': input '{base}' is not connected; it stays at its start "
+                   f"values {starts}")
+        reported.update(elems)
+    out += [f"instance '{name}': input '{v.name}' is not connected; it stays at its start value "
+            f"{v.start}" for v in free if v.name not in reported]
+    return out
+
+
+def endpoint_error(e: ValueError) -> str:
+    """The text of a parse error of an endpoint."""
+    if isinstance(e, WiringError):
+        return str(e)
+    return f"an element index is not a usable number ({e})"
+
+
+def typed_value(var: Variable, v: Any) -> Any:
+    """``v`` converted to the variable's type, or None if it is not a value of that type."""
+    t = var.type
+    if t == "Real":
+        return float(v) if is_number(v) and math.isfinite(v) else None
+    if t in ("Integer", "Enumeration"):
+        if isinstance(v, bool):
+            return None
+        if isinstance(v, float) and v.is_integer():
+            v = int(v)
+        if isinstance(v, int) and INT_MIN <= v <= INT_MAX:
+            return v
+        return None
+    if t == "Boolean":
+        return v if isinstance(v, bool) else None
+    if t == "String":
+        return v if isinstance(v, str) else None
+    return None
+
+
+def step_count(start: float, stop: float, base: float, force: bool = False) -> tuple[int, str]:
+    """The number of base steps from ``start`` to ``stop`` (s, ``stop > start``, ``base > 0``)
+    and the problem with it ("" if none): not finite, not a whole number of steps, or more than
+    :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``."""
+    span = stop - start
+    steps = span / base
+    if not math.isfinite(span) or not math.isfinite(steps):
+        return 0, (f"(stop - start) / base_step = ({stop} - {start}) s / {base} s is not a "
+                   f"finite number of steps")
+    n_steps = int(round(steps))
+    if abs(n_steps * base - span) > 1e-9 * span:
+        return n_steps, (f"stop - start = {span} s is not a whole multiple of the base step "
+                         f"{base} s")
+    if n_steps > MAX_STEPS and not force:
+        return n_steps, (f"{n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a run of more "
+                         f"than {MAX_STEPS:.0e} base steps needs --force (at 5,000 steps/s it "
+                         f"takes about {n_steps / 5000 / 3600:.3g} hours)")
+    return n_steps, ""
