@@ -14,6 +14,8 @@ from .overlay import read_tables
 from .resolver import Resolver, default_resolver
 from .scenario import Overrides, Scenario, ScenarioError
 from .ssp import is_ssp
+from .ssp_places import messages, placed
+from .ssp_tables import check_against_fmus, tables
 
 
 def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
@@ -77,21 +79,21 @@ def load_ssp(path: Path, overrides: Overrides | None = None, *, resolver: Resolv
     tmp_path = Path(tmp.name) if tmp is not None else None
     try:
         reader.read(tree.getroot())
-        reader.check_against_fmus()
-        raw = reader.tables(tree.getroot(), overrides)
+        check_against_fmus(reader)
+        raw = tables(reader, tree.getroot(), overrides)
         problems, warnings = list(reader.problems), list(reader.warnings)
         sc = None
         try:
             sc = from_tables(raw, reader.path, text, overrides, resolver=resolver,
                              backend=backend, build=build)
-            warnings += reader.placed(sc.warnings, tmp_path)
+            warnings += placed(reader, sc.warnings, tmp_path)
         except ScenarioError as e:
-            problems += reader.placed(e.problems, tmp_path)
-            warnings += reader.placed(e.warnings, tmp_path)
+            problems += placed(reader, e.problems, tmp_path)
+            warnings += placed(reader, e.warnings, tmp_path)
         if problems:
-            raise ScenarioError(ssp_import.messages(problems), ssp_import.messages(warnings))
+            raise ScenarioError(messages(problems), messages(warnings))
         assert sc is not None       # no problems: from_tables returned a scenario
-        sc.warnings = ssp_import.messages(warnings)
+        sc.warnings = messages(warnings)
         sc.workdir = tmp
         return sc
     except BaseException:
