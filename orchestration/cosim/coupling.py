@@ -68,55 +68,48 @@ class GaussSeidel:
     @staticmethod
     def step(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
         for c in due:
-            e = c.entry
-            set_in = c.set_in
+            take, set_in, do, get, check, zeros = c.hot
             if set_in is not None:
-                take = c.take
-                take()              # type: ignore[misc]  # set_in: inputs, so a gather
+                take()
                 if (s := set_in()) > 1:
-                    e.sim.call_failed("fmi2SetReal", s)
-            do = c.do
+                    c.entry.sim.call_failed("fmi2SetReal", s)
             if (s := do()) > 1:
-                e.sim.call_failed("fmi2DoStep", s, t, c.step)
-            get = c.get
+                c.entry.sim.call_failed("fmi2DoStep", s, t, c.step)
             if get is not None:
                 if (s := get()) > 1:
-                    e.sim.call_failed("fmi2GetReal", s)
-                check = c.check
-                if not isfinite(check(c.zeros)):
-                    raise NonFinite(e, n)
+                    c.entry.sim.call_failed("fmi2GetReal", s)
+                if not isfinite(check(zeros)):
+                    raise NonFinite(c.entry, n)
 
     @staticmethod
     def step_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
                    ns: Any = time.perf_counter_ns) -> None:
         for c in due:
-            e = c.entry
-            acc = e.acc
-            set_in = c.set_in
+            take, set_in, do, get, check, zeros = c.hot
+            acc = c.entry.acc
             if set_in is not None:
-                c.take()            # type: ignore[misc]
+                take()
                 a = ns()
                 s = set_in()
                 b = ns()
                 acc[0] += b - a
                 if s > 1:
-                    e.sim.call_failed("fmi2SetReal", s)
+                    c.entry.sim.call_failed("fmi2SetReal", s)
             else:
                 b = ns()
-            s = c.do()
+            s = do()
             d = ns()
             acc[1] += d - b
             acc[3] += 1
             if s > 1:
-                e.sim.call_failed("fmi2DoStep", s, t, c.step)
-            get = c.get
+                c.entry.sim.call_failed("fmi2DoStep", s, t, c.step)
             if get is not None:
                 s = get()
                 acc[2] += ns() - d
                 if s > 1:
-                    e.sim.call_failed("fmi2GetReal", s)
-                if not isfinite(c.check(c.zeros)):
-                    raise NonFinite(e, n)
+                    c.entry.sim.call_failed("fmi2GetReal", s)
+                if not isfinite(check(zeros)):
+                    raise NonFinite(c.entry, n)
 
     @staticmethod
     def raise_native(kind: int, function: str, status: int, call: Call | None,
@@ -179,20 +172,22 @@ class Jacobi:
         for c in due:
             set_in = c.set_in
             if set_in is not None:
-                c.take()            # type: ignore[misc]
+                take = c.take
+                take()              # type: ignore[misc]
                 a = ns()
                 s = set_in()
                 c.entry.acc[0] += ns() - a
                 if s > 1:
                     c.entry.sim.call_failed("fmi2SetReal", s)
         for c in due:
-            e = c.entry
+            acc = c.entry.acc
+            do = c.do
             a = ns()
-            s = c.do()
-            e.acc[1] += ns() - a
-            e.acc[3] += 1
+            s = do()
+            acc[1] += ns() - a
+            acc[3] += 1
             if s > 1:
-                e.sim.call_failed("fmi2DoStep", s, t, c.step)
+                c.entry.sim.call_failed("fmi2DoStep", s, t, c.step)
         for c in due:
             get = c.get
             if get is not None:
@@ -202,7 +197,8 @@ class Jacobi:
                 if s > 1:
                     _raise_non_finite(due, c.entry, n)
                     c.entry.sim.call_failed("fmi2GetReal", s)
-        if not isfinite(self.check_all()):
+        check_all = self.check_all
+        if not isfinite(check_all()):
             _raise_non_finite(due, None, n)
 
     @staticmethod

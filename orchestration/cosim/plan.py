@@ -40,7 +40,8 @@ class Call:
     """One due instance in the hot loop: each thing its step calls, bound.
 
     The loops read its fields into local names (a slot is one specialised load; a method
-    call on one is not), never by position.
+    call on one is not); Gauss-Seidel's, which reads six of them per instance, unpacks
+    :attr:`hot`.
     """
 
     #: gather its inputs from Y into its input buffer (None: no inputs)
@@ -57,6 +58,13 @@ class Call:
     #: its step, s
     step: float
     entry: Entry
+    #: ``(take, set_in, do, get, check, zeros)``, what Gauss-Seidel's loop unpacks at once: one
+    #: specialised unpack of a tuple instead of six attribute loads (docs/performance.md)
+    hot: tuple[Any, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hot", (self.take, self.set_in, self.do, self.get, self.check,
+                                         self.zeros))
 
     def shortened(self, h: float) -> Call:
         """This call stepping over ``h`` s instead of its step."""
