@@ -110,11 +110,18 @@ class Master:
 
     Examples
     --------
-    A run recorded into a folder and in memory:
+    A run kept in memory, its rows and its metadata (``CsvRecorder(out_dir)`` would write them
+    into a folder):
 
-    >>> from orchestration.cosim.observers import CsvRecorder, MemoryRecorder
-    >>> memory = MemoryRecorder()
-    >>> summary = Master(scenario, [CsvRecorder("results/run"), memory]).run()  # doctest: +SKIP
+    >>> from orchestration import System
+    >>> from orchestration.cosim.observers import MemoryRecorder, RunMetadata
+    >>> s = System(stop=0.02, base_step=0.01)
+    >>> s.add("trajectory", "BiplaneTrajectory")
+    >>> s.record(["trajectory.pos[3]"])
+    >>> memory, metadata = MemoryRecorder(), RunMetadata()
+    >>> summary = Master(s.build(backend="inprocess"), [memory, metadata]).run()
+    >>> memory.results().time.tolist(), metadata.metadata["status"], summary.steps
+    ([0.0, 0.01, 0.02], 'ok', 2)
     """
 
     def __init__(self, scenario: Scenario, observers: Sequence[Observer] = (), *,

@@ -43,3 +43,15 @@ def test_the_core_runs_fmus_by_path_without_the_project(test_fmus):
     system.add("plant", "BiplanePlant")
     with pytest.raises(ScenarioError, match="neither a path to a .fmu file nor a model"):
         system.build(resolver=NoResolver())
+
+
+def test_no_core_module_is_above_600_lines():
+    """The engine is split by stage (docs/architecture.md): a module that grows past 600 lines
+    holds more than one."""
+    from pathlib import Path
+
+    import orchestration.cosim as core
+
+    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines())
+             for p in Path(core.__file__).parent.glob("*.py")}
+    assert {name: n for name, n in sizes.items() if n > 600} == {}

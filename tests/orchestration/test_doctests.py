@@ -4,12 +4,14 @@ from __future__ import annotations
 import doctest
 
 import orchestration.api
+import orchestration.cosim.master
 import orchestration.cosim.names
 import orchestration.cosim.results
 
 
 def test_api_docstring_examples_run():
-    for module in (orchestration.api, orchestration.cosim.results, orchestration.cosim.names):
+    for module in (orchestration.api, orchestration.cosim.results, orchestration.cosim.names,
+                   orchestration.cosim.master):
         flags = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
         failed, attempted = doctest.testmod(module, optionflags=flags)
         assert failed == 0, f"{module.__name__}: {failed} of {attempted} examples failed"
