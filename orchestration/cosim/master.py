@@ -463,14 +463,25 @@ class Master:
             except Exception as e:
                 notes.append(f"{name}: free raised {type(e).__name__}: {e}")
         shutil.rmtree(tmp, ignore_errors=True)
-        # an FMU may put its resources folder on sys.path (pythonfmu's do): drop the removed ones
-        inside = str(tmp)
-        sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
+        _forget_folder(tmp)
         # fmpy's FMU2Slave leaves reference cycles per loaded library; collect them now rather
         # than at the collector's next full pass (1000 runs in one process: +14.5 % RSS
         # without, +8.3 % with; benchmarks/soak_fmus.py)
         gc.collect()
         return notes
+
+
+def _forget_folder(folder: Path) -> None:
+    """Drop what the process imported from a removed folder: an FMU may put its resources on
+    ``sys.path`` and import packages from there (pythonfmu's do), which would otherwise stay the
+    process's copy of that package, pointing into a folder that no longer exists."""
+    inside = str(folder)
+    sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
+    for key in [k for k in sys.path_importer_cache if str(k).startswith(inside)]:
+        del sys.path_importer_cache[key]
+    for name, module in list(sys.modules.items()):
+        if str(getattr(module, "__file__", None) or "").startswith(inside):
+            del sys.modules[name]
 
 
 @dataclass
