@@ -66,21 +66,23 @@ def _growth(first: float, last: float) -> float:
     return round(100.0 * (last - first) / first, 2)
 
 
-def _subclass(o: object, base: type) -> bool:
-    """Is ``o`` a subclass of ``base`` other than ``base``? (On Python 3.10 ``list[int]`` passes
-    ``isinstance(o, type)``, and ``issubclass`` then raises.)"""
-    try:
-        return isinstance(o, type) and issubclass(o, base) and o is not base
-    except TypeError:
+def _slave_class(o: object) -> bool:
+    """Is ``o`` a slave class of an FMU script, from any copy of ``biplane_fmu_support`` (the
+    master forgets the copy of a run's extraction folder when it removes the folder)?"""
+    if not isinstance(o, type):
         return False
+    try:
+        mro = type.mro(o)
+    except TypeError:              # on Python 3.10 ``list[int]`` passes ``isinstance(o, type)``
+        return False
+    return any(c.__name__ == "BlockSlave" and c.__module__ == "biplane_fmu_support.slave"
+               for c in mro[1:])
 
 
 def _watched() -> dict[str, Any]:
-    """What must not grow: sys.path, the script modules' dict reference counts, slave classes."""
-    slave = sys.modules.get("biplane_fmu_support.slave")
-    classes = 0
-    if slave is not None:
-        classes = sum(1 for o in gc.get_objects() if _subclass(o, slave.BlockSlave))
+    """What must not grow: sys.path, the script modules' dict reference counts, slave classes
+    alive (all copies)."""
+    classes = sum(1 for o in gc.get_objects() if _slave_class(o))
     refcounts = {name: sys.getrefcount(vars(m)) for name, m in sorted(sys.modules.items())
                  if name.startswith("biplane_") and name.count(".") == 0
                  and name != "biplane_fmu_support"}

@@ -49,5 +49,7 @@ def test_short_runs_of_the_default_loop_through_the_master_grow_nothing(fmu_dir,
     assert r["failures"] == 0 and r["runs"] == 30 and r["steps_per_run"] == 50
     first, last = r["watched_first"], r["watched_last"]
     assert last["sys_path"] == first["sys_path"]
-    assert last["module_dict_refs"] == first["module_dict_refs"]
-    assert last["slave_classes"] == first["slave_classes"] == 5
+    # the master forgets the modules a run imported from its extraction folder when it removes
+    # the folder: after each run no FMU script module, and no slave class, is left alive
+    assert last["module_dict_refs"] == first["module_dict_refs"] == {}
+    assert last["slave_classes"] == first["slave_classes"] == 0
