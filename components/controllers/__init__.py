@@ -12,7 +12,6 @@ from .assembled import (
                         ABSC,
                         AHC,
                         BSC,
-                        CONTROLLERS,
                         HC,
                         ITSMC,
                         ABSCParams,
@@ -23,5 +22,5 @@ from .assembled import (
                         ITSMCParams,
 )
 
-__all__ = ["ABSC", "AHC", "BSC", "CONTROLLERS", "HC", "ITSMC", "ABSCParams", "AHCParams",
+__all__ = ["ABSC", "AHC", "BSC", "HC", "ITSMC", "ABSCParams", "AHCParams",
            "BSCParams", "ControllerBlock", "HCParams", "ITSMCParams"]

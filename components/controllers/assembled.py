@@ -536,9 +536,3 @@ class AHC(ControllerBlock):
     state_names = controller_states(True, False, True)
     equations = _equations("AHC: adaptive ITSMC position law (53)-(56) with lambda^ = 1/m, BSC "
                            "attitude law (25)-(27).")
-
-
-#: The five controllers by short name.
-CONTROLLERS: dict[str, type[ControllerBlock]] = {
-    "BSC": BSC, "ITSMC": ITSMC, "HC": HC, "ABSC": ABSC, "AHC": AHC,
-}

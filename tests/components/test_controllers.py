@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from components.airframe import b_constants, thrust_direction, wrap_angle
-from components.controllers import CONTROLLERS
+from components.catalog import of_role
 from components.controllers.common import desired_roll_pitch, sat, sig
 from components.parameters import ParameterError, describe, with_overrides
 from components.plant import Plant, PlantParams
@@ -28,6 +28,8 @@ from components.wind import WindParams
 from orchestration.paper.loops import PAPER_MASS_TABLE, paper_loop
 
 G = 9.8
+#: The five controllers by their short name (the registry's label).
+CONTROLLERS = {m.label: m.block_class() for m in of_role("controller")}
 ALL = list(CONTROLLERS)
 ADAPTIVE = ["ABSC", "AHC"]
 ITSMC_POSITION = ["ITSMC", "HC", "AHC"]
