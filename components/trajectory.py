@@ -209,6 +209,39 @@ def heading_and_rates(vx: float, vy: float, ax: float, ay: float, jx: float, jy:
     return psi, dpsi, ddpsi
 
 
+#: Where each axis (x, y, z, psi) puts its value, rate and acceleration in the 12 outputs.
+SLOTS = ((0, 3, 6), (1, 4, 7), (2, 5, 8), (9, 10, 11))
+
+Piece = tuple[float, tuple[float, ...], tuple[tuple[int, int, int, float, float, float, float],
+                                              ...]]
+
+
+def _pieces(segments: Sequence[Segment], starts: Sequence[float]) -> list[Piece]:
+    """The paper shape cut at every segment start and end: per piece of time its start (s), the
+    12 outputs of the axes standing still in it (a target, zero rates), and the moves of the
+    others as (value, rate and acceleration slots, t0, t1, v0, v1)."""
+    moves = []                                        # (axis index, t0, t1, v0, v1)
+    for i, (axis, v) in enumerate(zip(AXES, starts)):
+        for sg in segments:
+            if sg.axis == axis:
+                moves.append((i, sg.t_start, sg.t_end, v, sg.target))
+                v = sg.target
+    cuts = sorted({-math.inf} | {m[1] for m in moves} | {m[2] for m in moves})
+    pieces: list[Piece] = []
+    for cut in cuts:
+        held = [0.0] * 12
+        moving = []
+        for i, start in enumerate(starts):
+            mine = [m for m in moves if m[0] == i]
+            now = [m for m in mine if m[1] <= cut < m[2]]
+            done = [m for m in mine if m[2] <= cut]
+            held[SLOTS[i][0]] = done[-1][4] if done else start
+            if now:
+                moving.append((*SLOTS[i], *now[0][1:]))
+        pieces.append((cut, tuple(held), tuple(moving)))
+    return pieces
+
+
 class Trajectory(Block):
     """Reference x_d, y_d, z_d, psi_d with analytic first and second derivatives (model.md P).
 
@@ -235,18 +268,9 @@ class Trajectory(Block):
                                  f"expected omega != 0")
         # the segment table is parsed (and so checked) whatever the shape
         self.segments = parse_segments(p.segments, self.model_name, "segments")
-        starts = {"x": p.start_position[0], "y": p.start_position[1], "z": p.start_position[2],
-                  "psi": p.start_yaw}
-        # per axis: start times (for bisect) and (t0, t1, v0, v1) moves
-        self._moves: list[tuple[float, list[float], list[tuple[float, float, float, float]]]] = []
-        for axis in AXES:
-            v = starts[axis]
-            moves = []
-            for s in self.segments:
-                if s.axis == axis:
-                    moves.append((s.t_start, s.t_end, v, s.target))
-                    v = s.target
-            self._moves.append((starts[axis], [m[0] for m in moves], moves))
+        starts = (p.start_position[0], p.start_position[1], p.start_position[2], p.start_yaw)
+        self._pieces = _pieces(self.segments, starts)
+        self._piece_starts = [start for start, _, _ in self._pieces]
         self._eval: Callable[[float], list[float]] = getattr(self, "_" + p.shape)
 
     # -- the block -----------------------------------------------------------------------------
@@ -256,17 +280,13 @@ class Trajectory(Block):
 
     # -- shapes ---------------------------------------------------------------------------------
     def _paper(self, t: float) -> list[float]:
-        """The quintic legs at ``t``: each axis' move at ``t`` (or the target before it)."""
-        values: list[float] = []
-        for v0, starts, moves in self._moves:          # x, y, z, psi
-            k = bisect_right(starts, t) - 1
-            if k < 0:
-                values += (v0, 0.0, 0.0)
-            else:
-                t0, t1, a, b = moves[k]
-                values += quintic(t, t0, t1, a, b)
-        x, vx, ax, y, vy, ay, z, vz, az, psi, dpsi, ddpsi = values
-        return [x, y, z, vx, vy, vz, ax, ay, az, psi, dpsi, ddpsi]
+        """The quintic legs at ``t``: the piece of time holding ``t`` gives the values of the
+        axes that stand still; the axes moving in it are evaluated (:func:`quintic`)."""
+        _, held, moving = self._pieces[bisect_right(self._piece_starts, t) - 1]
+        out = list(held)
+        for value, rate, acc, t0, t1, a, b in moving:
+            out[value], out[rate], out[acc] = quintic(t, t0, t1, a, b)
+        return out
 
     def _hover(self, t: float) -> list[float]:
         cx, cy, cz = self.p.hover_position
