@@ -21,8 +21,11 @@ __version__ = "0.1.0"
 
 
 def tree_digest(root: Path) -> str:
-    """SHA-256 (hex, first 16 chars) over the ``*.py`` files under ``root``: relative posix path,
-    NUL, contents with LF line ends, NUL, files in sorted order, ``__pycache__`` skipped."""
+    """Digest of the ``*.py`` files under ``root``: SHA-256, hex, first 16 characters.
+
+    It hashes, for each file in sorted order, its relative posix path, NUL, its contents with LF
+    line ends and NUL; ``__pycache__`` is skipped.
+    """
     root = Path(root).resolve()
     h = hashlib.sha256()
     for f in sorted(root.rglob("*.py")):

@@ -1,5 +1,7 @@
-"""Airframe constants shared by plant, observer and controllers: inertia, the b constants of
-eq. (1), gravity, actuator limits, the thrust-direction vector and the roll-yaw moment solve.
+"""Airframe constants shared by the plant, the observer and the controllers.
+
+Inertia, the b constants of eq. (1), gravity, actuator limits, the thrust-direction vector and the
+roll-yaw moment solve.
 
 The b constants (eq. 1, with G = Ix Iz - Ixz^2)::
 
@@ -54,8 +56,10 @@ class BConstants(NamedTuple):
 
 def b_constants(Ixx: float, Iyy: float, Izz: float, Ixz: float = 0.0,
                 owner: str = "airframe") -> BConstants:
-    """The b constants of eq. (1) from the inertia (kg m^2); ``owner`` names the component in
-    the error raised for an inertia with Ixx Izz - Ixz^2 <= 0."""
+    """The b constants of eq. (1) from the inertia (kg m^2).
+
+    ``owner`` names the component in the error raised for an inertia with Ixx Izz - Ixz^2 <= 0.
+    """
     G = Ixx * Izz - Ixz * Ixz
     if G <= 0.0:
         raise ParameterError(f"{owner}: parameters 'Ixx', 'Izz', 'Ixz' give Ixx*Izz - Ixz^2 = {G} "
@@ -75,9 +79,10 @@ def b_constants(Ixx: float, Iyy: float, Izz: float, Ixz: float = 0.0,
 
 @inline
 def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """``(Ux, Uy, c(phi), c(theta))``: the thrust direction of eq. (1), the third column
-    (Ux, Uy, c(phi) c(theta)) of Rz(psi) Ry(theta) Rx(phi), its vertical component as its two
-    factors (the plant and the observer multiply them into different products).
+    """The thrust direction of eq. (1): ``(Ux, Uy, c(phi), c(theta))``.
+
+    That is the third column (Ux, Uy, c(phi) c(theta)) of Rz(psi) Ry(theta) Rx(phi), its vertical
+    component as its two factors (the plant and the observer multiply them into different products).
 
     The paper prints Uy ending in c(psi); the rotation requires s(psi) (model.md).
     """
@@ -91,8 +96,10 @@ def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float
 @inline
 def solve_roll_yaw(rhs_phi: float, rhs_psi: float, b3: float, b4: float, b9: float,
                    det: float) -> tuple[float, float]:
-    """Solve [b3 b4; b4 b9] [L; N] = [rhs_phi; rhs_psi] for the moments L, N (N m), with
-    ``det`` = b3 b9 - b4^2."""
+    """Solve [b3 b4; b4 b9] [L; N] = [rhs_phi; rhs_psi] for the moments L, N (N m).
+
+    ``det`` is b3 b9 - b4^2.
+    """
     return (b9 * rhs_phi - b4 * rhs_psi) / det, (b3 * rhs_psi - b4 * rhs_phi) / det
 
 

@@ -49,12 +49,14 @@ class Signal:
     le: float | None = None
 
     def bounds(self) -> dict[str, float | None]:
-        """The range as a mapping ``gt``, ``ge``, ``lt``, ``le`` (the form of a parameter's
-        metadata)."""
+        """The range as a mapping ``gt``, ``ge``, ``lt``, ``le``.
+
+        This is the form of a parameter's metadata.
+        """
         return {"gt": self.gt, "ge": self.ge, "lt": self.lt, "le": self.le}
 
     def bounded(self) -> bool:
-        """Does the signal declare a range?"""
+        """Whether the signal declares a range."""
         return any(v is not None for v in self.bounds().values())
 
     def range_text(self) -> str:
@@ -62,8 +64,10 @@ class Signal:
         return range_text(self.bounds()) if self.bounded() else ""
 
     def check(self, owner: str, i: int, value: float) -> str | None:
-        """The message for element ``i`` (0-based) = ``value`` outside the range (naming
-        ``owner``, the element's FMI name, the value and the range), or None."""
+        """The message for element ``i`` (0-based) = ``value`` outside the range, or None.
+
+        The message names ``owner``, the element's FMI name, the value and the range.
+        """
         if not self.bounded():
             return None
         return range_problem(owner, "input", self.element_names()[i], value, self.bounds(),
@@ -141,13 +145,19 @@ class Block:
         return [0.0] * len(self.state_names)
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
-        """Adjust the initial state to the initial inputs (e.g. an observer starting at the
-        first measurement). Called once, after the initial inputs are known."""
+        """Adjust the initial state to the initial inputs.
+
+        For example an observer starting at the first measurement. Called once, after the initial
+        inputs are known.
+        """
         return x
 
     def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
-        """State derivative ``x' = f(t, x, u)``: ``rhs(t, x, *args)`` of :meth:`held_system`
-        (blocks without one override this; [] for a block without states)."""
+        """State derivative ``x' = f(t, x, u)``.
+
+        It is ``rhs(t, x, *args)`` of :meth:`held_system`; blocks without one override this ([] for
+        a block without states).
+        """
         system = self.held_system(u)
         if system is None:
             return []
@@ -156,14 +166,16 @@ class Block:
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., Sequence[float]],
                                                        tuple[Any, ...]] | None:
-        """The state derivative with the inputs held at ``u`` as ``(rhs, args)``: a
-        module-level function ``rhs(t, x, *args)`` and the terms it reads (computed once per
-        step from ``u``), or None (the default: :meth:`derivatives` is integrated).
+        """The state derivative with the inputs held at ``u``, as ``(rhs, args)``, or None.
+
+        ``rhs(t, x, *args)`` is a module-level function and ``args`` the terms it reads (computed
+        once per step from ``u``). None (the default) means :meth:`derivatives` is integrated.
 
         :class:`components.stepping.BlockStepper` integrates it with the RK4 step fused with
         ``rhs`` (:func:`components.fusion.rk4_fused`: one generated function per ``rhs`` and
         state size, the numbers of :func:`components.stepping.rk4_step` over ``rhs``), so
-        ``rhs`` is written in the form that module documents."""
+        ``rhs`` is written in the form that module documents.
+        """
         return None
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
@@ -219,12 +231,14 @@ class HeldNoise:
     noise: list[float]
 
     def get_discrete_state(self) -> Any:
+        """The held noise and the generator's state, as plain data (class documentation)."""
         version, words, gauss_next = self.rng.getstate()
         return {"noise": list(self.noise),
                 "rng": {"version": version, "gauss_next": gauss_next,
                         "words": struct.pack(f"<{len(words)}I", *words).hex()}}
 
     def set_discrete_state(self, state: Any) -> None:
+        """Restore the noise and the generator from :meth:`get_discrete_state`'s data."""
         self.noise = [float(v) for v in state["noise"]]
         rng = state["rng"]
         raw = bytes.fromhex(rng["words"])

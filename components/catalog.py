@@ -49,8 +49,10 @@ class Model:
 
     @property
     def script_name(self) -> str:
-        """The FMU script's module name: ``BiplanePlant`` -> ``biplane_plant`` (unique per
-        model: two FMU scripts of one name clash in one process)."""
+        """The FMU script's module name: ``BiplanePlant`` -> ``biplane_plant``.
+
+        It is unique per model: two FMU scripts of one name clash in one process.
+        """
         return "biplane_" + self.name.removeprefix("Biplane").lower()
 
     def block_class(self) -> type[Block]:
@@ -104,8 +106,11 @@ def of_role(role: str) -> list[Model]:
 
 
 def check() -> list[str]:
-    """What is wrong with the registry (empty when nothing): unknown roles, duplicate labels or
-    script names, a block whose ``model_name`` is not its entry's name."""
+    """What is wrong with the registry (empty when nothing).
+
+    Unknown roles, duplicate labels or script names, a block whose ``model_name`` is not its entry's
+    name.
+    """
     problems = []
     for m in MODELS.values():
         if m.role not in ROLES:

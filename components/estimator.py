@@ -1,5 +1,7 @@
-"""The dual observer: six-channel extended state observer (eq. 2) plus six-channel nonlinear
-disturbance observer (eqs. 19-21), as corrected in model.md.
+"""The dual observer, as corrected in model.md.
+
+A six-channel extended state observer (eq. 2) plus a six-channel nonlinear disturbance observer
+(eqs. 19-21).
 
 Channels i in (phi, theta, psi, z, x, y); y_i is the measured angle or position (input ``meas``).
 Extended state observer, ESO (eq. 2)::
@@ -135,8 +137,9 @@ def _cubic_roots(a: float, b: float, c: float) -> list[complex]:
 
 
 def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
-    """Spectral radius of the RK4 step matrix of ``x' = A x`` with step ``h`` from the
-    eigenvalues of A.
+    """Spectral radius of the RK4 step matrix of ``x' = A x`` with step ``h``.
+
+    It is computed from the eigenvalues of A.
 
     One classical RK4 step of a linear system is x <- R x with R = p(h A),
     p(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 (the stability polynomial of RK4); a polynomial of A
@@ -151,12 +154,15 @@ def _rk4_radius(eigenvalues: Iterable[complex], h: float) -> float:
 @inline
 def eso_lf(e: float, k2: float, nk3: float, eta2: float, eta3: float, chi1: float, chi2: float,
            mu: float, nmu: float) -> tuple[float, float]:
-    """``(eta2 lf(e, chi1, mu), -eta3 lf(e, chi2, mu))`` of eq. (2) for one channel::
+    """The nonlinear gains of eq. (2) for one channel.
+
+    ``(eta2 lf(e, chi1, mu), -eta3 lf(e, chi2, mu))``, where::
 
         lf(e, chi, mu) = e / mu^(1 - chi)   if |e| <= mu,   |e|^chi sign(e)   otherwise
 
     so ``(k2 e, -k3 e)`` in the linear region, with ``k2`` = eta2 mu^(chi1-1), ``nk3`` =
-    -eta3 mu^(chi2-1) and ``nmu`` = -mu (two comparisons: cheaper than a chained one)."""
+    -eta3 mu^(chi2-1) and ``nmu`` = -mu (two comparisons: cheaper than a chained one).
+    """
     if nmu <= e and e <= mu:
         f2, f3 = k2 * e, nk3 * e
     elif e > 0.0:
@@ -168,10 +174,12 @@ def eso_lf(e: float, k2: float, nk3: float, eta2: float, eta3: float, chi1: floa
 
 def eso_do_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
                ) -> tuple[float, ...]:
-    """x' of eqs. (2) and (19)-(21) at the state ``x`` with the inputs held: ``held`` (the
-    measurement, lambda T, -lambda T, B_phi, B_theta, B_psi) from :meth:`Estimator.held_system`,
-    ``constants`` (``Estimator._held_constants``). Written in the form
-    :func:`components.fusion.rk4_fused` fuses with the RK4 step (one return, at the end)."""
+    """The derivative x' of eqs. (2) and (19)-(21) at the state ``x`` with the inputs held.
+
+    ``held`` (the measurement, lambda T, -lambda T, B_phi, B_theta, B_psi) comes from
+    :meth:`Estimator.held_system`, ``constants`` from ``Estimator._held_constants``. Written in the
+    form :func:`components.fusion.rk4_fused` fuses with the RK4 step (one return, at the end).
+    """
     y_phi, y_theta, y_psi, y_z, y_x, y_y, a, na, B_phi, B_theta, B_psi = held
     (g, b1, b2, b5, b6, b8, attitude, position, mu, nmu, chi1, chi2, pi, npi, nL_att, L_att,
      nL_pos, L_pos, do) = constants
@@ -255,6 +263,7 @@ class Estimator(Block):
     equations = EQUATIONS
 
     def setup(self) -> None:
+        """Derive the b constants, the observer's gains and its held constants."""
         p = self.p
         try:
             self.b = b_constants(p.Ixx, p.Iyy, p.Izz, p.Ixz)
@@ -322,9 +331,11 @@ class Estimator(Block):
     # -- the model -----------------------------------------------------------------------------
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
                                                        tuple[tuple, tuple]]:
-        """x' = :func:`eso_do_rhs` (eqs. 2 and 19-21) with the inputs ``u`` held: the
-        measurement, lambda T and the known-input terms B_phi, B_theta, B_psi (moments only)
-        are computed once, here."""
+        """The derivative x' = :func:`eso_do_rhs` (eqs. 2 and 19-21) with the inputs ``u`` held.
+
+        The measurement, lambda T and the known-input terms B_phi, B_theta, B_psi (moments only) are
+        computed once, here.
+        """
         y_phi, y_theta, y_psi, y_z, y_x, y_y, T, Lm, M, Nm, lam = u
         if not lam > 0.0:
             raise ValueError(f"{self.model_name}: input 'inv_mass' = {lam!r} 1/kg; expected a "
@@ -338,6 +349,7 @@ class Estimator(Block):
         return eso_do_rhs, (held, self._held_constants)
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """The estimates zeta1, zeta2, zeta3 and the disturbance estimates d^ (eq. 21)."""
         if not self._do:
             return [*x[0:18], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         # zeta1, zeta2, zeta3 and d^ = n + L zeta2 (eq. 21)

@@ -89,8 +89,11 @@ class FusionError(ValueError):
 
 
 class _Form:
-    """The parts of ``rhs`` (module documentation), checked: the parameters, the prologue, the
-    state names, the names the stage body assigns and reads, and its line numbers."""
+    """The parts of ``rhs`` (module documentation), checked.
+
+    The parameters, the prologue, the state names, the names the stage body assigns and reads, and
+    its line numbers.
+    """
 
     def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
         self.rhs = rhs
@@ -134,10 +137,12 @@ class _Form:
         self.check(self.stage_body(body), set(self.params) | _names(self.prologue, ast.Store))
 
     def invariant(self, stage: list[ast.stmt]) -> list[int]:
-        """Indices of the assignments of the stage body that read neither the time nor the
-        state, directly or through a name assigned in the stage, and assign names assigned
-        nowhere else and not read before: the same value at every stage, computed once per
-        step with the prologue (such as a helper's unpacking of a held tuple)."""
+        """Indices of the assignments of the stage body that are the same at every stage.
+
+        They read neither the time nor the state, directly or through a name assigned in the stage,
+        and assign names assigned nowhere else and not read before: the same value at every stage,
+        computed once per step with the prologue (such as a helper's unpacking of a held tuple).
+        """
         variant = {*self.params[:2], *(v for v in self.states if v is not None)}
         counts: dict[str, int] = {}
         for node in walk(stage):
@@ -156,8 +161,10 @@ class _Form:
         return hoisted
 
     def stage_body(self, body: list[ast.stmt]) -> list[ast.stmt]:
-        """The statements of one stage in ``body`` (a parse of ``rhs``): after the prologue and
-        the state's unpacking, without the hoisted ones."""
+        """The statements of one stage in ``body`` (a parse of ``rhs``).
+
+        They are those after the prologue and the state's unpacking, without the hoisted ones.
+        """
         skip = set(self.hoisted)
         return [stmt for i, stmt in enumerate(body[self.skip:]) if i not in skip]
 
@@ -181,8 +188,10 @@ class _Form:
         raise FusionError(f"{self.where}: {message}")
 
     def parse(self) -> ast.FunctionDef:
-        """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in
-        (:mod:`components.inlining`; expanded once, copied for each use)."""
+        """A fresh tree of ``rhs`` at its line numbers, with the helpers it calls written in.
+
+        See :mod:`components.inlining`; the helpers are expanded once and copied for each use.
+        """
         return clone(self._expanded)
 
     @staticmethod
@@ -191,16 +200,22 @@ class _Form:
 
 
 def _pure(node: ast.expr) -> bool:
-    """Is ``node`` arithmetic on names and numbers only (nothing called, looked up or
-    indexed), so that where it is evaluated changes nothing but the time?"""
+    """Whether ``node`` is arithmetic on names and numbers only.
+
+    That is, nothing called, looked up or indexed, so that where it is evaluated changes nothing but
+    the time.
+    """
     return all(isinstance(n, (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.operator,
                               ast.unaryop, ast.Load)) for n in walk([node]))
 
 
 def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) -> list[str]:
-    """Append stage ``s`` (1-4) of the step to ``out``: its state from the last stage's
-    derivatives ``k_refs[-1]``, the stage body, its derivatives; return how the next stages
-    read them (a name, a float literal or, from stage 4, a parenthesised expression)."""
+    """Append stage ``s`` (1-4) of the step to ``out``; return how the next stages read it.
+
+    The stage is its state from the last stage's derivatives ``k_refs[-1]``, the stage body and its
+    derivatives; the next stages read them as a name, a float literal or, from stage 4, a
+    parenthesised expression.
+    """
     n, line = len(form.states), form.line
     mapping = {form.params[0]: ("_t", "_t_half", "_t_half", "_t_end")[s - 1]}
     if s == 1:
@@ -236,8 +251,10 @@ def _stage(form: _Form, s: int, k_refs: list[list[str]], out: list[ast.stmt]) ->
 
 def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
                  out: list[ast.stmt]) -> list[str]:
-    """How the next stages read the derivatives ``value`` that stage ``s`` returns (appending
-    to ``out`` what computes those that need it)."""
+    """How the next stages read the derivatives ``value`` that stage ``s`` returns.
+
+    What computes those that need it is appended to ``out``.
+    """
     n = len(form.states)
     if not tuple_form:                         # any other sequence of n derivatives
         refs = [f"_k{s}_{i}" for i in range(n)]

@@ -77,7 +77,7 @@ def inline(func: F) -> F:
 
 
 def is_helper(obj: object) -> bool:
-    """Is ``obj`` a function marked by :func:`inline`?"""
+    """Whether ``obj`` is a function marked by :func:`inline`."""
     return inspect.isfunction(obj) and getattr(obj, _MARK, False) is True
 
 
@@ -129,8 +129,10 @@ def function_tree(func: Callable[..., Any]) -> tuple[ast.FunctionDef, str]:
 
 @cache
 def _source(func: Callable[..., Any]) -> tuple[str, int, str]:
-    """The source of ``func``, its first line and file (looked up once: a fresh tree is parsed
-    from it for each use, cheaper than copying one)."""
+    """The source of ``func``, its first line and file.
+
+    Looked up once: a fresh tree is parsed from it for each use, cheaper than copying one.
+    """
     lines, first = inspect.getsourcelines(func)
     return textwrap.dedent("".join(lines)), first, inspect.getsourcefile(func) or "<inlined>"
 
@@ -144,8 +146,10 @@ def without_docstring(body: list[ast.stmt]) -> list[ast.stmt]:
 
 
 class _Helper:
-    """One helper's tree, checked, with the helpers it calls written in: parameters, body,
-    returned value, locals, and the globals its code reads (name -> object)."""
+    """One helper's tree, checked, with the helpers it calls written in.
+
+    Its parameters, body, returned value, locals, and the globals its code reads (name -> object).
+    """
 
     def __init__(self, func: Callable[..., Any], helpers: dict[Any, _Helper]):
         self.func = func
@@ -184,8 +188,10 @@ class _Helper:
 
 
 class _ModuleAttributes(ast.NodeTransformer):
-    """Replaces ``module.attr`` (a global module of ``namespace``, read) by the name
-    ``_i0_module_attr``."""
+    """Replaces ``module.attr`` by the name ``_i0_module_attr``.
+
+    ``module`` is a global module of ``namespace``, read.
+    """
 
     def __init__(self, namespace: dict[str, Any], local: set[str]):
         self.namespace, self.local = namespace, local
@@ -210,12 +216,15 @@ _HELPERS: dict[Any, _Helper] = {}
 
 
 class _Inliner:
-    """Writes the helpers' bodies into a function's statements; the names it makes are
-    ``_i{n}_{name}``, numbered in the order met (so the same tree gives the same names).
+    """Writes the helpers' bodies into a function's statements.
+
+    The names it makes are ``_i{n}_{name}``, numbered in the order met (so the same tree gives the
+    same names).
 
     ``caller_names``: the names of the function written into; ``namespace``: its globals;
     ``collect``: None to check the helpers' globals against ``namespace``, else a mapping that
-    collects them (a helper's own inliner: they are checked where it is written in)."""
+    collects them (a helper's own inliner: they are checked where it is written in).
+    """
 
     def __init__(self, caller_names: set[str], namespace: dict[str, Any],
                  collect: dict[str, object] | None = None,
@@ -324,9 +333,12 @@ class _Inliner:
         return out
 
     def bind_globals(self, helper: _Helper, where: str) -> dict[str, str]:
-        """The globals of ``helper`` where it is written in: a global that is the same object
-        there keeps its name, any other is bound under a name of its own (returned as the
-        renaming); a helper's own inliner collects them instead (checked where it lands)."""
+        """The globals of ``helper`` where it is written in, and the renaming they need.
+
+        A global that is the same object there keeps its name, any other is bound under a name of
+        its own (returned as the renaming); a helper's own inliner collects them instead (checked
+        where it lands).
+        """
         name, rename = helper.func.__name__, {}
         for g, obj in sorted(helper.globals.items()):
             if obj is _MISSING:
@@ -353,9 +365,11 @@ class _Inliner:
     @staticmethod
     def result(targets: list[str], value: ast.expr, body: list[ast.stmt],
                fresh: set[str]) -> list[ast.stmt]:
-        """Bind the ``targets`` to the returned ``value``: a local of the helper returned by
-        name takes its target's name in ``body`` (nothing copied), the rest is assigned at the
-        end (at once: the values are read before any target is written)."""
+        """Bind the ``targets`` to the returned ``value``.
+
+        A local of the helper returned by name takes its target's name in ``body`` (nothing copied),
+        the rest is assigned at the end (at once: the values are read before any target is written).
+        """
         values = value.elts if isinstance(value, ast.Tuple) and len(targets) > 1 else [value]
         if len(targets) > 1 and (len(values) != len(targets)
                                  or any(isinstance(v, ast.Starred) for v in values)):
@@ -392,7 +406,7 @@ _PURE = (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.BoolOp, ast.Compare
 
 
 def _pure(node: ast.expr) -> bool:
-    """Is ``node`` arithmetic and comparisons on names and numbers only?"""
+    """Whether ``node`` is arithmetic and comparisons on names and numbers only."""
     return all(isinstance(n, _PURE) for n in walk([node]))
 
 
@@ -405,9 +419,11 @@ _MISSING = object()
 
 def _clone(node: Any, rename: dict[str, str] | None = None,
            constants: dict[str, ast.Constant] | None = None) -> Any:
-    """A copy of the tree ``node`` (a node or a list of them), its names renamed by
-    ``rename`` and the loads of the names in ``constants`` replaced by those constants
-    (faster than ``copy.deepcopy``)."""
+    """A copy of the tree ``node`` (a node or a list of them), renamed and with constants.
+
+    Its names are renamed by ``rename`` and the loads of the names in ``constants`` replaced by
+    those constants (faster than ``copy.deepcopy``).
+    """
     if isinstance(node, list):
         return [_clone(n, rename, constants) for n in node]
     if not isinstance(node, ast.AST):

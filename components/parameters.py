@@ -54,9 +54,11 @@ class ParamInfo:
 
 
 def range_text(m: Mapping[str, Any]) -> str:
-    """The allowed range of ``m`` (a field's metadata, or any mapping with the keys ``gt``,
-    ``ge``, ``lt``, ``le`` and optionally ``choices``) as text: ``(0.0, inf)``, ``[0.0, 1.0]``,
-    ``one of 'a', 'b'``."""
+    """The allowed range of ``m`` as text: ``(0.0, inf)``, ``[0.0, 1.0]``, ``one of 'a', 'b'``.
+
+    ``m`` is a field's metadata, or any mapping with the keys ``gt``, ``ge``, ``lt``, ``le`` and
+    optionally ``choices``.
+    """
     if m.get("choices"):
         return "one of " + ", ".join(repr(c) for c in m["choices"])
     if m.get("gt") is not None:
@@ -105,7 +107,7 @@ def _check_one(owner: str, name: str, value: Any, m: Mapping[str, Any], unit: st
 
 
 def in_range(value: float, m: Mapping[str, Any]) -> bool:
-    """Is ``value`` finite and inside the bounds ``gt``, ``ge``, ``lt``, ``le`` of ``m``?"""
+    """Whether ``value`` is finite and inside the bounds ``gt``, ``ge``, ``lt``, ``le`` of ``m``."""
     v = float(value)
     return not (not math.isfinite(v)
                 or (m.get("gt") is not None and not v > m["gt"])
@@ -116,9 +118,11 @@ def in_range(value: float, m: Mapping[str, Any]) -> bool:
 
 def range_problem(owner: str, what: str, name: str, value: Any, m: Mapping[str, Any],
                   unit: str) -> str | None:
-    """The message for a number ``value`` of ``what`` (``"parameter"``, ``"input"``) ``name``
-    outside the bounds of ``m``, or None if it is inside. Parameters and inputs (signal ranges,
-    :class:`components.block.Signal`) share this rule and this wording."""
+    """The message for a number outside the bounds of ``m``, or None if it is inside.
+
+    The number is ``value`` of ``what`` (``"parameter"``, ``"input"``) ``name``. Parameters and
+    inputs (signal ranges, :class:`components.block.Signal`) share this rule and this wording.
+    """
     if in_range(value, m):
         return None
     return (f"{owner}: {what} '{name}' = {value!r} {unit} is out of range; expected a finite "

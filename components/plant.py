@@ -49,10 +49,12 @@ class PlantParams(LimitParams, AirframeParams):
 
 
 def plant_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of eq. (1) at the state ``x`` with the inputs held: ``held`` = (T/m, the moment and
-    disturbance terms of p', q', r', g + d_z, d_x, d_y) from :meth:`Plant.held_system`,
-    ``constants`` = ``Plant._f_constants``. Written in the form
-    :func:`components.fusion.rk4_fused` fuses with the RK4 step."""
+    """The derivative x' of eq. (1) at the state ``x`` with the inputs held.
+
+    ``held`` = (T/m, the moment and disturbance terms of p', q', r', g + d_z, d_x, d_y) from
+    :meth:`Plant.held_system`, ``constants`` = ``Plant._f_constants``. Written in the form
+    :func:`components.fusion.rk4_fused` fuses with the RK4 step.
+    """
     a, p_in, q_in, r_in, z_in, d_x, d_y = held
     b1, b2, b5, b6, b8 = constants
     phi, p, theta, q, psi, r, _, zd, _, xd, _, yd = x
@@ -98,6 +100,7 @@ class Plant(HeldNoise, Block):
     equations = EQUATIONS
 
     def setup(self) -> None:
+        """Derive the b constants, the noise set-up and the constants of :func:`plant_rhs`."""
         p = self.p
         self.b = b_constants(p.Ixx, p.Iyy, p.Izz, p.Ixz, self.model_name)
         self.max_step = p.max_step
@@ -118,6 +121,7 @@ class Plant(HeldNoise, Block):
         self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8)
 
     def initial_state(self) -> list[float]:
+        """The state at rest at the initial position and attitude."""
         p = self.p
         (x, y, z), (phi, theta, psi) = p.initial_position, p.initial_attitude
         return [phi, 0.0, theta, 0.0, psi, 0.0, z, 0.0, x, 0.0, y, 0.0]
@@ -131,8 +135,11 @@ class Plant(HeldNoise, Block):
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
                                                        tuple[tuple, tuple]]:
-        """x' = :func:`plant_rhs` (eq. 1) with the inputs ``u`` held: the saturated commands,
-        T/m, the disturbances and the input parts of p', q', r', z'' are computed once, here."""
+        """The derivative x' = :func:`plant_rhs` (eq. 1) with the inputs ``u`` held.
+
+        The saturated commands, T/m, the disturbances and the input parts of p', q', r', z'' are
+        computed once, here.
+        """
         T, L, M, N, d_phi, d_theta, d_psi, d_z, d_x, d_y = self._input_terms(u)
         b3, b4, b7, b9 = self._b_inputs
         # eq. (1): T/m, the moment and disturbance terms of p', q', r', gravity in z''
@@ -142,15 +149,18 @@ class Plant(HeldNoise, Block):
         return plant_rhs, (held, self._f_constants)
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """The measurements (held noise added), the state, the applied inputs, the disturbances."""
         n0, n1, n2, n3, n4, n5 = self.noise
         return [x[0] + n0, x[2] + n1, x[4] + n2, x[6] + n3, x[8] + n4, x[10] + n5, *x,
                 *self._input_terms(u)]
 
     def _input_terms(self, u: Sequence[float]) -> tuple[float, ...]:
-        """The actuator saturation and the disturbances of eq. (1) (module doc): applied T, L,
-        M, N (each clipped to its limits) and d_phi, d_theta, d_psi, d_z, d_x, d_y from the
-        external force and moment and the mass, kept for the outputs read after a step with the
-        step's inputs."""
+        """The actuator saturation and the disturbances of eq. (1) (module doc).
+
+        Applied T, L, M, N (each clipped to its limits) and d_phi, d_theta, d_psi, d_z, d_x, d_y
+        from the external force and moment and the mass, kept for the outputs read after a step with
+        the step's inputs.
+        """
         if u == self._terms_u:
             return self._terms
         T, L, M, N, fx, fy, fz, mx, my, mz, m = u
@@ -168,6 +178,7 @@ class Plant(HeldNoise, Block):
 
     # -- sensor noise (held over noise_period) -----------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:
+        """Draw new measurement noise at sample instant ``k``; the state is unchanged."""
         p = self.p
         gauss = self.rng.gauss
         sa, sp = p.noise_angle, p.noise_position

@@ -82,8 +82,10 @@ class BlockStepper:
         self._set_continuous()
 
     def _set_continuous(self) -> None:
-        """Derive ``_continuous`` (step()'s short way: initialised, no sample instants) from
-        the state; called wherever ``initialized`` changes."""
+        """Derive ``_continuous`` from the state; called wherever ``initialized`` changes.
+
+        ``_continuous`` is step()'s short way: initialised, no sample instants.
+        """
         self._continuous = self.initialized and self.block.sample_period is None
 
     # -- FMI-like interface --------------------------------------------------------------------
@@ -110,8 +112,11 @@ class BlockStepper:
         return output(self.t, self.x, self.u)
 
     def current_outputs(self) -> list[float]:
-        """:meth:`outputs`; before :meth:`initialize`, the outputs it will give once initialised
-        with the inputs set so far (what an FMU shows in initialisation mode), state untouched."""
+        """The outputs now, and before :meth:`initialize` those it will give once initialised.
+
+        As :meth:`outputs` once initialised; before, the outputs with the inputs set so far (what an
+        FMU shows in initialisation mode), the state untouched.
+        """
         if self.initialized:
             output = self.block_output   # (a call of the attribute itself: a slower look-up)
             return output(self.t, self.x, self.u)
@@ -160,9 +165,11 @@ class BlockStepper:
         self.t = t_end
 
     def _integrate(self, t: float, x: list[float], span: float) -> list[float]:
-        """``x`` advanced from ``t`` over ``span`` with the inputs held: RK4 steps of at most
-        ``max_step``, fused with the block's ``rhs`` (or over its ``derivatives``), each
-        followed by its projection."""
+        """``x`` advanced from ``t`` over ``span`` with the inputs held.
+
+        RK4 steps of at most ``max_step``, fused with the block's ``rhs`` (or over its
+        ``derivatives``), each followed by its projection.
+        """
         if not x or span <= 0.0:
             return x
         if span == self._span:               # the usual case: every step spans the same
@@ -190,8 +197,10 @@ class BlockStepper:
 
     def _integrate_derivatives(self, t: float, x: list[float], span: float, n: int
                                ) -> list[float]:
-        """:meth:`_integrate` of a block without a ``held_system``: ``n`` RK4 steps
-        (:func:`rk4_step`) of its ``derivatives``."""
+        """:meth:`_integrate` of a block without a ``held_system``.
+
+        ``n`` RK4 steps (:func:`rk4_step`) of its ``derivatives``.
+        """
         derivatives, u, post_step = self.block.derivatives, self.u, self._post_step
 
         def f(t: float, x: Sequence[float]) -> Sequence[float]:

@@ -195,8 +195,11 @@ def minimum_jerk_peaks(distance: float, duration: float) -> tuple[float, float]:
 
 def heading_and_rates(vx: float, vy: float, ax: float, ay: float, jx: float, jy: float,
                       centre: float = 0.0) -> tuple[float, float, float]:
-    """Heading of the horizontal velocity (rad, in ``(centre - pi, centre + pi]``) and its first
-    and second time derivatives, from velocity, acceleration and jerk."""
+    """Heading of the horizontal velocity and its first and second time derivatives.
+
+    The heading (rad) is in ``(centre - pi, centre + pi]``; all come from velocity, acceleration and
+    jerk.
+    """
     v2 = vx * vx + vy * vy
     if not v2 > 0.0:
         raise ValueError("trajectory: heading of a zero horizontal velocity is undefined")
@@ -258,6 +261,7 @@ class Trajectory(Block):
     equations = EQUATIONS
 
     def setup(self) -> None:
+        """Check the parameters that depend on each other and derive the path's segments."""
         p = self.p
         if p.yaw_follows_path and p.shape not in ("circle", "helix", "figure8"):
             raise ParameterError(f"{self.model_name}: parameter 'yaw_follows_path' = True needs "

@@ -1,7 +1,8 @@
-"""Atmospheric turbulence of MIL-F-8785C / MIL-HDBK-1797: scale lengths and intensities, the
-von Karman and Dryden forming filters and their realisation (model.md 'Disturbance: wind'; the
-paper, Section 5, uses von Karman gusts [41] but gives no model). The wind block
-(:mod:`components.wind`) drives them with held white noise and turns them into drag.
+"""Atmospheric turbulence of MIL-F-8785C / MIL-HDBK-1797.
+
+Scale lengths and intensities, the von Karman and Dryden forming filters and their realisation
+(model.md 'Disturbance: wind'; the paper, Section 5, uses von Karman gusts [41] but gives no model).
+The wind block (:mod:`components.wind`) drives them with held white noise and turns them into drag.
 
 Three forming filters driven by Gaussian white noise, with the airspeed ``V`` and
 the scale lengths ``L`` and intensities ``s`` of MIL-F-8785C / MIL-HDBK-1797 (as Simulink's
@@ -142,9 +143,10 @@ def poe_sigma(level: str, h_ft: float) -> float:
 
 def scale_values(h: float, w20: float, level: str, model: str
                  ) -> tuple[float, float, float, float, float, float]:
-    """Scale lengths (m) and intensities (m/s) ``(L_u, L_v, L_w, s_u, s_v, s_w)`` at altitude
-    ``h`` (m) for the wind ``w20`` (m/s at 20 ft) (module documentation; a plain tuple: the
-    wind computes them at every step, :class:`TurbulenceScales` names them).
+    """Scale lengths (m) and intensities (m/s) ``(L_u, L_v, L_w, s_u, s_v, s_w)``.
+
+    At altitude ``h`` (m) for the wind ``w20`` (m/s at 20 ft) (module documentation; a plain tuple:
+    the wind computes them at every step, :class:`TurbulenceScales` names them).
 
     Parameters
     ----------
@@ -218,9 +220,10 @@ def _cholesky(S: list[list[float]]) -> list[list[float]]:
 
 
 def stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> list[list[float]]:
-    """Cholesky factor (lower triangular, list of rows) of the stationary covariance P of the
-    companion states z of one forming filter at T = 1 (module documentation, 'Realisation';
-    model.md 'Disturbance: wind'; used by ``start_stationary``).
+    """Cholesky factor of the stationary covariance P of one forming filter at T = 1.
+
+    Lower triangular, a list of rows; P is the covariance of the companion states z (module
+    documentation, 'Realisation'; model.md 'Disturbance: wind'; used by ``start_stationary``).
 
     The filter input is sqrt(k T/pi) n with n white of two-sided spectrum 1/2 per rad/s, i.e. of
     intensity 2 pi * 1/2 = pi: at T = 1 the input has intensity k, so z' = A z + b sqrt(k/pi) n
@@ -249,10 +252,12 @@ def stationary_factor(k: float, num: Sequence[float], den: Sequence[float]) -> l
 
 
 def flat_forms(filters: tuple) -> tuple[float, ...]:
-    """The filters as :func:`von_karman_coefficients` and :func:`dryden_coefficients` read
-    them: per axis d_1 .. d_(n-1), d_n, c_1 .. c_(m-1). What they leave out is checked here:
-    every N and D is normalised to N(0) = D(0) = 1 (so d_0/(d_n T) = 1/(d_n T) and
-    s c_0 = s, the same numbers as the products with 1.0) and k = 2, 1, 1."""
+    """The filters as :func:`von_karman_coefficients` and :func:`dryden_coefficients` read them.
+
+    Per axis d_1 .. d_(n-1), d_n, c_1 .. c_(m-1). What they leave out is checked here: every N and D
+    is normalised to N(0) = D(0) = 1 (so d_0/(d_n T) = 1/(d_n T) and s c_0 = s, the same numbers as
+    the products with 1.0) and k = 2, 1, 1.
+    """
     flat: list[float] = []
     for (k, num, den), k_axis in zip(filters, (2.0, 1.0, 1.0)):
         if num[0] != 1.0 or den[0] != 1.0 or k != k_axis:
@@ -263,11 +268,13 @@ def flat_forms(filters: tuple) -> tuple[float, ...]:
 
 def von_karman_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: float,
                              L_w: float, s_u: float, s_v: float, s_w: float) -> tuple:
-    """The coefficients of the von Karman filters (orders 2, 3, 3) at the airspeed V, scale
-    lengths L and intensities s, with the noise sample time Ts: T = L/V; per axis 1/T and
-    d_j/(d_n T) (j < n) for :func:`von_karman_rhs`, the noise gains sqrt(k T/Ts)/(d_n T), the
-    output weights s c_j, and V (what :meth:`components.wind.Wind.coefficients` gives);
-    ``forms`` from :func:`flat_forms` (d_0 = c_0 = 1, k = 2, 1, 1)."""
+    """The coefficients of the von Karman filters (orders 2, 3, 3).
+
+    At the airspeed V, scale lengths L and intensities s, with the noise sample time Ts: T = L/V;
+    per axis 1/T and d_j/(d_n T) (j < n) for :func:`von_karman_rhs`, the noise gains sqrt(k
+    T/Ts)/(d_n T), the output weights s c_j, and V (what :meth:`components.wind.Wind.coefficients`
+    gives); ``forms`` from :func:`flat_forms` (d_0 = c_0 = 1, k = 2, 1, 1).
+    """
     du1, dn_u, cu1, dv1, dv2, dn_v, cv1, cv2, dw1, dw2, dn_w, cw1, cw2 = forms
     T_u, T_v, T_w = L_u / V, L_v / V, L_w / V
     i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
@@ -280,8 +287,10 @@ def von_karman_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: 
 
 def dryden_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: float,
                          L_w: float, s_u: float, s_v: float, s_w: float) -> tuple:
-    """:func:`von_karman_coefficients` for the Dryden filters (orders 1, 2, 2; the u filter
-    of order 1 has no 1/T_u term)."""
+    """:func:`von_karman_coefficients` for the Dryden filters (orders 1, 2, 2).
+
+    The u filter of order 1 has no 1/T_u term.
+    """
     dn_u, dv1, dn_v, cv1, dw1, dn_w, cw1 = forms
     T_u, T_v, T_w = L_u / V, L_v / V, L_w / V
     i_u, i_v, i_w = 1.0 / (dn_u * T_u), 1.0 / (dn_v * T_v), 1.0 / (dn_w * T_w)
@@ -293,10 +302,12 @@ def dryden_coefficients(forms: tuple, Ts: float, V: float, L_u: float, L_v: floa
 
 def von_karman_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
                    gn2: float) -> tuple[float, ...]:
-    """x' of the von Karman forming filters (module documentation, 'Realisation'; orders 2, 3,
-    3) with the coefficients ``c`` (1/T and d_j/(d_n T) per axis, of
-    :func:`von_karman_coefficients`) and the held noise terms ``gn`` = noise gain x noise of
-    each axis; in the form :func:`components.fusion.rk4_fused` fuses with the RK4 step."""
+    """The derivative x' of the von Karman forming filters (orders 2, 3, 3).
+
+    See the module documentation, 'Realisation'. The coefficients ``c`` are 1/T and d_j/(d_n T) per
+    axis, of :func:`von_karman_coefficients`, and the held noise terms ``gn`` = noise gain x noise
+    of each axis; in the form :func:`components.fusion.rk4_fused` fuses with the RK4 step.
+    """
     iu, au0, au1, iv, av0, av1, av2, iw, aw0, aw1, aw2 = c
     zu1, zu2, zv1, zv2, zv3, zw1, zw2, zw3 = x
     return (iu * zu2, gn0 - au0 * zu1 - au1 * zu2,
@@ -315,9 +326,11 @@ def dryden_rhs(t: float, x: Sequence[float], c: tuple, gn0: float, gn1: float,
 
 
 def von_karman_velocities(x: Sequence[float], w: tuple) -> tuple[float, float, float]:
-    """The turbulence velocities u, v, w (m/s) of the von Karman filters' states ``x``: y = s
-    (c_0 z_1 + ... + c_(n-1) z_n) per axis, with the output weights ``w`` = s c_j (module
-    documentation, 'Realisation')."""
+    """The turbulence velocities u, v, w (m/s) of the von Karman filters' states ``x``.
+
+    y = s (c_0 z_1 + ... + c_(n-1) z_n) per axis, with the output weights ``w`` = s c_j (module
+    documentation, 'Realisation').
+    """
     x0, x1, x2, x3, x4, x5, x6, x7 = x
     w0, w1, w2, w3, w4, w5, w6, w7 = w
     return w0 * x0 + w1 * x1, w2 * x2 + w3 * x3 + w4 * x4, w5 * x5 + w6 * x6 + w7 * x7
@@ -329,7 +342,7 @@ def dryden_velocities(x: Sequence[float], w: tuple) -> tuple[float, float, float
 
 
 def still_rhs(t: float, x: Sequence[float]) -> tuple[float, ...]:
-    """x' without turbulence (model ``none``): the filter states stay."""
+    """The derivative x' without turbulence (model ``none``): the filter states stay."""
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 

@@ -1,5 +1,6 @@
-"""Wind: turbulence, mean wind, discrete gust and the drag they cause (model.md 'Disturbance:
-wind').
+"""Wind: turbulence, mean wind, discrete gust and the drag they cause.
+
+See model.md, 'Disturbance: wind'.
 
 Turbulence: the von Karman or Dryden forming filters of :mod:`components.turbulence` (``model``;
 their equations there), driven by Gaussian white noise held over ``sample_period``.
@@ -112,8 +113,9 @@ class WindParams:
 
 
 class Wind(HeldNoise, Block):
-    """Turbulence (von Karman / Dryden), mean wind, discrete gust and quadratic drag
-    (model.md 'Disturbance: wind'; equations in the module documentation).
+    """Turbulence (von Karman / Dryden), mean wind, discrete gust and quadratic drag.
+
+    See model.md, 'Disturbance: wind'; the equations are in the module documentation.
 
     ``max_step`` = 0.01 s: the fastest filter pole is -11.14 V/L_w (von Karman v, w; -V/L_w
     for Dryden). Hovering (V = V_min = 5 m/s) at h >= 3 m it is at most 18.6 rad/s, so RK4 runs
@@ -146,6 +148,7 @@ class Wind(HeldNoise, Block):
     equations = EQUATIONS       # the module documentation (``__doc__`` here is the class's)
 
     def setup(self) -> None:
+        """Derive the turbulence model's switches, the noise set-up and the constant wind terms."""
         p = self.p
         self.max_step = p.max_step
         self.turbulent = p.model != "none"
@@ -195,9 +198,11 @@ class Wind(HeldNoise, Block):
 
     # -- turbulence parameters from the inputs -------------------------------------------------
     def scales(self, h: float) -> TurbulenceScales:
-        """Scale lengths (m) and intensities (m/s) of this block at altitude ``h`` (m), with
-        ``altitude_min`` applied, as its standard defines them (MIL-HDBK-1797's halved L_v,
-        L_w for ``von_karman_1797``)."""
+        """Scale lengths (m) and intensities (m/s) of this block at altitude ``h`` (m).
+
+        With ``altitude_min`` applied, as its standard defines them (MIL-HDBK-1797's halved L_v, L_w
+        for ``von_karman_1797``).
+        """
         return TurbulenceScales(*self._scales(h, self.p.model if self.turbulent
                                               else "von_karman_8785c"))
 
@@ -211,8 +216,9 @@ class Wind(HeldNoise, Block):
         return self.coefficients(u)[5]
 
     def coefficients(self, u: Sequence[float]) -> tuple:
-        """Filter coefficients for the inputs ``u`` (cached while z and v are unchanged):
-        ``(c, g_u, g_v, g_w, weights, V)``.
+        """Filter coefficients ``(c, g_u, g_v, g_w, weights, V)`` for the inputs ``u``.
+
+        They are cached while z and v are unchanged.
 
         ``c``: per axis 1/T and the companion coefficients d_j/(d_n T) (what
         :func:`von_karman_rhs` or :func:`dryden_rhs` reads); ``g``: the noise gains
@@ -251,9 +257,11 @@ class Wind(HeldNoise, Block):
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
                                                        tuple]:
-        """x' of the forming filters (module doc, 'Realisation'; :func:`von_karman_rhs`,
-        :func:`dryden_rhs`) with the inputs and the held noise fixed: the coefficients and the
-        noise terms are computed once, here."""
+        """The derivative x' of the forming filters with the inputs and the held noise fixed.
+
+        See the module doc, 'Realisation', :func:`von_karman_rhs` and :func:`dryden_rhs`; the
+        coefficients and the noise terms are computed once, here.
+        """
         if not self.turbulent:
             return still_rhs, ()
         c, g_u, g_v, g_w, _, _ = self.coefficients(u)
@@ -284,6 +292,7 @@ class Wind(HeldNoise, Block):
         return f * a[0], f * a[1], f * a[2]
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """The gust velocity (turbulence and gust), the drag force and moment, the airspeed."""
         _, _, _, _, w, V = self.coefficients(u)
         if self.turbulent:                    # turbulence(x, u), the weights read once
             velocities = self._velocities
@@ -308,6 +317,7 @@ class Wind(HeldNoise, Block):
 
     # -- held white noise ----------------------------------------------------------------------
     def sample(self, k: int, t: float, x: list[float]) -> list[float]:
+        """Draw new white noise for the three filters at sample instant ``k``; ``x`` stays."""
         gauss = self.rng.gauss
         self.noise = [gauss(0.0, 1.0), gauss(0.0, 1.0), gauss(0.0, 1.0)]
         return x

@@ -145,6 +145,7 @@ class ControllerBlock(Block):
     feedthrough_outputs = ("cmd", "att_des")
 
     def setup(self) -> None:
+        """Check the parameters and derive the constants and the generated functions of the laws."""
         p = self.p
         self._check_parameters()
         self.inv_mass = p.lambda0 if self.adaptive else 1.0 / p.mass
@@ -204,8 +205,10 @@ class ControllerBlock(Block):
                                      f"{p.lambda_max!r}]")
 
     def _bind(self) -> None:
-        """The generated functions: the commands and the position law's held terms with the
-        laws written in (made again after unpickling)."""
+        """The generated functions, with the laws written in (made again after unpickling).
+
+        They are the commands and the position law's held terms.
+        """
         self._commands = inlined(self.laws[1])
         self._position_terms = inlined(itsmc_position_terms if self.itsmc_position
                                        else bsc_position_terms)
@@ -220,6 +223,7 @@ class ControllerBlock(Block):
         self._bind()
 
     def initial_state(self) -> list[float]:
+        """The zero state, but lambda^ at lambda0 for the adaptive controllers."""
         x = [0.0] * len(self.state_names)
         if self.adaptive:
             x[-1] = self.p.lambda0
@@ -235,11 +239,15 @@ class ControllerBlock(Block):
 
     def held_system(self, u: Sequence[float]) -> tuple[Callable[..., tuple[float, ...]],
                                                        tuple[tuple, tuple]]:
-        """x' = the controller's rhs (:func:`hc_rhs`, ...) with the inputs ``u`` held: what
-        depends on the inputs only is computed once, here (:meth:`_input_terms`)."""
+        """The derivative x' with the inputs ``u`` held: the controller's rhs and its terms.
+
+        The rhs is :func:`hc_rhs`, ...; what depends on the inputs only is computed once, here
+        (:meth:`_input_terms`).
+        """
         return self.laws[0], (self._input_terms(u)[1], self._constants)
 
     def output(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """The commands T, L, M, N, the filtered desired attitude, psi_d and the 1/mass in use."""
         psi_d, held = self._input_terms(u)
         commands = self._commands
         thrust, L, M, N, _, _ = commands(x, held, self._constants)
@@ -256,13 +264,14 @@ class ControllerBlock(Block):
         return x
 
     def _input_terms(self, u: Sequence[float]) -> tuple[float, tuple]:
-        """The terms of the laws that depend on the inputs only: ``(psi_d, held)``, ``held``
-        = (the position law's, :func:`itsmc_position_terms` or :func:`bsc_position_terms`;
-        the attitude law's: phi^, theta^, e_psi = wrap(psi^ - psi_d), p^, q^, r^, e_psi',
-        d^_phi, d^_theta, d^_psi, psi_d''), kept for the outputs read after a step with the
-        step's inputs. (The inputs are kept as a tuple: ``tuple(u)`` and the compare cost less
-        than ``list(u)`` per step; psi_d is constant but for the turns: its sine and cosine are
-        kept.)"""
+        """The terms of the laws that depend on the inputs only: ``(psi_d, held)``.
+
+        ``held`` = (the position law's, :func:`itsmc_position_terms` or :func:`bsc_position_terms`;
+        the attitude law's: phi^, theta^, e_psi = wrap(psi^ - psi_d), p^, q^, r^, e_psi', d^_phi,
+        d^_theta, d^_psi, psi_d''), kept for the outputs read after a step with the step's inputs.
+        (The inputs are kept as a tuple: ``tuple(u)`` and the compare cost less than ``list(u)`` per
+        step; psi_d is constant but for the turns: its sine and cosine are kept.)
+        """
         key = tuple(u)
         if key == self._terms_u:
             return self._terms
@@ -290,11 +299,13 @@ class ControllerBlock(Block):
 # -- what the position laws read of the inputs -----------------------------------------------------
 def itsmc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g: float,
                          gains: tuple) -> tuple:
-    """The held terms of :func:`.position.itsmc_position` from the controller inputs ``u``:
-    the input parts of A_z, A_x, A_y (eqs. 35, 39, 40), ``cc`` = c(phi^)c(theta^), ``sp, cp``
-    = s(psi_d), c(psi_d), the error rates e' and the integrands I' = w sig^a1(e') +
-    tau sig^a2(e) of z, x, y (errors e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d',
-    y_d'); ``gains`` = w, tau, a1, a2)."""
+    """The held terms of :func:`.position.itsmc_position` from the controller inputs ``u``.
+
+    They are the input parts of A_z, A_x, A_y (eqs. 35, 39, 40), ``cc`` = c(phi^)c(theta^), ``sp,
+    cp`` = s(psi_d), c(psi_d), the error rates e' and the integrands I' = w sig^a1(e') + tau
+    sig^a2(e) of z, x, y (errors e = zeta1 - (z_d, x_d, y_d), e' = zeta2 - (z_d', x_d', y_d');
+    ``gains`` = w, tau, a1, a2).
+    """
     w, tau, a1, a2 = gains
     e_z, e_x, e_y = u[3] - u[20], u[4] - u[18], u[5] - u[19]
     ed_z, ed_x, ed_y = u[9] - u[23], u[10] - u[21], u[11] - u[22]
@@ -307,9 +318,11 @@ def itsmc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g:
 
 def bsc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g: float,
                        gains: tuple) -> tuple:
-    """The held terms of :func:`.position.bsc_position` from the controller inputs ``u``: as
-    :func:`itsmc_position_terms`, with v and e_b of z, x, y (:func:`.common.bsc_term`;
-    ``gains`` = k7, k9, k11, k8, k10, k12) in place of e' and I'."""
+    """The held terms of :func:`.position.bsc_position` from the controller inputs ``u``.
+
+    As :func:`itsmc_position_terms`, with v and e_b of z, x, y (:func:`.common.bsc_term`; ``gains``
+    = k7, k9, k11, k8, k10, k12) in place of e' and I'.
+    """
     ka_z, ka_x, ka_y, kb_z, kb_x, kb_y = gains
     v_z, eb_z = bsc_term(u[3] - u[20], u[9] - u[23], ka_z, kb_z)
     v_x, eb_x = bsc_term(u[4] - u[18], u[10] - u[21], ka_x, kb_x)
@@ -326,8 +339,11 @@ def bsc_position_terms(u: Sequence[float], cc: float, sp: float, cp: float, g: f
 # setup. The command filter y'' = w^2 (y_raw - y) - 2 zeta w y' acts on phi_d, theta_d.
 
 def hc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of the HC: the command filter on the raw desired attitude of the ITSMC position law
-    at 1/mass, and the law's integrands."""
+    """The derivative x' of the HC.
+
+    The command filter on the raw desired attitude of the ITSMC position law at 1/mass, and the
+    law's integrands.
+    """
     position_held, _ = held
     position, _, lam, _, w2, c1 = constants
     phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y = x
@@ -353,7 +369,7 @@ def hc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[floa
 
 
 def ahc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of the AHC: as :func:`hc_rhs` at lambda^, and lambda^' of (53) with S."""
+    """The derivative x' of the AHC: as :func:`hc_rhs` at lambda^, and lambda^' of (53) with S."""
     position_held, _ = held
     position, _, _, adaptation, w2, c1 = constants
     cc = position_held[3]
@@ -382,8 +398,10 @@ def ahc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[flo
 
 def itsmc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple
               ) -> tuple[float, ...]:
-    """x' of the ITSMC: as :func:`hc_rhs`, and the attitude law's integrands (frozen while
-    their moment is clipped)."""
+    """The derivative x' of the ITSMC: as :func:`hc_rhs`, and the attitude law's integrands.
+
+    The integrands are frozen while their moment is clipped.
+    """
     position_held, attitude_held = held
     position, attitude, lam, _, w2, c1 = constants
     phi_d, phi_fd, theta_d, theta_fd, i_z, i_x, i_y, i_phi, i_theta, i_psi = x
@@ -412,7 +430,7 @@ def itsmc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[f
 
 
 def bsc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of the BSC: the command filter on the raw desired attitude, held over the step."""
+    """The derivative x' of the BSC: the command filter on the raw desired attitude, held."""
     fixed, _ = held
     _, _, _, _, w2, c1 = constants
     _, phi_raw, theta_raw = fixed
@@ -436,8 +454,11 @@ def bsc_commands(x: Sequence[float], held: tuple, constants: tuple) -> tuple[flo
 
 
 def absc_rhs(t: float, x: Sequence[float], held: tuple, constants: tuple) -> tuple[float, ...]:
-    """x' of the ABSC: the command filter on the raw desired attitude of the BSC position law
-    at lambda^, and lambda^' of (46) with e_b."""
+    """The derivative x' of the ABSC.
+
+    The command filter on the raw desired attitude of the BSC position law at lambda^, and lambda^'
+    of (46) with e_b.
+    """
     position_held, _ = held
     position, _, _, adaptation, w2, c1 = constants
     cc = position_held[3]

@@ -67,10 +67,12 @@ def moment_command(v_phi: float, v_theta: float, v_psi: float, p: float, q: floa
                    d_phi: float, d_theta: float, d_psi: float, phi_dd: float, theta_dd: float,
                    psi_dd: float, b: tuple, limits: tuple
                    ) -> tuple[float, float, float, bool, bool, bool]:
-    """``(L, M, N, L_clipped, M_clipped, N_clipped)`` (N m) from the stabilising terms ``v``
-    (module doc) at the rates p^, q^, r^, the disturbance estimates d^ and the desired
-    accelerations; ``b`` = (b1, .., b9, b3 b9 - b4^2), ``limits`` = torque_max. Each moment is
-    clipped to +-torque_max and the flags tell which clip was active."""
+    """The moments ``(L, M, N, L_clipped, M_clipped, N_clipped)`` (N m) and their clip flags.
+
+    They come from the stabilising terms ``v`` (module doc) at the rates p^, q^, r^, the disturbance
+    estimates d^ and the desired accelerations; ``b`` = (b1, .., b9, b3 b9 - b4^2), ``limits`` =
+    torque_max. Each moment is clipped to +-torque_max and the flags tell which clip was active.
+    """
     b1, b2, b3, b4, b5, b6, b7, b8, b9, det = b
     l_max, m_max, n_max = limits
     rhs_phi = phi_dd - (b1 * r + b2 * p) * q - d_phi - v_phi
@@ -88,12 +90,14 @@ def moment_command(v_phi: float, v_theta: float, v_psi: float, p: float, q: floa
 def bsc_attitude(phi_d: float, phi_fd: float, theta_d: float, theta_fd: float,
                  phi_fdd: float, theta_fdd: float, held: tuple, constants: tuple
                  ) -> tuple[float, float, float]:
-    """``(L, M, N)`` of the BSC attitude law (25)-(27) at the command filter's state (phi_d,
-    phi_d', theta_d, theta_d') and accelerations.
+    """``(L, M, N)`` of the BSC attitude law (25)-(27).
+
+    At the command filter's state (phi_d, phi_d', theta_d, theta_d') and accelerations.
 
     ``held``: phi^, theta^, e_psi = wrap(psi^ - psi_d), p^, q^, r^, e_psi', d^_phi, d^_theta,
     d^_psi, psi_d''; ``constants``: k1, k3, k5, k2, k4, k6, ``b`` and ``limits`` of
-    :func:`moment_command`."""
+    :func:`moment_command`.
+    """
     phi_hat, theta_hat, e_psi, p, q, r, ed_psi, d_phi, d_theta, d_psi, psi_dd = held
     ka_phi, ka_theta, ka_psi, kb_phi, kb_theta, kb_psi, b, limits = constants
     v_phi, _ = bsc_term(phi_hat - phi_d, p - phi_fd, ka_phi, kb_phi)
@@ -108,10 +112,12 @@ def bsc_attitude(phi_d: float, phi_fd: float, theta_d: float, theta_fd: float,
 def itsmc_attitude(phi_d: float, phi_fd: float, theta_d: float, theta_fd: float,
                    phi_fdd: float, theta_fdd: float, i_phi: float, i_theta: float, i_psi: float,
                    held: tuple, constants: tuple) -> tuple:
-    """``(L, M, N, I'_phi, I'_theta, I'_psi)`` of the ITSMC attitude law (36)-(38) at the
-    command filter's state and accelerations and the integrals, each integrand frozen while its
-    moment is clipped; ``held`` as :func:`bsc_attitude`, ``constants``: w, tau, a1, a2, nabla,
-    eps, 1/Phi, ``b`` and ``limits`` of :func:`moment_command`."""
+    """``(L, M, N, I'_phi, I'_theta, I'_psi)`` of the ITSMC attitude law (36)-(38).
+
+    At the command filter's state and accelerations and the integrals, each integrand frozen while
+    its moment is clipped; ``held`` as :func:`bsc_attitude`, ``constants``: w, tau, a1, a2, nabla,
+    eps, 1/Phi, ``b`` and ``limits`` of :func:`moment_command`.
+    """
     phi_hat, theta_hat, e_psi, p, q, r, ed_psi, d_phi, d_theta, d_psi, psi_dd = held
     w, tau, a1, a2, nabla, eps, inv_phi, b, limits = constants
     e_phi, ed_phi = phi_hat - phi_d, p - phi_fd

@@ -1,5 +1,7 @@
-"""What the five controllers share: parameters, sig^a and sat, the two scalar error laws, the
-desired attitude of the position loop and the command filter on it.
+"""What the five controllers share.
+
+Parameters, sig^a and sat, the two scalar error laws, the desired attitude of the position loop and
+the command filter on it.
 
 Every controller channel (phi, theta, psi, z, x, y) is a double integrator in its tracking error
 ``e`` (estimate minus reference, eqs. 25-40)::
@@ -45,8 +47,11 @@ from ..parameters import ParameterError, param
 # -- parameters ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ControllerCommonParams(LimitParams, AirframeParams):
-    """Parameters every controller has: inertia and g (Table 1), the command limits (the same
-    defaults as the plant), the tilt limit and the command filter on phi_d, theta_d."""
+    """Parameters every controller has.
+
+    Inertia and g (Table 1), the command limits (the same defaults as the plant), the tilt limit and
+    the command filter on phi_d, theta_d.
+    """
 
     tilt_max: float = param(0.5235987755982988, "rad",
                             "limit of the desired roll and pitch: the asin arguments are clipped "
@@ -89,9 +94,11 @@ def check_ratio(owner: str, a_name: str, a: float, b_name: str, b: float) -> Non
 # -- the two scalar error laws (one channel) ------------------------------------------------------
 @inline
 def bsc_term(e: float, ed: float, ka: float, kb: float) -> tuple[float, float]:
-    """``(v, e_b)`` of the backstepping law for one channel (module doc): ``e_b = e' + k_a e``,
-    ``v = e + k_b e_b + k_a e'``, for the error ``e``, its rate ``ed`` and the channel's odd and
-    even gains ``ka``, ``kb``."""
+    """``(v, e_b)`` of the backstepping law for one channel (module doc).
+
+    ``e_b = e' + k_a e``, ``v = e + k_b e_b + k_a e'``, for the error ``e``, its rate ``ed`` and the
+    channel's odd and even gains ``ka``, ``kb``.
+    """
     eb = ed + ka * e
     return e + kb * eb + ka * ed, eb
 
@@ -107,9 +114,11 @@ def itsmc_integrand(e: float, ed: float, w: float, tau: float, a1: float, a2: fl
 @inline
 def itsmc_term(ed: float, i: float, di: float, nabla: float, eps: float, inv_phi: float
                ) -> tuple[float, float]:
-    """``(v, S)`` of the ITSMC law for one channel (eq. 32, module doc): ``S = e' + I`` and
-    ``v = I' + nabla S + eps sat(S/Phi)``, for the error rate ``ed``, the integral ``i``, its
-    integrand ``di`` (:func:`itsmc_integrand`) and ``inv_phi`` = 1/Phi."""
+    """``(v, S)`` of the ITSMC law for one channel (eq. 32, module doc).
+
+    ``S = e' + I`` and ``v = I' + nabla S + eps sat(S/Phi)``, for the error rate ``ed``, the
+    integral ``i``, its integrand ``di`` (:func:`itsmc_integrand`) and ``inv_phi`` = 1/Phi.
+    """
     s = ed + i
     q = sat(s * inv_phi)
     return di + nabla * s + eps * q, s
@@ -119,8 +128,9 @@ def itsmc_term(ed: float, i: float, di: float, nabla: float, eps: float, inv_phi
 @inline
 def desired_roll_pitch(ux: float, uy: float, sp: float, cp: float, s_max: float
                        ) -> tuple[float, float, bool]:
-    """Desired roll and pitch (rad) that point the thrust along (Ux, Uy) at the heading psi_d
-    with ``sp, cp`` = s(psi_d), c(psi_d).
+    """Desired roll and pitch (rad) that point the thrust along (Ux, Uy) at the heading psi_d.
+
+    ``sp, cp`` are s(psi_d), c(psi_d).
 
     Inverts Ux = s(phi)s(psi) + c(phi)s(theta)c(psi), Uy = c(phi)s(theta)s(psi) - s(phi)c(psi)::
 
@@ -148,6 +158,8 @@ def desired_roll_pitch(ux: float, uy: float, sp: float, cp: float, s_max: float
 
 @inline
 def filter_accel(target: float, value: float, rate: float, w2: float, c1: float) -> float:
-    """Second derivative of the command filter ``y'' = w^2 (target - y) - 2 zeta w y'``, with
-    ``w2`` = w^2 and ``c1`` = 2 zeta w."""
+    """Second derivative of the command filter ``y'' = w^2 (target - y) - 2 zeta w y'``.
+
+    ``w2`` is w^2 and ``c1`` is 2 zeta w.
+    """
     return w2 * (target - value) - c1 * rate

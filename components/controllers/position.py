@@ -49,8 +49,10 @@ class BSCPositionGains:
 
 @dataclass(frozen=True)
 class ITSMCPositionGains:
-    """ITSMC gains of the position loop, one set for z, x, y (eqs. 31-35, 39, 40; for the AHC,
-    a, b are the paper's c, d of eq. 49)."""
+    """ITSMC gains of the position loop, one set for z, x, y (eqs. 31-35, 39, 40).
+
+    For the AHC, a, b are the paper's c, d of eq. 49.
+    """
 
     pos_a: float = param(5.0, "1", "ITSMC position exponent constant a (a1 = b/a, "
                          "a2 = b/(2a - b), eq. 31) (P)", gt=0.0)
@@ -82,9 +84,11 @@ class AdaptiveParams:
 @inline
 def thrust_command(a_z: float, a_x: float, a_y: float, lam: float, cc: float, t_min: float,
                    t_max: float) -> tuple[float, float, float, bool]:
-    """``(T, Ux, Uy, clipped)`` from ``A_z, A_x, A_y`` (module doc): ``lam`` is 1/mu (1/kg),
-    ``cc`` = c(phi^)c(theta^); T is clipped to [t_min, t_max] and ``clipped`` tells whether the
-    clip was active."""
+    """``(T, Ux, Uy, clipped)`` from ``A_z, A_x, A_y`` (module doc).
+
+    ``lam`` is 1/mu (1/kg), ``cc`` = c(phi^)c(theta^); T is clipped to [t_min, t_max] and
+    ``clipped`` tells whether the clip was active.
+    """
     t_raw = a_z / (lam * cc) if cc > 0.0 else t_min
     thrust = t_min if t_raw < t_min else t_max if t_raw > t_max else t_raw
     if thrust > 0.0:
@@ -99,13 +103,16 @@ def thrust_command(a_z: float, a_x: float, a_y: float, lam: float, cc: float, t_
 @inline
 def itsmc_position(i_z: float, i_x: float, i_y: float, lam: float, held: tuple,
                    constants: tuple) -> tuple:
-    """The ITSMC position law (35), (39), (40) at the integrals ``i_z, i_x, i_y`` and lambda^
-    ``lam``: ``(T, Ux, Uy, phi_d, theta_d, S_z, S_x, S_y, I'_z, I'_x, I'_y)``, the raw desired
-    attitude and the integrands frozen while T (I_z) or the tilt (I_x, I_y) is clipped.
+    """The ITSMC position law (35), (39), (40) at the integrals ``i_z, i_x, i_y`` and lambda^.
+
+    It returns ``(T, Ux, Uy, phi_d, theta_d, S_z, S_x, S_y, I'_z, I'_x, I'_y)`` at lambda^ ``lam``:
+    the raw desired attitude and the integrands frozen while T (I_z) or the tilt (I_x, I_y) is
+    clipped.
 
     ``held``: the input parts of A_z, A_x, A_y (g + d^_z - z_d'', d^_x - x_d'', d^_y - y_d''),
     c(phi^)c(theta^), s(psi_d), c(psi_d), the error rates e' and the integrands I' of z, x, y;
-    ``constants``: t_min, t_max, sin(tilt_max), nabla, eps, 1/Phi."""
+    ``constants``: t_min, t_max, sin(tilt_max), nabla, eps, 1/Phi.
+    """
     a_z0, a_x0, a_y0, cc, sp, cp, ed_z, ed_x, ed_y, di_z, di_x, di_y = held
     t_min, t_max, s_max, nabla, eps, inv_phi = constants
     v_z, s_z = itsmc_term(ed_z, i_z, di_z, nabla, eps, inv_phi)
@@ -124,12 +131,14 @@ def itsmc_position(i_z: float, i_x: float, i_y: float, lam: float, held: tuple,
 
 @inline
 def bsc_position(lam: float, held: tuple, constants: tuple) -> tuple:
-    """The BSC position law (28)-(30) (ABSC: (46)-(48)) at lambda^ ``lam``: ``(T, Ux, Uy,
-    phi_d, theta_d, e_b_z, e_b_x, e_b_y)``.
+    """The BSC position law (28)-(30) (ABSC: (46)-(48)) at lambda^ ``lam``.
+
+    It returns ``(T, Ux, Uy, phi_d, theta_d, e_b_z, e_b_x, e_b_y)``.
 
     ``held``: the input parts of A_z, A_x, A_y (as :func:`itsmc_position`), c(phi^)c(theta^),
     s(psi_d), c(psi_d), v and e_b of z, x, y (:func:`.common.bsc_term` of the inputs);
-    ``constants``: t_min, t_max, sin(tilt_max)."""
+    ``constants``: t_min, t_max, sin(tilt_max).
+    """
     a_z0, a_x0, a_y0, cc, sp, cp, v_z, v_x, v_y, eb_z, eb_x, eb_y = held
     t_min, t_max, s_max = constants
     thrust, ux, uy, _ = thrust_command(a_z0 + v_z, a_x0 + v_x, a_y0 + v_y, lam, cc, t_min,
@@ -141,8 +150,10 @@ def bsc_position(lam: float, held: tuple, constants: tuple) -> tuple:
 @inline
 def adaptive_rate(lam: float, sigma_z: float, sigma_x: float, sigma_y: float, thrust: float,
                   cc: float, ux: float, uy: float, constants: tuple) -> float:
-    """lambda^' of (46) / (53) with the projection onto [lambda_min, lambda_max] (module doc);
-    ``constants``: -delta, lambda_min, lambda_max."""
+    """The rate lambda^' of (46) / (53) with the projection onto [lambda_min, lambda_max].
+
+    The projection is in the module documentation; ``constants``: -delta, lambda_min, lambda_max.
+    """
     ndelta, lam_min, lam_max = constants
     rate = ndelta * thrust * (sigma_z * cc + sigma_x * ux + sigma_y * uy)
     if (rate > 0.0 and lam >= lam_max) or (rate < 0.0 and lam <= lam_min):
