@@ -220,9 +220,11 @@ Piece = tuple[float, tuple[float, ...], tuple[tuple[int, int, int, float, float,
 
 
 def _pieces(segments: Sequence[Segment], starts: Sequence[float]) -> list[Piece]:
-    """The paper shape cut at every segment start and end: per piece of time its start (s), the
-    12 outputs of the axes standing still in it (a target, zero rates), and the moves of the
-    others as (value, rate and acceleration slots, t0, t1, v0, v1)."""
+    """The paper shape cut at every segment start and end, piece by piece of time.
+
+    Per piece its start (s), the 12 outputs of the axes standing still in it (a target, zero rates),
+    and the moves of the others as (value, rate and acceleration slots, t0, t1, v0, v1).
+    """
     moves = []                                        # (axis index, t0, t1, v0, v1)
     for i, (axis, v) in enumerate(zip(AXES, starts)):
         for sg in segments:
@@ -284,8 +286,11 @@ class Trajectory(Block):
 
     # -- shapes ---------------------------------------------------------------------------------
     def _paper(self, t: float) -> list[float]:
-        """The quintic legs at ``t``: the piece of time holding ``t`` gives the values of the
-        axes that stand still; the axes moving in it are evaluated (:func:`quintic`)."""
+        """The quintic legs at ``t``.
+
+        The piece of time holding ``t`` gives the values of the axes that stand still; the axes
+        moving in it are evaluated (:func:`quintic`).
+        """
         _, held, moving = self._pieces[bisect_right(self._piece_starts, t) - 1]
         out = list(held)
         for value, rate, acc, t0, t1, a, b in moving:
