@@ -88,8 +88,10 @@ def get_real(hot: HotPath, vrs: list[int]) -> list[float]:
 
 
 def _real_reader(slave: BlockSlave, key: tuple[int, ...]) -> plans.Reader:
-    """The plan reading the Real variables ``key`` (value references, checked once per distinct
-    list; raises Refused)."""
+    """The plan reading the Real variables ``key`` (value references); raises Refused.
+
+    ``key`` is checked once per distinct list.
+    """
     check_vrs(slave, key, "Real")
     if len(slave._get_plans) >= plans.MAX_PLANS:
         slave._get_plans.clear()
@@ -250,26 +252,32 @@ def _set_typed(slave: BlockSlave, call: str, vrs: list[int], values: list[Any],
 
 
 def get_integer(slave: BlockSlave, vrs: list[int]) -> list[int]:
+    """fmi2GetInteger: the Integer variables ``vrs``."""
     return _get_typed(slave, "fmi2GetInteger", vrs, "Integer", int)
 
 
 def get_boolean(slave: BlockSlave, vrs: list[int]) -> list[bool]:
+    """fmi2GetBoolean: the Boolean variables ``vrs``."""
     return _get_typed(slave, "fmi2GetBoolean", vrs, "Boolean", bool)
 
 
 def get_string(slave: BlockSlave, vrs: list[int]) -> list[str]:
+    """fmi2GetString: the String variables ``vrs``."""
     return _get_typed(slave, "fmi2GetString", vrs, "String", str)
 
 
 def set_integer(slave: BlockSlave, vrs: list[int], values: list[int]) -> None:
+    """fmi2SetInteger: set the Integer variables ``vrs`` to ``values``."""
     _set_typed(slave, "fmi2SetInteger", vrs, values, "Integer")
 
 
 def set_boolean(slave: BlockSlave, vrs: list[int], values: list[bool]) -> None:
+    """fmi2SetBoolean: set the Boolean variables ``vrs`` to ``values``."""
     _set_typed(slave, "fmi2SetBoolean", vrs, values, "Boolean")
 
 
 def set_string(slave: BlockSlave, vrs: list[int], values: list[str]) -> None:
+    """fmi2SetString: set the String variables ``vrs`` to ``values``."""
     _set_typed(slave, "fmi2SetString", vrs, values, "String")
 
 

@@ -34,8 +34,11 @@ SCRIPT_NAME_FILE = "slavemodule.txt"
 
 
 def slave_class(resources: Path, model_identifier: str) -> type[BlockSlave]:
-    """The slave class of the FMU whose ``resources`` folder is given: the class named
-    ``model_identifier`` in the FMU script that ``resources/slavemodule.txt`` names."""
+    """The slave class of the FMU whose ``resources`` folder is given.
+
+    It is the class named ``model_identifier`` in the FMU script that ``resources/slavemodule.txt``
+    names.
+    """
     module_name = (resources / SCRIPT_NAME_FILE).read_text(encoding="utf-8").strip()
     module = importlib.import_module(module_name)
     cls = getattr(module, model_identifier, None)
@@ -62,8 +65,9 @@ Made = tuple[BlockSlave, list[Any], tuple[Callable[..., Any], ...]]
 
 def instantiate(resources: str, model_identifier: str, instance_name: str, guid: str,
                 visible: bool, component: int = 0) -> Made | str:
-    """A new slave for ``fmi2Instantiate``: ``(slave, log queue, calls)``, or the reason as
-    text when there is none (the binary reports it and returns NULL).
+    """A new slave for ``fmi2Instantiate``: ``(slave, log queue, calls)``, or the reason why not.
+
+    The reason is text, when there is no slave (the binary reports it and returns NULL).
 
     Parameters
     ----------

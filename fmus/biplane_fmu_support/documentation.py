@@ -24,8 +24,11 @@ if TYPE_CHECKING:
 
 
 def initial_outputs(block_class: type[Block]) -> list[float]:
-    """Outputs of a default block initialised with the input starts at t = 0 (the start values
-    of the FMU's exact outputs; for the calculated ones, their values at the defaults)."""
+    """Outputs of a default block initialised with the input starts at t = 0.
+
+    They are the start values of the FMU's exact outputs; for the calculated ones, their values at
+    the defaults.
+    """
     return list(initial_analysis(block_class).values)
 
 
@@ -112,8 +115,10 @@ def markdown(block_class: type[Block], stamp: dict[str, Any]) -> str:
 
 
 def variables_table(block_class: type[Block]) -> list[str]:
-    """The block's FMI variables as a markdown table (name, causality, type, unit, default,
-    range, description), the rows of the FMU's own documentation page."""
+    """The block's FMI variables as a markdown table, the rows of the FMU's documentation page.
+
+    The columns are name, causality, type, unit, default, range, description.
+    """
     lines = ["| name | causality | type | unit | default | range | description |",
              "|---|---|---|---|---|---|---|"]
     for s, start in _rows(block_class):

@@ -36,8 +36,10 @@ def first_line(text: str | None) -> str:
 
 
 def fail(slave: BlockSlave, message: str) -> bool:
-    """Log ``message`` (status Error) and enter the error state (keeping the first cause);
-    returns False (what a failed fmi2DoStep returns to pythonfmu)."""
+    """Log ``message`` (status Error) and enter the error state; return False.
+
+    The first cause is kept; False is what a failed fmi2DoStep returns to pythonfmu.
+    """
     if slave._mode != ERROR:
         slave._mode, slave._cause = ERROR, message
     slave.log(message, Fmi2Status.error)

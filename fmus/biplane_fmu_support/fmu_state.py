@@ -28,8 +28,11 @@ PYTHON_TYPES: dict[str, type] = {"Real": float, "Integer": int, "Boolean": bool,
 
 
 class FmuState:
-    """What ``fmi2GetFMUstate`` hands out: the slave's state as plain data, the build that made
-    it, its owner (weakly, to report a serialisation problem) and its bytes once serialised."""
+    """What ``fmi2GetFMUstate`` hands out.
+
+    The slave's state as plain data, the build that made it, its owner (weakly, to report a
+    serialisation problem) and its bytes once serialised.
+    """
 
     __slots__ = ("identity", "data", "owner", "blob")
 
@@ -42,8 +45,10 @@ class FmuState:
 
 
 class RejectedState:
-    """What ``fmi2DeSerializeFMUstate`` gives for bytes it rejects (the loader frees it and
-    returns fmi2Error; ``fmi2SetFMUstate`` refuses it)."""
+    """What ``fmi2DeSerializeFMUstate`` gives for bytes it rejects.
+
+    The loader frees it and returns fmi2Error; ``fmi2SetFMUstate`` refuses it.
+    """
 
     __slots__ = ("reason",)
 
@@ -61,12 +66,14 @@ def class_identity(cls: type[BlockSlave]) -> dict[str, str]:
 
 
 def state_data(slave: BlockSlave) -> dict[str, Any]:
+    """The slave's state as plain data: values, start time, mode, error and the stepper's state."""
     return {"values": list(slave._values), "t0": slave._t0, "mode": slave._mode,
             "terminated": slave._terminated, "cause": slave._cause, "error": slave._error,
             "stepper": slave._stepper.get_state() if slave._stepper else None}
 
 
 def get_fmu_state(slave: BlockSlave) -> FmuState | RejectedState | None:
+    """fmi2GetFMUstate: a snapshot of the slave, or a :class:`RejectedState` saying why not."""
     call = "fmi2GetFMUstate"
     state: FmuState | RejectedState | None
     try:
@@ -82,6 +89,7 @@ def get_fmu_state(slave: BlockSlave) -> FmuState | RejectedState | None:
 
 
 def set_fmu_state(slave: BlockSlave, state: Any) -> None:
+    """fmi2SetFMUstate: restore the slave to ``state``, which this build must have made."""
     call = "fmi2SetFMUstate"
     try:
         if isinstance(state, RejectedState):
@@ -160,8 +168,10 @@ def check_state_data(cls: type[BlockSlave], data: Any) -> None:
 
 
 def to_bytes(cls: type[BlockSlave], state: Any) -> bytes:
-    """``fmi2SerializeFMUstate``: the state's bytes (made once); b"" and a refusal reported by
-    the state's owner if it holds data that is not plain."""
+    """``fmi2SerializeFMUstate``: the state's bytes (made once).
+
+    b"" and a refusal reported by the state's owner if it holds data that is not plain.
+    """
     try:
         if not isinstance(state, FmuState):
             return b""
@@ -181,8 +191,11 @@ def to_bytes(cls: type[BlockSlave], state: Any) -> bytes:
 
 
 def from_bytes(cls: type[BlockSlave], blob: bytes) -> FmuState | RejectedState:
-    """The state in ``blob`` (:mod:`.state_format`), or a :class:`RejectedState` whose reason
-    the instance reports at the loader's next :data:`.status.STATUS_VR` query."""
+    """The state in ``blob`` (:mod:`.state_format`), or a :class:`RejectedState`.
+
+    The instance reports the rejected state's reason at the loader's next :data:`.status.STATUS_VR`
+    query.
+    """
     identity = class_identity(cls)
     try:
         data = state_format.loads(blob, identity)

@@ -88,13 +88,15 @@ class InitialAnalysis:
     all_inputs: frozenset[int]
 
     def calculated(self, i: int) -> bool:
-        """Is output ``i`` ``initial="calculated"``?"""
+        """Whether output ``i`` is ``initial="calculated"``."""
         return bool(self.moved_by[i]) or self.on_time[i] or bool(self.inputs[i])
 
     def dependencies(self, i: int) -> frozenset[int] | None:
-        """The value references calculated output ``i`` is declared to depend on in
-        ``InitialUnknowns``: its inputs and every parameter; None when that is every known
-        (no ``dependencies`` attribute)."""
+        """The value references calculated output ``i`` depends on in ``InitialUnknowns``.
+
+        Its inputs and every parameter; None when that is every known (no ``dependencies``
+        attribute).
+        """
         if self.inputs[i] == self.all_inputs:
             return None
         return self.inputs[i] | self.parameters
@@ -159,8 +161,10 @@ class _Probe:
 
     def outputs(self, values: Sequence[Any], block: Any = None, t0: float = 0.0,
                 snapshot: Any = None) -> list[float] | None:
-        """Outputs with the parameters and inputs of ``values`` (reusing ``block``, whose
-        discrete state is first reset to ``snapshot``, when given), or None if rejected."""
+        """Outputs with the parameters and inputs of ``values``, or None if rejected.
+
+        ``block`` is reused when given, its discrete state first reset to ``snapshot``.
+        """
         try:
             if block is None:
                 block = self.block(values)
@@ -178,8 +182,14 @@ class _Probe:
 
     def sweep(self, values: list[Any], full: bool, depends: list[set[int]],
               on_time: list[bool]) -> list[float] | None:
-        """Add to ``depends`` (and ``on_time``) what moving each known (and the start time) alone
-        from ``values`` reveals; returns the outputs at ``values`` (None if rejected)."""
+        """Add to ``depends`` what moving each known alone reveals; return the outputs.
+
+        Each known (and the start time, into ``on_time``) is moved alone from ``values``; the
+        outputs at ``values`` are returned, None if rejected.
+
+        Each known (and the start time, into ``on_time``) is moved alone from ``values``; the
+        outputs at ``values`` are None if rejected.
+        """
         block = self.block(values)
         if block is None:
             return None
@@ -213,8 +223,10 @@ _ANALYSES: dict[type[Block], InitialAnalysis] = {}
 
 
 def initial_analysis(block_class: type[Block]) -> InitialAnalysis:
-    """The initial outputs of ``block_class`` at its defaults and their dependencies (module
-    documentation); worked out once per class."""
+    """The initial outputs of ``block_class`` at its defaults and their dependencies.
+
+    See the module documentation; worked out once per class.
+    """
     analysis = _ANALYSES.get(block_class)
     if analysis is None:
         analysis = _ANALYSES[block_class] = _analyse(block_class)
@@ -222,8 +234,10 @@ def initial_analysis(block_class: type[Block]) -> InitialAnalysis:
 
 
 class _Points:
-    """The probe points beyond the defaults, drawn in a fixed order from one seeded generator:
-    every other value of every switch, then inputs moved, parameters moved, and both."""
+    """The probe points beyond the defaults, drawn in a fixed order from one seeded generator.
+
+    Every other value of every switch, then inputs moved, parameters moved, and both.
+    """
 
     def __init__(self, probe: _Probe, defaults: list[Any]):
         self.probe, self.defaults, self.rng = probe, defaults, random.Random(SEED)

@@ -50,13 +50,16 @@ def note() -> None:
 
 
 def loader_seen() -> None:
+    """Note that a native loader announced itself (class methods then catch KeyboardInterrupt)."""
     global LOADER_SEEN
     LOADER_SEEN = True
 
 
 def register_slave_code(cls: type) -> None:
-    """Count the files of the functions in ``cls``'s namespace (the slave's entry points, which
-    pythonfmu calls) as slave code for :func:`in_slave_call`."""
+    """Count the functions in ``cls``'s namespace as slave code for :func:`in_slave_call`.
+
+    Their files are counted: they are the slave's entry points, which pythonfmu calls.
+    """
     for attr in vars(cls).values():
         function = getattr(attr, "__func__", attr)
         code = getattr(function, "__code__", None)
@@ -70,7 +73,7 @@ def register_slave_file(filename: str) -> None:
 
 
 def in_slave_call(frame: FrameType | None) -> bool:
-    """Is a frame of the slave's entry points on the stack (a call into a slave running)?"""
+    """Whether a frame of the slave's entry points is on the stack (a call into a slave running)."""
     files = SLAVE_FILES
     while frame is not None:
         if frame.f_code.co_filename in files:
@@ -83,9 +86,11 @@ Handler = Callable[[int, FrameType | None], Any]
 
 
 def deferring(host_handler: Handler) -> Handler:
-    """A SIGINT handler that runs ``host_handler`` (the one the host had), except while a call
-    into a slave runs: then the signal is noted and passed on when the call has returned (the
-    loader raises it again), so the host's handler runs outside the FMU."""
+    """A SIGINT handler that runs ``host_handler`` (the one the host had) outside slave calls.
+
+    While a call into a slave runs, the signal is noted and passed on when the call has returned
+    (the loader raises it again), so the host's handler runs outside the FMU.
+    """
     def on_sigint(signum: int, frame: FrameType | None) -> Any:
         if in_slave_call(frame):
             note()
@@ -97,8 +102,10 @@ def deferring(host_handler: Handler) -> Handler:
 
 
 def install_sigint_handler() -> None:
-    """Make the host's Python-level SIGINT handler wait while a slave call runs (only from the
-    main thread; C-level dispositions, SIG_DFL and SIG_IGN, are left alone)."""
+    """Make the host's Python-level SIGINT handler wait while a slave call runs.
+
+    Only from the main thread; C-level dispositions, SIG_DFL and SIG_IGN, are left alone.
+    """
     if threading.current_thread() is not threading.main_thread():
         return
     try:
@@ -110,8 +117,10 @@ def install_sigint_handler() -> None:
 
 
 def pass_on(slave: BlockSlave, call: str) -> None:
-    """A KeyboardInterrupt arrived during ``call``, which has completed: hand it to the host
-    (the loader raises it again when the call has returned; without a loader, here)."""
+    """Hand to the host a KeyboardInterrupt that arrived during ``call``, which has completed.
+
+    The loader raises it again when the call has returned; without a loader, it is raised here.
+    """
     global PENDING
     PENDING = False
     if not slave._loader:
@@ -132,8 +141,10 @@ def after_the_work(slave: BlockSlave) -> None:
 
 
 def again(slave: BlockSlave, call: str, method: Callable[..., Any], *args: Any) -> Any:
-    """After a KeyboardInterrupt inside the idempotent ``method``: note it and call it again
-    (at most twice); without a loader it is raised as it is."""
+    """After a KeyboardInterrupt inside the idempotent ``method``: note it and call it again.
+
+    At most twice; without a loader it is raised as it is.
+    """
     if not slave._loader:
         raise KeyboardInterrupt
     note()

@@ -1,7 +1,7 @@
-"""The life cycle of an instance: the block and its stepper, and the FMI calls that move the
-instance through the FMI 2.0 states (:mod:`.states`): ``fmi2SetupExperiment``,
-``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DoStep``,
-``fmi2Terminate``.
+"""The life cycle of an instance: the block, its stepper, and the FMI calls that move it.
+
+The calls move the instance through the FMI 2.0 states (:mod:`.states`): ``fmi2SetupExperiment``,
+``fmi2EnterInitializationMode``, ``fmi2ExitInitializationMode``, ``fmi2DoStep``, ``fmi2Terminate``.
 
 The Block is built from the parameter values when entering and (if a parameter was set since)
 when exiting initialisation mode. Outputs are computed lazily (:func:`refresh_outputs`, when a
@@ -87,8 +87,11 @@ def refresh_outputs(slave: BlockSlave) -> None:
 
 
 def outputs_failed(slave: BlockSlave) -> None:
-    """The block's outputs could not be computed (called while handling the exception; the
-    hot copy of this computation is in :func:`.access.get_real`): NaN, and the error state."""
+    """The block's outputs could not be computed: NaN, and the error state.
+
+    Called while handling the exception; the hot copy of this computation is in
+    :func:`.access.get_real`.
+    """
     if build_mode.ACTIVE:       # the defaults must give finite start values
         raise                   # the exception being handled
     errors.fail(slave, f"{slave._owner}: cannot compute the outputs at t = "
@@ -107,6 +110,7 @@ def input_problems(slave: BlockSlave) -> str | None:
 # -- FMI life cycle -------------------------------------------------------------------------------
 def setup_experiment(slave: BlockSlave, start_time: float, stop_time: float | None = None,
                      tolerance: float | None = None) -> None:
+    """fmi2SetupExperiment: take the start time; the stop time and tolerance are only checked."""
     call = "fmi2SetupExperiment"
     try:
         if slave._mode is not INSTANTIATED:
@@ -133,6 +137,7 @@ def setup_experiment(slave: BlockSlave, start_time: float, stop_time: float | No
 
 
 def enter_initialization_mode(slave: BlockSlave) -> None:
+    """fmi2EnterInitializationMode: make the block, from the parameters set so far."""
     call = "fmi2EnterInitializationMode"
     try:
         if slave._mode is not INSTANTIATED:
@@ -156,6 +161,7 @@ def enter_initialization_mode(slave: BlockSlave) -> None:
 
 
 def exit_initialization_mode(slave: BlockSlave) -> None:
+    """fmi2ExitInitializationMode: check the inputs, initialise the block and its stepper."""
     call = "fmi2ExitInitializationMode"
     try:
         if slave._mode is not INITIALIZATION:
@@ -245,6 +251,7 @@ def _step_refused(slave: BlockSlave, current_time: float, problem: str) -> bool:
 
 
 def terminate(slave: BlockSlave) -> None:
+    """fmi2Terminate: end the instance's simulation (allowed once)."""
     call = "fmi2Terminate"
     try:
         if slave._terminated:

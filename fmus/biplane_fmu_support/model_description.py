@@ -29,11 +29,13 @@ if TYPE_CHECKING:
 
 
 def stamp_guid(stamp_file: Path) -> str | None:
-    """A name-based (version 5) UUID of the build stamp without its build time: the same model
-    built from the same code has the same GUID, whenever and wherever it is built. So a host
-    that reads ``modelDescription.xml`` while another process rebuilds the FMU file (two test
+    """A name-based (version 5) UUID of the build stamp without its build time.
+
+    The same model built from the same code has the same GUID, whenever and wherever it is built. So
+    a host that reads ``modelDescription.xml`` while another process rebuilds the FMU file (two test
     workers, two shells) instantiates with a GUID the new file still has. None without a stamp
-    (pythonfmu's random GUID stays)."""
+    (pythonfmu's random GUID stays).
+    """
     try:
         stamp = json.loads(stamp_file.read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -44,8 +46,10 @@ def stamp_guid(stamp_file: Path) -> str | None:
 
 
 def extend(slave: BlockSlave, root: Element) -> Element:
-    """``root``, pythonfmu's model description of ``slave``, completed (see the module
-    documentation)."""
+    """``root``, pythonfmu's model description of ``slave``, completed.
+
+    See the module documentation.
+    """
     res = resources_dir(slave.resources)
     if build_mode.ACTIVE and res is not None and res.is_dir():   # the builder's resources
         guid = stamp_guid(res / STAMP_NAME)

@@ -1,5 +1,6 @@
-"""Per-call plans of the hot path: what ``fmi2GetReal`` / ``fmi2SetReal`` / ``fmi2DoStep`` do with
-the value references a host passes, worked out once.
+"""Per-call plans of the hot path, worked out once.
+
+What ``fmi2GetReal`` / ``fmi2SetReal`` / ``fmi2DoStep`` do with the value references a host passes.
 
 A master passes the same value-reference list at every step (ours: one ``fmi2SetReal`` of the
 driven inputs, one ``fmi2GetReal`` of the outputs it reads, each a few contiguous runs). The
@@ -50,8 +51,10 @@ def contiguous(key: Sequence[int]) -> slice | None:
 
 
 def reader(key: Sequence[int]) -> Reader:
-    """A function ``f(values)`` returning ``[values[r] for r in key]`` as a new list, without a
-    Python loop per value."""
+    """A function ``f(values)`` returning ``[values[r] for r in key]`` as a new list.
+
+    It has no Python loop per value.
+    """
     spans = runs(key)
     if not spans:
         return lambda v: []
@@ -65,8 +68,9 @@ def reader(key: Sequence[int]) -> Reader:
 
 
 def open_bounds(bounds: Mapping[str, Any]) -> tuple[float, float]:
-    """``(lo, hi)`` such that, for every float ``x``, ``lo < x < hi`` exactly when
-    ``in_range(x, bounds)``: finite and inside ``gt``/``ge``/``lt``/``le``.
+    """``(lo, hi)`` such that ``lo < x < hi`` exactly when ``in_range(x, bounds)``.
+
+    For every float ``x``: finite and inside ``gt``/``ge``/``lt``/``le``.
 
     An inclusive bound becomes the neighbouring double outside it (``x >= ge`` is ``x >
     nextafter(ge, -inf)`` for floats: there is no double between the two), an absent one
@@ -89,8 +93,11 @@ def _always(u: Sequence[float]) -> bool:
 
 
 def range_check(bounded: Sequence[tuple[int, Mapping[str, Any]]]) -> RangeCheck:
-    """A function ``ok(u)``: are the inputs ``u[vr]`` of ``bounded`` (value reference, bounds)
-    all inside their ranges? One comparison chain per bounded input, no call per value."""
+    """A function ``ok(u)`` telling whether the inputs ``u[vr]`` of ``bounded`` are in range.
+
+    ``bounded`` holds (value reference, bounds); one comparison chain per bounded input, no call per
+    value.
+    """
     limits = tuple((vr, *open_bounds(b)) for vr, b in bounded)
     if not limits:
         return _always

@@ -170,8 +170,10 @@ DEFAULT_STEP_SIZE = 0.001
 
 
 def _signal_element(signals: tuple[Signal, ...], index: int) -> tuple[Signal, int]:
-    """The signal holding element ``index`` of the flat vector made of ``signals``, and the
-    element's position in it."""
+    """The signal holding element ``index`` of the flat vector of ``signals``, and its position.
+
+    The position is the element's position in that signal.
+    """
     for sig in signals:
         if index < sig.size:
             return sig, index
@@ -183,9 +185,10 @@ T = TypeVar("T")
 
 
 class HotPath:
-    """The state of one slave that ``fmi2SetReal`` / ``fmi2GetReal`` / ``fmi2DoStep`` read and
-    write at every step, and those three calls (:func:`.access.set_real`,
-    :func:`.access.get_real`, :func:`.lifecycle.do_step`) as its methods.
+    """The state of one slave that ``fmi2SetReal`` / ``fmi2GetReal`` / ``fmi2DoStep`` use.
+
+    They read and write it at every step; those three calls (:func:`.access.set_real`,
+    :func:`.access.get_real`, :func:`.lifecycle.do_step`) are its methods.
 
     Speed: each FMU's slave is an instance of its own class (the FMU script's
     subclass of :class:`BlockSlave`), while the methods are shared: an attribute load such as
@@ -361,8 +364,10 @@ class BlockSlave(Fmi2Slave):
         lifecycle.refresh_outputs(self)
 
     def _fail_instantiation(self, error: Exception) -> None:
-        """Raise ``error`` from ``__init__``: ``fmi2Instantiate`` then returns NULL, and the
-        FMU's binary reports the message on stderr and to the host's logger."""
+        """Raise ``error`` from ``__init__``: ``fmi2Instantiate`` then returns NULL.
+
+        The FMU's binary reports the message on stderr and to the host's logger.
+        """
         raise error
 
     def _check_stamp(self) -> None:
@@ -377,10 +382,12 @@ class BlockSlave(Fmi2Slave):
         return self.log_queue
 
     def _fast_path_calls(self) -> tuple[Callable[..., Any], ...]:
-        """``set_real``, ``get_real`` and ``do_step`` of this instance, for the FMU's binary
-        (:func:`.binding.calls`): those of its :class:`HotPath` (what the slave's call), except
-        where the slave's class has its own (a subclass or a patch overriding one): then the
-        slave's bound method."""
+        """``set_real``, ``get_real`` and ``do_step`` of this instance, for the FMU's binary.
+
+        See :func:`.binding.calls`: those of its :class:`HotPath` (what the slave's call), except
+        where the slave's class has its own (a subclass or a patch overriding one): then the slave's
+        bound method.
+        """
         hot, cls = self._hot, type(self)
         return tuple(getattr(hot, name) if getattr(cls, name) is _OWN_CALLS[name]
                      else getattr(self, name) for name in ("set_real", "get_real", "do_step"))
@@ -390,14 +397,17 @@ class BlockSlave(Fmi2Slave):
     enter_initialization_mode = lifecycle.enter_initialization_mode
     exit_initialization_mode = lifecycle.exit_initialization_mode
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """fmi2DoStep: :meth:`HotPath.do_step` of this instance."""
         return self._hot.do_step(current_time, step_size)
 
     terminate = lifecycle.terminate
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        """fmi2GetReal: :meth:`HotPath.get_real` of this instance."""
         return self._hot.get_real(vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        """fmi2SetReal: :meth:`HotPath.set_real` of this instance."""
         self._hot.set_real(vrs, values)
 
     get_integer = access.get_integer
@@ -414,7 +424,7 @@ class BlockSlave(Fmi2Slave):
 
     def to_xml(self, model_options: dict[str, str] = dict(),  # noqa: B006 (pythonfmu's)
                ) -> Element:
-        """pythonfmu's model description completed (:mod:`.model_description`)."""
+        """The model description of pythonfmu, completed (:mod:`.model_description`)."""
         return model_description.extend(self, super().to_xml(model_options))
 
 

@@ -46,8 +46,10 @@ class StateFormatError(ValueError):
 
 
 def encode(value: Any, where: str = "state") -> Any:
-    """``value`` as JSON-ready plain data (see the module docstring); raises StateFormatError
-    for anything that is not plain data, naming its place (``where``)."""
+    """``value`` as JSON-ready plain data (see the module docstring).
+
+    Raises StateFormatError for anything that is not plain data, naming its place (``where``).
+    """
     if value is None or value is True or value is False or type(value) is str:
         return value
     if isinstance(value, int) and not isinstance(value, bool):
@@ -72,8 +74,10 @@ def encode(value: Any, where: str = "state") -> Any:
 
 
 def decode(value: Any, where: str = "state") -> Any:
-    """The inverse of :func:`encode` on parsed JSON; raises StateFormatError for an object that
-    is not one of the encodings."""
+    """The inverse of :func:`encode` on parsed JSON.
+
+    Raises StateFormatError for an object that is not one of the encodings.
+    """
     if isinstance(value, list):
         return [decode(v, f"{where}[{i}]") for i, v in enumerate(value)]
     if not isinstance(value, dict):
@@ -128,8 +132,10 @@ def _describe(blob: bytes) -> str:
 
 
 def loads(blob: bytes, identity: Mapping[str, str]) -> Any:
-    """The state in ``blob`` if it is a state of this format written by the build ``identity``;
-    raises StateFormatError saying what is wrong."""
+    """The state in ``blob`` if it is a state of this format written by the build ``identity``.
+
+    Raises StateFormatError saying what is wrong.
+    """
     if not isinstance(blob, (bytes, bytearray, memoryview)):
         raise StateFormatError(f"the serialised state is a {type(blob).__name__}, not bytes")
     blob = bytes(blob)

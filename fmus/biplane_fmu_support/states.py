@@ -1,5 +1,6 @@
-"""The FMI 2.0 co-simulation states of an instance (FMI 2.0, section 4.2.4) and how a refusal
-names them.
+"""The FMI 2.0 co-simulation states of an instance and how a refusal names them.
+
+See FMI 2.0, section 4.2.4.
 
 The instance is in one of *instantiated*, *initializationMode*, *stepComplete*, *stepFailed*,
 *terminated* or *error*; the slave compares its mode with these strings by identity (``is``),

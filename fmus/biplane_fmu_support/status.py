@@ -35,8 +35,10 @@ GUID_NAME = "fmu_guid.txt"
 
 
 def answer(slave: BlockSlave) -> int:
-    """The instance's status as an ``fmi2Status`` number: 0 (OK) while it is fine, 3 (Error)
-    once it is in error or while a parameter is invalid; never raises."""
+    """The instance's status as an ``fmi2Status`` number; never raises.
+
+    0 (OK) while it is fine, 3 (Error) once it is in error or while a parameter is invalid.
+    """
     try:
         rejected = PENDING_REJECTIONS.pop(threading.get_ident(), None)
         if rejected is not None:
@@ -58,9 +60,11 @@ def resources_dir(resources: str | None) -> Path | None:
 
 
 def fmu_guid(resources: Path) -> tuple[str, Path]:
-    """The FMU's own GUID and where it was read: ``resources/fmu_guid.txt``, else the
-    ``modelDescription.xml`` beside ``resources`` (read at every instantiation: no cache that
-    grows with the folders FMUs are extracted to); raises OSError or ValueError."""
+    """The FMU's own GUID and where it was read; raises OSError or ValueError.
+
+    From ``resources/fmu_guid.txt``, else the ``modelDescription.xml`` beside ``resources`` (read at
+    every instantiation: no cache that grows with the folders FMUs are extracted to).
+    """
     path = resources / GUID_NAME
     guid: str | None
     if path.is_file():
@@ -76,8 +80,10 @@ def fmu_guid(resources: Path) -> tuple[str, Path]:
 
 
 def announce(slave: BlockSlave, guid: str) -> None:
-    """Right after instantiation by the binary: the host's GUID checked against the FMU's own
-    (a mismatch is logged with status Error, and ``fmi2Instantiate`` returns NULL)."""
+    """Check the host's GUID against the FMU's own, right after instantiation by the binary.
+
+    A mismatch is logged with status Error, and ``fmi2Instantiate`` returns NULL.
+    """
     try:
         slave._loader = True
         interrupts.loader_seen()

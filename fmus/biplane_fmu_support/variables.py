@@ -114,8 +114,10 @@ def variable_specs(block_class: type[Block]) -> list[VarSpec]:
 
 def fmi_bounds(m: Mapping[str, Any], integer: bool = False
                ) -> tuple[float | int | None, float | int | None]:
-    """FMI's inclusive ``(min, max)`` of the range ``gt``/``ge``/``lt``/``le`` in ``m`` (None
-    where unbounded); strict bounds as the module documentation says."""
+    """FMI's inclusive ``(min, max)`` of the range ``gt``/``ge``/``lt``/``le`` in ``m``.
+
+    None where unbounded; strict bounds as the module documentation says.
+    """
     def inner(strict: Any, inclusive: Any, up: bool) -> float | int | None:
         if strict is None:
             if inclusive is None:
@@ -136,8 +138,10 @@ def fmi_bounds(m: Mapping[str, Any], integer: bool = False
 
 def params_from_values(block_class: type[Block], specs: Sequence[VarSpec],
                        values: Sequence[Any]) -> Any:
-    """The ``Params`` of ``block_class`` from the values of its FMI variables (``values`` indexed
-    by value reference, as :func:`variable_specs` numbers them); not validated."""
+    """The ``Params`` of ``block_class`` from the values of its FMI variables; not validated.
+
+    ``values`` is indexed by value reference, as :func:`variable_specs` numbers them.
+    """
     kwargs: dict[str, Any] = {}
     for spec in specs:
         if spec.causality != "parameter":
@@ -165,8 +169,10 @@ _TOKEN = re.compile(r"^([A-Za-z]+)(-?\d+)?$")
 
 
 def base_unit(unit: str) -> tuple[dict[str, int], float] | None:
-    """SI exponents and factor of ``unit`` written as ``a.b2/c.d2`` (``"1/kg"``, ``"N.m"``,
-    ``"m/s2"``, ``"kg.m2"``), or None if a symbol is unknown."""
+    """SI exponents and factor of ``unit``, or None if a symbol is unknown.
+
+    ``unit`` is written as ``a.b2/c.d2`` (``"1/kg"``, ``"N.m"``, ``"m/s2"``, ``"kg.m2"``).
+    """
     if unit in ("", "1", "-"):
         return {}, 1.0
     exps: dict[str, int] = {}
@@ -218,6 +224,7 @@ class UnitReal(Real):
         self.maximum = maximum
 
     def to_xml(self) -> Element:
+        """The element of pythonfmu, with the start, unit and range of the Real variable."""
         node = super().to_xml()
         real = node.find("Real")
         if self.start is not None:
@@ -241,6 +248,7 @@ class BoundedInteger(Integer):
         self.maximum = maximum
 
     def to_xml(self) -> Element:
+        """The element of pythonfmu, with the range of the Integer variable."""
         node = super().to_xml()
         integer = node.find("Integer")
         if self.minimum is not None:
