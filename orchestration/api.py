@@ -45,8 +45,9 @@ __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Sc
 
 
 class System:
-    """A co-simulated system built in Python; :meth:`build` validates it into a
-    :class:`~orchestration.cosim.scenario.Scenario`.
+    """A co-simulated system built in Python.
+
+    :meth:`build` validates it into a :class:`~orchestration.cosim.scenario.Scenario`.
 
     Parameters
     ----------
@@ -110,20 +111,27 @@ class System:
         self._instances[name] = entry
 
     def connect(self, src: str, dst: str) -> None:
-        """Connect output ``src`` to input ``dst``: ``"plant.meas"``, ``"plant.state[9]"``,
-        ``"plant.meas[1:6]"`` (1-based, inclusive), as in the files."""
+        """Connect output ``src`` to input ``dst``, named as in the files.
+
+        ``"plant.meas"``, ``"plant.state[9]"``, ``"plant.meas[1:6]"`` (1-based, inclusive).
+        """
         self._connections.append(f"{src} -> {dst}")
 
     def timetable(self, target: str, times: Iterable[float], values: Iterable[float],
                   interpolation: str = "hold") -> None:
-        """Drive the scalar Real input ``target`` (``"plant.mass"``) with ``values`` over
-        ``times`` (s), held (``"hold"``) or interpolated (``"linear"``)."""
+        """Drive the scalar Real input ``target`` (``"plant.mass"``) with ``values`` over ``times``.
+
+        ``times`` in s; held (``"hold"``) or interpolated (``"linear"``).
+        """
         self._timetables.append({"target": target, "times": list(times),
                                  "values": list(values), "interpolation": interpolation})
 
     def record(self, signals: Iterable[str], interval: float | None = None) -> None:
-        """Record ``signals`` (variables, vectors, slices or whole instances) every ``interval``
-        s (default: the base step). Without a call every instance's outputs are recorded."""
+        """Record ``signals`` (variables, vectors, slices or whole instances) every ``interval`` s.
+
+        The interval defaults to the base step. Without a call every instance's outputs are
+        recorded.
+        """
         self._recording = {"signals": list(signals)}
         if interval is not None:
             self._recording["interval"] = interval

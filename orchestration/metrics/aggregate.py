@@ -26,7 +26,10 @@ def stats(values: Sequence[float]) -> dict[str, Any]:
 
 
 def aggregate(flat: Mapping[str, Sequence[Mapping[str, float]]]) -> dict[str, dict[str, dict]]:
-    """run -> key -> :func:`stats` over the seeds (keys present in any seed)."""
+    """The statistics of each run and key over the seeds: run -> key -> :func:`stats`.
+
+    Keys present in any seed.
+    """
     out = {}
     for run, seeds in flat.items():
         keys = list(dict.fromkeys(k for s in seeds for k in s))
@@ -104,8 +107,10 @@ def add_derived(flat_seed: dict[str, float]) -> dict[str, float]:
 
 def metrics_markdown(agg: Mapping[str, Mapping[str, dict]], labels: Mapping[str, str],
                      n_seeds: int, legs: Sequence[Mapping[str, Any]] = ()) -> str:
-    """The metrics tables (mean ± std over the seeds) as Markdown (with the per-leg table when
-    ``legs`` are given)."""
+    """The metrics tables (mean ± std over the seeds) as Markdown.
+
+    With the per-leg table when ``legs`` are given.
+    """
     lines = [f"Mean ± standard deviation over {n_seeds} wind seed(s).", ""]
     for title, note, cols in TABLES:
         rows = [r for r in agg if any(k in agg[r] for _, k, _ in cols)]

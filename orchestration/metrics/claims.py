@@ -51,6 +51,7 @@ class Less:
     what: str = ""
 
     def per_seed(self, flat: Mapping[str, Sequence[Mapping[str, float]]]) -> list[bool | None]:
+        """Per seed: True if ``a`` is below ``b`` by the margins, None if either is not finite."""
         va, vb = _values(flat, self.a, self.key), _values(flat, self.b, self.key)
         tol = ABS_TOL.get(self.unit, 0.0)
         out: list[bool | None] = []
@@ -62,9 +63,11 @@ class Less:
         return out
 
     def describe(self) -> str:
+        """The claim in words, for the report."""
         return f"{self.what or self.key}: {self.a} < {self.b}"
 
     def sides(self) -> list[tuple[str, str]]:
+        """The (run, key) pairs the claim reads."""
         return [(self.a, self.key), (self.b, self.key)]
 
 
@@ -79,13 +82,16 @@ class AtLeast:
     what: str = ""
 
     def per_seed(self, flat):
+        """Per seed: True if ``|key|`` is at least the threshold, None if it is not finite."""
         return [None if not math.isfinite(v) else bool(abs(v) >= self.threshold)
                 for v in _values(flat, self.run, self.key)]
 
     def describe(self) -> str:
+        """The claim in words, for the report."""
         return f"{self.what or self.key}: |{self.run}| >= {self.threshold:g}{_unit(self.unit)}"
 
     def sides(self):
+        """The (run, key) pair the claim reads."""
         return [(self.run, self.key)]
 
 
@@ -94,10 +100,12 @@ class Below(AtLeast):
     """``|key|`` of ``run`` is below ``threshold``."""
 
     def per_seed(self, flat):
+        """Per seed: True if ``|key|`` is below the threshold, None if it is not finite."""
         return [None if not math.isfinite(v) else bool(abs(v) < self.threshold)
                 for v in _values(flat, self.run, self.key)]
 
     def describe(self) -> str:
+        """The claim in words, for the report."""
         return f"{self.what or self.key}: |{self.run}| < {self.threshold:g}{_unit(self.unit)}"
 
 

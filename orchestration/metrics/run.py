@@ -1,5 +1,6 @@
-"""The metrics of one paper run, from its recorded signals
-(:class:`orchestration.cosim.results.Results`).
+"""The metrics of one paper run, from its recorded signals.
+
+The signals are a :class:`orchestration.cosim.results.Results`.
 
 Signals used (the paper scenarios record them): ``plant.state`` (true x1..x12), ``plant.applied``,
 ``plant.disturbance``, ``plant.mass``, ``controller.cmd``, ``controller.att_des`` (the
@@ -162,8 +163,10 @@ def run_metrics(res: Any) -> dict[str, Any]:
 
 
 def _leg_summary(legs: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
-    """Per axis: largest and mean overshoot (m, %), mean settling time (an unsettled leg counts
-    with its judging window t_end - t1), the number of unsettled legs and the mean lag."""
+    """Per axis: largest and mean overshoot (m, %), mean settling time, unsettled legs, mean lag.
+
+    An unsettled leg counts in the settling time with its judging window t_end - t1.
+    """
     out = {}
     for axis in ("x", "y", "z", "psi"):
         mine = [g for g in legs if g["axis"] == axis]
