@@ -113,11 +113,13 @@ class Algorithm:
         return order
 
     def row_formatter(self) -> tuple[Any, Any] | None:
-        """The native library's writers of the results file's lines
-        (:func:`~orchestration.cosim.native_steps.row_formatter`: each number as ``repr`` writes
-        it, from C), or None (``repr`` then writes them) when the native code is switched off
-        (:attr:`native` False, :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) or
-        cannot be built here."""
+        """The native library's writers of the results file's lines, or None.
+
+        They are :func:`~orchestration.cosim.native_steps.row_formatter`: each number as ``repr``
+        writes it, from C. None (``repr`` then writes them) when the native code is switched off
+        (:attr:`native` False, :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) or cannot be
+        built here.
+        """
         if not self._native_allowed():
             return None
         return native_steps.row_formatter()
@@ -135,8 +137,10 @@ class Algorithm:
         self.layout.start(self.t0)
 
     def propagate(self, sweeps: int) -> bool:
-        """Outputs to connected inputs in Gauss-Seidel order, until nothing changes (at most
-        ``sweeps`` sweeps); False if it did not reach a fixed point."""
+        """Outputs to connected inputs in Gauss-Seidel order, until nothing changes.
+
+        At most ``sweeps`` sweeps; False if it did not reach a fixed point.
+        """
         Y = self.Y
         ordered = [self.entries[n] for n in self.order]
         for _ in range(sweeps):
@@ -153,10 +157,12 @@ class Algorithm:
         return False
 
     def plan(self) -> Plan:
-        """The stepping plan (after :meth:`bind` and the instances' initialisation: it binds
-        their :meth:`~orchestration.cosim.simulator.Simulator.hot_calls`;
-        :func:`orchestration.cosim.plan.make_plan`), with the native loop over it when it can
-        step it."""
+        """The stepping plan, with the native loop over it when it can step it.
+
+        Made after :meth:`bind` and the instances' initialisation: it binds their
+        :meth:`~orchestration.cosim.simulator.Simulator.hot_calls`
+        (:func:`orchestration.cosim.plan.make_plan`).
+        """
         self.recording_ns = 0
         plan = make_plan(self.sc, self.layout, [self.entries[n] for n in self.order],
                          self.clock)
@@ -164,12 +170,14 @@ class Algorithm:
         return plan
 
     def _native_plan(self, plan: Plan) -> native_steps.NativeSteps | None:
-        """The native stepping loop over the plan's calls when every hot call is a bound C
-        function (:func:`~orchestration.cosim.native_steps.c_call`: an FMU's; not an in-process
-        block's, nor an instrumented one), it is not switched off (:attr:`native` False, or
-        :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) and its library is there; else
-        None (the Python loop). It holds the GIL only if every simulator says it may
-        (``gil_safe``)."""
+        """The native stepping loop over the plan's calls, or None (the Python loop).
+
+        It is made when every hot call is a bound C function
+        (:func:`~orchestration.cosim.native_steps.c_call`: an FMU's; not an in-process block's, nor
+        an instrumented one), it is not switched off (:attr:`native` False, or
+        :data:`~orchestration.cosim.native_steps.NO_NATIVE_ENV`) and its library is there. It holds
+        the GIL only if every simulator says it may (``gil_safe``).
+        """
         self.stepping = "python"
         calls = plan.calls
         if not self._native_allowed():
@@ -192,17 +200,19 @@ class Algorithm:
     def advance(self, n0: int, n1: int, plan: Plan, stop: StopFlag,
                 record: Callable[[float], None] | None, timed: bool = False,
                 record_rows: Callable[[np.ndarray], None] | None = None) -> int:
-        """Base steps n0 .. n1-1 (the hot loop); returns the step reached (n1, or the step at
-        which ``stop[0]`` was seen set). ``record(t)`` is called at every recording instant;
-        ``timed``: add the time spent in each instance's calls to its :attr:`Entry.acc` and in
-        ``record`` to :attr:`recording_ns`. ``record_rows(rows)``, if given, is what ``record``
-        does for several instants at once (``rows[i]``: the time, then :meth:`row` at that
-        time; a view of the native loop's buffer, valid during the call): the native loop then
-        records its chunk's rows itself and calls it after the chunk (a failure inside a chunk:
-        after the rows before it).
+        """Base steps n0 .. n1-1 (the hot loop); return the step reached.
+
+        The step reached is n1, or the step at which ``stop[0]`` was seen set. ``record(t)`` is
+        called at every recording instant; ``timed``: add the time spent in each instance's calls to
+        its :attr:`Entry.acc` and in ``record`` to :attr:`recording_ns`. ``record_rows(rows)``, if
+        given, is what ``record`` does for several instants at once (``rows[i]``: the time, then
+        :meth:`row` at that time; a view of the native loop's buffer, valid during the call): the
+        native loop then records its chunk's rows itself and calls it after the chunk (a failure
+        inside a chunk: after the rows before it).
 
         An exception raised on the way gets the step it was raised at as ``.n`` (also
-        :attr:`n_done`)."""
+        :attr:`n_done`).
+        """
         body = self.coupling.step_timed if timed else self.coupling.step
         if timed and record is not None:
             record = self._timed_record(record)
@@ -222,8 +232,10 @@ class Algorithm:
         return n
 
     def statistics(self, steps: int, loop_time: float, timed: bool) -> dict[str, Any]:
-        """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time``
-        s (:func:`orchestration.cosim.run_statistics.loop_statistics`)."""
+        """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time`` s.
+
+        See :func:`orchestration.cosim.run_statistics.loop_statistics`.
+        """
         return loop_statistics([self.entries[n] for n in self.order], steps, loop_time, timed,
                                self.stepping, self.recording_ns)
 
@@ -241,8 +253,10 @@ class Algorithm:
     def _steps(self, n0: int, n1: int, plan: Plan, due_at: Sequence[list[Call]], period: int,
                body: Callable[[list[Call], float, int], None], stop: StopFlag,
                record: Callable[[float], None] | None) -> int:
-        """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)`` after the time
-        tables' values at t_n."""
+        """Base steps n0 .. n1-1, each ``body(due_at[n % period], t_n, n)``.
+
+        Each step runs after the time tables' values at t_n are set.
+        """
         Y, t0, h = self.Y, self.t0, self.h
         tables, changes = plan.tables, plan.changes
         k = bisect.bisect_left(changes, n0, key=lambda c: c[0])
@@ -275,13 +289,15 @@ class Algorithm:
     def _native_steps(self, n0: int, n1: int, plan: Plan, native: native_steps.NativeSteps,
                       stop: StopFlag, record: Callable[[float], None] | None,
                       record_rows: Callable[[np.ndarray], None] | None = None) -> int:
-        """:meth:`_steps` over ``plan.cycle`` (n1 <= ``plan.safe``) by the native loop, in
-        chunks of at most :data:`NATIVE_CHUNK` steps (one step each when a time table is
-        evaluated at every step: its value, a Python callable, is written into Y before the
-        step). With ``record_rows`` the C loop copies the recorded rows of a chunk
-        (:meth:`_native_recording`) and they are recorded after it (the rows before a failure
-        too, before it is raised); else the chunks also end at every recording instant, each
-        recorded by ``record``."""
+        """:meth:`_steps` over ``plan.cycle`` (n1 <= ``plan.safe``) by the native loop.
+
+        In chunks of at most :data:`NATIVE_CHUNK` steps (one step each when a time table is
+        evaluated at every step: its value, a Python callable, is written into Y before the step).
+        With ``record_rows`` the C loop copies the recorded rows of a chunk
+        (:meth:`_native_recording`) and they are recorded after it (the rows before a failure too,
+        before it is raised); else the chunks also end at every recording instant, each recorded by
+        ``record``.
+        """
         Y, t0, h, tables = self.Y, self.t0, self.h, plan.tables
         rec_every = self.sc.recording.ratio if record is not None else 0
         native.watch(stop)
@@ -331,18 +347,22 @@ class Algorithm:
         return n1
 
     def _native_recording(self, every: int) -> tuple[int, list[int], int]:
-        """What :meth:`NativeSteps.record` needs to record every ``every`` steps (0: not):
-        the addresses of the recorded columns' slots (in Y or U, as :meth:`row` reads them)
-        and room for the rows of a chunk of :data:`NATIVE_CHUNK` steps."""
+        """What :meth:`NativeSteps.record` needs to record every ``every`` steps (0: not).
+
+        The addresses of the recorded columns' slots (in Y or U, as :meth:`row` reads them) and room
+        for the rows of a chunk of :data:`NATIVE_CHUNK` steps.
+        """
         if not every:
             return 0, [], 0
         return every, self.layout.row_sources(), NATIVE_CHUNK // every + 1
 
     def _raise_native_failure(self, plan: Plan, native: native_steps.NativeSteps) -> None:
-        """Raise what the Python loop raises at the failure the C loop reported
-        (``native.failure``; the strategy's :meth:`~orchestration.cosim.coupling.Coupling.
-        raise_native`); only Jacobi's check of all outputs may find nothing to raise (then it
-        returns)."""
+        """Raise what the Python loop raises at the failure the C loop reported.
+
+        The failure is ``native.failure``, raised by the strategy's
+        :meth:`~orchestration.cosim.coupling.Coupling.raise_native`; only Jacobi's check of all
+        outputs may find nothing to raise (then it returns).
+        """
         f = native.failure
         n = f.n
         call = native.calls[f.entry] if f.entry >= 0 else None

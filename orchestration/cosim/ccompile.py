@@ -24,8 +24,10 @@ from . import interruption
 
 
 class CompileError(RuntimeError):
-    """The library cannot be compiled here: no C compiler on PATH, or the compiler failed (the
-    message names the command and gives its error output)."""
+    """The library cannot be compiled here: no C compiler on PATH, or the compiler failed.
+
+    The message names the command and gives its error output.
+    """
 
 
 def compiler() -> str:
@@ -35,9 +37,11 @@ def compiler() -> str:
 
 def compile_library(source: Path, output: Path, flags: Sequence[str],
                     libraries: Sequence[str] = (), cc: str | None = None) -> Path:
-    """Compile ``source`` into ``output`` as ``cc [flags] -o output source [libraries]``
-    (``cc``: :func:`compiler` unless given; ``flags`` include ``-shared``); returns ``output``.
-    Raises :class:`CompileError` with the reason."""
+    """Compile ``source`` into ``output``; return ``output``.
+
+    The command is ``cc [flags] -o output source [libraries]`` (``cc``: :func:`compiler` unless
+    given; ``flags`` include ``-shared``). Raises :class:`CompileError` with the reason.
+    """
     cc = cc or compiler()
     if shutil.which(cc) is None:
         raise CompileError(f"no C compiler '{cc}' on PATH (set CC)")

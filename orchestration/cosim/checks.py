@@ -37,8 +37,11 @@ def whole_ratio(step: float, base: float) -> int | None:
 # -- semantic checks: pure functions returning the problems (libcosim's is_valid_connection) ------
 def connection_problems(src: tuple[str, list[Variable]], dst: tuple[str, list[Variable]],
                         src_text: str, dst_text: str) -> list[str]:
-    """Why output elements ``src`` (instance, variables) cannot feed input elements ``dst``
-    pairwise: causalities, element counts, types (Real only). Empty if they can."""
+    """Why output elements ``src`` cannot feed input elements ``dst`` pairwise; empty if they can.
+
+    ``src`` and ``dst`` are (instance, variables); the checks are causalities, element counts and
+    types (Real only).
+    """
     (s_inst, s_vars), (d_inst, d_vars) = src, dst
     out = []
     bad_src = [v for v in s_vars if v.causality != "output"]
@@ -67,8 +70,11 @@ def connection_problems(src: tuple[str, list[Variable]], dst: tuple[str, list[Va
 
 
 def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
-    """Why ``times`` and ``values`` (s, as written) with ``interpolation`` are not a time table:
-    non-empty lists of finite numbers, as many of each, times not decreasing."""
+    """Why ``times`` and ``values`` with ``interpolation`` are not a time table.
+
+    They are as written (times in s); a time table is non-empty lists of finite numbers, as many of
+    each, times not decreasing.
+    """
     out = []
     if (not isinstance(times, list) or not isinstance(values, list) or not times
             or not all(is_number(v) for v in times + values)):
@@ -87,8 +93,10 @@ def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
 
 
 def order_problems(order: list[str], instances: list[str], unresolved: set[str]) -> list[str]:
-    """Why ``order`` is not a Gauss-Seidel order of ``instances`` (each once; ``unresolved``
-    instances are already reported and neither required nor refused)."""
+    """Why ``order`` is not a Gauss-Seidel order of ``instances`` (each once).
+
+    ``unresolved`` instances are already reported and neither required nor refused.
+    """
     out = [f"order names unknown instance '{n}'{suggest(n, instances)}"
            for n in order if n not in unresolved and n not in instances]
     dup = sorted({n for n in order if order.count(n) > 1})
@@ -101,8 +109,7 @@ def order_problems(order: list[str], instances: list[str], unresolved: set[str])
 
 
 def range_problem(var: Variable, value: float) -> str:
-    """Why ``value`` is outside the min and max the model description gives ``var`` ("" if
-    inside)."""
+    """Why ``value`` is outside the min and max the model description gives ``var`` ("" if not)."""
     if var.min is not None and value < var.min or var.max is not None and value > var.max:
         lo = "-inf" if var.min is None else var.min
         hi = "inf" if var.max is None else var.max
@@ -122,8 +129,11 @@ def type_problem(var: Variable, value: Any) -> str:
 
 
 def unconnected_warnings(name: str, iface: Interface, driven: set[str]) -> list[str]:
-    """A warning for every input of instance ``name`` not in ``driven`` (no source, no bound
-    value): whole vectors once, with their start values."""
+    """A warning for every input of instance ``name`` not in ``driven``.
+
+    Those have no source and no bound value; whole vectors are warned about once, with their start
+    values.
+    """
     free = [v for v in iface.of_causality("input") if v.name not in driven]
     if not free:
         return []
@@ -171,9 +181,11 @@ def typed_value(var: Variable, v: Any) -> Any:
 
 
 def step_count(start: float, stop: float, base: float, force: bool = False) -> tuple[int, str]:
-    """The number of base steps from ``start`` to ``stop`` (s, ``stop > start``, ``base > 0``)
-    and the problem with it ("" if none): not finite, not a whole number of steps, or more than
-    :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``."""
+    """The number of base steps from ``start`` to ``stop``, and the problem with it ("" if none).
+
+    Times in s, ``stop > start``, ``base > 0``. The problem: not finite, not a whole number of
+    steps, or more than :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``.
+    """
     span = stop - start
     steps = span / base
     if not math.isfinite(span) or not math.isfinite(steps):

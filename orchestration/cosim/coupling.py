@@ -40,9 +40,11 @@ class Coupling(Protocol):
     jacobi: bool
 
     def step(self, due: list[Call], t: float, n: int) -> None:
-        """Base step ``n`` from ``t`` (s) of the calls ``due``, in stepping order; raises the
-        first failure (:meth:`Simulator.call_failed
-        <orchestration.cosim.simulator.Simulator.call_failed>` or :class:`NonFinite`)."""
+        """Base step ``n`` from ``t`` (s) of the calls ``due``, in stepping order.
+
+        Raises the first failure (:meth:`Simulator.call_failed
+        <orchestration.cosim.simulator.Simulator.call_failed>` or :class:`NonFinite`).
+        """
         ...
 
     def step_timed(self, due: list[Call], t: float, n: int) -> None:
@@ -51,22 +53,27 @@ class Coupling(Protocol):
 
     def raise_native(self, kind: int, function: str, status: int, call: Call | None,
                      due: list[Call], n: int, t: float) -> None:
-        """Raise what :meth:`step` raises where the native loop stopped at base step ``n``
-        (from ``t``, s): a non-finite output (``kind`` ``NON_FINITE``; ``call`` None for
-        Jacobi's check of all outputs), or ``function`` of ``call`` returning ``status``.
-        Returns only when there is nothing to raise (Jacobi's check of all outputs)."""
+        """Raise what :meth:`step` raises where the native loop stopped at base step ``n``.
+
+        From ``t`` (s): a non-finite output (``kind`` ``NON_FINITE``; ``call`` None for Jacobi's
+        check of all outputs), or ``function`` of ``call`` returning ``status``. Returns only when
+        there is nothing to raise (Jacobi's check of all outputs).
+        """
         ...
 
 
 class GaussSeidel:
-    """Each due instance in turn: its inputs from the latest outputs, a step, its outputs,
-    checked finite before the next instance reads them."""
+    """Each due instance in turn: its inputs from the latest outputs, a step, its outputs.
+
+    The outputs are checked finite before the next instance reads them.
+    """
 
     name = "gauss-seidel"
     jacobi = False
 
     @staticmethod
     def step(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
+        """Step each due instance in turn, from the latest outputs (:meth:`Coupling.step`)."""
         for c in due:
             take, set_in, do, get, check, zeros = c.hot
             if set_in is not None:
@@ -84,6 +91,7 @@ class GaussSeidel:
     @staticmethod
     def step_timed(due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
                    ns: Any = time.perf_counter_ns) -> None:
+        """:meth:`step` with the time in each call added to its entry's ``acc``."""
         for c in due:
             take, set_in, do, get, check, zeros = c.hot
             acc = c.entry.acc
@@ -114,6 +122,7 @@ class GaussSeidel:
     @staticmethod
     def raise_native(kind: int, function: str, status: int, call: Call | None,
                      due: list[Call], n: int, t: float) -> None:
+        """Raise the failure where the native loop stopped (:meth:`Coupling.raise_native`)."""
         assert call is not None         # Gauss-Seidel checks each instance's own outputs
         e = call.entry
         if kind == NON_FINITE:
@@ -124,8 +133,9 @@ class GaussSeidel:
 
 
 class Jacobi:
-    """Every due instance's inputs from the outputs at ``t``, then every step, then every
-    output, then one check of all outputs.
+    """Every due instance's inputs from the outputs at ``t``, then every step, then every output.
+
+    Then one check of all outputs.
 
     Nothing reads an output before the next base step, so one product over all outputs
     (``outputs.dot(zeros)``: those not read now are as checked before) replaces a check per
@@ -147,6 +157,7 @@ class Jacobi:
         self.check_all = functools.partial(outputs.dot, np.zeros(len(outputs)))
 
     def step(self, due: list[Call], t: float, n: int, isfinite: Any = math.isfinite) -> None:
+        """Set all inputs, step all, get all outputs, check them (:meth:`Coupling.step`)."""
         for c in due:
             set_in = c.set_in
             if set_in is not None:
@@ -169,6 +180,7 @@ class Jacobi:
 
     def step_timed(self, due: list[Call], t: float, n: int, isfinite: Any = math.isfinite,
                    ns: Any = time.perf_counter_ns) -> None:
+        """:meth:`step` with the time in each call added to its entry's ``acc``."""
         for c in due:
             set_in = c.set_in
             if set_in is not None:
@@ -204,6 +216,7 @@ class Jacobi:
     @staticmethod
     def raise_native(kind: int, function: str, status: int, call: Call | None,
                      due: list[Call], n: int, t: float) -> None:
+        """Raise the failure where the native loop stopped (:meth:`Coupling.raise_native`)."""
         if kind == NON_FINITE and call is None:     # the all-outputs check
             _raise_non_finite(due, None, n)
             return
@@ -219,8 +232,10 @@ class Jacobi:
 
 
 def coupling(algorithm: str, outputs: np.ndarray) -> Coupling:
-    """The strategy of a scenario's ``algorithm`` ("gauss-seidel", "jacobi") over a layout's
-    ``outputs``."""
+    """The strategy of a scenario's ``algorithm`` over a layout's ``outputs``.
+
+    ``algorithm`` is "gauss-seidel" or "jacobi".
+    """
     if algorithm == GaussSeidel.name:
         return GaussSeidel()
     if algorithm == Jacobi.name:
@@ -229,8 +244,10 @@ def coupling(algorithm: str, outputs: np.ndarray) -> Coupling:
 
 
 def _raise_non_finite(due: list[Call], before: Entry | None, n: int) -> None:
-    """Raise :class:`NonFinite` for the first of ``due`` (up to ``before``) whose outputs are
-    not all finite, if there is one."""
+    """Raise :class:`NonFinite` for the first of ``due`` whose outputs are not all finite.
+
+    Up to ``before``; if there is one.
+    """
     for c in due:
         e = c.entry
         if e is before:

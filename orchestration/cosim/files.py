@@ -58,8 +58,10 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
 
 def _load_toml(path: Path, overrides: Overrides, *, resolver: Resolver,
                backend: str = "fmu", build: bool = True) -> Scenario:
-    """Read the TOML file ``path`` (with its bases, if it ``extends`` one: see
-    :mod:`orchestration.cosim.overlay`), apply ``overrides`` and validate."""
+    """Read the TOML file ``path``, apply ``overrides`` and validate.
+
+    With its bases, if it ``extends`` one: see :mod:`orchestration.cosim.overlay`.
+    """
     tables = read_tables(path)
     try:
         sc = from_tables(tables.raw, path, tables.merged_text, overrides, resolver=resolver,

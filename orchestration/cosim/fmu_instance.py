@@ -171,15 +171,20 @@ class FmuInstance:
             self._once(fn, setters[type_], vrs, vals)
 
     def enter_initialization(self) -> None:
+        """fmi2EnterInitializationMode."""
         self._once("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
 
     def exit_initialization(self) -> None:
+        """fmi2ExitInitializationMode."""
         self._once("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
 
     def bind(self, in_vrs: list[int], in_buf: np.ndarray, out_vrs: list[int],
              out_buf: np.ndarray) -> None:
-        """Fix what :meth:`set_inputs` writes (from ``in_buf``) and :meth:`get_outputs` reads
-        (into ``out_buf``); both float64 arrays the caller keeps alive."""
+        """Fix what :meth:`set_inputs` writes and :meth:`get_outputs` reads.
+
+        They write from ``in_buf`` and read into ``out_buf``, both float64 arrays the caller keeps
+        alive.
+        """
         self._n_in, self._n_out = len(in_vrs), len(out_vrs)
         self._in_vr = (ctypes.c_uint * max(1, self._n_in))(*in_vrs)
         self._out_vr = (ctypes.c_uint * max(1, self._n_out))(*out_vrs)
@@ -211,18 +216,20 @@ class FmuInstance:
     def hot_calls(self, clock: ctypes.c_double) -> tuple[
             Callable[[], int] | None, Callable[[float], Callable[[], int]],
             Callable[[], int] | None]:
-        """``(set_inputs, step_over, get_outputs)`` for the stepping loop, after instantiation
-        and :meth:`bind`: ``set_inputs()`` (None without bound inputs) and ``get_outputs()``
-        (None without bound outputs) make the C call and return its FMI status (> 1: the caller
-        reports it with :meth:`call_failed`); ``step_over(h)`` gives ``do_step()``, the
-        ``fmi2DoStep`` from ``clock.value`` over ``h`` s.
+        """``(set_inputs, step_over, get_outputs)`` for the stepping loop.
+
+        After instantiation and :meth:`bind`: ``set_inputs()`` (None without bound inputs) and
+        ``get_outputs()`` (None without bound outputs) make the C call and return its FMI status (>
+        1: the caller reports it with :meth:`call_failed`); ``step_over(h)`` gives ``do_step()``,
+        the ``fmi2DoStep`` from ``clock.value`` over ``h`` s.
 
         The functions are fresh ctypes function objects without ``argtypes`` (``dll[name]`` is
         not fmpy's cached one), called with every argument prebuilt as a ctypes object (the
         time as ``clock``, which the loop updates), which ctypes passes without converting.
         The native stepping loop reads the C calls it makes from these same partials (function
         address, component, value references, count, buffer; see
-        ``orchestration.cosim.native_steps.bp_entry``)."""
+        ``orchestration.cosim.native_steps.bp_entry``).
+        """
         dll = self._fmu.dll
         c = ctypes.c_void_p(self._c)
 
@@ -247,8 +254,10 @@ class FmuInstance:
 
     def call_failed(self, function: str, status: int, t: float | None = None,
                     h: float | None = None) -> None:
-        """Raise the :class:`InstanceError` of a per-step call that returned ``status`` (for
-        ``fmi2DoStep``: from ``t`` over ``h``)."""
+        """Raise the :class:`InstanceError` of a per-step call that returned ``status``.
+
+        For ``fmi2DoStep``: from ``t`` over ``h``.
+        """
         detail = f"step from t = {t:.9g} s over h = {h:.9g} s" if t is not None else ""
         self._fail(function, status, detail)
 

@@ -84,8 +84,10 @@ class Interface:
                 self.vectors[base] = [elems[i] for i in range(1, n + 1)]
 
     def vector(self, base: str) -> list[str] | None:
-        """Element names of ``base``: ``[base]`` for a scalar variable, ``base[1]`` .. for a
-        vector, None if there is no such variable."""
+        """Element names of ``base``, None if there is no such variable.
+
+        ``[base]`` for a scalar variable, ``base[1]`` .. for a vector.
+        """
         if base in self.variables:
             return [base]
         return self.vectors.get(base)
@@ -131,9 +133,10 @@ def _bound(type_: str, text: Any) -> float | None:
 
 
 def check_archive(path: Path) -> None:
-    """Refuse an FMU archive with an entry that would be extracted outside its folder ("zip
-    slip"): a backslash (a Windows separator: FMI requires forward slashes), an absolute path, a
-    drive letter or a ``..`` component.
+    """Refuse an FMU archive with an entry that would be extracted outside its folder ("zip slip").
+
+    Such an entry has a backslash (a Windows separator: FMI requires forward slashes), an absolute
+    path, a drive letter or a ``..`` component.
 
     Raises
     ------

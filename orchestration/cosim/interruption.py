@@ -53,11 +53,12 @@ def name(signum: int) -> str:
 
 @contextlib.contextmanager
 def signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM held (blocked in this thread) for the length of the block: one that
-    arrives meanwhile goes off when the block ends. For the statements that make something
-    together with the means to remove it, which a signal must not split (only in the main
-    thread, where Python runs its handlers; elsewhere, and without ``pthread_sigmask``, a
-    plain block)."""
+    """SIGINT and SIGTERM held (blocked in this thread) for the length of the block.
+
+    One that arrives meanwhile goes off when the block ends. For the statements that make something
+    together with the means to remove it, which a signal must not split (only in the main thread,
+    where Python runs its handlers; elsewhere, and without ``pthread_sigmask``, a plain block).
+    """
     if not hasattr(signal, "pthread_sigmask") or \
             threading.current_thread() is not threading.main_thread():
         yield
@@ -70,10 +71,12 @@ def signals_held() -> Iterator[None]:
 
 
 def temporary_directory(**kwargs: Any) -> tempfile.TemporaryDirectory[str]:
-    """``tempfile.TemporaryDirectory(**kwargs)`` (with ``ignore_cleanup_errors``) made with the
-    signals held: a KeyboardInterrupt inside its constructor, after the folder was made and
-    before the object that removes it existed, left the folder behind (seen once in ~90 runs
-    of the signal-during-build test). Once made, the object removes the folder when it goes,
-    even if a signal stops the code before its ``with`` block was entered."""
+    """``tempfile.TemporaryDirectory(**kwargs)`` made with the signals held.
+
+    With ``ignore_cleanup_errors``. A KeyboardInterrupt inside its constructor, after the folder was
+    made and before the object that removes it existed, left the folder behind (seen once in ~90
+    runs of the signal-during-build test). Once made, the object removes the folder when it goes,
+    even if a signal stops the code before its ``with`` block was entered.
+    """
     with signals_held():
         return tempfile.TemporaryDirectory(ignore_cleanup_errors=True, **kwargs)

@@ -42,8 +42,10 @@ class Entry:
 
 
 class NonFinite(Exception):
-    """An instance's output read as NaN or infinite (``index``: the base step, -1 during
-    initialisation)."""
+    """An instance's output read as NaN or infinite.
+
+    ``index`` is the base step, -1 during initialisation.
+    """
 
     def __init__(self, entry: Entry, index: int):
         super().__init__(entry.name)
@@ -52,8 +54,9 @@ class NonFinite(Exception):
 
 
 class Layout:
-    """Slots of Y, input gathers, recording indices: everything the loop needs of one validated
-    scenario.
+    """Everything the loop needs of one validated scenario.
+
+    Slots of Y, input gathers, recording indices.
 
     Parameters
     ----------
@@ -124,9 +127,11 @@ class Layout:
 
     def _layout_recording(self, slot: dict[tuple[str, str], int],
                           u_slot: dict[tuple[str, str], int], off: int) -> int:
-        """Where each recorded column comes from: an output's slot of Y, a driven input's slot
-        of U, or (an input with no source) a constant slot of Y from ``off`` on; returns the size
-        of Y."""
+        """Where each recorded column comes from; return the size of Y.
+
+        An output's slot of Y, a driven input's slot of U, or (an input with no source) a constant
+        slot of Y from ``off`` on.
+        """
         sc = self.sc
         self.constants: list[tuple[int, float]] = []
         rec_y, rec_u, pos_y, pos_u = [], [], [], []
@@ -153,8 +158,10 @@ class Layout:
         return off
 
     def row(self) -> np.ndarray:
-        """The recorded columns now (outputs from Y, held inputs from U), in recording order:
-        one array, overwritten by the next call."""
+        """The recorded columns now, in recording order: one array, overwritten by the next call.
+
+        Outputs from Y, held inputs from U.
+        """
         ry, py, by, ru, pu, bu = self._rec
         if self._rec_simple:
             np.take(self.Y, ry, out=self.rec_row)
@@ -166,8 +173,10 @@ class Layout:
         return self.rec_row
 
     def row_sources(self) -> list[int]:
-        """The addresses of the recorded columns' slots (in Y or U, as :meth:`row` reads them),
-        in recording order: what the native loop copies a row from."""
+        """The addresses of the recorded columns' slots, in recording order.
+
+        In Y or U, as :meth:`row` reads them: what the native loop copies a row from.
+        """
         ry, py, _, ru, pu, _ = self._rec
         sources = [0] * len(self.rec_row)
         y, u = self.Y.ctypes.data, self.U.ctypes.data
@@ -178,8 +187,7 @@ class Layout:
         return sources
 
     def bind(self, simulators: Mapping[str, Simulator]) -> dict[str, Entry]:
-        """Bind every instance's simulator to its slots of Y and U; its :class:`Entry` by
-        name."""
+        """Bind every instance's simulator to its slots of Y and U; its :class:`Entry` by name."""
         out = {}
         for name, inst in self.sc.instances.items():
             iface = inst.interface

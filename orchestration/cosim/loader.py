@@ -46,13 +46,16 @@ from .structure import TOP_KEYS, apply_overrides, check_keys, instance_entries, 
 def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
                 resolver: Resolver | None = None, backend: str = "fmu",
                 build: bool = True, origins: Origins | None = None) -> Scenario:
-    """Apply ``overrides`` to ``raw`` (a scenario's tables, as TOML reads them; the SSP importer
-    and :class:`orchestration.api.System` build the same tables) and validate. ``path`` names
-    the file in every problem and is the folder of relative FMU paths; ``text`` is the file's
-    content (kept in the metadata); ``resolver`` resolves model names (default:
+    """Apply ``overrides`` to ``raw`` and validate.
+
+    ``raw`` is a scenario's tables, as TOML reads them (the SSP importer and
+    :class:`orchestration.api.System` build the same tables). ``path`` names the file in every
+    problem and is the folder of relative FMU paths; ``text`` is the file's content (kept in the
+    metadata); ``resolver`` resolves model names (default:
     :func:`orchestration.cosim.resolver.default_resolver`) and is kept on the scenario; ``origins``
     gives the file and line of each value (:func:`orchestration.cosim.overlay.read_tables`), named
-    in the problems (without it, every problem names ``path``)."""
+    in the problems (without it, every problem names ``path``).
+    """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     if resolver is None:

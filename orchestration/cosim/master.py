@@ -84,8 +84,7 @@ from .simulator import Simulator
 CHUNK_STEPS = 1000
 
 class Master:
-    """Runs one validated :class:`~orchestration.cosim.scenario.Scenario` and tells its
-    observers.
+    """Runs one validated :class:`~orchestration.cosim.scenario.Scenario`; tells its observers.
 
     Parameters
     ----------
@@ -151,9 +150,11 @@ class Master:
     # -- the observers ---------------------------------------------------------------------------
     def _recorders(self) -> tuple[Callable[[float], None] | None,
                                   Callable[[np.ndarray], None] | None]:
-        """``(record(t), record_rows(rows))`` for the stepping loop: the recorded row at time
-        ``t`` (s), or a chunk's rows (``rows[i]``: the time, then the row), to every observer
-        that records; (None, None) when none does."""
+        """``(record(t), record_rows(rows))`` for the stepping loop; (None, None) if none records.
+
+        They give the recorded row at time ``t`` (s), or a chunk's rows (``rows[i]``: the time, then
+        the row), to every observer that records.
+        """
         recording = [o for o in self.observers if o.records]
         if not recording:
             return None, None
@@ -178,8 +179,10 @@ class Master:
         return record_all, record_rows_all
 
     def _start_observers(self, start: RunStart) -> None:
-        """Tell every observer the run starts; if one raises, the ones before it are ended
-        ("failed") and the exception goes on."""
+        """Tell every observer the run starts.
+
+        If one raises, the ones before it are ended ("failed") and the exception goes on.
+        """
         for i, o in enumerate(self.observers):
             try:
                 o.run_started(start)
@@ -202,8 +205,11 @@ class Master:
 
     # -- simulators ------------------------------------------------------------------------------
     def _check_fmus(self) -> dict[str, Any]:
-        """The resolver's check of the run's FMUs before anything is instantiated (this
-        project's: their build stamps); per FMU file what the metadata says about it."""
+        """The resolver's check of the run's FMUs before anything is instantiated.
+
+        This project's checks their build stamps. Returns per FMU file what the metadata says about
+        it.
+        """
         paths = list(dict.fromkeys(inst.path for inst in self.sc.instances.values()
                                    if inst.path is not None))
         if self.sc.resolver is None:
@@ -211,8 +217,10 @@ class Master:
         return self.sc.resolver.check_fmus(paths)
 
     def _make_simulators(self, tmp: Path, sims: dict[str, Simulator]) -> None:
-        """Create every instance's simulator into ``sims`` (filled as it goes, so that the ones
-        loaded before a failure are still freed)."""
+        """Create every instance's simulator into ``sims``.
+
+        ``sims`` is filled as it goes, so that the ones loaded before a failure are still freed.
+        """
         if self.sc.backend == "inprocess":
             for name, inst in self.sc.instances.items():
                 sims[name] = self.sc.resolver.block_instance(name, inst.interface)
@@ -291,8 +299,11 @@ class Master:
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
     def _run(self) -> RunSummary:
-        """The run in its stages: the start (the FMUs checked, a temporary folder, the
-        observers told), the simulation, the end (clean-up, the observers told), the outcome."""
+        """The run in its stages: the start, the simulation, the end, the outcome.
+
+        The start: the FMUs checked, a temporary folder, the observers told; the end: clean-up, the
+        observers told.
+        """
         wall0 = time.perf_counter()
         stamps = self._check_fmus() if self.sc.backend == "fmu" else {}
         scratch = self._scratch()       # removes the folder when it goes, whatever happens
@@ -325,8 +336,11 @@ class Master:
 
     @staticmethod
     def _scratch() -> tempfile.TemporaryDirectory[str]:
-        """A new temporary folder for the FMUs' files (:meth:`_cleanup` removes it; the object
-        does too, if a signal comes before the run's ``try`` is entered)."""
+        """A new temporary folder for the FMUs' files.
+
+        :meth:`_cleanup` removes it; the object does too, if a signal comes before the run's ``try``
+        is entered.
+        """
         try:
             return interruption.temporary_directory(prefix="biplane-cosim-")
         except OSError as e:
@@ -359,8 +373,10 @@ class Master:
                                time=t)
 
     def _finish(self, run: _Run, tmp: Path, wall0: float) -> RunSummary:
-        """Clean up and tell the observers how the run ended; what it did. A problem an
-        observer met (a full disk) fails a run that was ok."""
+        """Clean up and tell the observers how the run ended; return what it did.
+
+        A problem an observer met (a full disk) fails a run that was ok.
+        """
         self.notes += self._cleanup(run.sims, tmp)
         steps_done = run.steps_done if run.status == "ok" else run.n_done
         statistics = (dict(self.algorithm.statistics(steps_done, run.loop_time,
@@ -426,8 +442,10 @@ class Master:
 
     def _loop(self, run: _Run, record: Callable[[float], None] | None,
               record_rows: Callable[[np.ndarray], None] | None) -> int:
-        """Step to the stop time or to the first step boundary after a signal; returns the
-        number of base steps done (``run.n_done`` follows it)."""
+        """Step to the stop time or to the first step boundary after a signal.
+
+        Returns the number of base steps done (``run.n_done`` follows it).
+        """
         n, total = 0, self.n_total
         algorithm = self.algorithm
         plan = algorithm.plan()
@@ -472,9 +490,12 @@ class Master:
 
 
 def _forget_folder(folder: Path) -> None:
-    """Drop what the process imported from a removed folder: an FMU may put its resources on
-    ``sys.path`` and import packages from there (pythonfmu's do), which would otherwise stay the
-    process's copy of that package, pointing into a folder that no longer exists."""
+    """Drop what the process imported from a removed folder.
+
+    An FMU may put its resources on ``sys.path`` and import packages from there (pythonfmu's do),
+    which would otherwise stay the process's copy of that package, pointing into a folder that no
+    longer exists.
+    """
     inside = str(folder)
     sys.path[:] = [p for p in sys.path if not str(p).startswith(inside)]
     for key in [k for k in sys.path_importer_cache if str(k).startswith(inside)]:
@@ -486,9 +507,11 @@ def _forget_folder(folder: Path) -> None:
 
 @dataclass
 class _Run:
-    """How far one run got, filled as it goes: its simulators, its phase, the base steps done
-    (``n_done``, kept up to date while stepping; ``steps_done`` when the loop returned), the
-    loop's wall and CPU time, its status and error."""
+    """How far one run got, filled as it goes.
+
+    Its simulators, its phase, the base steps done (``n_done``, kept up to date while stepping;
+    ``steps_done`` when the loop returned), the loop's wall and CPU time, its status and error.
+    """
 
     sims: dict[str, Simulator] = field(default_factory=dict)
     phase: str = "instantiation"

@@ -6,8 +6,9 @@ from collections.abc import Iterable
 
 
 def suggest(name: str, known: Iterable[str], *, list_known: bool = True) -> str:
-    """``"; did you mean 'a', 'b'?"`` for the nearest of ``known`` to ``name``; if none is near
-    and ``list_known``, ``"; known: a, b"`` when there are at most 8; else ``""``.
+    """A hint naming the nearest of ``known`` to ``name``: ``"; did you mean 'a', 'b'?"``.
+
+    If none is near and ``list_known``, ``"; known: a, b"`` when there are at most 8; else ``""``.
 
     Examples
     --------

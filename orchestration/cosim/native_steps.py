@@ -74,9 +74,11 @@ class BpEntry(ctypes.Structure):
 
 
 class BpPlan(ctypes.Structure):
-    """``bp_plan``: the entries in stepping order, the time grid, Y, the held tables' changes,
-    the stop flag and the recording (every ``rec_every`` steps, ``n_rec`` columns from
-    ``rec_src`` into ``rows``)."""
+    """``bp_plan``: what the C loop steps.
+
+    The entries in stepping order, the time grid, Y, the held tables' changes, the stop flag and the
+    recording (every ``rec_every`` steps, ``n_rec`` columns from ``rec_src`` into ``rows``).
+    """
 
     _fields_ = [("entries", _PTR), ("n_entries", _I64), ("jacobi", _I64), ("t0", _DBL),
                 ("h", _DBL), ("Y", _PTR), ("n_outputs", _I64), ("change_step", _PTR),
@@ -86,8 +88,10 @@ class BpPlan(ctypes.Structure):
 
 
 class BpFailure(ctypes.Structure):
-    """``bp_failure``: why and where ``bp_run`` stopped early (entry -1: Jacobi's check of
-    all outputs)."""
+    """``bp_failure``: why and where ``bp_run`` stopped early.
+
+    Entry -1 is Jacobi's check of all outputs.
+    """
 
     _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
 
@@ -102,9 +106,11 @@ _tables: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def library(warn: bool = True) -> tuple[Any, Any] | None:
-    """``bp_run`` of the native loop's library, ``(through ctypes.PyDLL: the GIL held,
-    through ctypes.CDLL: released)``, compiled into the cache on first use; None when it cannot
-    be built or loaded here (with one warning per process, unless ``warn`` is False)."""
+    """``bp_run`` of the native loop's library, compiled into the cache on first use, or None.
+
+    Through ctypes.PyDLL the GIL is held, through ctypes.CDLL released. None when it cannot be built
+    or loaded here (with one warning per process, unless ``warn`` is False).
+    """
     loaded = _load()
     if isinstance(loaded, tuple):
         return loaded[0], loaded[1]
@@ -117,11 +123,13 @@ def library(warn: bool = True) -> tuple[Any, Any] | None:
 
 
 def row_formatter() -> tuple[Any, Any] | None:
-    """``(bp_format_row, bp_format_rows)`` of the library (the GIL held): the results file's
-    lines, each double as ``repr`` writes it (``format_row(t, row_address, n, out_address)``
-    and ``format_rows(values_address, n_rows, n_cols, out_address)`` return the bytes written;
-    25 bytes a number at most); None (silently: ``repr`` then writes them) when the library
-    cannot be built or loaded here."""
+    """``(bp_format_row, bp_format_rows)`` of the library (the GIL held), or None.
+
+    They write the results file's lines, each double as ``repr`` writes it (``format_row(t,
+    row_address, n, out_address)`` and ``format_rows(values_address, n_rows, n_cols, out_address)``
+    return the bytes written; 25 bytes a number at most). None (silently: ``repr`` then writes them)
+    when the library cannot be built or loaded here.
+    """
     loaded = _load()
     return (loaded[2], loaded[3]) if isinstance(loaded, tuple) else None
 
@@ -163,9 +171,11 @@ def _load() -> tuple[Any, Any, Any, Any] | str:
 
 
 def ryu_tables() -> tuple[np.ndarray, np.ndarray]:
-    """Ryu's tables for ``steps.c``'s number formatting, exact (Python integers): ``5**i``
-    to 125 bits (its top 125 bits, or shifted up to 125 bits), i < 326, and
-    ``2**(bits(5**q) - 1 + 125) // 5**q + 1``, q < 342; each row (low 64 bits, high 64 bits)."""
+    """Ryu's tables for ``steps.c``'s number formatting, exact (Python integers).
+
+    ``5**i`` to 125 bits (its top 125 bits, or shifted up to 125 bits), i < 326, and
+    ``2**(bits(5**q) - 1 + 125) // 5**q + 1``, q < 342; each row (low 64 bits, high 64 bits).
+    """
     mask = (1 << 64) - 1
     pow5, inv = [], []
     p = 1                                   # 5**i
@@ -181,9 +191,11 @@ def ryu_tables() -> tuple[np.ndarray, np.ndarray]:
 
 
 def cache_dir() -> Path:
-    """Where the compiled loop is kept: the FMU loader's cache folder
-    (``$BIPLANE_FMU_CACHE``, ``$XDG_CACHE_HOME/biplane-cosim``, ``~/.cache/biplane-cosim``),
-    else one in the temporary folder."""
+    """Where the compiled loop is kept: the FMU loader's cache folder, else a temporary one.
+
+    The cache folder is ``$BIPLANE_FMU_CACHE``, ``$XDG_CACHE_HOME/biplane-cosim`` or
+    ``~/.cache/biplane-cosim``; else one in the temporary folder.
+    """
     env = os.environ
     if env.get("BIPLANE_FMU_CACHE"):
         candidates = [Path(env["BIPLANE_FMU_CACHE"])]
@@ -203,14 +215,17 @@ def cache_dir() -> Path:
 
 
 def compiled_library() -> Path:
-    """The library, from the cache or compiled into it: named by a digest of the source, the
-    compiler command and the platform, so a changed source or compiler is a new file. Raises
-    OSError or RuntimeError (:class:`orchestration.cosim.ccompile.CompileError`) with the reason (no
-    compiler, a compile error).
+    """The library, from the cache or compiled into it.
+
+    It is named by a digest of the source, the compiler command and the platform, so a changed
+    source or compiler is a new file. Raises OSError or RuntimeError
+    (:class:`orchestration.cosim.ccompile.CompileError`) with the reason (no compiler, a compile
+    error).
 
     Compiled by :func:`orchestration.cosim.ccompile.compile_library` (the compiler killed and waited
     for on an interruption) into a temporary file beside the target, then moved into place
-    atomically, so concurrent runs at worst compile it twice."""
+    atomically, so concurrent runs at worst compile it twice.
+    """
     if not sys.platform.startswith("linux") and sys.platform != "darwin":
         raise RuntimeError(f"no native stepping loop on {sys.platform}")
     cc = compiler()
@@ -232,9 +247,11 @@ def compiled_library() -> Path:
 
 
 def c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
-    """``(address, arguments)`` of a hot call that is a C function bound to ``n_args`` ctypes
-    arguments (``functools.partial`` of a ctypes function object, as
-    :meth:`~orchestration.cosim.fmu_instance.FmuInstance.hot_calls` makes them); else None."""
+    """``(address, arguments)`` of a hot call that is a C function bound to its arguments, or None.
+
+    The call must be bound to ``n_args`` ctypes arguments (``functools.partial`` of a ctypes
+    function object, as :meth:`~orchestration.cosim.fmu_instance.FmuInstance.hot_calls` makes them).
+    """
     if (not isinstance(call, functools.partial) or call.keywords or len(call.args) != n_args
             or not isinstance(call.func, CFuncPtr)):
         return None
@@ -242,9 +259,12 @@ def c_call(call: Any, n_args: int) -> tuple[int, tuple[Any, ...]] | None:
 
 
 def bp_entry(c: Call, clock: ctypes.c_double) -> BpEntry | None:
-    """The C loop's entry for one due instance: exactly the calls its hot calls bound (the
-    same functions, component, value references, buffers and step), or None if they are not
-    plain bound C functions over the layout's buffers (the Python loop then steps)."""
+    """The C loop's entry for one due instance, or None.
+
+    Exactly the calls its hot calls bound (the same functions, component, value references, buffers
+    and step); None if they are not plain bound C functions over the layout's buffers (the Python
+    loop then steps).
+    """
     set_in, do, get, step, e = c.set_in, c.do, c.get, c.step, c.entry
     d = c_call(do, 4)
     if d is None or d[1][1] is not clock or d[1][2].value != step or d[1][3].value != 1:
@@ -269,11 +289,12 @@ def bp_entry(c: Call, clock: ctypes.c_double) -> BpEntry | None:
 
 
 class NativeSteps:
-    """The plan's steps as the C loop's structures (``bp_plan``, one ``bp_entry`` per
-    instance in stepping order, ``calls[i]`` the plan's call of ``entries[i]``), with the
-    arrays made for them kept alive here (Y and the instances' buffers are the layout's);
-    ``run(n0, n1)`` steps (returns the step reached), :attr:`failure` says why a chunk stopped
-    early.
+    """The plan's steps as the C loop's structures, with the arrays made for them.
+
+    ``bp_plan``, one ``bp_entry`` per instance in stepping order, ``calls[i]`` the plan's call of
+    ``entries[i]``; the arrays made for them are kept alive here (Y and the instances' buffers are
+    the layout's). ``run(n0, n1)`` steps (returns the step reached), :attr:`failure` says why a
+    chunk stopped early.
 
     Parameters
     ----------
@@ -314,9 +335,11 @@ class NativeSteps:
         self.rows = np.empty((0, 1))
 
     def record(self, every: int, sources: list[int], capacity: int) -> None:
-        """Let ``run`` record a row after every step ``n`` with ``(n + 1) % every == 0`` (0:
-        none) into :attr:`rows`, room for ``capacity`` rows per call: the time, then the values
-        at ``sources`` (the addresses of the recorded columns' slots of Y and U)."""
+        """Let ``run`` record a row after every step ``n`` with ``(n + 1) % every == 0`` (0: none).
+
+        The rows go into :attr:`rows`, room for ``capacity`` rows per call: the time, then the
+        values at ``sources`` (the addresses of the recorded columns' slots of Y and U).
+        """
         if every and len(self.rows) < capacity:
             self.rows = np.zeros((capacity, 1 + len(sources)))
             src = np.array(sources, dtype=np.uintp)
@@ -326,8 +349,11 @@ class NativeSteps:
         self.plan.rec_every = every
 
     def watch(self, stop: StopFlag) -> None:
-        """Let the C loop read the stop flag before every base step when it is C memory (a
-        ctypes array of ints, as the master's); else it is read between chunks only."""
+        """Let the C loop read the stop flag before every base step when it is C memory.
+
+        C memory is a ctypes array of ints, as the master's; else the flag is read between chunks
+        only.
+        """
         if stop is not self._stop:
             self._stop = stop
             self.plan.stop = (ctypes.addressof(stop)

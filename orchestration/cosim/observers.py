@@ -70,15 +70,20 @@ class RunStart:
 
     @functools.cached_property
     def metadata(self) -> dict[str, Any]:
-        """The run described as ``metadata.json`` starts (one dict for every observer: copy it
-        before changing it)."""
+        """The run described as ``metadata.json`` starts.
+
+        One dict for every observer: copy it before changing it.
+        """
         return describe_run(self)
 
 
 def describe_run(run: RunStart) -> dict[str, Any]:
-    """The metadata of a run as it starts: the scenario (file, content), the simulation
-    settings, the order, each instance's FMU (GUID, version, tool, stamp), the connections, time
-    tables, warnings and notes, the start time and the versions."""
+    """The metadata of a run as it starts.
+
+    The scenario (file, content), the simulation settings, the order, each instance's FMU (GUID,
+    version, tool, stamp), the connections, time tables, warnings and notes, the start time and the
+    versions.
+    """
     import fmpy
 
     sc, sim = run.scenario, run.scenario.simulation
@@ -111,8 +116,9 @@ def describe_run(run: RunStart) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class RunEnd:
-    """How a run ended, as the master tells its observers; the fields in the order
-    ``metadata.json`` gives them (:meth:`fields`).
+    """How a run ended, as the master tells its observers.
+
+    The fields are in the order ``metadata.json`` gives them (:meth:`fields`).
 
     Attributes
     ----------
@@ -176,30 +182,41 @@ class Observer(Protocol):
         return None
 
     def record(self, t: float, row: np.ndarray) -> None:
-        """One recorded row: the time ``t`` (s) and the recorded columns' values (an array
-        overwritten by the next row: copy what is kept)."""
+        """One recorded row: the time ``t`` (s) and the recorded columns' values.
+
+        The values are an array overwritten by the next row: copy what is kept.
+        """
         return None
 
     def record_rows(self, rows: np.ndarray) -> None:
-        """Recorded rows at once (the native loop's chunk): ``rows[i]`` is the time (s), then
-        the values, as :meth:`record` gets them (a view valid during the call only)."""
+        """Recorded rows at once (the native loop's chunk).
+
+        ``rows[i]`` is the time (s), then the values, as :meth:`record` gets them (a view valid
+        during the call only).
+        """
         for r in rows:
             self.record(float(r[0]), r[1:])
 
     def stepped(self, n: int, total: int) -> None:
-        """``n`` of ``total`` base steps are done (every
-        :data:`~orchestration.cosim.master.CHUNK_STEPS`, and at the end)."""
+        """``n`` of ``total`` base steps are done.
+
+        Told every :data:`~orchestration.cosim.master.CHUNK_STEPS`, and at the end.
+        """
         return None
 
     def run_ended(self, end: RunEnd) -> list[str]:
-        """The run ended, however it did; returns the problems met (a file that could not be
-        written), one text each. Never raises."""
+        """The run ended, however it did; return the problems met, one text each. Never raises.
+
+        A problem is, for example, a file that could not be written.
+        """
         return []
 
 
 class CsvRecorder(Observer):
-    """Records into a results folder: ``results.csv`` row by row and ``metadata.json`` when the
-    run starts and when it ends (:class:`~orchestration.cosim.results_writer.ResultsWriter`).
+    """Records into a results folder: ``results.csv`` row by row and ``metadata.json``.
+
+    ``metadata.json`` is written when the run starts and when it ends
+    (:class:`~orchestration.cosim.results_writer.ResultsWriter`).
 
     Parameters
     ----------
@@ -221,20 +238,25 @@ class CsvRecorder(Observer):
         self.writer: ResultsWriter | None = None
 
     def run_started(self, run: RunStart) -> None:
+        """Open the results folder's writer with the run's columns and metadata."""
         self.writer = ResultsWriter(self.results_dir, run.columns, run.metadata,
                                     flush_seconds=self.flush_seconds, overwrite=self.overwrite,
                                     formatter=run.formatter)
 
     def record(self, t: float, row: np.ndarray) -> None:
+        """Write one row to ``results.csv``."""
         self.writer.write(t, row)     # type: ignore[union-attr]  # only while a run goes
 
     def record_rows(self, rows: np.ndarray) -> None:
+        """Write a chunk's rows to ``results.csv``."""
         self.writer.write_rows(rows)  # type: ignore[union-attr]
 
     def stepped(self, n: int, total: int) -> None:
+        """Let the writer flush the rows written so far."""
         self.writer.flush()           # type: ignore[union-attr]
 
     def run_ended(self, end: RunEnd) -> list[str]:
+        """Close the CSV, write the final metadata, release the folder; return the problems met."""
         if self.writer is None:
             return []
         outcome = end.fields()
@@ -243,9 +265,12 @@ class CsvRecorder(Observer):
 
 
 class MemoryRecorder(Observer):
-    """Keeps the recorded rows in memory: one float64 array, preallocated when the run starts
-    for the rows a whole run records; :meth:`results` gives the rows so far (all of them, or
-    those before a failure) as :class:`~orchestration.cosim.results.Results`."""
+    """Keeps the recorded rows in memory.
+
+    One float64 array, preallocated when the run starts for the rows a whole run records;
+    :meth:`results` gives the rows so far (all of them, or those before a failure) as
+    :class:`~orchestration.cosim.results.Results`.
+    """
 
     def __init__(self) -> None:
         self.columns: list[str] = []
@@ -254,12 +279,14 @@ class MemoryRecorder(Observer):
         self.rows = 0
 
     def run_started(self, run: RunStart) -> None:
+        """Allocate the rows the whole run records."""
         self.columns = run.columns
         self.time = np.empty(run.rows)
         self.data = np.empty((run.rows, len(self.columns)))
         self.rows = 0
 
     def record(self, t: float, row: np.ndarray) -> None:
+        """Keep one row (copied)."""
         i = self.rows
         if i == len(self.time):         # more rows than planned (never in a run): grow
             self.time = np.resize(self.time, 2 * i + 1)
@@ -269,6 +296,7 @@ class MemoryRecorder(Observer):
         self.rows = i + 1
 
     def record_rows(self, rows: np.ndarray) -> None:
+        """Keep a chunk's rows (copied)."""
         i, k = self.rows, len(rows)
         while i + k > len(self.time):   # more rows than planned (never in a run): grow
             self.time = np.resize(self.time, 2 * len(self.time) + 1)
@@ -279,8 +307,10 @@ class MemoryRecorder(Observer):
 
     def results(self, metadata: dict[str, Any] | None = None, path: Path | None = None,
                 summary: Any = None) -> Results:
-        """The rows recorded so far as :class:`~orchestration.cosim.results.Results` (each
-        signal a column view), with ``metadata``, ``path`` and ``summary``."""
+        """The rows recorded so far as :class:`~orchestration.cosim.results.Results`.
+
+        Each signal is a column view, with ``metadata``, ``path`` and ``summary``.
+        """
         n = self.rows
         data = self.data[:n]
         signals = {name: data[:, j] for j, name in enumerate(self.columns)}
@@ -289,10 +319,12 @@ class MemoryRecorder(Observer):
 
 
 class RunMetadata(Observer):
-    """Keeps the run's metadata in memory (:attr:`metadata`): the description of the run when
-    it starts (:attr:`RunStart.metadata`), updated with its outcome (:meth:`RunEnd.fields`)
-    when it ends; what ``metadata.json`` holds, without the results folder's own keys
-    (columns, rows, the replaced results)."""
+    """Keeps the run's metadata in memory (:attr:`metadata`).
+
+    The description of the run when it starts (:attr:`RunStart.metadata`), updated with its outcome
+    (:meth:`RunEnd.fields`) when it ends; what ``metadata.json`` holds, without the results folder's
+    own keys (columns, rows, the replaced results).
+    """
 
     records = False
 
@@ -301,8 +333,10 @@ class RunMetadata(Observer):
         self.metadata: dict[str, Any] = {}
 
     def run_started(self, run: RunStart) -> None:
+        """Keep a copy of the run's description."""
         self.metadata = dict(run.metadata)
 
     def run_ended(self, end: RunEnd) -> list[str]:
+        """Add the run's outcome to the metadata; nothing can fail here."""
         self.metadata.update(end.fields())
         return []

@@ -67,8 +67,10 @@ class Origins:
         self.places = dict(places or {})
 
     def of(self, path: KeyPath) -> Origin:
-        """The origin of the value at ``path``, else of the nearest table holding it, else the
-        file's."""
+        """The origin of the value at ``path``.
+
+        Else of the nearest table holding it, else the file's.
+        """
         for n in range(len(path), 0, -1):
             found = self.places.get(path[:n])
             if found is not None:
@@ -76,8 +78,10 @@ class Origins:
         return Origin(self.file)
 
     def given(self, path: KeyPath) -> None:
-        """The value at ``path`` was given with the file, not in it (a command-line override):
-        problems with it name the file alone."""
+        """Whether the value at ``path`` was given with the file, not in it (a command-line value).
+
+        Problems with it name the file alone.
+        """
         self.drop(path)
         self.places[path] = Origin(self.file)
 
@@ -159,8 +163,10 @@ def read_tables(path: str | Path) -> Tables:
 
 
 def _read(path: Path, text: str, chain: list[Path]) -> Tables:
-    """The tables of ``path`` (its ``text``) merged over its bases; ``chain``: the files (resolved)
-    that extend it, the outermost first."""
+    """The tables of ``path`` (its ``text``) merged over its bases.
+
+    ``chain``: the files (resolved) that extend it, the outermost first.
+    """
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -258,8 +264,10 @@ def _dotted_key(text: str) -> tuple[str, ...] | None:
 
 
 def _rebase_fmu_paths(tables: dict[str, Any], base_dir: Path, own_dir: Path) -> None:
-    """Rewrite the instances' relative ``fmu`` paths of a base in ``base_dir`` relative to
-    ``own_dir``, the folder of the file that extends it."""
+    """Rewrite the instances' relative ``fmu`` paths of a base in ``base_dir``.
+
+    They become relative to ``own_dir``, the folder of the file that extends it.
+    """
     if base_dir.resolve() == own_dir.resolve():
         return
     instances = tables.get("instances")
@@ -274,8 +282,11 @@ def _rebase_fmu_paths(tables: dict[str, Any], base_dir: Path, own_dir: Path) -> 
 
 
 def merged_text(path: str | Path) -> str | None:
-    """The merged scenario of the overlay ``path`` written out in full; None when ``path`` is
-    not an overlay (it extends nothing, or cannot be read: the loader says why)."""
+    """The merged scenario of the overlay ``path`` written out in full, or None.
+
+    None when ``path`` is not an overlay (it extends nothing, or cannot be read: the loader says
+    why).
+    """
     try:
         tables = read_tables(path)
     except ScenarioError:

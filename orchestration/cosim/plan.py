@@ -67,16 +67,18 @@ class Call:
                                          self.zeros))
 
     def shortened(self, h: float) -> Call:
-        """This call stepping over ``h`` s instead of its step."""
+        """The same call, stepping over ``h`` s instead of its step."""
         e = self.entry
         return Call(self.take, self.set_in, e.step_over(h), self.get, self.check, self.zeros,
                     h, e)
 
 
 class _Due(Sequence[list[Call]]):
-    """The due instances of base step ``n`` computed at each step (``due[n]``): for a cycle
-    longer than :data:`MAX_PLAN` and for the last steps, where a step is shortened to end at
-    the stop time."""
+    """The due instances of base step ``n`` computed at each step (``due[n]``).
+
+    For a cycle longer than :data:`MAX_PLAN` and for the last steps, where a step is shortened to
+    end at the stop time.
+    """
 
     def __init__(self, calls: list[Call], total: int, h: float):
         self.calls, self.total, self.h = calls, total, h
@@ -92,9 +94,12 @@ class _Due(Sequence[list[Call]]):
 
 @dataclass
 class Plan:
-    """What the algorithm steps: ``cycle[n % period]`` are the instances due at base step
-    ``n`` < ``safe`` in stepping order (a list per step of the cycle, or :class:`_Due`); from
-    ``safe`` on (the last steps, where some step ends at the stop time) ``tail[n]``."""
+    """What the algorithm steps.
+
+    ``cycle[n % period]`` are the instances due at base step ``n`` < ``safe`` in stepping order (a
+    list per step of the cycle, or :class:`_Due`); from ``safe`` on (the last steps, where some step
+    ends at the stop time) ``tail[n]``.
+    """
 
     #: every instance's call, in stepping order
     calls: list[Call]
@@ -112,10 +117,12 @@ class Plan:
 
 def make_plan(scenario: Scenario, layout: Layout, entries: Sequence[Entry],
               clock: ctypes.c_double) -> Plan:
-    """The plan of ``entries`` (in stepping order, bound and initialised): every entry's
-    :class:`Call` (its hot calls bound to ``clock``, the time the loop sets before each base
-    step), the due ones at each step of the multi-rate cycle, precomputed when the cycle is
-    at most :data:`MAX_PLAN` steps, and the time tables' changes."""
+    """The plan of ``entries`` (in stepping order, bound and initialised).
+
+    Every entry's :class:`Call` (its hot calls bound to ``clock``, the time the loop sets before
+    each base step), the due ones at each step of the multi-rate cycle, precomputed when the cycle
+    is at most :data:`MAX_PLAN` steps, and the time tables' changes.
+    """
     calls: list[Call] = []
     Y = layout.Y
     for e in entries:
@@ -140,10 +147,12 @@ def make_plan(scenario: Scenario, layout: Layout, entries: Sequence[Entry],
 
 def table_changes(scenario: Scenario, layout: Layout) -> tuple[
         list[tuple[int, Callable[[float], float]]], list[tuple[int, int, float]]]:
-    """The time tables to evaluate at every base step (linear ones), and the base steps at
-    which a held table's value changes, found by evaluating it at the steps around each of its
-    times: a held value is constant between them. A table whose change is not found within a
-    few steps of its time is evaluated at every step."""
+    """The time tables to evaluate at every base step, and the steps a held table changes at.
+
+    Linear tables are evaluated at every step. A held table's changes are found by evaluating it at
+    the steps around each of its times: a held value is constant between them. A table whose change
+    is not found within a few steps of its time is evaluated at every step.
+    """
     per_step: list[tuple[int, Callable[[float], float]]] = []
     changes: list[tuple[int, int, float]] = []
     sim = scenario.simulation

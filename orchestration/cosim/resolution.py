@@ -49,8 +49,11 @@ class Resolution:
         self._read: dict[Path, Interface] = {}
 
     def interfaces(self, entries: dict[str, str]) -> dict[str, tuple[Interface, Path | None]]:
-        """Resolve every instance's ``fmu`` to an interface (and FMU path): a path is read, a
-        model name goes to the resolver (its FMU, built if allowed, or in-process its block)."""
+        """Resolve every instance's ``fmu`` to an interface (and FMU path).
+
+        A path is read, a model name goes to the resolver (its FMU, built if allowed, or in-process
+        its block).
+        """
         model_names = sorted({f for f in entries.values()
                               if not is_fmu_path(f) and f in self.models})
         built: dict[str, Path] = {}
@@ -97,8 +100,10 @@ class Resolution:
 
     def by_model(self, name: str, fmu: str,
                  built: dict[str, Path]) -> tuple[Interface, Path | None] | None:
-        """``fmu = "ModelName"``: the resolver's FMU (``built``) or block, or an FMU of that
-        name the resolver finds."""
+        """``fmu = "ModelName"``: the resolver's FMU (``built``) or block, or an FMU of that name.
+
+        The FMU of that name is one the resolver finds.
+        """
         if fmu in self.models:
             if self.backend == "inprocess":
                 return self.resolver.block_interface(fmu), None

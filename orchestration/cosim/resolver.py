@@ -41,8 +41,11 @@ class Resolver(Protocol):
         ...
 
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
-        """The FMU file of each of ``models`` (built first if missing or stale when ``build``),
-        and the problems (a missing FMU when not building)."""
+        """The FMU file of each of ``models``, and the problems.
+
+        Built first if missing or stale when ``build``; a problem is a missing FMU when not
+        building.
+        """
         ...
 
     def find_fmu(self, name: str) -> Path | None:
@@ -59,8 +62,10 @@ class Resolver(Protocol):
 
     def input_range_problem(self, owner: str, model: str, variable: str,
                             value: float) -> str | None:
-        """The problem with ``value`` for input ``variable`` of one of :meth:`models`, by
-        the model's own rule (None if it is fine)."""
+        """The problem with ``value`` for input ``variable`` of one of :meth:`models`, or None.
+
+        By the model's own rule; None if it is fine.
+        """
         ...
 
     def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
@@ -69,13 +74,16 @@ class Resolver(Protocol):
 
     def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
                  driven: Mapping[tuple[str, str], str]) -> list[str]:
-        """The project's own warnings about the validated ``instances`` and ``timetables``
-        (``driven``: the inputs given a value or a source)."""
+        """The project's own warnings about the validated ``instances`` and ``timetables``.
+
+        ``driven``: the inputs given a value or a source.
+        """
         ...
 
     def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
-        """Called by the master before instantiation: per FMU file (``str(path)``) what goes
-        into the metadata about it (its build stamp, or None).
+        """Per FMU file (``str(path)``) what goes into the metadata about it.
+
+        Called by the master before instantiation: its build stamp, or None.
 
         Raises
         ------
@@ -89,14 +97,19 @@ class Resolver(Protocol):
         ...
 
     def prepare_process(self) -> None:
-        """Called by the master before it loads any FMU in this process (the project's: import
-        the installed pythonfmu first, so that no FMU's bundled copy becomes the process's)."""
+        """Called by the master before it loads any FMU in this process.
+
+        The project's imports the installed pythonfmu first, so that no FMU's bundled copy becomes
+        the process's.
+        """
         ...
 
     def gil_safe(self, unzip_dir: Path) -> bool:
-        """May the native stepping loop call the FMU extracted at ``unzip_dir`` with the GIL
-        held? Only for an FMU known to call back (its logger) from the calling thread alone;
-        any other may wait inside a call for a thread of its own that needs the GIL."""
+        """Whether the native loop may call the FMU extracted at ``unzip_dir`` with the GIL held.
+
+        Only for an FMU known to call back (its logger) from the calling thread alone; any other may
+        wait inside a call for a thread of its own that needs the GIL.
+        """
         ...
 
 
@@ -104,41 +117,53 @@ class NoResolver:
     """A resolver that knows no model: scenarios name FMU files, nothing runs in-process."""
 
     def models(self) -> Sequence[str]:
+        """No model names."""
         return ()
 
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
+        """No FMU files: every model is a problem."""
         return {}, [f"model '{m}' is not known (no resolver)" for m in models]
 
     def find_fmu(self, name: str) -> Path | None:
+        """No FMU of any name."""
         return None
 
     def block_interface(self, model: str) -> Interface:
+        """No block interfaces: raises KeyError."""
         raise KeyError(model)
 
     def block_instance(self, name: str, interface: Interface) -> Any:
+        """No in-process blocks: raises KeyError."""
         raise KeyError(interface.model_name)
 
     def input_range_problem(self, owner: str, model: str, variable: str,
                             value: float) -> str | None:
+        """No rule of its own: None."""
         return None
 
     def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
+        """No rule of its own: no problems."""
         return []
 
     def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
                  driven: Mapping[tuple[str, str], str]) -> list[str]:
+        """No warnings of its own."""
         return []
 
     def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
+        """Nothing to say about any FMU file."""
         return {str(p): None for p in paths}
 
     def versions(self) -> dict[str, str]:
+        """No versions of its own."""
         return {}
 
     def prepare_process(self) -> None:
+        """Nothing to prepare."""
         return None
 
     def gil_safe(self, unzip_dir: Path) -> bool:
+        """No FMU is known to be safe with the GIL held."""
         return False
 
 

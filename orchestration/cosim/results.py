@@ -23,9 +23,11 @@ from .results_folder import CSV_NAME, METADATA_NAME, OutputError, ResultsMissing
 
 
 def json_safe(obj: Any) -> Any:
-    """``obj`` with every non-finite float replaced by None, tuples as lists, numpy scalars and
-    arrays as Python numbers and lists, and anything else unknown as its ``str``: what
-    ``json.dumps(..., allow_nan=False)`` accepts."""
+    """``obj`` as what ``json.dumps(..., allow_nan=False)`` accepts.
+
+    Every non-finite float replaced by None, tuples as lists, numpy scalars and arrays as Python
+    numbers and lists, and anything else unknown as its ``str``.
+    """
     if isinstance(obj, bool) or obj is None or isinstance(obj, (str, int)):
         return obj
     if isinstance(obj, float):
@@ -48,8 +50,9 @@ def dumps_strict(obj: Any) -> str:
 
 @dataclass
 class Results:
-    """Recorded signals of one run, from :func:`orchestration.api.simulate` (in memory) or
-    :func:`read_results` (a results folder): the same values either way.
+    """Recorded signals of one run: the same values in memory or from a results folder.
+
+    From :func:`orchestration.api.simulate` (in memory) or :func:`read_results` (a results folder).
 
     Attributes
     ----------

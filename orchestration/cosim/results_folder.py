@@ -34,8 +34,11 @@ FIGURES = ("tracking.png", "attitude.png", "controls.png", "observer.png", "dist
 
 
 class OutputError(OSError):
-    """A results folder or file that cannot be created, claimed or written (the message names
-    the path and the reason). ``OutputError(errno, message)``; ``str()`` is the message."""
+    """A results folder or file that cannot be created, claimed or written.
+
+    The message names the path and the reason. ``OutputError(errno, message)``; ``str()`` is the
+    message.
+    """
 
     def __str__(self) -> str:
         return self.strerror if self.strerror else super().__str__()
@@ -59,8 +62,10 @@ def describe_os_error(e: OSError) -> str:
 
 
 def make_folder(path: Path, what: str) -> None:
-    """Create folder ``path`` (and its parents) or raise :class:`OutputError` saying why not,
-    naming ``what`` it is for."""
+    """Create folder ``path`` (and its parents) or raise :class:`OutputError` saying why not.
+
+    The message names ``what`` the folder is for.
+    """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(errno.ENOTDIR, f"cannot use {path} as {what}: it is a file, not a folder")
@@ -92,8 +97,9 @@ def _flock(fd: int, how: str) -> None:
 
 
 class FolderLock:
-    """An exclusive claim on a results folder: ``flock`` on its lock file, held until
-    :meth:`release` (or the process's death).
+    """An exclusive claim on a results folder.
+
+    ``flock`` on its lock file, held until :meth:`release` (or the process's death).
 
     Raises
     ------
@@ -181,9 +187,11 @@ class FolderLock:
 
 
 def folder_holder(folder: Path) -> dict[str, Any] | None:
-    """What the lock file of a results folder says about the live run holding it (``{}`` if it
-    says nothing), None if no live run holds it. Only for messages: the writer's
-    :class:`FolderLock` is what excludes a second run."""
+    """What the lock file of a results folder says about the live run holding it.
+
+    ``{}`` if it says nothing, None if no live run holds it. Only for messages: the writer's
+    :class:`FolderLock` is what excludes a second run.
+    """
     path = Path(folder) / LOCK_NAME
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -201,8 +209,10 @@ def folder_holder(folder: Path) -> dict[str, Any] | None:
 
 
 def previous_results(folder: Path) -> dict[str, Any] | None:
-    """What an earlier run left in ``folder`` (its metadata, or ``{}`` for a bare CSV), None if
-    nothing."""
+    """What an earlier run left in ``folder``, None if nothing.
+
+    Its metadata, or ``{}`` for a bare CSV.
+    """
     folder = Path(folder)
     meta, csv = folder / METADATA_NAME, folder / CSV_NAME
     if not (meta.exists() or meta.is_symlink() or csv.exists() or csv.is_symlink()):

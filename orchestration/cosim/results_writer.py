@@ -158,8 +158,10 @@ class ResultsWriter:
         self.rows += 1
 
     def write_rows(self, rows: np.ndarray) -> None:
-        """Append rows: ``rows[i]`` is (time in s, then the values in column order), as
-        :meth:`write` writes them."""
+        """Append rows, as :meth:`write` writes them.
+
+        ``rows[i]`` is (time in s, then the values in column order).
+        """
         rows = np.ascontiguousarray(rows, dtype=np.float64)
         try:
             if self._format is not None and rows.size:
@@ -208,8 +210,9 @@ class ResultsWriter:
             self._last_flush = now
 
     def close(self, status: str, error: str | None = None, **extra: Any) -> list[str]:
-        """Flush and close the CSV, write the final metadata (``status``, ``error``, ``extra``)
-        and release the folder.
+        """Flush and close the CSV, write the final metadata and release the folder.
+
+        The final metadata is ``status``, ``error`` and ``extra``.
 
         Never raises: returns the problems met (a full disk, ...), one text each.
         """

@@ -57,8 +57,9 @@ SIGNAL_EXIT_STATUS: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """A run stopped at a step boundary by SIGINT (Ctrl-C) or SIGTERM; the results so far are
-    kept and the metadata says "interrupted".
+    """A run stopped at a step boundary by SIGINT (Ctrl-C) or SIGTERM.
+
+    The results so far are kept and the metadata says "interrupted".
 
     Attributes
     ----------
@@ -79,10 +80,12 @@ class RunInterrupted(KeyboardInterrupt):
 
     @property
     def signal_name(self) -> str:
+        """The signal's name (``SIGINT``, ``SIGTERM``)."""
         return interruption.name(self.signum)
 
     @property
     def exit_status(self) -> int:
+        """The exit status of a command stopped by the signal."""
         return SIGNAL_EXIT_STATUS.get(self.signum, 128 + self.signum)
 
 
@@ -104,6 +107,7 @@ class RunSummary:
 
     @property
     def steps_per_second(self) -> float:
+        """Base steps per second of the loop's wall time (NaN without a loop time)."""
         return self.steps / self.loop_time if self.loop_time > 0 else math.nan
 
 

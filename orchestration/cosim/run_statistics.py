@@ -25,12 +25,14 @@ if TYPE_CHECKING:
 
 def loop_statistics(entries: Sequence[Entry], steps: int, loop_time: float, timed: bool,
                     stepping: str, recording_ns: int = 0) -> dict[str, Any]:
-    """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time`` s:
-    per instance (``entries``, in stepping order) its steps and calls (with ``timed``: the time
-    in each kind of call, their sum and its share of the loop), and the master's own time (the
-    loop minus the instances' calls, the recorders included, ``recording_ns`` of them) and
-    share. Without ``timed`` only the counts and the loop time; ``stepping`` says how the loop
-    stepped ("python", "native, ...")."""
+    """The run statistics of the stepping loop after ``steps`` base steps in ``loop_time`` s.
+
+    Per instance (``entries``, in stepping order) its steps and calls (with ``timed``: the time in
+    each kind of call, their sum and its share of the loop), and the master's own time (the loop
+    minus the instances' calls, the recorders included, ``recording_ns`` of them) and share. Without
+    ``timed`` only the counts and the loop time; ``stepping`` says how the loop stepped ("python",
+    "native, ...").
+    """
     instances: dict[str, Any] = {}
     spent = 0
     for e in entries:
@@ -63,10 +65,12 @@ def _num(x: Any, fmt: str, none: str = "-") -> str:
 
 
 def format_statistics(stats: dict[str, Any], models: dict[str, str] | None = None) -> str:
-    """The run statistics of ``metadata.json`` (``"statistics"``) as a text table: a line on
-    the loop, then per instance its steps, the mean time per call of ``fmi2SetReal``,
+    """The run statistics of ``metadata.json`` (``"statistics"``) as a text table.
+
+    A line on the loop, then per instance its steps, the mean time per call of ``fmi2SetReal``,
     ``fmi2DoStep`` and ``fmi2GetReal`` (us), their total (s) and share of the loop, then the
-    master's own time and share; ``models``: model name by instance, shown beside it."""
+    master's own time and share; ``models``: model name by instance, shown beside it.
+    """
     models = models or {}
     steps, loop = stats.get("steps"), stats.get("loop_time_s")
     timed = bool(stats.get("timed_calls"))
@@ -115,8 +119,9 @@ def format_statistics(stats: dict[str, Any], models: dict[str, str] | None = Non
 
 
 def describe_results(path: str | Path) -> str:
-    """What a results folder holds, from its ``metadata.json``: the scenario, status, timing,
-    the instances and the run statistics (``biplane-cosim inspect DIR``).
+    """What a results folder holds, from its ``metadata.json`` (``biplane-cosim inspect DIR``).
+
+    The scenario, status, timing, the instances and the run statistics.
 
     Raises
     ------

@@ -60,7 +60,9 @@ MAX_STEPS = 10 ** 9
 @dataclass(frozen=True)
 class Origin:
     """Where something of a scenario was written: a file and a line (None: the file as a whole).
-    ``str()`` gives ``file:line``, the prefix of a problem."""
+
+    ``str()`` gives ``file:line``, the prefix of a problem.
+    """
 
     file: str
     line: int | None = None
@@ -70,8 +72,10 @@ class Origin:
 
 
 def is_fmu_path(fmu: str) -> bool:
-    """Whether an instance's ``fmu`` names a file (a ``.fmu``, or anything with a path separator)
-    rather than a model."""
+    """Whether an instance's ``fmu`` names a file rather than a model.
+
+    A file is a ``.fmu``, or anything with a path separator.
+    """
     return fmu.lower().endswith(".fmu") or "/" in fmu or "\\" in fmu
 
 
@@ -119,6 +123,7 @@ class Instance:
 
     @property
     def model_name(self) -> str:
+        """The model name of the instance's interface."""
         return self.interface.model_name
 
 
@@ -172,6 +177,7 @@ class Recording:
 
     @property
     def columns(self) -> list[str]:
+        """The recorded columns' names, ``instance.variable``."""
         return [f"{i}.{v}" for i, v in self.signals]
 
 

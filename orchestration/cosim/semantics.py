@@ -68,6 +68,7 @@ class Semantics:
         return check_keys(self.report, table, allowed, where, at)
 
     def step(self, name: str, entry: dict, base: float | None) -> tuple[float, int]:
+        """The instance's step and its ratio to the base step, or the base step after a problem."""
         if "step" not in entry or base is None:
             return (base or 0.0), 1
         step = entry["step"]
@@ -83,6 +84,7 @@ class Semantics:
         return float(step), k
 
     def parameters(self, name: str, iface: Interface, raw: Any) -> dict[str, Any]:
+        """The instance's parameters and start values, typed; those refused are reported."""
         at = ("instances", name, "parameters")
         if not isinstance(raw, dict):
             self.problem(f"instance '{name}': parameters must be a table, got {raw!r}", at)
@@ -116,9 +118,11 @@ class Semantics:
 
     def value(self, name: str, iface: Interface, var: Variable, v: Any,
               own_rules: bool, at: KeyPath) -> Any:
-        """``v`` typed for parameter or input ``var`` of instance ``name``, or None after
-        reporting why it cannot be given (an input's range is checked here; a parameter of the
-        resolver's models by its rules afterwards, of other models by its min and max)."""
+        """``v`` typed for parameter or input ``var`` of instance ``name``, or None.
+
+        None after reporting why it cannot be given. An input's range is checked here; a parameter
+        of the resolver's models by its rules afterwards, of other models by its min and max.
+        """
         if var.causality not in ("parameter", "input"):
             self.problem(f"instance '{name}': '{var.name}' is an {var.causality}, not a "
                          f"parameter or input; it cannot be given a value", at)
@@ -144,9 +148,11 @@ class Semantics:
 
     def input_range_problem(self, name: str, iface: Interface, var: Variable,
                             value: float) -> str | None:
-        """The problem text if ``value`` is outside the range of input ``var`` of instance
-        ``name``: the resolver's rule for its models (the block's declared range, the same rule
-        and wording as the FMU's), else the model description's min/max. None if inside."""
+        """The problem text if ``value`` is outside the range of input ``var`` of instance ``name``.
+
+        The resolver's rule for its models (the block's declared range, the same rule and wording as
+        the FMU's), else the model description's min/max. None if inside.
+        """
         if iface.model_name in self.models:
             return self.resolver.input_range_problem(f"instance '{name}'", iface.model_name,
                                                      var.name, value)
@@ -155,10 +161,12 @@ class Semantics:
 
     def block_parameters(self, name: str, iface: Interface, values: dict[str, Any],
                          keys: list[str]) -> None:
-        """For the resolver's models: the values checked by the model's own parameter rules
-        (ranges, choices, set-up checks), as the FMU would check them at initialisation. A
-        problem is placed at the first parameter of ``keys`` (as written) it names, else at the
-        instance's parameters."""
+        """For the resolver's models: the values checked by the model's own parameter rules.
+
+        The rules are ranges, choices and set-up checks, as the FMU would check them at
+        initialisation. A problem is placed at the first parameter of ``keys`` (as written) it
+        names, else at the instance's parameters.
+        """
         if iface.model_name not in self.models:
             return
         params = {k: v for k, v in values.items() if iface.variables[k].causality == "parameter"}
@@ -170,8 +178,10 @@ class Semantics:
     # -- endpoints -------------------------------------------------------------------------------
     def endpoint(self, ep: Endpoint | str, instances: dict[str, Instance],
                  where: str, at: KeyPath) -> tuple[str, list[Variable]] | None:
-        """The variables an endpoint (parsed, or its text) names, or None after reporting why
-        not (at ``at``, where it is written)."""
+        """The variables an endpoint (parsed, or its text) names, or None after reporting why not.
+
+        The report is placed at ``at``, where the endpoint is written.
+        """
         if isinstance(ep, str):
             try:
                 ep = parse_endpoint(ep)
@@ -209,6 +219,7 @@ class Semantics:
 
     def connections(self, raw: Any, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> list[Connection]:
+        """The connections, each source registered in ``driven``; the bad ones reported."""
         if raw is None:
             return []
         if not isinstance(raw, list) or not all(isinstance(c, str) for c in raw):
@@ -244,8 +255,10 @@ class Semantics:
 
     def drive(self, driven: dict[tuple[str, str], str], inst: str, var: str, by: str,
               at: KeyPath) -> bool:
-        """Register ``by`` (written at ``at``) as the source of input ``inst.var``; False if it
-        already has one."""
+        """Register ``by`` (written at ``at``) as the source of input ``inst.var``.
+
+        False if it already has one.
+        """
         key = (inst, var)
         if key in driven:
             self.problem(f"input '{inst}.{var}' has two sources: {driven[key]} and {by}", at)
@@ -255,6 +268,7 @@ class Semantics:
 
     def timetables(self, raw: Any, instances: dict[str, Instance],
                    driven: dict[tuple[str, str], str]) -> list[TimeTable]:
+        """The time tables, each target registered in ``driven``; the bad ones reported."""
         if raw is None:
             return []
         if not isinstance(raw, list):
@@ -311,8 +325,10 @@ class Semantics:
 
     def table_values_fit(self, where: str, inst: Instance, v: Variable, times: list,
                          values: list, at: KeyPath) -> bool:
-        """Whether every value of a time table is in the range of input ``v``; reports the
-        first that is not (one problem per table)."""
+        """Whether every value of a time table is in the range of input ``v``.
+
+        Reports the first that is not (one problem per table).
+        """
         for i, (t, x) in enumerate(zip(times, values, strict=False)):
             problem = self.input_range_problem(inst.name, inst.interface, v, float(x))
             if problem:
@@ -321,6 +337,7 @@ class Semantics:
         return True
 
     def recording(self, raw: Any, instances: dict[str, Instance], base: float | None) -> Recording:
+        """The recording (signals and interval); the bad signals and interval reported."""
         known_base = base is not None     # else already reported: no check against it
         base = base or 1.0
         if raw is None:
@@ -356,8 +373,10 @@ class Semantics:
 
     def signal(self, text: str, instances: dict[str, Instance],
                at: KeyPath) -> list[tuple[str, str]]:
-        """The (instance, variable) pairs a recorded signal names: a whole instance's Real
-        outputs, or the Real outputs and inputs of an endpoint; [] after reporting why not."""
+        """The (instance, variable) pairs a recorded signal names; [] after reporting why not.
+
+        A whole instance's Real outputs, or the Real outputs and inputs of an endpoint.
+        """
         where = f"[recording] signal '{text}'"
         if "." not in text and "[" not in text:
             inst = instances.get(text.strip())
@@ -379,6 +398,7 @@ class Semantics:
         return [(inst_name, v.name) for v in vars_]
 
     def order(self, raw: Any, instances: dict[str, Instance]) -> tuple[str, ...] | None:
+        """The Gauss-Seidel order as written, or None when none is given or it is reported."""
         if raw is None:
             return None
         if not isinstance(raw, list) or not all(isinstance(n, str) for n in raw):
@@ -393,6 +413,7 @@ class Semantics:
 
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
+        """Warn about the inputs of each instance that nothing drives."""
         for inst in instances.values():
             skip = {v for (n, v) in set(driven) | self.refused if n == inst.name}
             for w in unconnected_warnings(inst.name, inst.interface, skip):

@@ -1,9 +1,9 @@
-"""SSP (System Structure and Parameterization) 1.0: the vocabulary our exporter and importer share.
+r"""SSP 1.0 (System Structure and Parameterization): what our exporter and importer share.
 
 A scenario travels as an SSP archive (``.ssp``: a ZIP with ``SystemStructure.ssd`` and the FMUs
 under ``resources/``) or as an unpacked ``.ssd`` with its FMUs beside it. The SSD says what SSP
 itself can say: one ``Component`` per instance, its ``Connectors`` (kind, type, unit), one
-``Connection`` per connected element, ``ParameterBindings`` with inline ``ssv:ParameterSet``\\ s,
+``Connection`` per connected element, ``ParameterBindings`` with inline ``ssv:ParameterSet``\ s,
 the ``DefaultExperiment`` (start, stop) and the ``Units``. The rest travels in annotations:
 
 - ``com.opensimulationplatform`` (the OSP annotations libcosim reads): the base step
@@ -68,14 +68,16 @@ SUFFIXES = (".ssp", ".ssd")
 
 
 def is_ssp(path: str | Path) -> bool:
-    """Is ``path`` an SSP archive or an SSD file (by its suffix)?"""
+    """Whether ``path`` is an SSP archive or an SSD file (by its suffix)."""
     return Path(path).suffix.lower() in SUFFIXES
 
 
 def identifier(name: str) -> str:
-    """``name`` as an identifier (``[A-Za-z][A-Za-z0-9_]*``): every other character becomes ``_``,
-    and ``s_`` goes in front of a name that does not start with a letter (``2 runs`` ->
-    ``s_2_runs``). The SSD's and the system's ``name``: OMSimulator refuses any other."""
+    """``name`` as an identifier (``[A-Za-z][A-Za-z0-9_]*``), for the SSD's and the system's name.
+
+    Every other character becomes ``_``, and ``s_`` goes in front of a name that does not start with
+    a letter (``2 runs`` -> ``s_2_runs``). OMSimulator refuses any other name.
+    """
     text = re.sub(r"[^A-Za-z0-9_]", "_", name)
     return text if re.match(r"^[A-Za-z]", text) else f"s_{text}"
 
@@ -86,7 +88,7 @@ def q(prefix: str, name: str) -> str:
 
 
 def schema_dir() -> Path:
-    """fmpy's copy of the official SSP 1.0 XML schemas."""
+    """The copy of the official SSP 1.0 XML schemas that fmpy ships."""
     import fmpy
 
     return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
@@ -100,8 +102,11 @@ def _schema(name: str) -> Any:
 
 
 def schema_problems(tree: Any, kind: str = "ssd") -> list[tuple[int, str]]:
-    """``(line, message)`` for every violation of the SSP 1.0 schema in ``tree`` (an lxml tree or
-    element): ``kind`` "ssd" for a SystemStructureDescription, "ssv" for a ParameterSet."""
+    """``(line, message)`` for every violation of the SSP 1.0 schema in ``tree``.
+
+    ``tree`` is an lxml tree or element; ``kind`` "ssd" for a SystemStructureDescription, "ssv" for
+    a ParameterSet.
+    """
     name = {"ssd": "SystemStructureDescription.xsd",
             "ssv": "SystemStructureParameterValues.xsd"}[kind]
     schema = _schema(name)

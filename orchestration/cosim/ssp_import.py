@@ -66,8 +66,11 @@ def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path]:
 
 
 def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory | None, Any]:
-    """Open an ``.ssp`` (extracted) or ``.ssd``: ``(reader, ssd path, SSD text, temporary folder,
-    lxml tree)``, after the XML and schema checks (a :class:`ScenarioError` otherwise)."""
+    """Open an ``.ssp`` (extracted) or ``.ssd`` after the XML and schema checks.
+
+    Returns ``(reader, ssd path, SSD text, temporary folder, lxml tree)``; raises a
+    :class:`ScenarioError` otherwise.
+    """
     from lxml import etree
 
     path = Path(path)
@@ -114,8 +117,10 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
 
 
 def inspect_ssp(path: Path) -> int:
-    """``biplane-cosim inspect FILE.ssp``: what the SSP holds and what the importer makes of it
-    (nothing is built or run; ``validate`` checks everything). Returns the exit status."""
+    """``biplane-cosim inspect FILE.ssp``: what the SSP holds and what the importer makes of it.
+
+    Nothing is built or run; ``validate`` checks everything. Returns the exit status.
+    """
     path = Path(path)
     reader, ssd, text, tmp, tree = parse(path)
     try:

@@ -54,8 +54,10 @@ def locate(reader: SspReader, text: str) -> Where:
     return Where(reader.label)
 
 def _locate_instance(reader: SspReader, inst: str, text: str) -> Where:
-    """Where the subject of a problem ``text`` about instance ``inst`` is: its step, the
-    parameter or connector named (or an element of it), else the component."""
+    """Where the subject of a problem ``text`` about instance ``inst`` is.
+
+    Its step, the parameter or connector named (or an element of it), else the component.
+    """
     places = reader.places
     if text.startswith(f"instance '{inst}': step "):
         return places.get(("step", inst), places.get(("instance", inst), Where(reader.label)))
@@ -72,8 +74,10 @@ def _locate_instance(reader: SspReader, inst: str, text: str) -> Where:
     return places.get(("instance", inst), Where(reader.label))
 
 def placed(reader: SspReader, messages: list[str], tmp: Path | None) -> list[tuple[Where, str]]:
-    """Loader messages (``"<path>: text"``) with their place, extraction paths shown as
-    members of the archive."""
+    """Loader messages (``"<path>: text"``) with their place.
+
+    Extraction paths are shown as members of the archive.
+    """
     prefix = f"{reader.path}: "
     out = []
     for msg in messages:

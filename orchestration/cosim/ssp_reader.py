@@ -138,12 +138,15 @@ class SspReader:
 
     # -- reporting -------------------------------------------------------------------------------
     def at(self, el: Any, file: str | None = None) -> Where:
+        """The place of element ``el`` (its file and line)."""
         return Where(file or self.label, el.sourceline if el is not None else None)
 
     def problem(self, where: Where, text: str) -> None:
+        """Report a problem at ``where``."""
         self.problems.append((where, text))
 
     def warn(self, where: Where, text: str) -> None:
+        """Report a warning at ``where``."""
         self.warnings.append((where, text))
 
     def display(self, p: Path) -> str:
@@ -156,6 +159,7 @@ class SspReader:
         return str(p)
 
     def unsupported(self, el: Any, what: str, why: str = "") -> None:
+        """Report ``what`` of element ``el`` as not supported by this importer."""
         self.problem(self.at(el), f"{what}: not supported by this importer{why} "
                                   f"(docs/ssp.md lists what is)")
 
@@ -186,6 +190,7 @@ class SspReader:
 
     # -- the SSD ---------------------------------------------------------------------------------
     def read(self, root: Any) -> None:
+        """Read the SSD whose root element is ``root``."""
         system = first_child(root, "ssd", "System")
         self.places[("system",)] = self.at(system)
         for unit in _under(root, "ssd:Units", "ssc:Unit"):
@@ -208,6 +213,7 @@ class SspReader:
             self.scenario_annotation(ours[0])
 
     def system(self, system: Any) -> None:
+        """Read the system: its components, connections and parameter bindings."""
         if first_child(system, "ssd", "Connectors") is not None:
             names = [c.get("name") for c in _children(first_child(system, "ssd", "Connectors"))]
             self.unsupported(first_child(system, "ssd", "Connectors"),
@@ -234,6 +240,7 @@ class SspReader:
             self.connection(c)
 
     def component(self, el: Any) -> None:
+        """Read one component of the system."""
         name = el.get("name", "")
         where = self.at(el)
         ctype = el.get("type", ssp.FMU_TYPE)
@@ -281,6 +288,7 @@ class SspReader:
         self.bindings(el, name)
 
     def connector(self, comp: _Component, el: Any) -> None:
+        """Read one connector of component ``comp``."""
         name, kind = el.get("name", ""), el.get("kind", "")
         types = [k for k in _children(el) if k.tag in {ssp.q("ssc", t) for t in ssp.TYPES}]
         ctype = _local(types[0]) if types else None
@@ -294,8 +302,10 @@ class SspReader:
 
     # -- parameters ------------------------------------------------------------------------------
     def bindings(self, el: Any, component: str | None) -> None:
-        """The ParameterBindings of a component (``component``) or of the system (None: names
-        are ``component.variable``)."""
+        """The ParameterBindings of a component (``component``) or of the system.
+
+        For the system (None) the names are ``component.variable``.
+        """
         owner = f"component '{component}'" if component else "the system"
         for b in _under(el, "ssd:ParameterBindings", "ssd:ParameterBinding"):
             if b.get("type", ssp.PARAMETER_SET_TYPE) != ssp.PARAMETER_SET_TYPE:
@@ -336,6 +346,7 @@ class SspReader:
                     self.parameter(p, prefix + p.get("name", ""), component, file)
 
     def ssv_file(self, b: Any, owner: str) -> list[tuple[Any, str]]:
+        """The parameter set of the SSV file that binding ``b`` of ``owner`` names, and its name."""
         from lxml import etree
 
         p = self.resolve(b, b.get("source"), f"the parameter binding of {owner}")
@@ -356,6 +367,7 @@ class SspReader:
         return [] if bad else [(tree.getroot(), shown)]
 
     def parameter(self, el: Any, name: str, component: str | None, file: str) -> None:
+        """Read one parameter (``name``) of ``component`` (None: of the system) from ``file``."""
         where = Where(file, el.sourceline)
         if component is None:           # a system-level binding: component.variable
             component, dot, name = name.partition(".")
@@ -391,6 +403,7 @@ class SspReader:
 
     # -- connections -----------------------------------------------------------------------------
     def connection(self, el: Any) -> None:
+        """Read one connection."""
         se, sc_, ee, ec = (el.get(a) for a in ("startElement", "startConnector", "endElement",
                                                "endConnector"))
         what = f"connection {se or '(system)'}.{sc_} - {ee or '(system)'}.{ec}"
@@ -429,6 +442,7 @@ class SspReader:
 
     # -- experiment and annotations --------------------------------------------------------------
     def experiment(self, ex: Any, root: Any) -> None:
+        """Read the DefaultExperiment ``ex`` (None: there is none): start, stop and base step."""
         self.places[("simulation", "time")] = self.at(ex if ex is not None else root)
         if ex is None:
             return
@@ -452,12 +466,14 @@ class SspReader:
                     self.places[("simulation", "base_step")] = self.at(fixed)
 
     def attributes(self, el: Any, allowed: tuple[str, ...], what: str) -> None:
+        """Report each attribute of ``el`` not in ``allowed``."""
         for key in el.attrib:
             if key not in allowed:
                 self.problem(self.at(el), f"{what}: unknown attribute '{key}'"
                                           f"{nearest(key, allowed)}")
 
     def numbers(self, el: Any, attr: str, what: str) -> list[float] | None:
+        """The numbers in attribute ``attr`` of ``el``, or None after reporting why not."""
         words = (el.get(attr) or "").split()
         values = [read_double(w) for w in words]
         if not words or None in values:
@@ -467,6 +483,7 @@ class SspReader:
         return values     # type: ignore[return-value]
 
     def scenario_annotation(self, ann: Any) -> None:
+        """Read our scenario annotation (what SSP cannot say); report what is wrong with it."""
         kids = _children(ann)
         top = kids[0] if kids else None
         if top is None or top.tag != ssp.q("bcs", "Scenario"):

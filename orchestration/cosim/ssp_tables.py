@@ -94,8 +94,10 @@ def default_base_step(reader: SspReader) -> tuple[float, str]:
     return DEFAULT_BASE_STEP, "the default"
 
 def tables(reader: SspReader, root: Any, overrides: Overrides) -> dict[str, Any]:
-    """The loader's tables of the SSD read into ``reader`` (``root``: its root element), the
-    defaults warned about unless ``overrides`` gives them."""
+    """The loader's tables of the SSD read into ``reader`` (``root``: its root element).
+
+    The defaults are warned about unless ``overrides`` gives them.
+    """
     sim = dict(reader.simulation)
     where = reader.places[("simulation", "time")]
     if "base_step" not in sim and overrides.base_step is None:

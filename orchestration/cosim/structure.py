@@ -54,8 +54,10 @@ def parse_value(text: str) -> Any:
 
 def check_keys(report: Problems, table: Any, allowed: Iterable[str], where: str,
                at: KeyPath) -> bool:
-    """Whether ``table`` is a table; reports each key not in ``allowed`` (``where``: the
-    table's name in the messages, ``at``: its path in the tables)."""
+    """Whether ``table`` is a table; reports each key not in ``allowed``.
+
+    ``where``: the table's name in the messages, ``at``: its path in the tables.
+    """
     if not isinstance(table, dict):
         report.problem(f"{where} must be a table, got {table!r}", at)
         return False
@@ -71,8 +73,10 @@ def check_keys(report: Problems, table: Any, allowed: Iterable[str], where: str,
 
 
 def apply_overrides(report: Problems, raw: dict, ov: Overrides) -> None:
-    """The command line's changes (``Overrides``) written into ``raw``, each marked as given
-    there (not in the file)."""
+    """The command line's changes (``Overrides``) written into ``raw``.
+
+    Each is marked as given there (not in the file).
+    """
     sim = raw.setdefault("simulation", {})
     if not isinstance(sim, dict):
         return
@@ -102,8 +106,10 @@ def apply_overrides(report: Problems, raw: dict, ov: Overrides) -> None:
 
 def number(report: Problems, table: dict, key: str, where: str, at: KeyPath,
            default: float | None = None) -> float | None:
-    """``table[key]`` as a finite float; ``default`` when missing (reported if None) or not
-    one (reported)."""
+    """``table[key]`` as a finite float.
+
+    ``default`` when missing (reported if None) or not one (reported).
+    """
     if key not in table:
         if default is None:
             report.problem(f"{where}: '{key}' is missing", at)
@@ -116,8 +122,10 @@ def number(report: Problems, table: dict, key: str, where: str, at: KeyPath,
 
 
 def simulation_settings(report: Problems, raw: dict, force: bool) -> tuple[Any, ...]:
-    """``(start, stop, base_step, algorithm, order as written, n_steps)``; a number that
-    is not usable is None (reported)."""
+    """``(start, stop, base_step, algorithm, order as written, n_steps)``.
+
+    A number that is not usable is None (reported).
+    """
     sim = raw.get("simulation", {})
     at = ("simulation",)
     if not check_keys(report, sim, SIM_KEYS, "[simulation]", at):

@@ -202,7 +202,7 @@ class _Scanner:
 
 
 def key_lines(text: str) -> dict[KeyPath, int]:
-    """The line (1-based) of every key, table, array element of the TOML ``text``, by path.
+    r"""The line (1-based) of every key, table, array element of the TOML ``text``, by path.
 
     Parameters
     ----------
@@ -217,7 +217,7 @@ def key_lines(text: str) -> dict[KeyPath, int]:
 
     Examples
     --------
-    >>> lines = key_lines('a = [\\n  "x",\\n  "y",\\n]\\n[t]\\nk = { "b.c" = 1 }\\n')
+    >>> lines = key_lines('a = [\n  "x",\n  "y",\n]\n[t]\nk = { "b.c" = 1 }\n')
     >>> lines[("a", 1)], lines[("t",)], lines[("t", "k", "b.c")]
     (3, 5, 6)
     """
@@ -290,9 +290,11 @@ def _is_table_array(v: Any) -> bool:
 
 
 def _section(path: KeyPath, v: Any) -> bool:
-    """Whether the value at ``path`` is written under a header of its own: the top-level tables
-    and arrays of tables, the tables in the top-level tables, and deeper tables too long for a
-    line."""
+    """Whether the value at ``path`` is written under a header of its own.
+
+    The top-level tables and arrays of tables, the tables in the top-level tables, and deeper tables
+    too long for a line.
+    """
     if isinstance(v, dict):
         return len(path) <= 2 or len(value_text(v)) > WIDTH
     return len(path) == 1 and _is_table_array(v)
