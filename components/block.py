@@ -223,8 +223,8 @@ class HeldNoise:
     state. The saved state is plain data that survives a JSON round trip: ``Random.getstate()``
     is (version, 625 unsigned 32-bit words of the Mersenne Twister, the cached second Gaussian
     of ``gauss`` or None), saved as ``{"version": int, "words": str, "gauss_next": float or
-    None}`` with the words packed little-endian as one hex string (a string copies and
-    serialises in microseconds; 625 separate ints made a get/set round trip 20 times slower).
+    None}`` with the words packed little-endian as one hex string (cheaper to copy and serialise
+    than 625 separate ints: ``docs/performance.md``, 'The blocks').
     """
 
     rng: Any

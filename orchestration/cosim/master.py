@@ -104,8 +104,8 @@ class Master:
     time_calls : bool
         Time every instance's ``fmi2SetReal``, ``fmi2DoStep`` and ``fmi2GetReal`` in the
         stepping loop (the run statistics then give each instance's time and share of the loop
-        and the master's own; without it only the loop time and the call counts). Costs
-        ``benchmarks/bench_default_scenario.py`` measures (about 2 us per base step of 5 FMUs).
+        and the master's own; without it only the loop time and the call counts). Its cost is
+        measured in ``docs/performance.md`` ('Run statistics').
 
     Examples
     --------

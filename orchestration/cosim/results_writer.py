@@ -10,18 +10,16 @@ steps per second, and the status with the error message if any; it is written wh
 (:class:`~orchestration.cosim.results_folder.FolderLock`) and replaces an earlier run's results
 only when asked (``overwrite``).
 
-Speed: ``repr`` of a float (Python's dtoa, shortest round-trip digits) costs some 7,000
-instructions, about 400,000 for a row of the default scenario's 55 numbers, 8 % of a base step.
-Given the native library's formatter (``formatter``:
+Speed: given the native library's formatter (``formatter``:
 :func:`orchestration.cosim.native_steps.row_formatter`), :meth:`ResultsWriter.write` and
 :meth:`ResultsWriter.write_rows` write the lines from C instead (``bp_format_row``,
 ``bp_format_rows`` of ``orchestration/cosim/native/steps.c``): the same shortest digits (Ryu, which
 like dtoa gives the shortest digit string that reads back as the same double, the nearest one
 to it, ties to even) in the same layout as ``repr`` (``1e-05``, ``0.0001``, ``1e+16``,
-``123.0``, ``-0.0``, ``inf``, ``nan``), about 8 times cheaper; tests compare the two byte for
-byte. The CSV is opened in binary mode to take those bytes (the header is UTF-8 as before).
-Without the formatter (no C compiler, the native code switched off) ``repr`` writes the same
-bytes.
+``123.0``, ``-0.0``, ``inf``, ``nan``); tests compare the two byte for byte, and
+``docs/performance.md`` ('The native stepping loop') has what each costs. The CSV is opened in
+binary mode to take those bytes (the header is UTF-8 as before). Without the formatter (no C
+compiler, the native code switched off) ``repr`` writes the same bytes.
 """
 from __future__ import annotations
 
@@ -70,7 +68,7 @@ class ResultsWriter:
     formatter : (format_row, format_rows), optional
         C functions writing the lines, each number as ``repr`` writes it
         (:func:`orchestration.cosim.native_steps.row_formatter`, which the master passes); None:
-        ``repr`` writes them (the same bytes, about 10 times the instructions).
+        ``repr`` writes them (the same bytes, slower: ``docs/performance.md``).
 
     Raises
     ------
