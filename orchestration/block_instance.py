@@ -58,6 +58,7 @@ class BlockInstance:
 
     # -- life cycle ------------------------------------------------------------------------------
     def instantiate(self, start: float, stop: float) -> None:
+        """Keep the start time (the block is made when initialisation begins)."""
         self._start = start
 
     def set_values(self, values: dict[str, Any]) -> None:
@@ -70,6 +71,7 @@ class BlockInstance:
                 self._params[name] = value
 
     def enter_initialization(self) -> None:
+        """Make the block and its stepper from the parameters set, with the input start values."""
         try:
             params = with_overrides(self.cls.Params, self._params,
                                     f"{self.name} ({self.interface.model_name})")
@@ -80,6 +82,7 @@ class BlockInstance:
             self.stepper.u[i] = value
 
     def exit_initialization(self) -> None:
+        """Initialise the block at the inputs set so far (:meth:`Block.initialize`)."""
         try:
             self.stepper.initialize()
         except Exception as e:  # a block's own error: reported like an FMU's
@@ -87,6 +90,7 @@ class BlockInstance:
 
     def bind(self, in_vrs: list[int], in_buf: np.ndarray, out_vrs: list[int],
              out_buf: np.ndarray) -> None:
+        """Fix the inputs read from ``in_buf`` and the outputs written into ``out_buf``."""
         self._in_idx = list(in_vrs)
         self._out_idx = [vr - self.n_u for vr in out_vrs]
         self._in_buf, self._out_buf = in_buf, out_buf
@@ -105,6 +109,7 @@ class BlockInstance:
 
     # -- per step ----------------------------------------------------------------------------------
     def set_inputs(self) -> int:
+        """The bound inputs from the input buffer into the stepper; returns 0 (OK)."""
         u = self.stepper.u
         if self._all_in:
             u[:] = self._in_buf.tolist()
@@ -114,6 +119,7 @@ class BlockInstance:
         return 0
 
     def do_step(self, t: float, h: float) -> int:
+        """Step the block from ``t`` over ``h`` (s); returns 0 (OK) or raises InstanceError."""
         try:
             self.stepper.step(t, h)
         except Exception as e:
@@ -121,6 +127,7 @@ class BlockInstance:
         return 0
 
     def get_outputs(self) -> int:
+        """The bound outputs into the output buffer; returns 0 (OK) or raises InstanceError."""
         st = self.stepper
         try:
             y = st.current_outputs()   # in initialisation mode: as the FMUs show them
@@ -133,10 +140,12 @@ class BlockInstance:
         return 0
 
     def hot_calls(self, clock: Any) -> tuple[Any, Any, Any]:
-        """``(set_inputs, step_over, get_outputs)`` for the stepping loop (see
-        :meth:`orchestration.cosim.fmu_instance.FmuInstance.hot_calls`): the methods, which raise
-        :class:`InstanceError` themselves and otherwise return 0 (OK); ``step_over(h)()``
-        steps from ``clock.value`` over ``h``."""
+        """``(set_inputs, step_over, get_outputs)`` for the stepping loop.
+
+        See :meth:`orchestration.cosim.fmu_instance.FmuInstance.hot_calls`: the methods, which raise
+        :class:`InstanceError` themselves and otherwise return 0 (OK); ``step_over(h)()`` steps from
+        ``clock.value`` over ``h``.
+        """
         def step_over(h: float) -> Any:
             return functools.partial(self._step_from, clock, h)
         return (self.set_inputs if self._in_idx else None, step_over,
@@ -156,7 +165,9 @@ class BlockInstance:
         raise InstanceError(self.name, function, status, self.log)
 
     def terminate(self) -> None:
+        """Nothing to do: a block holds nothing to end."""
         pass
 
     def free(self) -> None:
+        """Drop the block and its stepper."""
         self.__dict__.pop("stepper", None)

@@ -53,9 +53,11 @@ def model_names() -> list[str]:
 
 
 def script(model_name: str) -> tuple[str, str]:
-    """The FMU script of ``model_name``: its file name and its source, generated from the model
-    registry (``BiplanePlant`` -> ``biplane_plant.py``;
-    :meth:`components.catalog.Model.script_source`)."""
+    """The FMU script of ``model_name``: its file name and its source.
+
+    Generated from the model registry (``BiplanePlant`` -> ``biplane_plant.py``;
+    :meth:`components.catalog.Model.script_source`).
+    """
     from components.catalog import model
     try:
         entry = model(model_name)
@@ -83,8 +85,10 @@ _probe_counter = itertools.count()
 
 
 def components_identity(components_dir: Path | str | None = None) -> tuple[str, str]:
-    """``(__version__, source_digest())`` of the ``components`` package in ``components_dir``,
-    computed by that package's own code (loaded under a private name, then discarded)."""
+    """``(__version__, source_digest())`` of the ``components`` package in ``components_dir``.
+
+    Computed by that package's own code (loaded under a private name, then discarded).
+    """
     root = Path(components_dir or COMPONENTS_DIR).resolve()
     name = f"_biplane_components_probe_{next(_probe_counter)}"
     spec = importlib.util.spec_from_file_location(name, root / "__init__.py",
@@ -168,8 +172,10 @@ def stale_or_missing(out_dir: Path | str | None = None,
 # -- building -------------------------------------------------------------------------------------
 @contextlib.contextmanager
 def _project_on_path() -> Iterator[None]:
-    """The repository root and ``fmus/`` on ``sys.path`` (the builder imports the FMU script,
-    which imports ``biplane_fmu_support`` and ``components``); restored afterwards."""
+    """The repository root and ``fmus/`` on ``sys.path``, restored afterwards.
+
+    The builder imports the FMU script, which imports ``biplane_fmu_support`` and ``components``.
+    """
     saved = list(sys.path)
     sys.path[:0] = [p for p in (str(FMUS_DIR), str(FMUS_DIR.parent)) if p not in sys.path]
     try:

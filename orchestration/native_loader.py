@@ -40,9 +40,11 @@ def source_digest() -> str:
 
 
 def compile_loader(out_dir: Path) -> Path:
-    """Compile the binary into ``out_dir`` (:func:`orchestration.cosim.ccompile.compile_library`:
-    the compiler killed and waited for on an interruption, so nothing writes into ``out_dir`` while
-    its owner removes it); raises LoaderUnavailable with the reason."""
+    """Compile the binary into ``out_dir``; raises LoaderUnavailable with the reason.
+
+    By :func:`orchestration.cosim.ccompile.compile_library`: the compiler is killed and waited for
+    on an interruption, so nothing writes into ``out_dir`` while its owner removes it.
+    """
     if not sys.platform.startswith("linux"):
         raise LoaderUnavailable(f"the FMUs' binary is built on Linux only (this is "
                                 f"{sys.platform})")

@@ -1,4 +1,4 @@
-"""This project's resolver: the models of ``components.catalog`` and their FMUs.
+"""The project's resolver: the models of ``components.catalog`` and their FMUs.
 
 :class:`ProjectResolver` is how the biplane models plug into the generic core
 (:class:`orchestration.cosim.resolver.Resolver`): a model name (``BiplanePlant``) is the FMU built
@@ -25,8 +25,10 @@ _PARAM_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
 
 
 def block_interface(model_name: str) -> Interface:
-    """The interface of ``components`` block ``model_name`` as its FMU wrapper declares it:
-    inputs, outputs, then parameters; value references are positions in that order."""
+    """The interface of ``components`` block ``model_name`` as its FMU wrapper declares it.
+
+    Inputs, outputs, then parameters; value references are positions in that order.
+    """
     import components
     from components.catalog import block_class
     from components.parameters import describe
@@ -88,10 +90,12 @@ class ProjectResolver:
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
 
     def models(self) -> Sequence[str]:
+        """The model names of the registry (:data:`components.catalog.MODELS`)."""
         from components.catalog import MODELS
         return tuple(MODELS)
 
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
+        """The FMU file of each model (built first when ``build``), and the problems."""
         from . import build as builder
 
         if build:
@@ -108,15 +112,18 @@ class ProjectResolver:
         return out, problems
 
     def find_fmu(self, name: str) -> Path | None:
+        """The built FMU of model ``name`` in ``fmu_dir``, if there is one."""
         from . import build as builder
 
         p = Path(builder.fmu_path(name, self.fmu_dir))
         return p if p.is_file() else None
 
     def block_interface(self, model: str) -> Interface:
+        """The interface of the block of ``model`` (:func:`block_interface`)."""
         return block_interface(model)
 
     def block_instance(self, name: str, interface: Interface) -> Any:
+        """The block of ``model`` run in-process as instance ``name``."""
         from .block_instance import BlockInstance
         return BlockInstance(name, interface)
 
@@ -133,9 +140,11 @@ class ProjectResolver:
         return None
 
     def parameter_problems(self, owner: str, model: str, values: Mapping[str, Any]) -> list[str]:
-        """The values checked by the block's own parameter rules (ranges, choices) and its
-        set-up checks (ESO and RK4 stability of the estimator, the inertia), as the FMU checks
-        them at initialisation."""
+        """The values checked by the block's own parameter rules and its set-up checks.
+
+        The rules are ranges and choices, the set-up checks the ESO and RK4 stability of the
+        estimator and the inertia, as the FMU checks them at initialisation.
+        """
         from components.catalog import block_class
         from components.parameters import ParameterError, with_overrides
 
@@ -159,9 +168,12 @@ class ProjectResolver:
 
     def warnings(self, instances: Mapping[str, Instance], timetables: Sequence[TimeTable],
                  driven: Mapping[tuple[str, str], str]) -> list[str]:
-        """A warning for every mass given to a ``BiplanePlant`` (bound, by a time table, or its
-        start value) whose weight m g exceeds the plant's thrust limit ``thrust_max``: the
-        vehicle cannot hold its altitude. (Masses from a connection are not known here.)"""
+        """A warning for every mass given to a ``BiplanePlant`` that its thrust cannot hold up.
+
+        A mass is bound, given by a time table, or its start value; the warning is for a weight m g
+        that exceeds the plant's thrust limit ``thrust_max``: the vehicle cannot hold its altitude.
+        (Masses from a connection are not known here.)
+        """
         from components.catalog import block_class
         from components.parameters import with_overrides
 
@@ -198,9 +210,11 @@ class ProjectResolver:
         return out
 
     def check_fmus(self, paths: Sequence[Path]) -> dict[str, Any]:
-        """Build stamps of the project's FMUs (those with one): all must come from one build of
-        ``components``, and from the ``components`` this process runs (pythonfmu FMUs share one
-        interpreter, so they all use the copy imported first)."""
+        """Build stamps of the project's FMUs (those with one), checked to come from one build.
+
+        All must come from one build of ``components``, and from the ``components`` this process
+        runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first).
+        """
         import components
 
         from .build import BuildError, check_same_build, read_stamp
@@ -231,21 +245,27 @@ class ProjectResolver:
         return stamps
 
     def versions(self) -> dict[str, str]:
+        """The version of ``components``, for the metadata."""
         import components
         return {"components": components.__version__}
 
     def prepare_process(self) -> None:
-        """Import the installed pythonfmu before any FMU runs: a pythonfmu FMU carries its own
-        copy of the package in its resources, and the first one imported would otherwise be the
-        process's, from a temporary extraction folder removed after the run (seen: a later
-        in-process build then made FMUs without a binary)."""
+        """Import the installed pythonfmu before any FMU runs.
+
+        A pythonfmu FMU carries its own copy of the package in its resources, and the first one
+        imported would otherwise be the process's, from a temporary extraction folder removed after
+        the run (seen: a later in-process build then made FMUs without a binary).
+        """
         try:
             import pythonfmu  # noqa: F401
         except ImportError:
             pass
 
     def gil_safe(self, unzip_dir: Path) -> bool:
-        """True for this project's FMUs (their binary, ``fmus/native/biplane_fmu.c``, writes
-        ``biplane_loader.cfg`` beside it): they call the logger only from the calling thread
-        and take the GIL with ``PyGILState_Ensure``, a cheap re-entry when it is held."""
+        """True for this project's FMUs, which call back only from the calling thread.
+
+        Their binary, ``fmus/native/biplane_fmu.c``, writes ``biplane_loader.cfg`` beside it: they
+        call the logger only from the calling thread and take the GIL with ``PyGILState_Ensure``, a
+        cheap re-entry when it is held.
+        """
         return (Path(unzip_dir) / PLATFORM_DIR / CONFIG_NAME).is_file()

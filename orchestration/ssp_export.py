@@ -49,8 +49,10 @@ def _num(x: float) -> str:
 
 
 def resources(sc: Scenario) -> dict[str, str]:
-    """Instance -> its FMU's member name in the archive (``resources/<file name>``; a second,
-    different FMU of the same file name gets ``_2``, ``_3``, ...)."""
+    """Instance -> its FMU's member name in the archive (``resources/<file name>``).
+
+    A second, different FMU of the same file name gets ``_2``, ``_3``, ...
+    """
     by_file: dict[Path, str] = {}
     out: dict[str, str] = {}
     for name, inst in sc.instances.items():
@@ -87,8 +89,10 @@ def _unit_definitions(sc: Scenario) -> dict[str, Any]:
 
 def _connectors(comp: Any, iname: str, inst: Instance, connected: set[tuple[str, str]],
                 defined: dict[str, Any], used: list[str]) -> None:
-    """``ssd:Connectors`` of one component: every output and every connected input; the units
-    they use are appended to ``used`` (first use first)."""
+    """``ssd:Connectors`` of one component: every output and every connected input.
+
+    The units they use are appended to ``used`` (first use first).
+    """
     from lxml import etree
 
     E = ssp.q
@@ -151,8 +155,10 @@ def _units(root: Any, used: list[str], defined: dict[str, Any]) -> None:
 
 
 def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
-    """The lxml tree of the ``SystemStructure.ssd`` of ``sc``; ``sources[instance]`` is the URI
-    of its FMU relative to the SSD."""
+    """The lxml tree of the ``SystemStructure.ssd`` of ``sc``.
+
+    ``sources[instance]`` is the URI of its FMU relative to the SSD.
+    """
     from lxml import etree
 
     E = ssp.q
@@ -199,8 +205,10 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
 
 
 def _oms_annotation(annotations: Any, base_step: float) -> None:
-    """OMSimulator's annotation of a system: its fixed-step master (``oms-ma``) at the base step,
-    as OMSimulator writes it itself (``oms_export``), the relative tolerance its default."""
+    """OMSimulator's annotation of a system: its fixed-step master (``oms-ma``) at the base step.
+
+    As OMSimulator writes it itself (``oms_export``), the relative tolerance its default.
+    """
     from lxml import etree
 
     E = ssp.q

@@ -69,8 +69,11 @@ def _runs(items: Iterable[tuple[Any, ...]], key: Any) -> list[list[Any]]:
 
 
 def connection_texts(sc: Scenario) -> list[str]:
-    """The connections as text, consecutive elements of the same vectors merged into one slice
-    (a whole vector when it covers both vectors), in the scenario's order."""
+    """The connections as text, in the scenario's order.
+
+    Consecutive elements of the same vectors are merged into one slice (a whole vector when it
+    covers both vectors).
+    """
     links = []
     for c in sc.connections:
         si, di = sc.instances[c.src].interface, sc.instances[c.dst].interface
@@ -112,8 +115,10 @@ def signal_texts(sc: Scenario) -> list[str]:
 
 
 def parameter_items(inst: Any) -> list[tuple[str, Any]]:
-    """An instance's parameter values as ``(name, value)``: a whole vector as one list, else
-    element by element, in the order they were given."""
+    """An instance's parameter values as ``(name, value)``, in the order they were given.
+
+    A whole vector as one list, else element by element.
+    """
     params, iface = inst.parameters, inst.interface
     out, done = [], set()
     for name, value in params.items():
@@ -188,7 +193,7 @@ def _inside(path: Path, folder: Path) -> bool:
 
 
 def _project_model(sc: Scenario, inst: Any) -> bool:
-    """Is the instance's FMU one of the resolver's models (by name, with a build stamp)?"""
+    """Whether the instance's FMU is one of the resolver's models (by name, with a build stamp)."""
     from .build import BuildError, read_stamp
 
     if inst.model_name not in sc.resolver.models():
@@ -201,8 +206,10 @@ def _project_model(sc: Scenario, inst: Any) -> bool:
 
 
 def fmu_references(sc: Scenario, dest_dir: Path) -> tuple[dict[str, str], dict[Path, Path]]:
-    """Each instance's ``fmu`` text for a file in ``dest_dir``, and the FMUs to copy there
-    (source -> destination)."""
+    """Each instance's ``fmu`` text for a file in ``dest_dir``, and the FMUs to copy there.
+
+    The FMUs to copy are source -> destination.
+    """
     workdir = Path(sc.workdir.name) if sc.workdir is not None else None
     refs: dict[str, str] = {}
     copies: dict[Path, Path] = {}

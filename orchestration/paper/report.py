@@ -30,7 +30,10 @@ _WALL_MARK = "@@WALL_TIME@@"
 
 def seed_table(names: Sequence[str], outcomes: Sequence[Any], seeds: int
                ) -> dict[str, list[dict[str, float]]]:
-    """run -> flattened metrics of seeds 1..seeds in order ({} for a failed seed)."""
+    """The flattened metrics of seeds 1..seeds of each run, in order: run -> list.
+
+    {} for a failed seed.
+    """
     by = {(o.run, o.seed): o for o in outcomes}
     flat = {}
     for r in names:
@@ -164,7 +167,7 @@ def write_all(man: Manifest, names: Sequence[str], outcomes: Sequence[Any], out:
 
 
 def _verdict_counts(results: Sequence[dict[str, Any]]) -> str:
-    """``Of 20 claims: 9 hold, 6 partly, 5 do not hold.``"""
+    """The verdicts counted, as in ``Of 20 claims: 9 hold, 6 partly, 5 do not hold``."""
     counts: dict[str, int] = {}
     for r in results:
         counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1

@@ -1,5 +1,6 @@
-"""``biplane-cosim paper``: every run of the paper manifest over N wind seeds, then the figures,
-the metrics tables, the claims table and the report.
+"""``biplane-cosim paper``: every run of the paper manifest over N wind seeds, then the report.
+
+After the runs come the figures, the metrics tables, the claims table and the report.
 
 Steps:
 
@@ -93,6 +94,7 @@ class PaperResult:
 
     @property
     def failed(self) -> list[Outcome]:
+        """The outcomes of the runs that did not end ok."""
         return [o for o in self.outcomes if o.status != "ok"]
 
 
@@ -219,17 +221,21 @@ def prepare(manifest: Manifest, runs: Sequence[str], backend: str, fmu_dir: Any,
 
 def paper_study(man: Manifest, names: Sequence[str], seeds: int,
                 stop: float | None) -> StudySpec:
-    """The paper study as a study of the engine (:mod:`orchestration.study`): the manifest's
-    runs as its scenarios, seeds 1..``seeds`` on ``wind.seed``, the claims evaluated (the same
-    as ``orchestration/scenarios/studies/paper.toml`` for the shipped manifest)."""
+    """The paper study as a study of the engine (:mod:`orchestration.study`).
+
+    The manifest's runs as its scenarios, seeds 1..``seeds`` on ``wind.seed``, the claims evaluated
+    (the same as ``orchestration/scenarios/studies/paper.toml`` for the shipped manifest).
+    """
     return StudySpec(title=man.title, scenarios={r: man.runs[r].scenario for r in names},
                      seeds=tuple(range(1, seeds + 1)), seed_parameter="wind.seed", stop=stop,
                      claims=True, path=man.path)
 
 
 def paper_plan(man: Manifest, names: Sequence[str], seeds: int, stop: float | None) -> Plan:
-    """The runs of the paper study planned and checked by the study engine (every run's
-    settings validated, both extreme seeds), seed-major as the paper has always run them."""
+    """The runs of the paper study planned and checked by the study engine.
+
+    Every run's settings validated, both extreme seeds; seed-major as the paper has always run them.
+    """
     plan = make_plan(paper_study(man, names, seeds, stop))
     check(plan)
     plan.runs.sort(key=lambda r: (r.seed or 0, names.index(r.scenario)))
@@ -358,9 +364,11 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
 def rebuild(out: str | Path, manifest: str | Path | None = None,
             publish: str | Path | None = None,
             log: Callable[[str], None] | None = print, verify: bool = True) -> PaperResult:
-    """Recompute metrics, claims, figures and the report from the runs already in ``out``
-    (no simulation; the report keeps the recorded run times and adds this pass's time). The
-    reference check is recomputed only if the recorded runs have none."""
+    """Recompute metrics, claims, figures and the report from the runs already in ``out``.
+
+    No simulation; the report keeps the recorded run times and adds this pass's time. The reference
+    check is recomputed only if the recorded runs have none.
+    """
     from orchestration.cosim.results import read_results
 
     from ..metrics.run import run_metrics

@@ -61,13 +61,17 @@ class DaskExecutor:
 
     @property
     def description(self) -> str:
+        """The workers and the scheduler's address, for the messages."""
         return f"{self.workers} Dask worker(s) at {self.address}"
 
     def imap_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any],
                        on_error: Callable[[Any, BaseException], Any] | None = None
                        ) -> Iterator[Any]:
-        """``fn(item)`` on the cluster, results as they finish. A task Dask gives up on (its
-        workers kept dying) yields ``on_error(item, exception)`` (or raises without it)."""
+        """``fn(item)`` on the cluster, results as they finish.
+
+        A task Dask gives up on (its workers kept dying) yields ``on_error(item, exception)`` (or
+        raises without it).
+        """
         from distributed import as_completed
 
         items = list(items)
@@ -94,6 +98,7 @@ class DaskExecutor:
         return list(self.client.gather(futs))
 
     def close(self, cancel: bool = False) -> None:
+        """Close the client; with ``cancel``, cancel the tasks not done first."""
         if cancel and self._futures:
             self.client.cancel(self._futures)
         self._futures = []

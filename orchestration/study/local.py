@@ -38,6 +38,7 @@ class LocalExecutor:
 
     @property
     def description(self) -> str:
+        """The number of worker processes, for the messages."""
         return f"{self.workers} local worker process{'es' if self.workers > 1 else ''}" \
             if self.workers > 1 else "this process"
 

@@ -22,9 +22,11 @@ from .spec import StudyError, StudySpec
 
 
 def scenario_hash(path: str | Path) -> str:
-    """SHA-256 (first 16 hex digits) of a scenario file's bytes (line ends normalised); of an
-    overlay (``extends``), of the merged scenario written out, so that a change to a base
-    changes the hash of every scenario over it."""
+    """SHA-256 (first 16 hex digits) of a scenario file's bytes (line ends normalised).
+
+    Of an overlay (``extends``), of the merged scenario written out, so that a change to a base
+    changes the hash of every scenario over it.
+    """
     from orchestration.cosim.overlay import merged_text
 
     merged = merged_text(path)
@@ -85,6 +87,7 @@ class Plan:
 
     @property
     def by_key(self) -> dict[str, Run]:
+        """The runs by their key."""
         return {r.key: r for r in self.runs}
 
 
@@ -101,8 +104,10 @@ def _has(variables: Any, var: str) -> bool:
 
 @dataclass
 class Applicability:
-    """Which varied parameters (and the seed parameter) each scenario has, which of them are
-    Real (an integer value is the same run as its float), and the problems found."""
+    """Which varied parameters (and the seed parameter) each scenario has, and the problems found.
+
+    Also which of them are Real (an integer value is the same run as its float).
+    """
 
     has: dict[str, set[str]]
     reals: set[str]
@@ -110,9 +115,11 @@ class Applicability:
 
 
 def applicable(spec: StudySpec) -> Applicability:
-    """Which varied parameters each scenario has (loading each once, in-process, nothing
-    built); problems: scenarios that do not load, parameters no scenario has (with the nearest
-    names), a seed parameter missing."""
+    """Which varied parameters each scenario has, loading each once, in-process, nothing built.
+
+    Problems: scenarios that do not load, parameters no scenario has (with the nearest names), a
+    seed parameter missing.
+    """
     import difflib
 
     from orchestration.api import load_scenario
@@ -213,8 +220,10 @@ def _problem_text(problems: Sequence[str], limit: int = 40) -> str:
 
 
 def check(plan: Plan) -> None:
-    """Validate every run's settings by the scenario loader (parameter ranges, the blocks' own
-    set-up checks) before anything runs; raises :class:`StudyError` with every problem.
+    """Validate every run's settings by the scenario loader before anything runs.
+
+    The settings are the parameter ranges and the blocks' own set-up checks; raises
+    :class:`StudyError` with every problem.
 
     Runs differing only by seed are checked once, with the smallest and the largest seed.
     """

@@ -1,5 +1,6 @@
-"""What a study is: scenarios, the values to vary, seeds, overrides, metrics; from a study file
-(TOML) or from the ``sweep`` command line.
+"""What a study is: scenarios, the values to vary, seeds, overrides, metrics.
+
+From a study file (TOML) or from the ``sweep`` command line.
 
 A study file (``orchestration/scenarios/studies/*.toml``, paths relative to the file)::
 
@@ -421,8 +422,10 @@ def load_study(path: str | Path) -> StudySpec:
 
 
 def is_study_file(path: str | Path) -> bool:
-    """True for a TOML file that is a study (has ``[[vary]]``, ``scenario`` or ``scenarios``
-    and no ``[simulation]`` table), not a scenario."""
+    """True for a TOML file that is a study, not a scenario.
+
+    A study has ``[[vary]]``, ``scenario`` or ``scenarios`` and no ``[simulation]`` table.
+    """
     try:
         raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError):

@@ -52,6 +52,7 @@ class RunTable:
 
     @property
     def record_path(self) -> Path:
+        """The record file of the study folder (``runs.jsonl``)."""
         return self.out / RECORD_NAME
 
     def _load(self) -> None:
@@ -198,9 +199,12 @@ class RunTable:
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
-    """SIGINT and SIGTERM held back while the record and ``runs.csv`` are updated, and acted on
-    (the previous handlers called, or the signal sent again) once both are written, so that
-    Ctrl-C never leaves one without the other. Main thread only (elsewhere: no deferral)."""
+    """SIGINT and SIGTERM held back while the record and ``runs.csv`` are updated.
+
+    They are acted on (the previous handlers called, or the signal sent again) once both are
+    written, so that Ctrl-C never leaves one without the other. Main thread only (elsewhere: no
+    deferral).
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return

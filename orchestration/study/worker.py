@@ -81,8 +81,9 @@ def metrics_of(res: Any) -> dict[str, float]:
 
 
 def run_task(task: Task) -> dict[str, Any]:
-    """Run one study run; returns ``{key, status, message, wall_time_s, worker, components,
-    metrics}``.
+    """Run one study run.
+
+    Returns ``{key, status, message, wall_time_s, worker, components, metrics}``.
 
     Status: ``ok``, or ``failed`` with the message (the master's error, a scenario problem, or
     the traceback of anything else). A ``KeyboardInterrupt`` (Ctrl-C, the CLI's SIGTERM: only
