@@ -17,9 +17,33 @@ def suggest(name: str, known: Iterable[str], *, list_known: bool = True) -> str:
     '; known: jacobi, gauss-seidel'
     """
     known = list(known)
-    near = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
-    if near:
-        return "; did you mean " + ", ".join(f"'{n}'" for n in near) + "?"
+    close = near(name, known)
+    if close:
+        return "; did you mean " + ", ".join(f"'{n}'" for n in close) + "?"
     if list_known and known and len(known) <= 8:
         return "; known: " + ", ".join(known)
     return ""
+
+
+def near(name: str, known: Iterable[str]) -> list[str]:
+    """The names of ``known`` near ``name`` (at most three, the nearest first), those
+    :func:`suggest` offers.
+
+    Parameters
+    ----------
+    name : str
+        A name that is not known.
+    known : iterable of str
+        The known names.
+
+    Returns
+    -------
+    list of str
+        The near ones; empty if none is near.
+
+    Examples
+    --------
+    >>> near("controller", ["plant", "controler"])
+    ['controler']
+    """
+    return difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
