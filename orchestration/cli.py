@@ -65,6 +65,12 @@ def _print_warnings(sc_or_err: Any, quiet: bool) -> None:
         print(f"warning: {w}", file=sys.stderr)
 
 
+def _warning_line(w: str) -> str:
+    """A warning as printed; a folded count (``"and 7 more warnings ..."``) under the one
+    before it."""
+    return f"  {w}" if w.startswith("and ") else f"warning: {w}"
+
+
 # -- subcommands ----------------------------------------------------------------------------------
 def cmd_build(args: argparse.Namespace) -> int:
     from .build import main_build
@@ -169,6 +175,7 @@ def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: l
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from .cosim.master import Master
+    from .cosim.messages import short
 
     sc = _load(args, build=False)      # validate never builds: a missing FMU is a problem
     for w in sc.warnings:
@@ -177,11 +184,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     master = Master(sc)   # lays out the run (nothing is instantiated)
     print(f"{sc.path}: OK: {len(sc.instances)} instances, {len(sc.connections)} connections, "
           f"{len(sc.timetables)} time tables, {len(sc.recording.signals)} recorded signals")
-    print(f"  {sim.start} s to {sim.stop} s, base step {sim.base_step} s ({sim.n_steps} steps), "
-          f"{sim.algorithm}, order: {' -> '.join(master.order)}")
+    print(f"  {short(sim.start)} s to {short(sim.stop)} s, base step {short(sim.base_step)} s "
+          f"({sim.n_steps} steps), {sim.algorithm}, order: {' -> '.join(master.order)}")
     for inst in sc.instances.values():
         where = inst.path if inst.path is not None else "(in-process)"
-        print(f"  {inst.name}: {inst.model_name}, step {inst.step} s, {where}")
+        print(f"  {inst.name}: {inst.model_name}, step {short(inst.step)} s, {where}")
     for note in master.notes:
         print(f"  note: {note}")
     return 0
@@ -372,7 +379,8 @@ def _error_status(e: BaseException) -> tuple[int, str]:
     from .cosim.scenario import ScenarioError
 
     if isinstance(e, ScenarioError):
-        return 2, "".join(f"warning: {w}\n" for w in e.warnings) + f"error: {e}"
+        # the problems first (those that follow from one cause folded), then the warnings
+        return 2, f"error: {e}" + "".join(f"\n{_warning_line(w)}" for w in e.shown_warnings())
     if isinstance(e, BuildError):
         return 1, f"error: building the FMUs failed: {e}"
     if isinstance(e, (ResultsExist, ResultsMissing)):

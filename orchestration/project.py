@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .cosim.interface import Interface, Variable
+from .cosim.messages import short
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, TimeTable
 from .native_loader import CONFIG_NAME, PLATFORM_DIR
@@ -103,8 +104,10 @@ class ProjectResolver:
             if p.is_file():
                 out[m] = p
             else:
-                problems.append(f"FMU of model '{m}' not found at {p}; build it with "
-                                f"'biplane-cosim build'")
+                out_dir = f" --out {self.fmu_dir}" if self.fmu_dir is not None else ""
+                problems.append(f"FMU of model '{m}' not found at {p} (not built yet): "
+                                f"'biplane-cosim run' builds it on the way, or "
+                                f"'biplane-cosim build{out_dir}' builds them all now")
         return out, problems
 
     def find_fmu(self, name: str) -> Path | None:
@@ -190,10 +193,10 @@ class ProjectResolver:
             for m, t in masses:
                 weight = m * p.g
                 if weight > p.thrust_max:
-                    when = f" (time table, from t = {t!r} s)" if t is not None else ""
-                    out.append(f"instance '{inst.name}': mass {m!r} kg{when} weighs m g = "
+                    when = f" (time table, from t = {short(t)} s)" if t is not None else ""
+                    out.append(f"instance '{inst.name}': mass {short(m)} kg{when} weighs m g = "
                                f"{weight:.4g} N, more than the thrust limit thrust_max = "
-                               f"{p.thrust_max!r} N: the vehicle cannot hold its altitude")
+                               f"{short(p.thrust_max)} N: the vehicle cannot hold its altitude")
                     break     # one warning per plant
         return out
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from .endpoints import WiringError
 from .interface import Interface, Variable
+from .messages import short
 from .names import suggest
 from .scenario import INTERPOLATIONS, MAX_STEPS
 
@@ -76,7 +77,7 @@ def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
     elif not all(math.isfinite(v) for v in times + values):
         bad = next(v for v in times + values if not math.isfinite(v))
         which = "times" if any(not math.isfinite(v) for v in times) else "values"
-        out.append(f"{which} must be finite numbers; got {bad!r}")
+        out.append(f"{which} must be finite numbers; got {short(bad)}")
     elif len(times) != len(values):
         out.append(f"{len(times)} times for {len(values)} values")
     elif any(b < a for a, b in zip(times, times[1:], strict=False)):
@@ -104,10 +105,10 @@ def range_problem(var: Variable, value: float) -> str:
     """Why ``value`` is outside the min and max the model description gives ``var`` ("" if
     inside)."""
     if var.min is not None and value < var.min or var.max is not None and value > var.max:
-        lo = "-inf" if var.min is None else var.min
-        hi = "inf" if var.max is None else var.max
-        return (f"{var.causality} '{var.name}' = {value!r} is outside [{lo}, {hi}] (its min and "
-                f"max in the model)")
+        lo = "-inf" if var.min is None else short(var.min)
+        hi = "inf" if var.max is None else short(var.max)
+        return (f"{var.causality} '{var.name}' = {short(value)} is outside [{lo}, {hi}] (its "
+                f"min and max in the model)")
     return ""
 
 
@@ -118,7 +119,7 @@ def type_problem(var: Variable, value: Any) -> str:
         kind = "a finite Real value"
     elif isinstance(value, int) and var.type in ("Integer", "Enumeration"):
         kind = f"an Integer value in [{INT_MIN}, {INT_MAX}] (FMI 2.0's C int)"
-    return f"{var.causality} '{var.name}' is {var.type}; {value!r} is not {kind}"
+    return f"{var.causality} '{var.name}' is {var.type}; {short(value)} is not {kind}"
 
 
 def unconnected_warnings(name: str, iface: Interface, driven: set[str]) -> list[str]:
@@ -134,12 +135,12 @@ def unconnected_warnings(name: str, iface: Interface, driven: set[str]) -> list[
         elems = iface.vector(base)
         if elems is None or base in reported or not set(elems) <= free_names or elems == [base]:
             continue
-        starts = tuple(iface.variables[e].start for e in elems)
+        starts = short(tuple(iface.variables[e].start for e in elems))
         out.append(f"instance '{name}': input '{base}' is not connected; it stays at its start "
                    f"values {starts}")
         reported.update(elems)
     out += [f"instance '{name}': input '{v.name}' is not connected; it stays at its start value "
-            f"{v.start}" for v in free if v.name not in reported]
+            f"{short(v.start)}" for v in free if v.name not in reported]
     return out
 
 
@@ -177,12 +178,12 @@ def step_count(start: float, stop: float, base: float, force: bool = False) -> t
     span = stop - start
     steps = span / base
     if not math.isfinite(span) or not math.isfinite(steps):
-        return 0, (f"(stop - start) / base_step = ({stop} - {start}) s / {base} s is not a "
-                   f"finite number of steps")
+        return 0, (f"(stop - start) / base_step = ({short(stop)} - {short(start)}) s / "
+                   f"{short(base)} s is not a finite number of steps")
     n_steps = int(round(steps))
     if abs(n_steps * base - span) > 1e-9 * span:
-        return n_steps, (f"stop - start = {span} s is not a whole multiple of the base step "
-                         f"{base} s")
+        return n_steps, (f"stop - start = {short(span)} s is not a whole multiple of the base "
+                         f"step {short(base)} s")
     if n_steps > MAX_STEPS and not force:
         return n_steps, (f"{n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a run of more "
                          f"than {MAX_STEPS:.0e} base steps needs --force (at 5,000 steps/s it "

@@ -14,7 +14,7 @@ from .overlay import read_tables
 from .resolver import Resolver, default_resolver
 from .scenario import Overrides, Scenario, ScenarioError
 from .ssp import is_ssp
-from .ssp_places import messages, placed
+from .ssp_places import messages, placed, placed_causes
 from .ssp_tables import check_against_fmus, tables
 
 
@@ -65,7 +65,7 @@ def _load_toml(path: Path, overrides: Overrides, *, resolver: Resolver,
         sc = from_tables(tables.raw, path, tables.merged_text, overrides, resolver=resolver,
                          backend=backend, build=build, origins=tables.origins)
     except ScenarioError as e:
-        raise ScenarioError(tables.problems + e.problems, e.warnings) from None
+        raise ScenarioError(tables.problems + e.problems, e.warnings, e.causes) from None
     if tables.problems:
         raise ScenarioError(tables.problems, sc.warnings)
     return sc
@@ -83,15 +83,18 @@ def load_ssp(path: Path, overrides: Overrides | None = None, *, resolver: Resolv
         raw = tables(reader, tree.getroot(), overrides)
         problems, warnings = list(reader.problems), list(reader.warnings)
         sc = None
+        causes: dict[str, str] = {}
         try:
             sc = from_tables(raw, reader.path, text, overrides, resolver=resolver,
                              backend=backend, build=build)
             warnings += placed(reader, sc.warnings, tmp_path)
         except ScenarioError as e:
-            problems += placed(reader, e.problems, tmp_path)
-            warnings += placed(reader, e.warnings, tmp_path)
+            for found, into in ((e.problems, problems), (e.warnings, warnings)):
+                here = placed(reader, found, tmp_path)
+                causes.update(placed_causes(found, here, e.causes))
+                into += here
         if problems:
-            raise ScenarioError(messages(problems), messages(warnings))
+            raise ScenarioError(messages(problems), messages(warnings), causes)
         assert sc is not None       # no problems: from_tables returned a scenario
         sc.warnings = messages(warnings)
         sc.workdir = tmp

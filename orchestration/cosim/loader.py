@@ -38,7 +38,7 @@ from .overlay import Origins
 from .problems import Problems
 from .resolution import Resolution
 from .resolver import Resolver, default_resolver
-from .scenario import BACKENDS, Instance, Overrides, Scenario, ScenarioError, Simulation
+from .scenario import BACKENDS, Instance, Overrides, Scenario, Simulation
 from .semantics import Semantics, bound_inputs
 from .structure import TOP_KEYS, apply_overrides, check_keys, instance_entries, simulation_settings
 
@@ -85,9 +85,9 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
     order = checks.order(order_raw, instances)
     checks.unconnected(instances, driven)
     for w in resolver.warnings(instances, timetables, driven):
-        report.warn(w)
+        checks.resolver_warning(w, raw_instances)
     if report.problems:
-        raise ScenarioError(report.problems, report.warnings)
+        raise report.error()
     sim = Simulation(start, stop, base, algorithm, order, n_steps)
     title = raw.get("title", "")
     description = raw.get("description", "")

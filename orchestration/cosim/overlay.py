@@ -42,7 +42,7 @@ else:                        # Python 3.10 (pyproject installs tomli there)
     import tomli as tomllib
 
 from .names import suggest
-from .scenario import Origin, ScenarioError, is_fmu_path
+from .scenario import Origin, ScenarioError, UnreadableScenario, is_fmu_path
 from .toml_text import KeyPath, dumps, key_lines
 
 _KEY_PART = r"""\s*(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')\s*"""
@@ -75,11 +75,12 @@ class Origins:
                 return found
         return Origin(self.file)
 
-    def given(self, path: KeyPath) -> None:
+    def given(self, path: KeyPath, by: str | None = None) -> None:
         """The value at ``path`` was given with the file, not in it (a command-line override):
-        problems with it name the file alone."""
+        problems with it name ``by``, the option that gave it (``"--set 'a.k=1'"``), else the
+        file alone."""
         self.drop(path)
-        self.places[path] = Origin(self.file)
+        self.places[path] = Origin(by if by is not None else self.file)
 
     def replace(self, path: KeyPath, other: Origins) -> None:
         """The value at ``path`` (and everything in it) now comes from ``other``."""
@@ -154,7 +155,7 @@ def read_tables(path: str | Path) -> Tables:
     path = Path(path)
     text, why = _text(path)
     if text is None:
-        raise ScenarioError([f"{path}: cannot read the scenario: {why}"])
+        raise UnreadableScenario(path, why)
     return _read(path, text, [])
 
 

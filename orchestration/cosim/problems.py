@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .overlay import Origins
+from .scenario import ScenarioError
 from .toml_text import KeyPath
 
 
@@ -28,11 +29,44 @@ class Problems:
         self.origins = Origins(str(path), origins.places if origins is not None else None)
         self.problems: list[str] = []
         self.warnings: list[str] = []
+        #: message -> the cause it only follows from (see :func:`.messages.fold`)
+        self.causes: dict[str, str] = {}
 
-    def problem(self, text: str, at: KeyPath = ()) -> None:
-        """Report ``text`` at the place that wrote the value at ``at`` (its path in the tables)."""
-        self.problems.append(f"{self.origins.of(at)}: {text}")
+    def _place(self, text: str, at: KeyPath, by: str | None, cause: str | None) -> str:
+        message = f"{by if by is not None else self.origins.of(at)}: {text}"
+        if cause is not None:
+            self.causes[message] = cause
+        return message
 
-    def warn(self, text: str, at: KeyPath = ()) -> None:
-        """Warn ``text`` at the place that wrote the value at ``at``."""
-        self.warnings.append(f"{self.origins.of(at)}: {text}")
+    def problem(self, text: str, at: KeyPath = (), *, by: str | None = None,
+                cause: str | None = None) -> None:
+        """Report ``text`` at the place that wrote the value at ``at`` (its path in the tables).
+
+        Parameters
+        ----------
+        text : str
+            What is wrong.
+        at : tuple
+            The path of the value in the tables; its file and line are named.
+        by : str, optional
+            The option that gave the value (``"--set 'a.k=1'"``), named instead of a place.
+        cause : str, optional
+            The cause this problem only follows from (``"the unknown instance 'a'"``): the
+            problems of one cause are shown as the first and a count.
+        """
+        self.problems.append(self._place(text, at, by, cause))
+
+    def warn(self, text: str, at: KeyPath = (), *, cause: str | None = None) -> None:
+        """Warn ``text`` at the place that wrote the value at ``at`` (``cause`` as for
+        :meth:`problem`)."""
+        self.warnings.append(self._place(text, at, None, cause))
+
+    def error(self) -> ScenarioError:
+        """The :class:`~orchestration.cosim.scenario.ScenarioError` of the problems so far.
+
+        Returns
+        -------
+        ScenarioError
+            Every problem and warning, with their causes.
+        """
+        return ScenarioError(self.problems, self.warnings, self.causes)

@@ -57,7 +57,10 @@ class Resolution:
         if self.backend == "fmu" and model_names:
             built, problems = self.resolver.fmus(model_names, self.build)
             for p in problems:
-                self.problem(p)
+                # placed at the first instance of the model it names (the resolver's problems
+                # name their model, 'Model'), else at the file
+                users = [n for n, f in entries.items() if f in model_names and f"'{f}'" in p]
+                self.problem(p, fmu_key(users[0]) if users else ())
         out: dict[str, tuple[Interface, Path | None]] = {}
         for name, fmu in entries.items():
             got = self.by_path(name, fmu) if is_fmu_path(fmu) else self.by_model(name, fmu, built)

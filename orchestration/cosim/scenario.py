@@ -43,11 +43,13 @@ holds only the data: it imports nothing of the loader, the master or the project
 from __future__ import annotations
 
 import bisect
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .interface import Interface
+from .messages import fold
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 INTERPOLATIONS = ("hold", "linear")
@@ -59,7 +61,8 @@ MAX_STEPS = 10 ** 9
 
 @dataclass(frozen=True)
 class Origin:
-    """Where something of a scenario was written: a file and a line (None: the file as a whole).
+    """Where something of a scenario was written: a file and a line (None: the file as a whole),
+    or the command-line option that gave it (``file`` then names the option, ``"--set 'a.k=1'"``).
     ``str()`` gives ``file:line``, the prefix of a problem."""
 
     file: str
@@ -76,14 +79,70 @@ def is_fmu_path(fmu: str) -> bool:
 
 
 class ScenarioError(ValueError):
-    """A scenario with problems; ``problems`` lists every one (file, instance, variable)."""
+    """A scenario with problems; ``problems`` lists every one (file, instance, variable).
 
-    def __init__(self, problems: list[str], warnings: list[str] | None = None):
+    Parameters
+    ----------
+    problems : list of str
+        Every problem, as ``"file:line: text"`` (or ``"--option: text"``).
+    warnings : list of str, optional
+        Every warning, in the same form.
+    causes : mapping, optional
+        Message -> the cause it only follows from (``"the unknown instance 'controler'"``):
+        ``str()`` shows the first problem of a cause and counts the others in one line after it
+        (:func:`orchestration.cosim.messages.fold`), as does :meth:`shown_warnings`.
+    """
+
+    def __init__(self, problems: list[str], warnings: list[str] | None = None,
+                 causes: Mapping[str, str] | None = None):
         self.problems = list(problems)
         self.warnings = list(warnings or [])
+        self.causes = dict(causes or {})
         n = len(self.problems)
         head = f"{n} problem{'s' if n != 1 else ''} in the scenario:"
-        super().__init__("\n".join([head] + [f"  - {p}" for p in self.problems]))
+        shown, _ = fold(self.problems, self.warnings, self.causes)
+        super().__init__("\n".join([head] + [f"    {p}" if p.startswith("and ") else f"  - {p}"
+                                             for p in shown]))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return ScenarioError, (self.problems, self.warnings, self.causes)
+
+    def shown_warnings(self) -> list[str]:
+        """The warnings to print after the problems: those that follow from the cause of a
+        problem are counted in that problem's line, not repeated.
+
+        Returns
+        -------
+        list of str
+            The warnings, a folded count a line of its own (starting with ``"and "``).
+        """
+        return fold(self.problems, self.warnings, self.causes)[1]
+
+
+class UnreadableScenario(ScenarioError):
+    """A scenario file that cannot be read at all: one message, the file and why.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    why : str
+        Why it cannot be read (``"No such file or directory"``).
+    what : str
+        What the file is, in the message.
+    """
+
+    def __init__(self, path: str | Path, why: str, what: str = "the scenario"):
+        message = f"{path}: cannot read {what}: {why}"
+        super().__init__([message])
+        self.args = (message,)
+        self._given = (path, why, what)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return UnreadableScenario, self._given
+
+    def __str__(self) -> str:
+        return str(self.args[0])
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ input whose bound value was refused is not also called unconnected.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,7 +29,8 @@ from .checks import (
 )
 from .endpoints import Endpoint, WiringError, parse_connection, parse_endpoint
 from .interface import Interface, Variable
-from .names import suggest
+from .messages import short
+from .names import near, suggest
 from .problems import Problems
 from .resolver import Resolver
 from .scenario import Connection, Instance, Recording, TimeTable
@@ -60,8 +62,11 @@ class Semantics:
         self.resolver = resolver
         self.models = tuple(models)
         self.unresolved = unresolved
-        #: inputs whose bound value was refused (not reported again as unconnected)
+        #: inputs whose bound value or connection was refused (not reported again as
+        #: unconnected)
         self.refused: set[tuple[str, str]] = set()
+        #: instance names used but not defined -> the cause the problems naming them follow from
+        self.unknown: dict[str, str] = {}
 
     def check_keys(self, table: Any, allowed: Sequence[str], where: str, at: KeyPath) -> bool:
         """:func:`orchestration.cosim.structure.check_keys` into this pass's report."""
@@ -72,13 +77,13 @@ class Semantics:
             return (base or 0.0), 1
         step = entry["step"]
         if not is_number(step) or not math.isfinite(step) or not step > 0.0:
-            self.problem(f"instance '{name}': step = {step!r} s must be a finite number > 0",
+            self.problem(f"instance '{name}': step = {short(step)} s must be a finite number > 0",
                          ("instances", name, "step"))
             return base, 1
         k = whole_ratio(float(step), base)
         if k is None:
-            self.problem(f"instance '{name}': step {step} s is not a whole multiple of the base "
-                         f"step {base} s", ("instances", name, "step"))
+            self.problem(f"instance '{name}': step {short(step)} s is not a whole multiple of "
+                         f"the base step {short(base)} s", ("instances", name, "step"))
             return base, 1
         return float(step), k
 
@@ -100,7 +105,7 @@ class Semantics:
                 if not isinstance(value, list) or len(value) != len(elems):
                     self.problem(f"instance '{name}': parameter '{key}' is a vector of "
                                  f"{len(elems)} elements; expected a list of {len(elems)} values, "
-                                 f"got {value!r}", at + (key,))
+                                 f"got {short(value)}", at + (key,))
                     continue
                 pairs = [(iface.variables[e], v) for e, v in zip(elems, value, strict=False)]
             else:
@@ -182,8 +187,7 @@ class Semantics:
         if inst is None and ep.instance in self.unresolved:
             return None
         if inst is None:
-            self.problem(f"{where}: unknown instance '{ep.instance}'"
-                         f"{suggest(ep.instance, instances)}", at)
+            self.unknown_instance(ep.instance, instances, where, at)
             return None
         iface = inst.interface
         elems = iface.vector(ep.variable)
@@ -207,6 +211,14 @@ class Semantics:
                 return None
         return ep.instance, [iface.variables[e] for e in elems]
 
+    def unknown_instance(self, name: str, instances: dict[str, Instance], where: str,
+                         at: KeyPath) -> None:
+        """Report that ``where`` (written at ``at``) names instance ``name``, which is not
+        defined: every such problem follows from one cause, the unknown instance."""
+        cause = self.unknown.setdefault(name, f"the unknown instance '{name}'")
+        self.problem(f"{where}: unknown instance '{name}'{suggest(name, instances)}", at,
+                     cause=cause)
+
     def connections(self, raw: Any, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> list[Connection]:
         if raw is None:
@@ -226,16 +238,22 @@ class Semantics:
             src = self.endpoint(src_ep, instances, where, at)
             dst = self.endpoint(dst_ep, instances, where, at)
             if src is None or dst is None:
+                # the destination is not unconnected by choice: not warned about again
+                if dst is not None:
+                    self.refused.update((dst[0], v.name) for v in dst[1])
                 continue
             (s_inst, s_vars), (d_inst, d_vars) = src, dst
             problems = connection_problems(src, dst, str(src_ep), str(dst_ep))
             for p in problems:
                 self.problem(f"{where}: {p}", at)
             if problems:
+                self.refused.update((d_inst, v.name) for v in d_vars)
                 continue
+            # the elements of one connection that already have a source: one cause
+            cause = f"{where} to inputs that already have a source" if len(d_vars) > 1 else None
             ok = True
             for dv in d_vars:
-                if not self.drive(driven, d_inst, dv.name, where, at):
+                if not self.drive(driven, d_inst, dv.name, where, at, cause):
                     ok = False
             if ok:
                 out.append(Connection(s_inst, tuple(v.name for v in s_vars), d_inst,
@@ -243,12 +261,13 @@ class Semantics:
         return out
 
     def drive(self, driven: dict[tuple[str, str], str], inst: str, var: str, by: str,
-              at: KeyPath) -> bool:
+              at: KeyPath, cause: str | None = None) -> bool:
         """Register ``by`` (written at ``at``) as the source of input ``inst.var``; False if it
-        already has one."""
+        already has one (a problem that follows from ``cause``, if given)."""
         key = (inst, var)
         if key in driven:
-            self.problem(f"input '{inst}.{var}' has two sources: {driven[key]} and {by}", at)
+            self.problem(f"input '{inst}.{var}' has two sources: {driven[key]} and {by}", at,
+                         cause=cause)
             return False
         driven[key] = by
         return True
@@ -316,7 +335,7 @@ class Semantics:
         for i, (t, x) in enumerate(zip(times, values, strict=False)):
             problem = self.input_range_problem(inst.name, inst.interface, v, float(x))
             if problem:
-                self.problem(f"{where}: value at t = {t!r} s: {problem}", at + (i,))
+                self.problem(f"{where}: value at t = {short(t)} s: {problem}", at + (i,))
                 return False
         return True
 
@@ -331,14 +350,14 @@ class Semantics:
         interval = raw.get("interval", base)
         ratio = 1
         if not is_number(interval) or not math.isfinite(interval) or not interval > 0.0:
-            self.problem(f"[recording]: interval = {interval!r} s must be a finite number > 0",
+            self.problem(f"[recording]: interval = {short(interval)} s must be a finite number > 0",
                          at + ("interval",))
             interval = base
         elif known_base:
             k = whole_ratio(float(interval), base)
             if k is None:
-                self.problem(f"[recording]: interval {interval} s is not a whole multiple of the "
-                             f"base step {base} s", at + ("interval",))
+                self.problem(f"[recording]: interval {short(interval)} s is not a whole "
+                             f"multiple of the base step {short(base)} s", at + ("interval",))
             else:
                 ratio = k
         signals = raw.get("signals")
@@ -362,7 +381,7 @@ class Semantics:
         if "." not in text and "[" not in text:
             inst = instances.get(text.strip())
             if inst is None and text.strip() not in self.unresolved:
-                self.problem(f"{where}: unknown instance '{text}'{suggest(text, instances)}", at)
+                self.unknown_instance(text.strip(), instances, where, at)
             if inst is None:
                 return []
             return [(inst.name, v.name) for v in inst.interface.of_causality("output")
@@ -386,21 +405,42 @@ class Semantics:
             return None
         problems = order_problems(raw, list(instances), self.unresolved)
         for p in problems:
-            self.problem(f"[simulation]: {p}", _ORDER)
+            named = [n for n in self.unknown if p.startswith(f"order names unknown instance '{n}'")]
+            self.problem(f"[simulation]: {p}", _ORDER,
+                         cause=self.unknown[named[0]] if named else None)
         if problems or any(n in self.unresolved for n in raw):
             return None
         return tuple(raw)
+
+    def resolver_warning(self, text: str, raw_instances: dict[str, Any]) -> None:
+        """Warn ``text`` (one of the resolver's warnings) at the value it is about: the first
+        parameter of the instance it names (``"instance 'plant': mass ..."``) that it mentions,
+        else that instance, else the file."""
+        m = re.match(r"instance '(\w+)'", text)
+        entry = raw_instances.get(m.group(1)) if m else None
+        at: KeyPath = ()
+        if m and isinstance(entry, dict):
+            at = ("instances", m.group(1))
+            params = entry.get("parameters")
+            named = [k for k in params if re.search(rf"\b{re.escape(k)}\b", text)] \
+                if isinstance(params, dict) else []
+            at = at + ("parameters", named[0]) if named else at
+        self.warn(text, at)
 
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
         for inst in instances.values():
             skip = {v for (n, v) in set(driven) | self.refused if n == inst.name}
+            # an instance whose name is near one used but not defined is unconnected because of
+            # that name: its warnings follow from the unknown instance
+            meant = [n for n in self.unknown if inst.name in near(n, instances)]
+            cause = self.unknown[meant[0]] if meant else None
             for w in unconnected_warnings(inst.name, inst.interface, skip):
-                self.warn(w, ("instances", inst.name))
+                self.warn(w, ("instances", inst.name), cause=cause)
 
 
 def bound_inputs(instances: dict[str, Instance]) -> dict[tuple[str, str], str]:
     """(instance, input) -> how it is driven, for the inputs bound in ``parameters``."""
-    return {(inst.name, var): f"the value {value!r} bound in its parameters"
+    return {(inst.name, var): f"the value {short(value)} bound in its parameters"
             for inst in instances.values() for var, value in inst.parameters.items()
             if inst.interface.variables[var].causality == "input"}

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from . import ssp
-from .scenario import ScenarioError
+from .scenario import ScenarioError, UnreadableScenario
 from .ssp_places import messages
 from .ssp_reader import SspReader, _parser
 from .ssp_tables import DEFAULT_ALGORITHM, check_against_fmus, default_base_step
@@ -57,8 +57,8 @@ def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path]:
             zf.extractall(tmp.name)     # zipfile keeps every member inside the folder
     except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
         tmp.cleanup()
-        raise ScenarioError([f"{path}: cannot read the SSP archive: "
-                             f"{getattr(e, 'strerror', None) or e}"]) from None
+        raise UnreadableScenario(path, str(getattr(e, 'strerror', None) or e),
+                                 "the SSP archive") from None
     except ScenarioError:
         tmp.cleanup()
         raise
@@ -75,7 +75,7 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
     tmp = None
     if archive:
         if not path.is_file():
-            raise ScenarioError([f"{path}: cannot read the scenario: no such file"])
+            raise UnreadableScenario(path, "No such file or directory")
         tmp, ssd = _extract(path)
         label, root_dir = f"{path}/{ssp.SSD_FILE}", Path(tmp.name)
     else:
@@ -85,7 +85,7 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
             data = ssd.read_bytes()
             tree = etree.parse(str(ssd), _parser())
         except OSError as e:
-            raise ScenarioError([f"{label}: cannot read the scenario: {e.strerror or e}"]) from None
+            raise UnreadableScenario(label, str(e.strerror or e)) from None
         except etree.XMLSyntaxError as e:
             raise ScenarioError([f"{label}:{e.lineno}: not well-formed XML: {e.msg}"]) from None
         root = tree.getroot()

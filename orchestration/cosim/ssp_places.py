@@ -81,11 +81,39 @@ def placed(reader: SspReader, messages: list[str], tmp: Path | None) -> list[tup
         if tmp is not None:
             text = text.replace(f"{tmp.resolve()}/", f"{reader.path}/")
             text = text.replace(f"{tmp}/", f"{reader.path}/")
-        out.append((locate(reader, text), text))
+        # a problem with a value an option gave names the option, not a place in the SSP
+        out.append((Where("") if text.startswith("--") else locate(reader, text), text))
     return out
 
 
+def placed_causes(found: list[str], here: list[tuple[Where, str]],
+                  causes: dict[str, str]) -> dict[str, str]:
+    """The causes of the loader's messages ``found`` (``causes``), for the same messages
+    placed into the SSP (``here``, what :func:`placed` made of them).
+
+    Parameters
+    ----------
+    found : list of str
+        The loader's messages.
+    here : list of tuple
+        ``placed(reader, found, tmp)``.
+    causes : dict
+        The loader's message -> cause.
+
+    Returns
+    -------
+    dict
+        The placed message (as :func:`messages` writes it) -> cause.
+    """
+    return {_written(w, text): causes[m] for m, (w, text) in zip(found, here) if m in causes}
+
+
+def _written(w: Where, text: str) -> str:
+    return f"{w}: {text}" if w.file else text
+
+
 def messages(items: list[tuple[Where, str]]) -> list[str]:
-    """``file:line: text``, ordered by file and line (file-level ones first)."""
+    """``file:line: text``, ordered by file and line (file-level ones first; those an option
+    gave, without a place, before them)."""
     ordered = sorted(enumerate(items), key=lambda x: (x[1][0].file, x[1][0].line or 0, x[0]))
-    return [f"{w}: {text}" for _, (w, text) in ordered]
+    return [_written(w, text) for _, (w, text) in ordered]

@@ -19,6 +19,7 @@ from collections.abc import Iterable
 from typing import Any
 
 from .checks import is_number, step_count
+from .messages import short
 from .names import suggest
 from .overlay import OVERLAY_KEYS
 from .problems import Problems
@@ -42,6 +43,9 @@ INSTANCE_KEYS = TABLES["[instances.NAME]"]
 TABLE_KEYS = TABLES["[[timetable]]"]
 RECORDING_KEYS = TABLES["[recording]"]
 _NAME = re.compile(r"^[A-Za-z_]\w*$")
+#: The option that gives each override of [simulation], named in a problem with its value.
+_OPTIONS = {"start": "the start override", "stop": "--stop", "base_step": "--step",
+            "algorithm": "--algorithm", "order": "the order override"}
 
 
 def parse_value(text: str) -> Any:
@@ -80,24 +84,26 @@ def apply_overrides(report: Problems, raw: dict, ov: Overrides) -> None:
                        ("algorithm", ov.algorithm), ("order", ov.order)):
         if value is not None:
             sim[key] = value
-            report.origins.given(("simulation", key))
+            report.origins.given(("simulation", key), _OPTIONS[key])
     instances = raw.get("instances")
     for item in ov.set:
         key, eq, text = item.partition("=")
         inst, dot, param = key.strip().partition(".")
+        by = f"--set '{item}'"
         if not eq or not dot or not inst or not param:
-            report.problem(f"--set '{item}': expected instance.parameter=value")
+            report.problem("expected instance.parameter=value", by=by)
             continue
         if not isinstance(instances, dict) or inst not in instances:
             known = instances if isinstance(instances, dict) else []
-            report.problem(f"--set '{item}': unknown instance '{inst}'{suggest(inst, known)}")
+            report.problem(f"unknown instance '{inst}'{suggest(inst, known)}", by=by,
+                           cause=f"the unknown instance '{inst}'")
             continue
         entry = instances[inst]
         if isinstance(entry, dict):
             params = entry.setdefault("parameters", {})
             if isinstance(params, dict):
                 params[param] = parse_value(text)
-                report.origins.given(("instances", inst, "parameters", param))
+                report.origins.given(("instances", inst, "parameters", param), by)
 
 
 def number(report: Problems, table: dict, key: str, where: str, at: KeyPath,
@@ -110,7 +116,7 @@ def number(report: Problems, table: dict, key: str, where: str, at: KeyPath,
         return default
     v = table[key]
     if not is_number(v) or not math.isfinite(v):
-        report.problem(f"{where}: '{key}' = {v!r} must be a finite number", at + (key,))
+        report.problem(f"{where}: '{key}' = {short(v)} must be a finite number", at + (key,))
         return default
     return float(v)
 
@@ -130,12 +136,13 @@ def simulation_settings(report: Problems, raw: dict, force: bool) -> tuple[Any, 
                      f"{', '.join(ALGORITHMS)}{suggest(str(algorithm), ALGORITHMS)}",
                      at + ("algorithm",))
     if base is not None and not base > 0.0:
-        report.problem(f"[simulation]: base_step = {base} s must be > 0", at + ("base_step",))
+        report.problem(f"[simulation]: base_step = {short(base)} s must be > 0",
+                       at + ("base_step",))
         base = None
     n_steps = 0
     if start is not None and stop is not None and not stop > start:
-        report.problem(f"[simulation]: stop time {stop} s is not after the start time "
-                     f"{start} s", at + ("stop",))
+        report.problem(f"[simulation]: stop time {short(stop)} s is not after the start "
+                     f"time {short(start)} s", at + ("stop",))
     elif start is not None and stop is not None and base is not None:
         n_steps, problem = step_count(start, stop, base, force)
         if problem:

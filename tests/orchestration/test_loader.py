@@ -245,11 +245,15 @@ def test_overrides_are_applied_before_validation(write_scenario):
     assert sc.instances["g"].parameters["g"] == 3.0
     assert sc.instances["a"].parameters["k"] == 2.0
     assert sc.instances["v"].parameters == {"offset[1]": 1.0, "offset[2]": 2.0, "offset[3]": 3.0}
-    problems = problems_of(path, overrides=Overrides(stop=-1.0, set=["gg.g=1", "g.gg=1", "bad"]))
-    assert any("not after the start time" in p for p in problems)
-    assert any("--set 'gg.g=1': unknown instance 'gg'" in p for p in problems)
-    assert any("unknown parameter 'gg'" in p for p in problems)
-    assert any("--set 'bad': expected instance.parameter=value" in p for p in problems)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path, Overrides(stop=-1.0, set=["gg.g=1", "g.gg=1", "bad"]), build=False)
+    # a problem with a value an option gave names the option, not the file
+    assert sorted(info.value.problems) == sorted([
+        "--stop: [simulation]: stop time -1.0 s is not after the start time 0.0 s",
+        "--set 'gg.g=1': unknown instance 'gg'; did you mean 'g'?",
+        "--set 'g.gg=1': instance 'g': unknown parameter 'gg' (model 'CosimGain'); did you "
+        "mean 'g'?",
+        "--set 'bad': expected instance.parameter=value"]), info.value.problems
 
 
 def test_fmu_paths_are_relative_to_the_scenario_file(write_scenario, test_fmus, tmp_path):

@@ -261,12 +261,13 @@ def test_a_warning_about_an_instance_names_the_file_that_last_wrote_its_table(tm
         f"{DEFAULT}:{line_of(DEFAULT, '[instances.controller]')}: instance 'controller'")
 
 
-def test_a_command_line_override_is_placed_at_the_file_not_a_line(tmp_path):
+def test_a_command_line_override_is_placed_at_the_option_not_a_line(tmp_path):
     from orchestration.cosim.scenario import Overrides
 
     with pytest.raises(ScenarioError) as info:
         load_scenario(DEFAULT, Overrides(set=["estimator.do_enabled=3"]), backend="inprocess")
-    assert info.value.problems[0].startswith(f"{DEFAULT}: instance 'estimator'")
+    assert info.value.problems == ["--set 'estimator.do_enabled=3': instance 'estimator': "
+                                   "parameter 'do_enabled' is Boolean; 3 is not a Boolean value"]
 
 
 # -- the shipped overlays -------------------------------------------------------------------------
