@@ -122,9 +122,10 @@ def test_a_warning_about_a_set_value_names_the_option(capsys):
     status, _, out = cli(capsys, "validate", "default", "--backend", "inprocess",
                          "--set", "plant.mass=1e9")
     assert status == 0
-    assert out.splitlines()[:1] == ["warning: --set 'plant.mass=1e9': instance 'plant': mass 1000000000.0 kg "
-                   "weighs m g = 9.8e+09 N, more than the thrust limit thrust_max = 264.6 N: the "
-                   "vehicle cannot hold its altitude"], out
+    assert out.splitlines()[:1] == [
+        "warning: --set 'plant.mass=1e9': instance 'plant': mass 1000000000.0 kg weighs m g = "
+        "9.8e+09 N, more than the thrust limit thrust_max = 264.6 N: the vehicle cannot hold its "
+        "altitude"], out
 
 
 @pytest.mark.parametrize("command", ["validate", "run"])
