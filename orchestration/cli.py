@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from .cosim import interruption
+from .options import add_instance_options
 from .project import scenario_file
 
 DEFAULT_RESULTS = Path("results")
@@ -44,8 +45,11 @@ DEFAULT_RESULTS = Path("results")
 
 def _overrides(args: argparse.Namespace) -> Any:
     from .cosim.scenario import Overrides
-    return Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
-                     set=list(args.set or []), force=args.force)
+    from .options import split_steps
+    base_step, steps = split_steps(args.step)
+    return Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
+                     set=list(args.set or []), force=args.force, use=list(args.use),
+                     steps=steps)
 
 
 def _load(args: argparse.Namespace, build: bool = True) -> Any:
@@ -278,10 +282,10 @@ def _debug_option(p: argparse.ArgumentParser) -> None:
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or the name of a shipped one (default)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
-    p.add_argument("--step", type=float, help="base step, s (overrides the file)")
     p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
     p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                    help="set a parameter (or bind an input), repeatable; VALUE in TOML syntax")
+    add_instance_options(p)
     p.add_argument("--backend", choices=("fmu", "inprocess"), default="fmu",
                    help="FMUs through FMI (default) or the components in-process, without FMI")
     p.add_argument("--fmu-dir", type=Path, default=None,

@@ -1,7 +1,8 @@
 """The ``export`` subcommand: a scenario (TOML or SSP) written as an SSP archive or a TOML file.
 
 ``biplane-cosim export SCENARIO [--ssp FILE.ssp] [--toml FILE.toml] [--stop S] [--step H]
-[--algorithm A] [--set inst.param=value ...] [--fmu-dir DIR]``: loads and validates ``SCENARIO``
+[--algorithm A] [--set inst.param=value ...] [--use inst=MODEL ...] [--step inst=S ...]
+[--fmu-dir DIR]``: loads and validates ``SCENARIO``
 (building missing or stale FMUs of this project), applies the overrides, then
 :func:`orchestration.ssp_export.write_ssp` and/or :func:`orchestration.toml_export.write_toml`.
 Exit status 0, 2 for an invalid scenario or command line, 1 when a file cannot be written.
@@ -12,6 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 from typing import Any
+
+from .options import add_instance_options
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -26,10 +29,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--ssp", type=Path, metavar="FILE.ssp", help="write an SSP archive")
     p.add_argument("--toml", type=Path, metavar="FILE.toml", help="write a TOML scenario file")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
-    p.add_argument("--step", type=float, help="base step, s (overrides the file)")
     p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
     p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                    help="set a parameter (or bind an input), repeatable; VALUE in TOML syntax")
+    add_instance_options(p)
     p.add_argument("--fmu-dir", type=Path, default=None,
                    help="folder of the FMUs named by model (default fmus/build)")
     p.set_defaults(func=main)
@@ -40,6 +43,7 @@ def main(args: argparse.Namespace) -> int:
     """The ``export`` subcommand."""
     from .api import load_scenario
     from .cosim.scenario import Overrides
+    from .options import split_steps
     from .project import scenario_file
     from .ssp_export import write_ssp
     from .toml_export import ExportError, write_toml
@@ -47,8 +51,9 @@ def main(args: argparse.Namespace) -> int:
     if args.ssp is None and args.toml is None:
         print("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
         return 2
-    overrides = Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
-                          set=list(args.set or []))
+    base_step, steps = split_steps(args.step)
+    overrides = Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
+                          set=list(args.set or []), use=list(args.use), steps=steps)
     sc = load_scenario(scenario_file(args.scenario), overrides, fmu_dir=args.fmu_dir)
     for w in sc.warnings:
         print(f"warning: {w}", file=sys.stderr)

@@ -41,6 +41,7 @@ from .resolver import Resolver, default_resolver
 from .scenario import BACKENDS, Instance, Overrides, Scenario, ScenarioError, Simulation
 from .semantics import Semantics, bound_inputs
 from .structure import TOP_KEYS, apply_overrides, check_keys, instance_entries, simulation_settings
+from .swaps import apply_instance_changes, titled
 
 
 def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
@@ -59,6 +60,7 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
         resolver = default_resolver()
     report = Problems(path, origins)
     raw = copy.deepcopy(raw)
+    changes = apply_instance_changes(report, raw, overrides)
     apply_overrides(report, raw, overrides)
     check_keys(report, raw, TOP_KEYS, "top level", ())
 
@@ -93,6 +95,7 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
     description = raw.get("description", "")
     return Scenario(simulation=sim, instances=instances, connections=connections,
                     timetables=timetables, recording=recording, path=path, text=text,
-                    title=title if isinstance(title, str) else "",
+                    title=titled(title if isinstance(title, str) else "", changes),
                     description=description if isinstance(description, str) else "",
-                    backend=backend, warnings=report.warnings, resolver=resolver)
+                    backend=backend, warnings=report.warnings, resolver=resolver,
+                    changes=changes)

@@ -93,7 +93,7 @@ def describe_run(run: RunStart) -> dict[str, Any]:
             "stamp": run.stamps.get(str(inst.path)) if inst.path else None}
     return {
         "scenario": {"file": str(sc.path) if sc.path else None, "title": sc.title,
-                     "content": sc.text},
+                     "content": sc.text, **({"changes": sc.changes} if sc.changes else {})},
         "backend": sc.backend, "start": sim.start, "stop": sim.stop,
         "base_step": sim.base_step, "n_steps": sim.n_steps, "algorithm": sim.algorithm,
         "order": run.order, "record_interval": sc.recording.interval,

@@ -208,6 +208,10 @@ class Scenario:
     #: The :class:`orchestration.cosim.resolver.Resolver` the loader resolved model names with; the
     #: master asks it to check the FMUs and for in-process instances (None: FMU paths only).
     resolver: Any = field(default=None, repr=False, compare=False)
+    #: What the command line changed in the instances (``Overrides.use`` and ``steps``), one
+    #: line each (``"controller: BiplaneBSC instead of BiplaneHC"``); also at the end of the
+    #: title and in the run's metadata.
+    changes: list[str] = field(default_factory=list)
 
     def sources(self) -> dict[tuple[str, str], tuple[str, str]]:
         """(dst instance, input) -> (src instance, output), for every connected input element."""
@@ -224,7 +228,11 @@ class Overrides:
 
     ``set`` holds ``"instance.parameter=value"`` strings (the value in TOML syntax, or a bare
     string); ``order`` replaces the Gauss-Seidel order; ``force`` allows a run of more than
-    :data:`MAX_STEPS` base steps.
+    :data:`MAX_STEPS` base steps. ``use`` gives instances another model (``"controller=Model"``
+    strings, or a mapping instance -> model name or ``.fmu`` path): its connections are kept and
+    checked against the new model, its parameters are the new model's defaults (``set`` applies
+    after it); ``steps`` gives instances another communication step (``"controller=0.005"``, or a
+    mapping instance -> s). See :mod:`orchestration.cosim.swaps`.
     """
 
     stop: float | None = None
@@ -234,3 +242,5 @@ class Overrides:
     set: list[str] = field(default_factory=list)
     order: list[str] | None = None
     force: bool = False
+    use: list[str] | dict[str, str] = field(default_factory=list)
+    steps: list[str] | dict[str, float] = field(default_factory=list)

@@ -38,6 +38,20 @@ from .toml_text import KeyPath
 _ORDER = ("simulation", "order")
 
 
+#: Keys of an instance's table mistaken for parameters, and the option that changes each.
+_INSTANCE_KEY_OPTIONS = {"fmu": ("its model", "--use"), "step": ("its communication step",
+                                                                 "--step")}
+
+
+def _instance_key_hint(name: str, key: str, value: Any) -> str:
+    """For ``fmu`` or ``step`` given as a parameter: which option (or key) changes it."""
+    if key not in _INSTANCE_KEY_OPTIONS:
+        return ""
+    what, option = _INSTANCE_KEY_OPTIONS[key]
+    return (f": '{key}' is not a parameter but {what}, a key of [instances.{name}]: give it "
+            f"with {option} {name}={value} (in a file: {key} = ... in [instances.{name}])")
+
+
 class Semantics:
     """Checks the resolved instances and their links, reporting into ``report``.
 
@@ -105,7 +119,8 @@ class Semantics:
                 pairs = [(iface.variables[e], v) for e, v in zip(elems, value, strict=False)]
             else:
                 self.problem(f"instance '{name}': unknown parameter '{key}' (model "
-                             f"'{iface.model_name}'){suggest(key, settable)}", at + (key,))
+                             f"'{iface.model_name}'){_instance_key_hint(name, key, value)}"
+                             f"{suggest(key, settable)}", at + (key,))
                 continue
             for var, v in pairs:
                 typed = self.value(name, iface, var, v, own_rules, at + (key,))
