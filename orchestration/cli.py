@@ -38,7 +38,7 @@ from typing import Any
 
 from .cosim import interruption
 from .options import add_instance_options
-from .project import scenario_file
+from .project import find_scenario, scenario_file
 
 DEFAULT_RESULTS = Path("results")
 
@@ -57,7 +57,7 @@ def _load(args: argparse.Namespace, build: bool = True) -> Any:
     missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
     from .api import load_scenario
     from .project import ProjectResolver
-    return load_scenario(scenario_file(args.scenario), _overrides(args),
+    return load_scenario(find_scenario(args.scenario), _overrides(args),
                          resolver=ProjectResolver(args.fmu_dir), build=build,
                          backend=args.backend)
 
@@ -95,7 +95,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .cosim.observers import CsvRecorder
     from .plots import plot_results
 
-    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / find_scenario(args.scenario).stem
     _check_out_folder(out, args.overwrite)
     sc = _load(args)
     _print_warnings(sc, args.quiet)
@@ -104,7 +104,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         from tqdm import tqdm
         bar = shown = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True,
-                           mininterval=0.5, desc=scenario_file(args.scenario).stem,
+                           mininterval=0.5, desc=find_scenario(args.scenario).stem,
                            file=sys.stderr)
 
         def progress(done: int, total: int) -> None:

@@ -44,7 +44,7 @@ def main(args: argparse.Namespace) -> int:
     from .api import load_scenario
     from .cosim.scenario import Overrides
     from .options import split_steps
-    from .project import scenario_file
+    from .project import find_scenario
     from .ssp_export import write_ssp
     from .toml_export import ExportError, write_toml
 
@@ -54,7 +54,7 @@ def main(args: argparse.Namespace) -> int:
     base_step, steps = split_steps(args.step)
     overrides = Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
                           set=list(args.set or []), use=list(args.use), steps=steps)
-    sc = load_scenario(scenario_file(args.scenario), overrides, fmu_dir=args.fmu_dir)
+    sc = load_scenario(find_scenario(args.scenario), overrides, fmu_dir=args.fmu_dir)
     for w in sc.warnings:
         print(f"warning: {w}", file=sys.stderr)
     try:

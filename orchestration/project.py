@@ -17,7 +17,7 @@ from typing import Any
 
 from .cosim.interface import Interface, Variable
 from .cosim.resolver import VersionMismatch
-from .cosim.scenario import Instance, TimeTable
+from .cosim.scenario import Instance, ScenarioError, TimeTable
 from .native_loader import CONFIG_NAME, PLATFORM_DIR
 
 #: FMI type of a parameter by the Python type of its default.
@@ -64,15 +64,82 @@ def block_interface(model_name: str) -> Interface:
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 
+def shipped_scenarios() -> list[str]:
+    """The names of the shipped scenarios and study files (``default``, ``paper/bsc_do``, ...).
+
+    Returns
+    -------
+    list of str
+        Their paths under ``orchestration/scenarios/`` without ``.toml``, sorted.
+    """
+    return sorted(p.relative_to(SCENARIO_DIR).with_suffix("").as_posix()
+                  for p in SCENARIO_DIR.rglob("*.toml"))
+
+
+def _shipped(arg: str) -> Path | None:
+    """The shipped scenario ``arg`` names (``default``, ``default.toml``, ``paper/bsc_do``)."""
+    if Path(arg).is_absolute() or ".." in Path(arg).parts:
+        return None
+    for candidate in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.toml"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
 def scenario_file(arg: str) -> Path:
-    """A scenario path, or a shipped scenario by name (``default``, ``default.toml``)."""
+    """A scenario path, or a shipped scenario by name (``default``, ``default.toml``); else
+    ``arg`` as a path (for a caller that tries it as something else too)."""
     p = Path(arg)
     if p.is_file():
         return p
-    for candidate in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.toml"):
-        if candidate.is_file() and not p.parent.parts:
-            return candidate
-    return p   # the loader reports that it cannot be read
+    return _shipped(str(arg)) or p
+
+
+class ScenarioNotFound(ScenarioError):
+    """A scenario argument that is neither a file nor the name of a shipped scenario."""
+
+    def __init__(self, arg: str):
+        from .cosim.names import suggest
+
+        name = str(arg)[:-5] if str(arg).endswith(".toml") else str(arg)
+        near = suggest(name, shipped_scenarios(), list_known=False)
+        top = ", ".join(n for n in shipped_scenarios() if "/" not in n)
+        self.problems = [f"scenario '{arg}' not found: it is neither a file nor a shipped "
+                         f"scenario{near} (shipped: {top}, paper/..., studies/...; see "
+                         f"orchestration/scenarios/)"]
+        self.warnings = []
+        ValueError.__init__(self, self.problems[0])
+
+
+def find_scenario(arg: str | Path) -> Path:
+    """The scenario file ``arg`` names: a path, or a shipped scenario by name.
+
+    Every command resolves its scenario argument with this: ``default``, ``default.toml``,
+    ``mass_change_ahc``, ``paper/bsc_do`` (``orchestration/scenarios/``), or any path to a
+    TOML, ``.ssp`` or ``.ssd`` file (a file of that name in the current folder comes first).
+
+    Parameters
+    ----------
+    arg : str or Path
+        The argument as given.
+
+    Returns
+    -------
+    Path
+        The file.
+
+    Raises
+    ------
+    ScenarioNotFound
+        Neither a file nor a shipped scenario; the message names the nearest shipped ones.
+    """
+    p = Path(arg)
+    if p.is_file():
+        return p
+    shipped = _shipped(str(arg))
+    if shipped is None:
+        raise ScenarioNotFound(str(arg))
+    return shipped
 
 
 class ProjectResolver:

@@ -3,15 +3,17 @@
 ::
 
     biplane-cosim sweep SCENARIO --vary INSTANCE.PARAMETER=V1,V2,... [--vary ...] [--zip]
+                        [--vary INSTANCE=MODEL1,MODEL2,...] [--use I=MODEL] [--step I=S]
                         [--seeds 1-10] [--seed-parameter wind.seed] [--stop S] [--out DIR]
                         [--workers N | --scheduler tcp://HOST:PORT] [--backend fmu|inprocess]
                         [--set I.P=V ...] [--retry-failed] [--keep-traces] [--quiet]
     biplane-cosim sweep STUDY.toml [--seeds ...] [--stop S] [--out DIR] [...]
 
-Values: ``V1,V2,...``, ``A:B:N`` (N linearly spaced), ``log:A:B:N`` (log-spaced). Exit status 0
-when every run is ok, 1 when a run failed, 2 for a bad study (values out of range, unknown
-parameters, a scenario changed since the table in ``--out`` was made), 130 on Ctrl-C (143 on
-SIGTERM).
+Values: ``V1,V2,...``, ``A:B:N`` (N linearly spaced), ``log:A:B:N`` (log-spaced);
+``--vary controller=BiplaneBSC,BiplaneHC`` varies an instance's model (as ``--use`` does).
+Exit status 0 when every run is ok, 1 when a run failed, 2 for a bad study (values out of range,
+unknown parameters, a scenario changed since the table in ``--out`` was made), 130 on Ctrl-C
+(143 on SIGTERM).
 
 Public API: :func:`add_parser` (adds ``sweep`` to the CLI's subparsers), :func:`main`.
 """
@@ -24,6 +26,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..options import add_instance_options, split_steps
 from .spec import StudyError, from_args, is_study_file, load_study, parse_seeds
 
 
@@ -32,7 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("study", type=Path, help="a scenario file (with --vary) or a study file")
     p.add_argument("--vary", action="append", default=[], metavar="INSTANCE.PARAMETER=VALUES",
                    help="values of one parameter: V1,V2,... or A:B:N (linear) or log:A:B:N; "
-                        "several --vary make a grid")
+                        "INSTANCE=MODEL1,MODEL2,...: the instance's model; several --vary make "
+                        "a grid")
     p.add_argument("--zip", action="store_true",
                    help="pair the --vary values (all of the same length) instead of a grid")
     p.add_argument("--seeds", default=None,
@@ -42,6 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stop", type=float, default=None, help="stop time of every run, s")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAMETER=VALUE",
                    help="a fixed setting of every run")
+    add_instance_options(p, base_step=False)
     p.add_argument("--out", type=Path, default=None,
                    help="study folder (default results/studies/NAME)")
     where = p.add_mutually_exclusive_group()
@@ -73,14 +78,36 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _study_path(args: argparse.Namespace) -> Path:
+    """The study or scenario file of the command line: a path or a shipped one's name."""
+    from ..cosim.scenario import ScenarioError
+    from ..project import find_scenario
+    try:
+        return find_scenario(args.study)
+    except ScenarioError as e:
+        raise StudyError(f"sweep: {e}") from None
+
+
+def _instance_changes(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """``--use`` and ``--step`` (only ``INSTANCE=S``: a sweep keeps the scenarios' base step)."""
+    base, steps = split_steps(args.step)
+    if base is not None:
+        raise StudyError(f"sweep: --step {base:g}: a sweep keeps each scenario's base step; "
+                         f"give an instance's communication step as --step INSTANCE=S")
+    return list(args.use), steps
+
+
 def spec_from_args(args: argparse.Namespace) -> Any:
     """The study of a command line."""
-    if is_study_file(args.study):
+    study = _study_path(args)
+    use, steps = _instance_changes(args)
+    if is_study_file(study):
         if args.vary or args.zip:
             raise StudyError(f"{args.study} is a study file: put the values in its [[vary]] "
                              f"tables (--vary and --zip are for a scenario file)")
-        spec = load_study(args.study)
-        changes: dict[str, Any] = {}
+        spec = load_study(study)
+        changes: dict[str, Any] = {"use": spec.use + tuple(use),
+                                   "steps": spec.steps + tuple(steps)}
         if args.seeds is not None:
             try:
                 changes["seeds"] = parse_seeds(args.seeds)
@@ -101,8 +128,9 @@ def spec_from_args(args: argparse.Namespace) -> Any:
     kw: dict[str, Any] = {}
     if args.seed_parameter:
         kw["seed_parameter"] = args.seed_parameter
-    return from_args(args.study, args.vary, zip_values=args.zip, seeds=args.seeds,
-                     stop=args.stop, set_=args.set, metrics=args.metrics, **kw)
+    return from_args(study, args.vary, zip_values=args.zip, seeds=args.seeds,
+                     stop=args.stop, set_=args.set, metrics=args.metrics, use=use, steps=steps,
+                     **kw)
 
 
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:

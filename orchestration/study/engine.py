@@ -19,7 +19,7 @@ from typing import Any
 
 from ..cosim.results import json_safe
 from .dask_backend import make_executor
-from .plan import Plan, Run, applicable, check, make_plan
+from .plan import Plan, Run, applicable, check, grid, make_plan, uses_of
 from .spec import StudyError, StudySpec
 from .table import RunTable, signals_deferred
 from .worker import Task, run_task
@@ -62,7 +62,8 @@ def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | 
              for n, p in plan.spec.scenarios.items()}
     return [Task(r.key, r.scenario, r.scenario_path, r.scenario_hash, texts[r.scenario], r.sets,
                  r.stop, backend, fmu_dir, build,
-                 str(out / "runs" / r.scenario / r.key) if keep_traces else None, log_start)
+                 str(out / "runs" / r.scenario / r.key) if keep_traces else None, log_start,
+                 r.uses, r.steps)
             for r in runs]
 
 
@@ -71,9 +72,12 @@ def prepare_fmus(spec: StudySpec, fmu_dir: str | Path | None) -> None:
     from orchestration.api import load_scenario
     from orchestration.cosim.scenario import Overrides
 
+    choices = dict.fromkeys(uses_of(spec, point) for point in grid(spec))
     for path in spec.scenarios.values():
-        load_scenario(path, Overrides(stop=spec.stop, set=list(spec.set)), backend="fmu",
-                      fmu_dir=fmu_dir, build=True)
+        for uses in choices:
+            load_scenario(path, Overrides(stop=spec.stop, set=list(spec.set), use=list(uses),
+                                          steps=list(spec.steps)),
+                          backend="fmu", fmu_dir=fmu_dir, build=True)
 
 
 def _write_study_json(out: Path, plan: Plan, executor: str, backend: str) -> None:
@@ -87,6 +91,8 @@ def _write_study_json(out: Path, plan: Plan, executor: str, backend: str) -> Non
                        for g in spec.groups],
             "seeds": list(spec.seeds), "seed_parameter": spec.seed_parameter,
             "stop": spec.stop, "set": list(spec.set), "backend": backend,
+            **({"use": list(spec.use)} if spec.use else {}),
+            **({"steps": list(spec.steps)} if spec.steps else {}),
             "metrics": list(spec.metrics), "claims": spec.claims, "runs": len(plan.runs),
             "points": len(plan.points), "executor": executor}
     (out / STUDY_NAME).write_text(json.dumps(json_safe(info), indent=1) + "\n")

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .spec import StudyError, StudySpec
+from .spec import StudyError, StudySpec, is_model_axis
 
 
 def scenario_hash(path: str | Path) -> str:
@@ -46,10 +46,17 @@ def format_value(v: Any) -> str:
     return json.dumps(str(v))
 
 
-def run_key(scenario: str, digest: str, sets: Sequence[str], stop: float | None) -> str:
-    """The key of a run (16 hex digits)."""
-    text = json.dumps({"scenario": scenario, "hash": digest, "set": sorted(sets), "stop": stop},
-                      sort_keys=True)
+def run_key(scenario: str, digest: str, sets: Sequence[str], stop: float | None,
+            uses: Sequence[str] = (), steps: Sequence[str] = ()) -> str:
+    """The key of a run (16 hex digits); ``uses`` and ``steps`` (``INSTANCE=...``) count only
+    when given, so that a run without them keeps the key it had before they existed."""
+    fields: dict[str, Any] = {"scenario": scenario, "hash": digest, "set": sorted(sets),
+                              "stop": stop}
+    if uses:
+        fields["use"] = sorted(uses)
+    if steps:
+        fields["steps"] = sorted(steps)
+    text = json.dumps(fields, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -67,6 +74,10 @@ class Run:
     #: Every ``set`` string of the run (fixed, varied, overrides, seed).
     sets: tuple[str, ...]
     stop: float | None
+    #: ``INSTANCE=MODEL`` of the run (``--use`` and a model axis).
+    uses: tuple[str, ...] = ()
+    #: ``INSTANCE=S`` communication steps of the run (``--step``).
+    steps: tuple[str, ...] = ()
 
 
 @dataclass
@@ -99,36 +110,49 @@ def _has(variables: Any, var: str) -> bool:
     return var in variables or f"{var}[1]" in variables
 
 
+#: ``INSTANCE=MODEL`` strings of one run: the study's ``use`` and its point's model axes.
+Uses = tuple[str, ...]
+
+
+def uses_of(spec: StudySpec, point: Sequence[tuple[str, Any]]) -> Uses:
+    """The ``INSTANCE=MODEL`` strings of a run at ``point`` (a model axis after ``--use``)."""
+    return tuple(spec.use) + tuple(f"{p}={v}" for p, v in point if is_model_axis(p))
+
+
 @dataclass
 class Applicability:
-    """Which varied parameters (and the seed parameter) each scenario has, which of them are
-    Real (an integer value is the same run as its float), and the problems found."""
+    """Which varied parameters (and the seed parameter) each scenario has, with each choice of
+    models (keys ``(scenario, uses)``), which of them are Real (an integer value is the same run
+    as its float), and the problems found."""
 
-    has: dict[str, set[str]]
+    has: dict[tuple[str, Uses], set[str]]
     reals: set[str]
     problems: list[str]
 
 
 def applicable(spec: StudySpec) -> Applicability:
-    """Which varied parameters each scenario has (loading each once, in-process, nothing
-    built); problems: scenarios that do not load, parameters no scenario has (with the nearest
-    names), a seed parameter missing."""
+    """Which varied parameters each scenario has, with each choice of models of the grid
+    (loading each once, in-process, nothing built); problems: scenarios that do not load,
+    parameters no scenario has (with the nearest names), a seed parameter missing."""
     import difflib
 
     from orchestration.api import load_scenario
     from orchestration.cosim.scenario import Overrides, ScenarioError
 
-    names = spec.parameters
-    has: dict[str, set[str]] = {}
+    names = [p for p in spec.parameters if not is_model_axis(p)]
+    has: dict[tuple[str, Uses], set[str]] = {}
     reals: set[str] = set()
     known: set[str] = set()
     problems: list[str] = []
-    for name, path in spec.scenarios.items():
+    choices = list(dict.fromkeys(uses_of(spec, point) for point in grid(spec)))
+    for (name, path), uses in itertools.product(spec.scenarios.items(), choices):
+        with_models = f" with --use {' '.join(uses)}" if uses else ""
         try:
-            sc = load_scenario(path, Overrides(stop=spec.stop, set=list(spec.set)),
+            sc = load_scenario(path, Overrides(stop=spec.stop, set=list(spec.set),
+                                               use=list(uses), steps=list(spec.steps)),
                                backend="inprocess", build=False)
         except ScenarioError as e:
-            problems.append(f"scenario '{name}' ({path}): {e}")
+            problems.append(f"scenario '{name}' ({path}){with_models}: {e}")
             continue
         mine = set()
         for p in names + ([spec.seed_parameter] if spec.seeds else []):
@@ -141,10 +165,10 @@ def applicable(spec: StudySpec) -> Applicability:
         known |= {f"{i}.{v}" for i, inst_ in sc.instances.items()
                   for v, var_ in inst_.interface.variables.items()
                   if var_.causality in ("parameter", "input")}
-        has[name] = mine
+        has[(name, uses)] = mine
         if spec.seeds and spec.seed_parameter not in mine:
-            problems.append(f"scenario '{name}': has no seed parameter '{spec.seed_parameter}' "
-                            f"(--seed-parameter INSTANCE.PARAMETER)")
+            problems.append(f"scenario '{name}'{with_models}: has no seed parameter "
+                            f"'{spec.seed_parameter}' (--seed-parameter INSTANCE.PARAMETER)")
     if has:
         for p in names:
             if not any(p in m for m in has.values()):
@@ -181,26 +205,31 @@ def make_plan(spec: StudySpec, app: Applicability | None = None) -> Plan:
     seen: set[str] = set()
     for name, path in spec.scenarios.items():
         plan.hashes[name] = scenario_hash(path)
-        plan.skipped[name] = [p for p in spec.parameters if p not in has.get(name, set())]
+        anywhere = set().union(*(m for (n, _), m in has.items() if n == name))
+        plan.skipped[name] = [p for p in spec.parameters
+                              if not is_model_axis(p) and p not in anywhere]
     for i, point in enumerate(points):
+        uses = uses_of(spec, point)
         for name, path in spec.scenarios.items():
-            mine = tuple((p, v) for p, v in point if p in has.get(name, set()))
+            applied = has.get((name, uses), set())
+            mine = tuple((p, v) for p, v in point if is_model_axis(p) or p in applied)
             for seed in seeds:
                 values = dict(mine)
                 if seed is not None:
                     values[spec.seed_parameter] = seed
-                sets = list(spec.set) + [f"{p}={format_value(v)}" for p, v in mine]
+                sets = list(spec.set) + [f"{p}={format_value(v)}" for p, v in mine
+                                         if not is_model_axis(p)]
                 for ov in spec.overrides:
                     if _matches(ov.where, name, values):
                         sets += list(ov.set)
                 if seed is not None:
                     sets.append(f"{spec.seed_parameter}={seed}")
-                key = run_key(name, plan.hashes[name], sets, spec.stop)
+                key = run_key(name, plan.hashes[name], sets, spec.stop, uses, spec.steps)
                 plan.cells[(i, name, seed)] = key
                 if key not in seen:
                     seen.add(key)
                     plan.runs.append(Run(key, name, str(path), plan.hashes[name], mine, seed,
-                                         tuple(sets), spec.stop))
+                                         tuple(sets), spec.stop, uses, tuple(spec.steps)))
     return plan
 
 
@@ -223,19 +252,20 @@ def check(plan: Plan) -> None:
 
     spec = plan.spec
     seed_prefix = f"{spec.seed_parameter}="
-    todo: dict[tuple[str, tuple[str, ...]], str] = {}
+    todo: dict[tuple[str, tuple[str, ...], Uses], str] = {}
     for r in plan.runs:
         base = tuple(s for s in r.sets if not s.startswith(seed_prefix))
-        todo.setdefault((r.scenario, base), r.scenario_path)
+        todo.setdefault((r.scenario, base, r.uses), r.scenario_path)
     extremes = [f"{seed_prefix}{min(spec.seeds)}", f"{seed_prefix}{max(spec.seeds)}"] \
         if spec.seeds else [None]
     problems: list[str] = []
-    for (name, base), path in todo.items():
+    for (name, base, uses), path in todo.items():
         for extra in dict.fromkeys(extremes):
             sets = list(base) + ([extra] if extra else [])
             try:
-                load_scenario(path, Overrides(stop=spec.stop, set=sets), backend="inprocess",
-                              build=False)
+                load_scenario(path, Overrides(stop=spec.stop, set=sets, use=list(uses),
+                                              steps=list(spec.steps)),
+                              backend="inprocess", build=False)
             except ScenarioError as e:
                 problems += [f"scenario '{name}': {p}" for p in e.problems] \
                     if getattr(e, "problems", None) else [f"scenario '{name}': {e}"]

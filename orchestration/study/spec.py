@@ -10,6 +10,8 @@ A study file (``orchestration/scenarios/studies/*.toml``, paths relative to the 
     stop = 60.0                           # s, optional (default: the scenarios' own)
     backend = "inprocess"                 # optional: "fmu" (default) or "inprocess"
     set = ["estimator.do_enabled=true"]   # fixed for every run
+    use = ["controller=BiplaneBSC"]       # another model for an instance, every run (optional)
+    steps = ["controller=0.002"]          # an instance's communication step, s (optional)
     metrics = ["rmse.3d", "leg_summary.x.lag_mean_s"]   # the table's and summary's (optional)
     claims = true                         # also evaluate the paper's claims per point
 
@@ -18,6 +20,9 @@ A study file (``orchestration/scenarios/studies/*.toml``, paths relative to the 
 
     [[vary]]                              # groups are combined as a grid
     "wind.intensity" = ["light", "moderate"]
+
+    [[vary]]                              # an instance alone: its model varies
+    controller = ["BiplaneBSC", "BiplaneHC"]
 
     [[override]]                          # per-run overrides: where all of `where` matches
     where = { scenario = "ahc_do", "estimator.L_position" = 10.0 }
@@ -63,8 +68,14 @@ DEFAULT_METRICS = (
     "steady_state_max_abs.y", "steady_state_max_abs.z",
 )
 _TOP_KEYS = {"title", "description", "scenario", "scenarios", "seeds", "seed_parameter", "stop",
-             "backend", "set", "metrics", "vary", "override", "claims"}
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?$")
+             "backend", "set", "metrics", "vary", "override", "claims", "use", "steps"}
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)?$")
+
+
+def is_model_axis(name: str) -> bool:
+    """Whether a varied name is an instance (its values are models: ``controller``) rather than
+    a parameter (``controller.k1``)."""
+    return "." not in name
 
 
 class StudyError(ValueError):
@@ -107,6 +118,10 @@ class StudySpec:
     claims: bool = False
     description: str = ""
     path: Path | None = None
+    #: ``INSTANCE=MODEL`` of every run (``--use``; a model axis of :attr:`groups` adds its own).
+    use: tuple[str, ...] = ()
+    #: ``INSTANCE=S``, the communication steps of every run (``--step``).
+    steps: tuple[str, ...] = ()
 
     @property
     def parameters(self) -> list[str]:
@@ -233,13 +248,21 @@ def parse_seeds(value: Any) -> tuple[int, ...]:
 
 
 def parse_vary(text: str) -> tuple[str, list[Any]]:
-    """``INSTANCE.PARAMETER=V1,V2,...`` -> (name, values)."""
+    """``INSTANCE.PARAMETER=V1,V2,...`` -> (name, values); ``INSTANCE=M1,M2,...``: a model
+    axis (the instance's model, each value a model name or a ``.fmu`` path)."""
     if "=" not in text:
-        raise ValueError(f"--vary '{text}': expected INSTANCE.PARAMETER=V1,V2,...")
+        raise ValueError(f"--vary '{text}': expected INSTANCE.PARAMETER=V1,V2,... or "
+                         f"INSTANCE=MODEL1,MODEL2,...")
     name, _, vals = text.partition("=")
     name = name.strip()
     if not _NAME.match(name):
-        raise ValueError(f"--vary '{text}': '{name}' is not INSTANCE.PARAMETER")
+        raise ValueError(f"--vary '{text}': '{name}' is neither INSTANCE.PARAMETER nor "
+                         f"INSTANCE")
+    if is_model_axis(name):
+        models = [v.strip().strip("\"'") for v in _split(vals)]
+        if not models:
+            raise ValueError(f"--vary '{text}': no models")
+        return name, models
     values = values_from_text(vals)
     if not values:
         raise ValueError(f"--vary '{text}': no values")
@@ -263,8 +286,10 @@ def _group(entries: dict[str, list[Any]], where: str, problems: list[str]) -> Gr
 def from_args(scenario: str | Path, vary: list[str], *, zip_values: bool = False,
               seeds: str | None = None, seed_parameter: str = DEFAULT_SEED_PARAMETER,
               stop: float | None = None, backend: str = "fmu", set_: list[str] | None = None,
-              metrics: list[str] | None = None) -> StudySpec:
-    """The study of a ``sweep SCENARIO --vary ...`` command line (``--zip``: one group)."""
+              metrics: list[str] | None = None, use: list[str] | None = None,
+              steps: list[str] | None = None) -> StudySpec:
+    """The study of a ``sweep SCENARIO --vary ...`` command line (``--zip``: one group;
+    ``use``, ``steps``: ``--use`` and ``--step`` of every run)."""
     problems: list[str] = []
     parsed: list[tuple[str, list[Any]]] = []
     for v in vary:
@@ -297,7 +322,8 @@ def from_args(scenario: str | Path, vary: list[str], *, zip_values: bool = False
     return StudySpec(title=f"sweep of {path.name}", scenarios={path.stem: path.resolve()},
                      groups=groups, seeds=seed_tuple, seed_parameter=seed_parameter, stop=stop,
                      backend=backend, set=tuple(set_ or ()),
-                     metrics=tuple(metrics) if metrics else DEFAULT_METRICS)
+                     metrics=tuple(metrics) if metrics else DEFAULT_METRICS,
+                     use=tuple(use or ()), steps=tuple(steps or ()))
 
 
 def _study_scenarios(raw: dict[str, Any], path: Path, problems: list[str]) -> dict[str, Path]:
@@ -331,7 +357,8 @@ def _study_groups(vary: Any, problems: list[str]) -> tuple[list[Group], set[str]
         entries: dict[str, list[Any]] = {}
         for name, entry in table.items():
             if not _NAME.match(name):
-                problems.append(f"{where}: '{name}' is not INSTANCE.PARAMETER")
+                problems.append(f"{where}: '{name}' is neither INSTANCE.PARAMETER nor INSTANCE "
+                                f"(a model axis)")
                 continue
             if name in seen:
                 problems.append(f"{where}: '{name}' is varied twice")
@@ -391,6 +418,15 @@ def _study_settings(raw: dict[str, Any], problems: list[str]) -> tuple[tuple[int
     return seeds, backend, stop, metrics
 
 
+def _strings(raw: dict[str, Any], key: str, problems: list[str]) -> tuple[str, ...]:
+    """``raw[key]``, a list of ``INSTANCE=VALUE`` strings (empty when missing)."""
+    value = raw.get(key, [])
+    if not isinstance(value, list) or not all(isinstance(v, str) and "=" in v for v in value):
+        problems.append(f"{key} = {value!r}: expected a list of \"INSTANCE=VALUE\" strings")
+        return ()
+    return tuple(value)
+
+
 def load_study(path: str | Path) -> StudySpec:
     """Read and check a study file; every problem is reported at once (:class:`StudyError`)."""
     path = Path(path)
@@ -407,6 +443,7 @@ def load_study(path: str | Path) -> StudySpec:
     groups, varied = _study_groups(raw.get("vary", []), problems)
     seeds, backend, stop, metrics = _study_settings(raw, problems)
     overrides = _study_overrides(raw, scen, varied, problems)
+    use, steps = _strings(raw, "use", problems), _strings(raw, "steps", problems)
     if problems:
         raise StudyError(f"{path}: {len(problems)} problem(s) in the study file:\n"
                          + "\n".join(f"  - {p}" for p in problems))
@@ -417,7 +454,8 @@ def load_study(path: str | Path) -> StudySpec:
                      set=tuple(str(s) for s in raw.get("set", [])), overrides=tuple(overrides),
                      metrics=tuple(metrics) if metrics else DEFAULT_METRICS,
                      claims=bool(raw.get("claims", False)),
-                     description=str(raw.get("description", "")), path=path.resolve())
+                     description=str(raw.get("description", "")), path=path.resolve(),
+                     use=use, steps=steps)
 
 
 def is_study_file(path: str | Path) -> bool:

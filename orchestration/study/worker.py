@@ -44,6 +44,9 @@ class Task:
     #: Print a line on the worker's stderr when the run starts (Dask: the workers' logs show
     #: which run each worker had when it was lost).
     log_start: bool = False
+    #: ``INSTANCE=MODEL`` and ``INSTANCE=S`` of the run (``Overrides.use`` and ``steps``).
+    uses: tuple[str, ...] = ()
+    steps: tuple[str, ...] = ()
 
 
 def worker_name() -> str:
@@ -104,7 +107,8 @@ def run_task(task: Task) -> dict[str, Any]:
     try:
         with interruption.temporary_directory(prefix="biplane_study_") as tmp:
             path = _scenario_file(task, tmp)
-            sc = load_scenario(path, Overrides(stop=task.stop, set=list(task.sets)),
+            sc = load_scenario(path, Overrides(stop=task.stop, set=list(task.sets),
+                                               use=list(task.uses), steps=list(task.steps)),
                                backend=task.backend, fmu_dir=task.fmu_dir, build=task.build)
             trace = Path(task.trace_dir) if task.trace_dir else None
             if trace is not None:

@@ -27,7 +27,7 @@ def test_vary_values_lists_ranges_and_log_ranges():
     assert values_from_text("1:2:5") == [1.0, 1.25, 1.5, 1.75, 2.0]
     assert values_from_text("log:1:100:3") == [1.0, 10.0, 100.0]
     assert values_from_text('light,"moderate",true') == ["light", "moderate", True]
-    for bad in ("k1=1,2", "controller.k1", "controller.k1="):
+    for bad in ("k1[1]=1,2", "controller.k1", "controller.k1=", "controller="):
         with pytest.raises(ValueError):
             parse_vary(bad)
 
