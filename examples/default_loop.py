@@ -2,9 +2,13 @@
 
 The same system as ``orchestration/scenarios/default.toml``, as a :class:`orchestration.System`:
 five FMUs (built into ``fmus/build/`` on the first run), the connections of
-``docs/architecture.md``, the plant's mass bound to 12 kg. Run from the repository root::
+``docs/architecture.md``, the plant's mass bound to 12 kg; any of the five controllers
+(``--controller BiplaneBSC``, or ``System.replace("controller", "BiplaneBSC")`` on the system).
+Run from the repository root::
 
-    python examples/default_loop.py [--stop 30] [--out default_loop.png]
+    python examples/default_loop.py [--stop 30] [--controller BiplaneHC] [--out default_loop.png]
+
+or import it (``from examples.default_loop import default_loop``).
 """
 from __future__ import annotations
 
@@ -21,14 +25,17 @@ ATTITUDE = (1, 3, 5)          # phi, theta, psi
 
 
 def default_loop(stop: float = 180.0, estimator: dict | None = None,
-                 controller: dict | None = None) -> System:
-    """The default scenario's system, with optional estimator and controller parameters."""
-    system = System(stop=stop, base_step=0.001, title="HC + ESO + DO, built in Python")
+                 controller: dict | None = None, controller_model: str = "BiplaneHC") -> System:
+    """The default scenario's system, with optional estimator and controller parameters and
+    another controller model (``"BiplaneBSC"``, ``"BiplaneITSMC"``, ``"BiplaneABSC"``,
+    ``"BiplaneAHC"``)."""
+    label = controller_model.removeprefix("Biplane")
+    system = System(stop=stop, base_step=0.001, title=f"{label} + ESO + DO, built in Python")
     system.add("trajectory", "BiplaneTrajectory")
     system.add("plant", "BiplanePlant", parameters={"mass": 12.0})
     system.add("wind", "BiplaneWind")
     system.add("estimator", "BiplaneEstimator", parameters=estimator)
-    system.add("controller", "BiplaneHC", parameters=controller)
+    system.add("controller", controller_model, parameters=controller)
     for signal in ("pos", "vel", "acc", "yaw"):
         system.connect(f"trajectory.{signal}", f"controller.{signal}")
     system.connect("plant.meas", "estimator.meas")
@@ -59,13 +66,16 @@ def rmse_3d(results) -> float:
     return float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Fly the loop, print its 3D RMSE and plot its track (``argv``: the options)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=30.0, help="stop time, s")
+    ap.add_argument("--controller", default="BiplaneHC", help="the controller's model")
     ap.add_argument("--out", default="default_loop.png", help="the figure (PNG)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
-    results = simulate(default_loop(args.stop).build(), progress=None)
+    results = simulate(default_loop(args.stop, controller_model=args.controller).build(),
+                       progress=None)
     s = results.summary
     print(f"{s.steps} base steps in {s.loop_time:.1f} s ({s.steps_per_second:.0f} steps/s); "
           f"3D RMSE {1000 * rmse_3d(results):.2f} mm")

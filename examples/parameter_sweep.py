@@ -6,23 +6,29 @@ other; the 3D RMSE of the position against the reference is plotted against the 
 the repository root::
 
     python examples/parameter_sweep.py [--stop 20] [--out parameter_sweep.png]
+
+or import it (``from examples.parameter_sweep import main``).
 """
 from __future__ import annotations
 
 import argparse
 
-from default_loop import default_loop, rmse_3d
-
 from orchestration import simulate
+
+if __package__:                  # imported: from examples.parameter_sweep import main
+    from .default_loop import default_loop, rmse_3d
+else:                            # run as a script: python examples/parameter_sweep.py
+    from default_loop import default_loop, rmse_3d
 
 GAINS = (1.0, 2.5, 5.0, 10.0)       # 1/s
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Fly the loop for each gain, print and plot the 3D RMSE (``argv``: the options)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=20.0, help="stop time of each run, s")
     ap.add_argument("--out", default="parameter_sweep.png", help="the figure (PNG)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     errors = []
     for gain in GAINS:

@@ -34,11 +34,13 @@ from .cosim import files
 from .cosim.checks import step_count
 from .cosim.loader import from_tables
 from .cosim.master import Master, RunInterrupted, SimulationError
+from .cosim.names import suggest
 from .cosim.observers import CsvRecorder, MemoryRecorder, Observer, RunMetadata
 from .cosim.resolver import Resolver
 from .cosim.results import Results, read_results
 from .cosim.scenario import Overrides, Scenario, ScenarioError
-from .project import ProjectResolver
+from .cosim.swaps import swap_line, titled
+from .project import ProjectResolver, find_scenario
 
 __all__ = ["System", "simulate", "load_scenario", "read_results", "Results", "Scenario",
            "ScenarioError", "SimulationError"]
@@ -90,6 +92,7 @@ class System:
         self._timetables: list[dict[str, Any]] = []
         self._recording: dict[str, Any] | None = None
         self._problems: list[str] = []
+        self._changes: list[str] = []
 
     def add(self, name: str, fmu: str | Path, parameters: dict[str, Any] | None = None,
             step: float | None = None) -> None:
@@ -100,7 +103,8 @@ class System:
         base step).
         """
         if name in self._instances:
-            self._problems.append(f"instance '{name}' is added twice")
+            self._problems.append(f"instance '{name}' is added twice (System.replace(name, "
+                                  f"model) gives an instance another model)")
             return
         entry: dict[str, Any] = {"fmu": str(fmu)}
         if step is not None:
@@ -108,6 +112,40 @@ class System:
         if parameters:
             entry["parameters"] = dict(parameters)
         self._instances[name] = entry
+
+    def replace(self, name: str, fmu: str | Path, parameters: dict[str, Any] | None = None,
+                step: float | None = None) -> None:
+        """Give instance ``name`` another model, keeping its connections (as ``--use``).
+
+        The connections and recorded signals are checked against the new model at
+        :meth:`build`, every problem at once; the title of the built scenario and its
+        ``changes`` say what was replaced.
+
+        Parameters
+        ----------
+        name : str
+            An instance already added.
+        fmu : str or Path
+            The new model name (``"BiplaneBSC"``) or ``.fmu`` path.
+        parameters : dict, optional
+            Its parameters; without them the new model's defaults (the old ones are dropped).
+        step : float, optional
+            Its communication step, s (default: the one it had).
+        """
+        if name not in self._instances:
+            self._problems.append(f"replace('{name}', ...): unknown instance '{name}'"
+                                  f"{suggest(name, self._instances)}")
+            return
+        entry = self._instances[name]
+        old = entry["fmu"]
+        entry["fmu"] = str(fmu)
+        entry.pop("parameters", None)
+        if parameters:
+            entry["parameters"] = dict(parameters)
+        if step is not None:
+            entry["step"] = step
+        if str(fmu) != old:
+            self._changes.append(swap_line(name, old, fmu))
 
     def connect(self, src: str, dst: str) -> None:
         """Connect output ``src`` to input ``dst``: ``"plant.meas"``, ``"plant.state[9]"``,
@@ -182,6 +220,8 @@ class System:
             raise ScenarioError([f"{where}: {p}" for p in self._problems], sc.warnings)
         from .toml_export import scenario_toml
         sc.path = None
+        sc.changes = list(self._changes)
+        sc.title = titled(sc.title, sc.changes)
         sc.text = scenario_toml(sc, {n: i.fmu for n, i in sc.instances.items()})
         return sc
 
@@ -200,7 +240,8 @@ def with_stop(scenario: Scenario, stop: float, force: bool = False) -> Scenario:
 
 def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
                   resolver: Resolver | None = None, fmu_dir: str | Path | None = None,
-                  backend: str = "fmu", build: bool = True) -> Scenario:
+                  backend: str = "fmu", build: bool = True, use: dict[str, str] | None = None,
+                  steps: dict[str, float] | None = None) -> Scenario:
     """Read and validate a scenario file, this project's models resolved.
 
     :func:`orchestration.cosim.files.load_scenario` with ``resolver`` defaulting to
@@ -210,9 +251,15 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
     Parameters
     ----------
     path : str or Path
-        A TOML scenario, an ``.ssp`` archive or an ``.ssd`` file.
+        A TOML scenario, an ``.ssp`` archive or an ``.ssd`` file, or a shipped scenario's name
+        (``"default"``, ``"paper/bsc_do"``: :func:`orchestration.project.find_scenario`).
     overrides : Overrides, optional
         Command-line changes, applied before validation.
+    use : dict, optional
+        Instance -> another model name or ``.fmu`` path, as ``--use``: its connections are
+        kept and checked against the new model, its parameters are the new model's defaults.
+    steps : dict, optional
+        Instance -> its communication step, s, as ``--step INSTANCE=S``.
     resolver : Resolver, optional
         Resolves model names; default this project's.
     fmu_dir : path, optional
@@ -229,8 +276,21 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
     """
     if resolver is not None and fmu_dir is not None:
         raise ValueError("fmu_dir is for the default resolver; give it to your resolver instead")
+    if use or steps:
+        overrides = replace(overrides or Overrides(), use={**_as_dict(overrides, "use"),
+                                                          **(use or {})},
+                            steps={**_as_dict(overrides, "steps"), **(steps or {})})
+    path = find_scenario(path)
     return files.load_scenario(path, overrides, resolver=resolver or ProjectResolver(fmu_dir),
                                 backend=backend, build=build)
+
+
+def _as_dict(overrides: Overrides | None, field: str) -> dict[str, Any]:
+    """``overrides.use`` or ``.steps`` as a mapping (its ``INSTANCE=VALUE`` strings split)."""
+    items = getattr(overrides, field, None) or {}
+    if isinstance(items, dict):
+        return dict(items)
+    return dict(str(i).partition("=")[::2] for i in items)
 
 
 def simulate(scenario: Scenario | str | Path, stop: float | None = None,

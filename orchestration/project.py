@@ -137,9 +137,11 @@ def find_scenario(arg: str | Path) -> Path:
     if p.is_file():
         return p
     shipped = _shipped(str(arg))
-    if shipped is None:
-        raise ScenarioNotFound(str(arg))
-    return shipped
+    if shipped is not None:
+        return shipped
+    if p.exists():
+        return p              # a folder, say: the loader says why it cannot be read
+    raise ScenarioNotFound(str(arg))
 
 
 class ProjectResolver:

@@ -82,7 +82,7 @@ def _use(report: Problems, instances: Any, ov: Overrides) -> list[str]:
         entry.pop("parameters", None)
         report.origins.given(("instances", inst, "fmu"))
         report.origins.drop(("instances", inst, "parameters"))
-        changes.append(f"{inst}: {_short(model)} instead of {_short(old)}")
+        changes.append(swap_line(inst, old, model))
     return changes
 
 
@@ -118,6 +118,24 @@ def _short(fmu: Any) -> str:
     """A model name as written; a path by its file name."""
     text = str(fmu)
     return Path(text).name if is_fmu_path(text) else text
+
+
+def swap_line(instance: str, old: Any, new: Any) -> str:
+    """The line that says an instance was given another model.
+
+    Parameters
+    ----------
+    instance : str
+        The instance.
+    old, new : str or Path
+        Its model before and after (a model name, or an FMU path: named by its file).
+
+    Returns
+    -------
+    str
+        ``"controller: BiplaneBSC instead of BiplaneHC"``.
+    """
+    return f"{instance}: {_short(new)} instead of {_short(old)}"
 
 
 def apply_instance_changes(report: Problems, raw: dict, ov: Overrides) -> list[str]:
