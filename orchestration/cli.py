@@ -18,9 +18,13 @@ Each subcommand maps its arguments onto one library call:
   and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
-(``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
-written, 2 for an invalid scenario, FMU or command line (a results folder holding an earlier
-run's results without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
+(``default``, ``paper/bsc_do``: :func:`orchestration.project.find_scenario`, with the nearest
+names for one that is neither). ``--use INSTANCE=MODEL`` and ``--step INSTANCE=S`` change an
+instance's model and communication step (``run``, ``validate``, ``export``, ``sweep``;
+:mod:`orchestration.options`). Exit status: 0 on success, 1 when a run or build fails, a file
+cannot be written or a results file cannot be read, 2 for an invalid, missing or unreadable
+scenario, an invalid FMU or command line (a results folder holding an earlier run's results
+without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
 141 (quietly) when the reader of stdout went away.
 Every error is one message on stderr, never a traceback (``--debug`` adds it).
 """
