@@ -18,9 +18,13 @@ Each subcommand maps its arguments onto one library call:
   and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`).
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
-(``default``). Exit status: 0 on success, 1 when a run or build fails or a file cannot be read or
-written, 2 for an invalid scenario, FMU or command line (a results folder holding an earlier
-run's results without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
+(``default``, ``paper/bsc_do``: :func:`orchestration.project.find_scenario`, with the nearest
+names for one that is neither). ``--use INSTANCE=MODEL`` and ``--step INSTANCE=S`` change an
+instance's model and communication step (``run``, ``validate``, ``export``, ``sweep``;
+:mod:`orchestration.options`). Exit status: 0 on success, 1 when a run or build fails, a file
+cannot be written or a results file cannot be read, 2 for an invalid, missing or unreadable
+scenario, an invalid FMU or command line (a results folder holding an earlier run's results
+without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
 141 (quietly) when the reader of stdout went away.
 Every error is one message on stderr, never a traceback (``--debug`` adds it).
 """
@@ -37,15 +41,19 @@ from pathlib import Path
 from typing import Any
 
 from .cosim import interruption
-from .project import scenario_file
+from .options import add_instance_options
+from .project import find_scenario, scenario_file
 
 DEFAULT_RESULTS = Path("results")
 
 
 def _overrides(args: argparse.Namespace) -> Any:
     from .cosim.scenario import Overrides
-    return Overrides(stop=args.stop, base_step=args.step, algorithm=args.algorithm,
-                     set=list(args.set or []), force=args.force)
+    from .options import split_steps
+    base_step, steps = split_steps(args.step)
+    return Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
+                     set=list(args.set or []), force=args.force, use=list(args.use),
+                     steps=steps)
 
 
 def _load(args: argparse.Namespace, build: bool = True) -> Any:
@@ -53,7 +61,7 @@ def _load(args: argparse.Namespace, build: bool = True) -> Any:
     missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
     from .api import load_scenario
     from .project import ProjectResolver
-    return load_scenario(scenario_file(args.scenario), _overrides(args),
+    return load_scenario(find_scenario(args.scenario), _overrides(args),
                          resolver=ProjectResolver(args.fmu_dir), build=build,
                          backend=args.backend)
 
@@ -97,7 +105,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .cosim.observers import CsvRecorder
     from .plots import plot_results
 
-    out = Path(args.out) if args.out else DEFAULT_RESULTS / scenario_file(args.scenario).stem
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / find_scenario(args.scenario).stem
     _check_out_folder(out, args.overwrite)
     sc = _load(args)
     _print_warnings(sc, args.quiet)
@@ -106,7 +114,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         from tqdm import tqdm
         bar = shown = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True,
-                           mininterval=0.5, desc=scenario_file(args.scenario).stem,
+                           mininterval=0.5, desc=find_scenario(args.scenario).stem,
                            file=sys.stderr)
 
         def progress(done: int, total: int) -> None:
@@ -285,10 +293,10 @@ def _debug_option(p: argparse.ArgumentParser) -> None:
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or the name of a shipped one (default)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
-    p.add_argument("--step", type=float, help="base step, s (overrides the file)")
     p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
     p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                    help="set a parameter (or bind an input), repeatable; VALUE in TOML syntax")
+    add_instance_options(p)
     p.add_argument("--backend", choices=("fmu", "inprocess"), default="fmu",
                    help="FMUs through FMI (default) or the components in-process, without FMI")
     p.add_argument("--fmu-dir", type=Path, default=None,
