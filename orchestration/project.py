@@ -109,11 +109,18 @@ class ScenarioNotFound(ScenarioError):
         name = str(arg)[:-5] if str(arg).endswith(".toml") else str(arg)
         near = suggest(name, shipped_scenarios(), list_known=False)
         top = ", ".join(n for n in shipped_scenarios() if "/" not in n)
-        self.problems = [f"scenario '{arg}' not found: it is neither a file nor a shipped "
-                         f"scenario{near} (shipped: {top}, paper/..., studies/...; see "
-                         f"orchestration/scenarios/)"]
-        self.warnings = []
-        ValueError.__init__(self, self.problems[0])
+        message = (f"scenario '{arg}' not found: it is neither a file nor a shipped "
+                   f"scenario{near} (shipped: {top}, paper/..., studies/...; see "
+                   f"orchestration/scenarios/)")
+        super().__init__([message])
+        self.args = (message,)
+        self._arg = arg
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return ScenarioNotFound, (self._arg,)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
 
 
 def find_scenario(arg: str | Path) -> Path:
@@ -136,7 +143,9 @@ def find_scenario(arg: str | Path) -> Path:
     Raises
     ------
     ScenarioNotFound
-        Neither a file nor a shipped scenario; the message names the nearest shipped ones.
+        A relative path that is neither a file nor a shipped scenario; the message names the
+        nearest shipped ones. An absolute path is returned as it is, for the loader to say
+        why it cannot be read.
     """
     p = Path(arg)
     if p.is_file():
@@ -144,8 +153,8 @@ def find_scenario(arg: str | Path) -> Path:
     shipped = _shipped(str(arg))
     if shipped is not None:
         return shipped
-    if p.exists():
-        return p              # a folder, say: the loader says why it cannot be read
+    if p.exists() or p.is_absolute():
+        return p              # a folder, a missing file: the loader says why it cannot be read
     raise ScenarioNotFound(str(arg))
 
 

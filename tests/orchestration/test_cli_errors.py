@@ -115,7 +115,8 @@ CASES = [
     ("scenario-not-utf8", ["validate", t("binary.toml")], 2, "not UTF-8 text (byte 0xff"),
     ("scenario-not-toml", ["validate", t("broken.toml")], 2, "not valid TOML"),
     ("scenario-is-a-folder", ["validate", t("empty")], 2, "cannot read the scenario"),
-    ("scenario-missing", ["run", t("missing.toml"), "--quiet"], 2, "missing.toml' not found"),
+    ("scenario-missing", ["run", t("missing.toml"), "--quiet"], 2,
+     "missing.toml: cannot read the scenario: No such file or directory"),
     ("scenario-named-pipe", ["validate", t("pipe.toml")], 2, "not a regular file"),
     ("inspect-named-pipe", ["inspect", t("pipe.fmu")], 2, "neither an FMU file"),
     # subcommands with bad arguments

@@ -115,7 +115,9 @@ def test_a_set_problem_names_the_option_a_file_problem_the_file_and_line(capsys,
         f"  - {path}:{line_of(TEXT, 'mass = 12.0')}: instance 'plant': unknown parameter "
         f"'Izzz' (model 'BiplanePlant'); did you mean 'Izz'?",
         "  - --set 'controller.fmu=BiplaneBSC': instance 'controller': unknown parameter 'fmu' "
-        "(model 'BiplaneHC')"], err
+        "(model 'BiplaneHC'): 'fmu' is not a parameter but its model, a key of "
+        "[instances.controller]: give it with --use controller=BiplaneBSC (in a file: fmu = ... "
+        "in [instances.controller])"], err
 
 
 def test_a_warning_about_a_set_value_names_the_option(capsys):
