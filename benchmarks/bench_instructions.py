@@ -24,9 +24,12 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent.parent
 
 
-def run(tree: Path, stop: float, out: Path, backend: str, valgrind: bool) -> int:
-    """Instructions of one run (0 without valgrind)."""
-    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
+def run(tree: Path, stop: float, out: Path, backend: str, valgrind: bool,
+        no_gc: Path | None = None) -> int:
+    """Instructions of one run (0 without valgrind); ``no_gc``: a folder whose
+    ``sitecustomize.py`` turns the garbage collector off."""
+    path = str(tree) if no_gc is None else f"{tree}{os.pathsep}{no_gc}"
+    env = dict(os.environ, PYTHONPATH=path, PYTHONHASHSEED="0")
     cmd = [sys.executable, "-m", "orchestration", "run",
            str(tree / "orchestration" / "scenarios" / "default.toml"), "--stop", str(stop),
            "--out", str(out), "--overwrite", "--no-plots", "--quiet", "--backend", backend]
@@ -46,17 +49,28 @@ def main() -> None:
     ap.add_argument("--long", type=float, default=3.0, help="longer run, s")
     ap.add_argument("--base-step", type=float, default=0.001, help="the scenario's base step, s")
     ap.add_argument("--backend", choices=("fmu", "inprocess"), default="fmu")
+    ap.add_argument("--no-gc", action="store_true",
+                    help="count with the garbage collector off: a collection of the older "
+                         "generations that falls in one run's counted steps and not the "
+                         "other's moves the count by 10-20k per step")
     args = ap.parse_args()
     if shutil.which("valgrind") is None:
         raise SystemExit("valgrind is not installed (apt-get install valgrind)")
     tree = args.tree.resolve()
     with tempfile.TemporaryDirectory() as tmp:
+        no_gc = None
+        if args.no_gc:
+            no_gc = Path(tmp) / "no_gc"
+            no_gc.mkdir()
+            (no_gc / "sitecustomize.py").write_text("import gc\ngc.disable()\n")
         run(tree, 0.01, Path(tmp) / "warm", args.backend, False)     # builds the FMUs
-        short = run(tree, args.short, Path(tmp) / "short", args.backend, True)
-        long = run(tree, args.long, Path(tmp) / "long", args.backend, True)
+        short = run(tree, args.short, Path(tmp) / "short", args.backend, True, no_gc)
+        long = run(tree, args.long, Path(tmp) / "long", args.backend, True, no_gc)
     steps = round((args.long - args.short) / args.base_step)
-    print(f"{tree} ({args.backend}): {short:,} instructions to {args.short} s, {long:,} to "
-          f"{args.long} s; {(long - short) / steps / 1000:.1f} k instructions per base step")
+    gc_note = ", collector off" if args.no_gc else ""
+    print(f"{tree} ({args.backend}{gc_note}): {short:,} instructions to {args.short} s, "
+          f"{long:,} to {args.long} s; {(long - short) / steps / 1000:.1f} k instructions per "
+          f"base step")
 
 
 if __name__ == "__main__":
