@@ -9,16 +9,20 @@ Definitions (used in the metrics tables and the claims of ``orchestration.paper`
   from t1 (the reference has arrived) until the response stays within ``band`` (m) of the target
   for the rest of the window (0 if it already is, ``nan`` if it is still outside at the end of
   the window). Lag: the time the response crosses the midpoint of the move minus the
-  time the reference does (s); a faster response has a smaller lag.
+  time the reference does (s); a faster response has a smaller lag. A leg whose window ends
+  before the reference arrives (t_end < t1: a run stopped mid-move) has no overshoot or
+  settling time (``nan``: n/a), only a lag if both have crossed the midpoint.
 - Steady-state error: the mean of the signed error over a window (m).
 - Tilt: acos(cos(phi) cos(theta)), the angle of the thrust axis from the vertical (deg).
 - Control effort: RMS of each command over the run (N, N m).
 - Saturation fraction: the share of samples where any applied command differs from the command.
+- Time at the limit: the share of samples where a command sits at its lower or upper limit,
+  per command (:func:`limit_shares`) or for any of them (:func:`limit_fraction`).
 """
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TypedDict
 
 import numpy as np
@@ -28,6 +32,23 @@ def rmse(err: np.ndarray) -> float:
     """Root mean square of ``err`` (any shape; over all elements)."""
     e = np.asarray(err, dtype=float)
     return float(np.sqrt(np.mean(e * e))) if e.size else float("nan")
+
+
+def max_abs(err: np.ndarray) -> float:
+    """Largest absolute value of ``err``.
+
+    Parameters
+    ----------
+    err : ndarray
+        Errors (any shape; over all elements).
+
+    Returns
+    -------
+    float
+        ``nan`` for no element.
+    """
+    e = np.asarray(err, dtype=float)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
 
 
 def tracking_rmse(pos: np.ndarray, ref: np.ndarray, axes: Sequence[str] = ("x", "y", "z")
@@ -53,6 +74,11 @@ def leg_response(t: np.ndarray, y: np.ndarray, ref: np.ndarray, t0: float, t1: f
         raise ValueError("leg_response: a leg needs target != initial")
     s = math.copysign(1.0, move)
     w = _window(t, t0, t_end)
+    mid = initial + 0.5 * move
+    lag = _crossing(t[w], s * (y[w] - mid)) - _crossing(t[w], s * (ref[w] - mid))
+    if t1 > t_end + 1e-9:            # the window ends before the reference arrives: n/a
+        nan = float("nan")
+        return {"overshoot_m": nan, "overshoot_pct": nan, "settling_time_s": nan, "lag_s": lag}
     over = max(0.0, float(np.max(s * (y[w] - target))))
     after = _window(t, t1, t_end)
     ta, ea = t[after], np.abs(y[after] - target)
@@ -63,10 +89,26 @@ def leg_response(t: np.ndarray, y: np.ndarray, ref: np.ndarray, t0: float, t1: f
         settle = float("nan")
     else:
         settle = float(ta[outside[-1] + 1] - t1)
-    mid = initial + 0.5 * move
     return {"overshoot_m": over, "overshoot_pct": 100.0 * over / abs(move),
-            "settling_time_s": settle,
-            "lag_s": _crossing(t[w], s * (y[w] - mid)) - _crossing(t[w], s * (ref[w] - mid))}
+            "settling_time_s": settle, "lag_s": lag}
+
+
+def leg_finished(leg: Mapping[str, float]) -> bool:
+    """Whether the reference of ``leg`` arrived within its judging window (t1 <= t_end).
+
+    Parameters
+    ----------
+    leg : mapping
+        A leg with its ``t1`` and ``t_end`` (s), the judging window already cut at the stop
+        time (:func:`orchestration.metrics.run.run_metrics` legs).
+
+    Returns
+    -------
+    bool
+        False for a leg the run stopped in the middle of: its overshoot and settling time
+        are n/a.
+    """
+    return leg["t1"] <= leg["t_end"] + 1e-9
 
 
 def _crossing(t: np.ndarray, v: np.ndarray) -> float:
@@ -185,14 +227,56 @@ def wrapped(err: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - e, 2.0 * np.pi)
 
 
-def limit_fraction(values: np.ndarray, lower: Sequence[float], upper: Sequence[float],
-                   rel_tol: float = 1e-6) -> float:
-    """Share of samples where any column sits at its lower or upper limit (saturated)."""
+def at_limits(values: np.ndarray, lower: Sequence[float], upper: Sequence[float],
+              rel_tol: float = 1e-6) -> np.ndarray:
+    """Where each column sits at (or beyond) its lower or upper limit.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n, k)
+        Sampled commands, one column each (N, N m).
+    lower, upper : sequence of float, length k
+        Each column's limits.
+    rel_tol : float
+        A value within ``rel_tol`` times the range (at least 1) of a limit is at it.
+
+    Returns
+    -------
+    ndarray of bool, shape (n, k)
+    """
     v = np.asarray(values, float)
     lo, hi = np.asarray(lower, float), np.asarray(upper, float)
     tol = rel_tol * np.maximum(np.abs(hi - lo), 1.0)
-    at = (v <= lo + tol) | (v >= hi - tol)
-    return float(np.mean(np.any(at, axis=1)))
+    return (v <= lo + tol) | (v >= hi - tol)
+
+
+def limit_fraction(values: np.ndarray, lower: Sequence[float], upper: Sequence[float],
+                   rel_tol: float = 1e-6) -> float:
+    """Share of samples where any column sits at its lower or upper limit (saturated)."""
+    return float(np.mean(np.any(at_limits(values, lower, upper, rel_tol), axis=1)))
+
+
+def limit_shares(values: np.ndarray, lower: Sequence[float], upper: Sequence[float],
+                 rel_tol: float = 1e-6) -> list[float]:
+    """Share of samples where each column sits at its lower or upper limit.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n, k)
+        Sampled commands, one column each; samples evenly spaced in time, so a share of the
+        samples is a share of the time.
+    lower, upper : sequence of float, length k
+        Each column's limits.
+    rel_tol : float
+        As :func:`at_limits`.
+
+    Returns
+    -------
+    list of float
+        One share (0 to 1) per column.
+    """
+    at = at_limits(values, lower, upper, rel_tol)
+    return [float(x) for x in np.mean(at, axis=0)]
 
 
 def estimate_error(t: np.ndarray, est: np.ndarray, true: np.ndarray, skip: float = 0.0

@@ -136,3 +136,17 @@ def test_manifest_problems_are_all_reported(tmp_path):
     for part in ("missing.toml", "labl", "unknown run 'b'", "unknown panel 'speed'",
                  "marks = 'gusts'"):
         assert part in text, part
+
+
+def test_legs_the_run_stopped_in_are_n_a_not_zero():
+    # stopped at 60 s: the y leg (45-65 s) has not arrived; z and x have
+    m = analysis.run_metrics(synthetic_run(stop=60.0, mass_change=False))
+    y_legs = [g for g in m["legs"] if g["axis"] == "y"]
+    assert len(y_legs) == 1 and y_legs[0]["t_end"] == 60.0
+    assert math.isnan(y_legs[0]["overshoot_m"]) and math.isnan(y_legs[0]["settling_time_s"])
+    y = m["leg_summary"]["y"]
+    assert math.isnan(y["overshoot_max_m"]) and math.isnan(y["settling_mean_s"])
+    assert y["unsettled_legs"] == 0.0 and math.isfinite(y["lag_mean_s"])
+    assert m["leg_summary"]["x"]["overshoot_max_m"] == pytest.approx(0.053, abs=1e-4)
+    flat = analysis.flatten(m)
+    assert math.isnan(flat["leg_summary.y.overshoot_max_m"])

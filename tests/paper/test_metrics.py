@@ -157,3 +157,17 @@ def test_mass_estimate_of_a_first_order_convergence():
     biased = metrics.mass_estimate(t, m_hat + 1.0, phases)
     assert biased[1]["error_pct"] == pytest.approx(100.0 / 12.0, rel=1e-4)
     assert math.isnan(biased[1]["settling_time_s"])     # 1 kg > 5 % of 12 kg: never settles
+
+
+def test_a_leg_the_run_stopped_in_has_no_overshoot_or_settling_time():
+    # a move 0 -> 20 m over 45-65 s judged until 60 s (the run's stop): the reference has not
+    # arrived; the response has not reached the target, which would read as 0 and 0
+    t = np.linspace(45.0, 60.0, 1501)
+    ref = 20.0 * (t - 45.0) / 20.0
+    y = ref - 0.01
+    r = metrics.leg_response(t, y, ref, 45.0, 65.0, 60.0, initial=0.0, target=20.0, band=0.01)
+    assert math.isnan(r["overshoot_m"]) and math.isnan(r["overshoot_pct"])
+    assert math.isnan(r["settling_time_s"])
+    assert r["lag_s"] == pytest.approx(0.01, abs=1e-6)      # both crossed the midpoint at 55 s
+    assert not metrics.leg_finished({"t1": 65.0, "t_end": 60.0})
+    assert metrics.leg_finished({"t1": 60.0, "t_end": 60.0})

@@ -163,7 +163,9 @@ set = ["controller.k2=7.0"]
     assert verdicts["C13"] in ("holds", "partly", "does not hold") and verdicts["C1"] == "no data"
     text = (out / "summary.md").read_text()
     assert "## The paper's claims at every point" in text
-    assert "| controller.k1 | C8 | C10 | C13 | C20 |" in text
+    # C8 (z overshoot) has no data: at 0.5 s the climb (0-10 s) has not arrived, so its
+    # overshoot is n/a (it compared two zeros before)
+    assert "| controller.k1 | C10 | C13 | C20 |" in text
     assert "components (version, source digest)" in text
 
 
