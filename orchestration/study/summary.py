@@ -43,6 +43,15 @@ def groups_of(plan: Plan) -> list[tuple[str, tuple[tuple[str, Any], ...], list[s
                   key=lambda x: order.index(x[0]))
 
 
+def _metric_stats(ok: Sequence[dict[str, Any]], metric: str) -> dict[str, Any]:
+    """:func:`_stats` of ``metric`` over the ok runs, with ``n_na``: the runs that have it
+    without a value (``null``: n/a, such as the overshoot of a leg the run stopped in)."""
+    values = [r["metrics"][metric] for r in ok if metric in r["metrics"]]
+    st = _stats(values)
+    st["n_na"] = len(values) - st["n"]
+    return st
+
+
 def aggregate(plan: Plan, table: RunTable, metrics: Sequence[str]) -> list[dict[str, Any]]:
     """Per (scenario, point): runs, ok runs and :func:`_stats` of every metric over the seeds."""
     rows = []
@@ -51,12 +60,12 @@ def aggregate(plan: Plan, table: RunTable, metrics: Sequence[str]) -> list[dict[
         ok = [r for r in recs if r and r.get("status") == "ok"]
         rows.append({"scenario": scen, "point": dict(point), "runs": len(keys), "ok": len(ok),
                      "failed": sum(1 for r in recs if r and r.get("status") != "ok"),
-                     "metrics": {m: _stats([r["metrics"].get(m) for r in ok]) for m in metrics}})
+                     "metrics": {m: _metric_stats(ok, m) for m in metrics}})
     return rows
 
 
 def _num(v: float, scale: float = 1.0) -> str:
-    return "nan" if not math.isfinite(v) else f"{v * scale:.4g}"
+    return "n/a" if not math.isfinite(v) else f"{v * scale:.4g}"
 
 
 def _point_cell(point: dict[str, Any], params: Sequence[str]) -> list[str]:
@@ -134,10 +143,12 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
                          f" | {r.get('seed')} | {(msg[-1] if msg else '')[:200]} |")
     lines += ["", "## Metrics over the seeds", "",
               "Per metric (keys of `orchestration.metrics.run`, SI units: m, s, deg, N): "
-              "mean, standard deviation, min and max over the seeds that ran.", ""]
+              "mean, standard deviation, min and max over the seeds that ran (n: the seeds "
+              "with a value; n/a: none has one, such as the overshoot and settling time of a "
+              "leg the run stopped in the middle of).", ""]
     head = ["scenario", *heads, "n", "mean", "std", "min", "max"]
     for m in metrics:
-        if not any(row["metrics"][m]["n"] for row in agg):
+        if not any(row["metrics"][m]["n"] or row["metrics"][m]["n_na"] for row in agg):
             continue
         lines += [f"### `{m}`", "", "| " + " | ".join(head) + " |",
                   "|" + "---|" * len(head)]

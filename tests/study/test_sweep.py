@@ -215,3 +215,21 @@ def test_sigterm_stops_the_study_with_143_and_a_whole_table(tmp_path):
         pytest.skip("the study finished before the signal (a very fast machine)")
     assert p.returncode == 143, err.decode()
     assert 1 <= len(rows(out)) < 6 and len(rows(out)) == len(RunTable(out).records)
+
+
+def test_legs_a_short_run_stopped_in_are_n_a_in_the_summary(tmp_path):
+    # stopped at 50 s: the first y leg (45-65 s) has not arrived, so the y overshoot and
+    # settling time have no value (they read 0 and 0 s before); the x leg (15-35 s) has them
+    out = tmp_path / "short"
+    assert sweep(str(DEFAULT), "--stop", "50", "--seeds", "1", "--backend", "inprocess",
+                 "--workers", "1", "--out", str(out)) == 0
+    row = rows(out)[0]
+    for key in ("leg_summary.y.overshoot_max_m", "leg_summary.y.settling_mean_s"):
+        assert row[key] in ("nan", ""), row[key]           # no value, never 0
+    assert float(row["leg_summary.x.overshoot_max_m"]) > 0
+    summary = (out / "summary.md").read_text()
+    for key in ("leg_summary.y.overshoot_max_m", "leg_summary.y.settling_mean_s"):
+        section = summary.split(f"### `{key}`")[1].split("###")[0]
+        assert "| default | 0 | n/a | n/a | n/a | n/a |" in section, section
+    section = summary.split("### `leg_summary.x.overshoot_max_m`")[1].split("###")[0]
+    assert "| default | 1 | " in section and "n/a" not in section.split("|---|")[-1]
