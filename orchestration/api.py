@@ -333,7 +333,10 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     -------
     Results
         ``results.time`` (s), ``results["plant.state[9]"]`` (a numpy array per column),
-        ``results.summary`` (status, steps, timing), ``results.metadata``.
+        ``results.summary`` (status, steps, timing), ``results.metadata``, and
+        ``results.metrics``: how well it flew (:func:`orchestration.metrics.flight.
+        flight_metrics`: RMSE, largest errors, attitude RMSE, time at the limits; None when
+        the plant's state or the reference was not recorded), also in ``metadata.json``.
 
     Raises
     ------
@@ -365,7 +368,44 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     out = Path(out_dir) if out_dir is not None else None
     try:
         summary = master.run()
-    except (SimulationError, RunInterrupted) as e:
+    except RunInterrupted as e:
         e.results = memory.results(metadata.metadata, out, e.summary)
         raise
-    return memory.results(metadata.metadata, out, summary)
+    except SimulationError as e:
+        e.results = memory.results(metadata.metadata, out, e.summary)
+        try:        # the rows up to the failure; the failure stays the error raised
+            add_metrics(e.results, out)
+        except Exception:           # noqa: BLE001
+            pass
+        raise
+    results = memory.results(metadata.metadata, out, summary)
+    add_metrics(results, out)
+    return results
+
+
+def add_metrics(results: Results, out_dir: str | Path | None = None) -> dict[str, Any] | None:
+    """Compute how well a run flew and keep it in its metadata (and ``metadata.json``).
+
+    Parameters
+    ----------
+    results : Results
+        A run's results; ``results.metadata["metrics"]`` is set (:attr:`Results.metrics`).
+    out_dir : path, optional
+        The run's results folder: its ``metadata.json`` gets the metrics too.
+
+    Returns
+    -------
+    dict or None
+        :func:`orchestration.metrics.flight.flight_metrics`; None (and nothing stored) when
+        the run recorded no plant state and reference.
+    """
+    from .cosim.results_writer import add_to_metadata
+    from .metrics.flight import flight_metrics
+
+    m = flight_metrics(results)
+    if m is None:
+        return None
+    results.metadata["metrics"] = m
+    if out_dir is not None:
+        add_to_metadata(out_dir, {"metrics": m})
+    return m

@@ -145,14 +145,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if failed is not None:
         print(f"error: the run stopped: {failed}", file=sys.stderr)
     csv = out / "results.csv"
+    results, flown = _flight_metrics(out)
     plots = []
-    if not args.no_plots:
+    if not args.no_plots and results is not None:
         try:
-            plots = plot_results(out)
+            plots = plot_results(results)
         except Exception as e:   # a failed figure must not hide the run's outcome
             print(f"warning: plotting failed: {type(e).__name__}: {e}", file=sys.stderr)
     if summary is not None:
         _report(args, sc, summary, csv, plots, failed is not None)
+        _print_flight_metrics(flown, failed is not None)
     if failed is not None and failed.status == "Fatal":
         # A pythonfmu instance that returned Fatal has released its Python objects while the
         # shared library still refers to them; tearing the interpreter down can then corrupt the
@@ -162,6 +164,32 @@ def cmd_run(args: argparse.Namespace) -> int:
         sys.stderr.flush()
         os._exit(1)
     return 1 if failed is not None else 0
+
+
+def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
+    """The run's results read back and how well it flew (also into its ``metadata.json``);
+    a problem is a warning: it must not hide the run's outcome."""
+    from .api import add_metrics
+    from .cosim.results import read_results
+
+    try:
+        results = read_results(out)
+    except Exception as e:      # noqa: BLE001 - the run's own message says what went wrong
+        print(f"warning: cannot read the results back: {e}", file=sys.stderr)
+        return None, None
+    try:
+        return results, add_metrics(results, out)
+    except Exception as e:      # noqa: BLE001
+        print(f"warning: the metrics were not computed: {type(e).__name__}: {e}",
+              file=sys.stderr)
+        return results, None
+
+
+def _print_flight_metrics(flown: dict[str, Any] | None, failed: bool) -> None:
+    from .metrics.flight import format_flight_metrics
+
+    for line in format_flight_metrics(flown, failed):
+        print(line)
 
 
 def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: list[Path],
@@ -235,6 +263,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if (path.is_dir() and (path / METADATA_NAME).is_file()) or \
             (path.is_file() and path.name == METADATA_NAME):
         print(describe_results(path))
+        _print_flight_metrics(_recorded_metrics(path), False)
         return 0
     if not path.is_file():
         from .project import ProjectResolver
@@ -280,6 +309,24 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             print(f"  {v.name:<{width}}  {v.type:<8} {v.unit or '-':<8} start {start or '-':<10} "
                   f"{v.description}{dep}")
     return 0
+
+
+def _recorded_metrics(path: Path) -> dict[str, Any] | None:
+    """How well the run in a results folder flew: as its ``metadata.json`` keeps it, else
+    computed from its ``results.csv`` (a folder of an earlier version); None if neither."""
+    import json
+
+    from .cosim.results import read_results
+    from .metrics.flight import flight_metrics
+
+    folder = path if path.is_dir() else path.parent
+    try:
+        meta = json.loads((folder / "metadata.json").read_text(encoding="utf-8"))
+        if isinstance(meta, dict) and isinstance(meta.get("metrics"), dict):
+            return meta["metrics"]
+        return flight_metrics(read_results(folder))
+    except Exception:           # noqa: BLE001 - inspect shows what there is
+        return None
 
 
 # -- parser ---------------------------------------------------------------------------------------

@@ -76,6 +76,22 @@ class Results:
     summary: Any = None
 
     @property
+    def metrics(self) -> dict[str, Any] | None:
+        """How well the run went, as its caller computed it: ``metadata["metrics"]``.
+
+        The engine computes none; :func:`orchestration.api.simulate` and ``biplane-cosim run``
+        store the application's (:mod:`orchestration.metrics.flight`) there, and
+        ``metadata.json`` keeps them.
+
+        Returns
+        -------
+        dict or None
+            None when the metadata holds no metrics.
+        """
+        m = self.metadata.get("metrics")
+        return m if isinstance(m, dict) else None
+
+    @property
     def columns(self) -> list[str]:
         """The recorded signal names, in order (without ``time``)."""
         return list(self.signals)

@@ -260,3 +260,42 @@ class ResultsWriter:
             raise OutputError(e.errno, f"cannot write {self.metadata_path}: "
                                        f"{describe_os_error(e)}") from None
 
+
+
+def add_to_metadata(out_dir: str | Path, entries: dict[str, Any]) -> None:
+    """Add ``entries`` to the ``metadata.json`` of a finished run (under the folder's lock).
+
+    Parameters
+    ----------
+    out_dir : path
+        The results folder.
+    entries : dict
+        Top-level keys to set (strict JSON, :func:`~orchestration.cosim.results.json_safe`).
+
+    Raises
+    ------
+    FolderInUse
+        Another run holds the folder now.
+    OutputError
+        ``metadata.json`` cannot be read or written.
+    """
+    import json
+
+    folder = Path(out_dir)
+    path = folder / METADATA_NAME
+    lock = FolderLock(folder)
+    try:
+        try:
+            metadata = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise OutputError(errno.EIO, f"cannot read {path}: {e}") from None
+        metadata.update(entries)
+        tmp = path.with_suffix(".json.tmp")
+        try:
+            tmp.write_text(dumps_strict(metadata), encoding="utf-8")
+            tmp.replace(path)
+        except OSError as e:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(e.errno, f"cannot write {path}: {describe_os_error(e)}") from None
+    finally:
+        lock.release()
