@@ -7,7 +7,8 @@ Each subcommand maps its arguments onto one library call:
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
   missing or stale FMUs), :class:`orchestration.cosim.master.Master`, then
   :func:`orchestration.plots.plot_results`; ``--stats`` times every call and prints the run
-  statistics (:func:`orchestration.cosim.run_statistics.format_statistics`);
+  statistics (:func:`orchestration.cosim.run_statistics.format_statistics`); it ends with how
+  well the run flew (:mod:`orchestration.metrics.flight`, also into ``metadata.json``);
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
 - ``validate SCENARIO [...]``: :func:`orchestration.cosim.files.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
@@ -15,7 +16,8 @@ Each subcommand maps its arguments onto one library call:
   ``inspect SCENARIO.toml``: the scenario as the loader reads it, an overlay with its bases
   merged (:func:`orchestration.cosim.overlay.read_tables`; nothing is checked: ``validate`` checks);
   ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
-  and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`).
+  and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`), and how well
+  it flew.
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``, ``paper/bsc_do``: :func:`orchestration.project.find_scenario`, with the nearest
@@ -172,6 +174,8 @@ def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
     from .api import add_metrics
     from .cosim.results import read_results
 
+    if not (out / "results.csv").is_file():     # the run stopped before its first row
+        return None, None
     try:
         results = read_results(out)
     except Exception as e:      # noqa: BLE001 - the run's own message says what went wrong
