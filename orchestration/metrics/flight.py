@@ -44,12 +44,13 @@ def flight_metrics(res: Any, roles: Mapping[str, str] | None = None) -> dict[str
     dict or None
         ``samples``, ``from_s``, ``to_s``, ``rmse``, ``max_abs_error`` and, when recorded,
         ``attitude_rmse_deg``, ``limit_share``, ``saturation_fraction`` (m, deg, shares 0-1);
-        None when the plant's state or the reference position was not recorded, or no row was.
+        None when the plant's state or the reference position was not recorded, or fewer
+        than two rows were (a run that failed at its first step).
     """
     meta = res.metadata or {}
     ro = dict(roles) if roles is not None else instance_roles(meta)
     found = tracking_of(res, ro)
-    if found is None or len(res.time) == 0:
+    if found is None or len(res.time) < 2:
         return None
     s, ref = found
     pos = s[:, [8, 10, 6]]                              # x, y, z
