@@ -169,8 +169,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
-    """The run's results read back and how well it flew (also into its ``metadata.json``);
-    a problem is a warning: it must not hide the run's outcome."""
+    """The run's results read back and how well it flew (also into its ``metadata.json``).
+
+    A problem is a warning: it must not hide the run's outcome.
+    """
     from .api import add_metrics
     from .cosim.results import read_results
 
@@ -316,8 +318,11 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _recorded_metrics(path: Path) -> dict[str, Any] | None:
-    """How well the run in a results folder flew: as its ``metadata.json`` keeps it, else
-    computed from its ``results.csv`` (a folder of an earlier version); None if neither."""
+    """How well the run in a results folder flew, None if that cannot be said.
+
+    As its ``metadata.json`` keeps it, else computed from its ``results.csv`` (a folder of an
+    earlier version).
+    """
     import json
 
     from .cosim.results import read_results

@@ -199,8 +199,11 @@ def plot_controls(r: Results, out: Path) -> Path | None:
 
 
 def _mark_limits(ax: Any, t: np.ndarray, v: np.ndarray, lo: float, hi: float, unit: str) -> None:
-    """The limits a command comes near (dotted lines), the time spans it sits at one (red
-    bands, the samples as red dots) and its share of the time there (the panel's title)."""
+    """Mark the limits a command comes near and the time it sits at one.
+
+    The limits as dotted lines, the time spans at one as red bands (the samples as red dots)
+    and the share of the time there in the panel's title.
+    """
     at = definitions.at_limits(v[:, None], [lo], [hi])[:, 0]
     span = hi - lo
     for limit in (lo, hi):

@@ -44,8 +44,11 @@ def groups_of(plan: Plan) -> list[tuple[str, tuple[tuple[str, Any], ...], list[s
 
 
 def _metric_stats(ok: Sequence[dict[str, Any]], metric: str) -> dict[str, Any]:
-    """:func:`_stats` of ``metric`` over the ok runs, with ``n_na``: the runs that have it
-    without a value (``null``: n/a, such as the overshoot of a leg the run stopped in)."""
+    """:func:`_stats` of ``metric`` over the ok runs, with ``n_na``.
+
+    ``n_na``: the runs that have it without a value (``null``: n/a, such as the overshoot of a
+    leg the run stopped in).
+    """
     values = [r["metrics"][metric] for r in ok if metric in r["metrics"]]
     st = _stats(values)
     st["n_na"] = len(values) - st["n"]
