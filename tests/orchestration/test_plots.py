@@ -79,3 +79,11 @@ def test_adaptive_controller_gets_the_figure_with_the_true_mass(tmp_path, capsys
     # the figures are the same drawn again from the folder
     for p in plot_results(tmp_path / "ahc"):
         assert p.stat().st_size > 5000
+
+
+def test_a_swapped_in_adaptive_controller_gets_the_figure_titled_with_the_swap(tmp_path, capsys):
+    names = run(tmp_path / "swap", "--use", "controller=BiplaneAHC", stop="1")
+    assert "adaptation.png" in names
+    r = read_results(tmp_path / "swap")
+    assert "BiplaneAHC instead of BiplaneHC" in figure_title(r, "Adaptation")
+    assert true_mass(r) == pytest.approx(np.full(len(r.time), 12.0))   # the plant's parameter
