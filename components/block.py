@@ -126,6 +126,10 @@ class Block:
     sample_period: float | None = None
     #: Largest internal integration step, in s (blocks override from their Params).
     max_step: float = 1e-3
+    #: Names the ``rhs`` of :meth:`held_system` unpacks from a constant argument that are 0.0
+    #: for this block's parameters (set in :meth:`setup`): the fused step leaves their products
+    #: out (:func:`components.fusion.rk4_fused`).
+    zero_constants: frozenset[str] = frozenset()
     #: Equations implemented, for the FMU documentation page (Markdown).
     equations: ClassVar[str] = ""
 

@@ -317,6 +317,8 @@ class Estimator(Block):
             *((eta1, k2, -k3, eta2, eta3) for eta1, eta2, eta3, k2, k3 in (gains[0], gains[3])),
             mu, -mu, chi1, chi2, _PI, -_PI, -p.L_attitude, p.L_attitude, -p.L_position,
             p.L_position, self._do)
+        # at Ixz = 0, b2 = b6 = 0: the fused step leaves their products out
+        self.zero_constants = frozenset(n for n in ("b2", "b6") if getattr(b, n) == 0.0)
 
     def initialize(self, t: float, x: list[float], u: Sequence[float]) -> list[float]:
         """zeta1 = first measurement (``init_from_measurement``), zeta2 = zeta3 = 0, dhat = 0."""

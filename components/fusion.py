@@ -95,7 +95,8 @@ class _Form:
     its line numbers.
     """
 
-    def __init__(self, rhs: Callable[..., Sequence[float]], n: int):
+    def __init__(self, rhs: Callable[..., Sequence[float]], n: int,
+                 zeros: frozenset[str] = frozenset()):
         self.rhs = rhs
         self.where = f"rk4_fused({rhs.__module__}.{rhs.__qualname__})"
         raw, self.filename = function_tree(rhs)
@@ -112,6 +113,8 @@ class _Form:
         self.bound = expand_function(raw, rhs.__globals__, self.where)[1]
         self._expanded = fdef = raw
         t_name, x_name = self.params[:2]
+        if zeros:
+            self.fold_zeros(fdef, zeros)
         body = self.body(fdef)
         k = 0          # the prologue: the leading statements that read neither t nor x
         while k < len(body) and not isinstance(body[k], ast.Return) \
@@ -184,6 +187,25 @@ class _Form:
                       f"are assigned in the stage body")
         self.local = stored | states
 
+    def fold_zeros(self, fdef: ast.FunctionDef, zeros: frozenset[str]) -> None:
+        """Leave out the products with ``zeros``, names the prologue assigns that are 0.0.
+
+        Each must be assigned once, by a statement that reads neither ``t`` nor ``x`` (the
+        unpacking of a constant argument); every later load becomes 0.0, a product with it 0.0,
+        and a sum or difference with 0.0 its other term: the law with those terms dropped.
+        """
+        body = fdef.body
+        stored = [v for stmt in body for v in sorted(_names([stmt], ast.Store))]
+        early = {v for stmt in body if not set(self.params[:2]) & _names([stmt], ast.Load)
+                 for v in _names([stmt], ast.Store)}
+        bad = sorted(z for z in zeros if stored.count(z) != 1 or z not in early)
+        if bad:
+            self.fail(f"zero constants {bad} are not names the prologue assigns once")
+        folder = _FoldZeros(zeros)
+        for i, stmt in enumerate(body):
+            if not zeros & _names([stmt], ast.Store):
+                body[i] = ast.fix_missing_locations(folder.visit(stmt))
+
     def fail(self, message: str) -> NoReturn:
         raise FusionError(f"{self.where}: {message}")
 
@@ -197,6 +219,34 @@ class _Form:
     @staticmethod
     def body(fdef: ast.FunctionDef) -> list[ast.stmt]:
         return without_docstring(list(fdef.body))
+
+
+class _FoldZeros(ast.NodeTransformer):
+    """Loads of the zero names as 0.0; products with 0.0 dropped, sums with it their term."""
+
+    def __init__(self, zeros: frozenset[str]):
+        self.zeros = zeros
+
+    def visit_Name(self, node: ast.Name) -> ast.expr:
+        if isinstance(node.ctx, ast.Load) and node.id in self.zeros:
+            return ast.copy_location(ast.Constant(0.0), node)
+        return node
+
+    def visit_BinOp(self, node: ast.BinOp) -> ast.expr:
+        self.generic_visit(node)
+        left, right, op = node.left, node.right, node.op
+        if isinstance(op, ast.Mult) and (_zero(left) and _pure(right)
+                                         or _zero(right) and _pure(left)):
+            return ast.copy_location(ast.Constant(0.0), node)
+        if isinstance(op, (ast.Add, ast.Sub)) and _zero(right):
+            return left
+        if isinstance(op, ast.Add) and _zero(left):
+            return right
+        return node
+
+
+def _zero(node: ast.expr) -> bool:
+    return isinstance(node, ast.Constant) and node.value == 0.0 and type(node.value) is float
 
 
 def _pure(node: ast.expr) -> bool:
@@ -288,7 +338,8 @@ def _derivatives(form: _Form, s: int, value: ast.expr, tuple_form: bool,
 
 
 @cache
-def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list[float]]:
+def rk4_fused(rhs: Callable[..., Sequence[float]], n: int,
+              zeros: frozenset[str] = frozenset()) -> Callable[..., list[float]]:
     """The classical RK4 step of ``x' = rhs(t, x, *args)`` fused with ``rhs`` (module doc).
 
     Parameters
@@ -297,6 +348,10 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
         A module-level ``rhs(t, x, *args)`` of the form the module documentation describes.
     n : int
         The number of states.
+    zeros : frozenset of str, optional
+        Names ``rhs`` assigns in its prologue (from a constant argument) that are 0.0 for the
+        caller: their products are left out of the step (:meth:`_Form.fold_zeros`). The
+        numbers are those of ``rhs`` whenever its terms are finite, but for the sign of a zero.
 
     Returns
     -------
@@ -314,7 +369,7 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
     if n < 1:
         raise FusionError(f"rk4_fused: {n} states; expected at least 1")
     try:
-        form = _Form(rhs, n)
+        form = _Form(rhs, n, zeros)
     except (OSError, TypeError):
         return _unfused(rhs, n)
     extra = form.params[2:]
@@ -328,7 +383,7 @@ def rk4_fused(rhs: Callable[..., Sequence[float]], n: int) -> Callable[..., list
         k_refs.append(_stage(form, s, k_refs, out))
     new = ", ".join(f"_x{i} + _h6 * ({k_refs[0][i]} + {k_refs[3][i]})" for i in range(n))
     out += _statements(f"_h6 = _h / 6.0; return [{new}]", form.line)
-    name = f"rk4_fused_{rhs.__name__}_{n}"
+    name = f"rk4_fused_{rhs.__name__}_{n}" + "".join(f"_{z}0" for z in sorted(zeros))
     func = _statements(f"def {name}(_t, _x, _h{''.join(', ' + p for p in extra)}): pass",
                        form.line)[0]
     assert isinstance(func, ast.FunctionDef)

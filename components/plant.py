@@ -119,6 +119,8 @@ class Plant(HeldNoise, Block):
         self._g = p.g
         # what plant_rhs reads besides the held inputs: b1, b2, b5, b6, b8
         self._f_constants = (b.b1, b.b2, b.b5, b.b6, b.b8)
+        # at Ixz = 0, b2 = b6 = 0: the fused step leaves their products out
+        self.zero_constants = frozenset(n for n in ("b2", "b6") if getattr(b, n) == 0.0)
 
     def initial_state(self) -> list[float]:
         """The state at rest at the initial position and attitude."""

@@ -183,7 +183,8 @@ class BlockStepper:
             return self._integrate_derivatives(t, x, span, n)
         rhs, args = system
         if rhs is not self._rhs or len(x) != self._n_fused:
-            self._rhs, self._fused, self._n_fused = rhs, rk4_fused(rhs, len(x)), len(x)
+            self._rhs, self._n_fused = rhs, len(x)
+            self._fused = rk4_fused(rhs, len(x), self.block.zero_constants)
         fused, post_step = self._fused, self._post_step
         if n <= 1:                           # the usual case: one RK4 step over the span
             x = fused(t, x, span, *args)

@@ -6,6 +6,7 @@ ESO region, the psi wrap); helpers written in and statements hoisted; and what i
 from __future__ import annotations
 
 import ast
+import dis
 import math
 
 import pytest
@@ -50,9 +51,40 @@ def test_fused_step_is_rk4_step_to_the_bit(block, scale):
     x = wobble(st.x, scale, 0.5)
     if isinstance(block, Estimator):
         x[2] = st.u[2] + 3.5                                # the psi error wraps
+    folded = rk4_fused(rhs, len(st.x), block.zero_constants)   # what the stepper runs
     for h in (1e-3, 0.02):
         expected = rk4_step(lambda t, x: rhs(t, x, *args), 0.03, x, h)
         assert fused(0.03, x, h, *args) == expected
+        assert folded(0.03, x, h, *args) == expected
+
+
+@pytest.mark.parametrize("block", [Plant(), Estimator(), Plant(PlantParams(Ixz=0.3)),
+                                   Estimator(EstimatorParams(Ixz=0.3))],
+                         ids=["plant", "estimator", "plant-Ixz", "estimator-Ixz"])
+def test_at_ixz_zero_the_products_with_b2_and_b6_are_left_out(block):
+    """b2 and b6 are 0 exactly when Ixz is: the stepper's fused step then never reads them."""
+    assert block.zero_constants == (frozenset({"b2", "b6"}) if block.p.Ixz == 0.0
+                                    else frozenset())
+    rhs, _ = block.held_system(BlockStepper(block).u)
+    step = rk4_fused(rhs, len(block.initial_state()), block.zero_constants)
+    loads = {i.argval for i in dis.get_instructions(step)
+             if i.opname.startswith("LOAD_FAST")}
+    assert ({"b2", "b6"} & loads) == ({"b2", "b6"} - block.zero_constants)
+
+
+def rhs_zero_terms(t, x, c):
+    a, b = c
+    u, v = x
+    return (a * v + b * u, b * u * v - a + (b + u))
+
+
+def test_zero_folding_drops_products_and_keeps_the_other_term_of_sums():
+    step = rk4_fused(rhs_zero_terms, 2, frozenset({"b"}))
+    plain = rk4_fused(rhs_zero_terms, 2)
+    for x in ([0.3, -1.2], [2.0, 0.5]):
+        assert step(0.0, x, 0.01, (1.5, 0.0)) == plain(0.0, x, 0.01, (1.5, 0.0))
+    with pytest.raises(FusionError, match=r"zero constants \['s'\] are not names"):
+        rk4_fused(rhs_with_time, 2, frozenset({"s"}))
 
 
 def rhs_with_time(t, x, k):
