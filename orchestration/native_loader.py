@@ -1,11 +1,15 @@
-"""The FMUs' binary on Linux (``fmus/native/biplane_fmu.c``), build side.
+"""The FMUs' binary on Linux (``fmus/native/``), build side.
 
+The binary has one front end per FMI version, ``biplane_fmu.c`` (FMI 2.0) and ``biplane_fmu3.c``
+(FMI 3.0), each including the shared ``python_slave.c`` (Python, the slave, logging, teardown).
 pythonfmu's builder writes its own library as ``binaries/linux64/<id>.so`` (and a Windows one).
-The build compiles the project's binary once with the system's C compiler (``$CC``, else ``cc``;
-:mod:`orchestration.cosim.ccompile`) and rewrites each FMU so that it is the FMU's only library:
+The build compiles the project's binary once per FMI version with the system's C compiler
+(``$CC``, else ``cc``; :mod:`orchestration.cosim.ccompile`) and rewrites each FMU so that it is
+the FMU's only library:
 
-* ``binaries/linux64/<id>.so``: the binary, which calls the Python slave in ``resources/``;
-* ``binaries/linux64/biplane_loader.cfg``: ``key=value`` lines, the libpython and prefix of the
+* ``binaries/linux64/<id>.so`` (FMI 3.0: ``binaries/x86_64-linux/<id>.so``): the binary, which
+  calls the Python slave in ``resources/``;
+* ``biplane_loader.cfg`` beside it: ``key=value`` lines, the libpython and prefix of the
   interpreter that built the FMU (one of the places the binary looks for a Python);
 * pythonfmu's libraries (``linux64`` and ``win64``) are left out.
 
@@ -22,10 +26,17 @@ from pathlib import Path
 
 from .cosim.ccompile import CompileError, compile_library
 
-#: The binary's source.
-SOURCE = Path(__file__).resolve().parent.parent / "fmus" / "native" / "biplane_fmu.c"
+NATIVE_DIR = Path(__file__).resolve().parent.parent / "fmus" / "native"
+#: The binary's front end for each FMI version (the file compiled).
+SOURCES = {2: NATIVE_DIR / "biplane_fmu.c", 3: NATIVE_DIR / "biplane_fmu3.c"}
+#: The FMI 2.0 binary's source.
+SOURCE = SOURCES[2]
+#: What every front end includes.
+COMMON_SOURCE = NATIVE_DIR / "python_slave.c"
 CONFIG_NAME = "biplane_loader.cfg"
 PLATFORM_DIR = "binaries/linux64"
+#: The binary's folder in an FMU of each FMI version (FMI 3.0 names platforms by tuple).
+PLATFORM_DIRS = {2: PLATFORM_DIR, 3: "binaries/x86_64-linux"}
 FLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
          "-Wno-format-truncation"]
 
@@ -34,22 +45,29 @@ class LoaderUnavailable(RuntimeError):
     """The binary cannot be compiled here (not Linux, no C compiler, or the compiler failed)."""
 
 
-def source_digest() -> str:
-    """Digest of the binary's source (part of the FMU's build stamp)."""
-    return hashlib.sha256(SOURCE.read_bytes().replace(b"\r\n", b"\n")).hexdigest()[:16]
+def source_digest(fmi: int = 2) -> str:
+    """Digest of the binary's sources for FMI version ``fmi`` (part of the FMU's build stamp).
+
+    Its front end and the shared ``python_slave.c``.
+    """
+    h = hashlib.sha256()
+    for path in (SOURCES[fmi], COMMON_SOURCE):
+        h.update(path.read_bytes().replace(b"\r\n", b"\n"))
+    return h.hexdigest()[:16]
 
 
-def compile_loader(out_dir: Path) -> Path:
-    """Compile the binary into ``out_dir``; raises LoaderUnavailable with the reason.
+def compile_loader(out_dir: Path, fmi: int = 2) -> Path:
+    """Compile the binary for FMI version ``fmi`` into ``out_dir``.
 
     By :func:`orchestration.cosim.ccompile.compile_library`: the compiler is killed and waited for
-    on an interruption, so nothing writes into ``out_dir`` while its owner removes it.
+    on an interruption, so nothing writes into ``out_dir`` while its owner removes it. Raises
+    LoaderUnavailable with the reason.
     """
     if not sys.platform.startswith("linux"):
         raise LoaderUnavailable(f"the FMUs' binary is built on Linux only (this is "
                                 f"{sys.platform})")
     try:
-        return compile_library(SOURCE, Path(out_dir) / "biplane_fmu.so", FLAGS,
+        return compile_library(SOURCES[fmi], Path(out_dir) / f"biplane_fmu{fmi}.so", FLAGS,
                                ["-ldl", "-lpthread"])
     except CompileError as e:
         raise LoaderUnavailable(str(e)) from e
@@ -77,9 +95,16 @@ def config_text() -> str:
     return "".join(f"{k}={v}\n" for k, v in lines.items())
 
 
-def install(fmu: Path, binary: Path) -> None:
-    """Rewrite the FMU file ``fmu``: ``binary`` as its one library, pythonfmu's left out."""
+def install(fmu: Path, binary: Path, fmi: int = 2,
+            replace: dict[str, bytes] | None = None) -> None:
+    """Rewrite the FMU file ``fmu``: ``binary`` as its one library, pythonfmu's left out.
+
+    For ``fmi`` 3 the library goes to the FMI 3.0 platform folder. ``replace`` maps archive
+    names to new contents (the FMI 3.0 model description, say).
+    """
     fmu = Path(fmu)
+    target_dir = PLATFORM_DIRS[fmi]
+    replace = replace or {}
     tmp = fmu.with_suffix(".loader.tmp")
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         libraries = [n for n in src.namelist()
@@ -89,8 +114,10 @@ def install(fmu: Path, binary: Path) -> None:
                                     f"{libraries}")
         for item in src.infolist():
             if item.filename == libraries[0]:
-                dst.writestr(f"{PLATFORM_DIR}/{CONFIG_NAME}", config_text())
-                dst.write(binary, item.filename)
+                dst.writestr(f"{target_dir}/{CONFIG_NAME}", config_text())
+                dst.write(binary, f"{target_dir}/{item.filename[len(PLATFORM_DIR) + 1:]}")
+            elif item.filename in replace:
+                dst.writestr(item, replace[item.filename])
             elif not item.filename.startswith("binaries/"):
                 dst.writestr(item, src.read(item.filename))
     os.replace(tmp, fmu)
