@@ -6,9 +6,15 @@ digest, script digest, build time), and carries a documentation page generated f
 The builder runs in this process (pythonfmu's ``FmuBuilder.build_FMU``): it imports the FMU
 script and instantiates the slave once to write the model description.
 
+FMI 3.0 (``fmi=3``): the same FMU, then rewritten by :func:`_to_fmi3`: the FMI 3.0 model
+description written from the FMI 2.0 one (:func:`biplane_fmu_support.fmi3.model_description`),
+the binary's FMI 3.0 front end in ``binaries/x86_64-linux/``, the documentation naming FMI 3.0
+functions; the stamp says ``"fmi_version": "3.0"``. The file is ``<Model>_fmi3.fmu``
+(:func:`fmu_path`), so both versions can share one folder.
+
 Public API: :func:`build_fmus`, :func:`ensure_built`, :func:`stale_or_missing`, :func:`fmu_path`,
-:func:`read_stamp`, :func:`current_stamp`, :func:`check_same_build`; ``main_build(args)`` for the
-``biplane-cosim build [--out DIR]`` command.
+:func:`read_stamp`, :func:`current_stamp`, :func:`check_same_build`, :func:`parse_fmi_versions`;
+``main_build(args)`` for the ``biplane-cosim build [--out DIR] [--fmi 2|3|2,3]`` command.
 """
 from __future__ import annotations
 
@@ -39,7 +45,11 @@ DEFAULT_OUT = FMUS_DIR / "build"
 STAMP_ARCNAME = "resources/build_stamp.json"
 #: Stamp keys that decide whether an FMU is up to date.
 _IDENTITY_KEYS = ("components_version", "components_digest", "support_digest", "script_digest",
-                  "pythonfmu_version", "loader_digest")
+                  "pythonfmu_version", "loader_digest", "fmi_version")
+#: The FMI versions the build makes.
+FMI_VERSIONS = (2, 3)
+#: What an FMI 3.0 FMU's file name adds to the model name.
+FMI3_SUFFIX = "_fmi3"
 
 
 class BuildError(RuntimeError):
@@ -66,9 +76,37 @@ def script(model_name: str) -> tuple[str, str]:
     return f"{entry.script_name}.py", entry.script_source()
 
 
-def fmu_path(model_name: str, out_dir: Path | str | None = None) -> Path:
-    """Where the FMU of ``model_name`` is (or will be) built."""
-    return Path(out_dir if out_dir is not None else DEFAULT_OUT) / f"{model_name}.fmu"
+def fmu_path(model_name: str, out_dir: Path | str | None = None, fmi: int = 2) -> Path:
+    """Where the FMU of ``model_name`` for FMI version ``fmi`` is (or will be) built.
+
+    ``<Model>.fmu`` for FMI 2.0, ``<Model>_fmi3.fmu`` for FMI 3.0.
+    """
+    suffix = FMI3_SUFFIX if _check_fmi(fmi) == 3 else ""
+    return Path(out_dir if out_dir is not None else DEFAULT_OUT) / f"{model_name}{suffix}.fmu"
+
+
+def _check_fmi(fmi: int) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r} is not built; the versions are "
+                         f"{', '.join(map(str, FMI_VERSIONS))}")
+    return fmi
+
+
+def parse_fmi_versions(text: str) -> list[int]:
+    """The FMI versions of ``--fmi`` (``"2"``, ``"3"``, ``"2,3"``), in order, once each.
+
+    Raises BuildError naming the versions known.
+    """
+    versions: list[int] = []
+    for part in text.split(","):
+        try:
+            version = int(float(part.strip()))
+        except ValueError:
+            raise BuildError(f"--fmi {text!r}: {part.strip()!r} is not an FMI version; give "
+                             f"2, 3 or 2,3") from None
+        if version not in versions:
+            versions.append(_check_fmi(version))
+    return versions
 
 
 def _check_models(models: Iterable[str] | None) -> list[str]:
@@ -105,8 +143,12 @@ def components_identity(components_dir: Path | str | None = None) -> tuple[str, 
             del sys.modules[key]
 
 
-def current_stamp(model_name: str, components_dir: Path | str | None = None) -> dict[str, Any]:
-    """The stamp an FMU of ``model_name`` built now would carry (without ``build_time``)."""
+def current_stamp(model_name: str, components_dir: Path | str | None = None,
+                  fmi: int = 2) -> dict[str, Any]:
+    """The stamp an FMU of ``model_name`` built now would carry (without ``build_time``).
+
+    An FMI 3.0 FMU's also says ``"fmi_version": "3.0"`` (an FMI 2.0 one has no such key).
+    """
     import pythonfmu
     tree_digest = _support_module().tree_digest
     version, digest = components_identity(components_dir)
@@ -115,7 +157,8 @@ def current_stamp(model_name: str, components_dir: Path | str | None = None) -> 
             "script": script(model_name)[0],
             "script_digest": hashlib.sha256(script(model_name)[1].encode()).hexdigest()[:16],
             "pythonfmu_version": pythonfmu.__version__,
-            "loader_digest": native_loader.source_digest()}
+            "loader_digest": native_loader.source_digest(_check_fmi(fmi)),
+            **({"fmi_version": "3.0"} if fmi == 3 else {})}
 
 
 def read_stamp(path: Path | str) -> dict[str, Any]:
@@ -149,12 +192,15 @@ def check_same_build(paths: Sequence[Path | str]) -> dict[str, Any]:
 
 
 def stale_or_missing(out_dir: Path | str | None = None,
-                     models: Iterable[str] | None = None) -> list[str]:
-    """Models whose FMU in ``out_dir`` is missing, unreadable or built from other sources."""
+                     models: Iterable[str] | None = None, fmi: int = 2) -> list[str]:
+    """Models whose FMU in ``out_dir`` is missing, unreadable or built from other sources.
+
+    Their FMU for FMI version ``fmi``.
+    """
     names = _check_models(models)
     stale = []
     for name in names:
-        path = fmu_path(name, out_dir)
+        path = fmu_path(name, out_dir, fmi)
         if not path.is_file():
             stale.append(name)
             continue
@@ -163,8 +209,8 @@ def stale_or_missing(out_dir: Path | str | None = None,
         except BuildError:
             stale.append(name)
             continue
-        now = current_stamp(name)
-        if any(stamp.get(k) != now[k] for k in _IDENTITY_KEYS):
+        now = current_stamp(name, fmi=fmi)
+        if any(stamp.get(k) != now.get(k) for k in _IDENTITY_KEYS):
             stale.append(name)
     return stale
 
@@ -205,7 +251,8 @@ def _copy_package(src: Path, dest: Path) -> Path:
     return dest
 
 
-def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> Path:
+def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
+               fmi: int = 2) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     from biplane_fmu_support.documentation import write_documentation
@@ -216,7 +263,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> 
         cls = block_class(name)
     except (ImportError, AttributeError) as e:
         raise BuildError(f"{name}: cannot import its component ({e})") from e
-    stamp = current_stamp(name, components_dir)
+    stamp = current_stamp(name, components_dir, fmi)
     stamp["build_time"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
     with interruption.temporary_directory(prefix=f"biplane_build_{name}_") as tmp:
@@ -237,8 +284,8 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> 
         if built.name != f"{name}.fmu":
             raise BuildError(f"{script_name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
-        native_loader.install(built, binary)
-        target = fmu_path(name, out_dir)
+        native_loader.install(built, binary, fmi, _to_fmi3(built) if fmi == 3 else None)
+        target = fmu_path(name, out_dir, fmi)
         # one temporary name per process: two builds of the same folder at once (two test
         # workers, two shells) must not write into each other's file
         tmp_target = target.with_name(f"{target.name}.{os.getpid()}.tmp")
@@ -247,8 +294,24 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path) -> 
     return target
 
 
+def _to_fmi3(fmu: Path) -> dict[str, bytes]:
+    """What the FMI 3.0 FMU replaces in the FMI 2.0 one pythonfmu built at ``fmu``.
+
+    Its model description, and the documentation naming FMI 3.0 functions.
+    """
+    from biplane_fmu_support import fmi3
+    with zipfile.ZipFile(fmu) as zf:
+        replace = {"modelDescription.xml": fmi3.model_description(zf.read("modelDescription.xml"))}
+        for item in zf.namelist():
+            if item.startswith("documentation/") and item.endswith((".html", ".md")):
+                text = zf.read(item).decode("utf-8").replace("FMI 2.0", "FMI 3.0")
+                replace[item] = fmi3.rename(text).encode("utf-8")
+    return replace
+
+
 def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None = None,
-               components_dir: Path | str | None = None) -> list[Path]:
+               components_dir: Path | str | None = None,
+               fmi: int | Iterable[int] = 2) -> list[Path]:
     """Build the FMUs of ``models`` (default: all of the catalog) into ``out_dir``.
 
     Parameters
@@ -261,12 +324,15 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
         The ``components`` folder to bundle and stamp (default: the project's). The model
         description always comes from the ``components`` imported in this process, so another
         folder is only meant for a copy with the same interface (e.g. to test the version check).
+    fmi : int or iterable of int
+        The FMI version (2 or 3), or several (``(2, 3)``): each model is built for each.
 
     Returns
     -------
     list of Path
-        The FMU files, in the order of ``models``.
+        The FMU files, in the order of ``models``, for each version in the order given.
     """
+    versions = [_check_fmi(v) for v in ([fmi] if isinstance(fmi, int) else fmi)]
     names = _check_models(models)
     from components.catalog import check
     problems = check()
@@ -278,31 +344,41 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
     cdir = Path(components_dir or COMPONENTS_DIR).resolve()
     paths = []
     with interruption.temporary_directory(prefix="biplane_loader_") as tmp, _build_context():
-        try:
-            binary = native_loader.compile_loader(Path(tmp))
-        except native_loader.LoaderUnavailable as e:
-            raise BuildError(f"cannot build the FMUs' binary (fmus/native/biplane_fmu.c), the "
-                             f"one library of every FMU: {e}") from e
-        for name in names:
-            paths.append(_build_one(name, out, cdir, binary))
+        for version in versions:
+            try:
+                binary = native_loader.compile_loader(Path(tmp), version)
+            except native_loader.LoaderUnavailable as e:
+                raise BuildError(f"cannot build the FMUs' binary "
+                                 f"({native_loader.SOURCES[version].relative_to(FMUS_DIR.parent)}"
+                                 f"), the one library of every FMU: {e}") from e
+            for name in names:
+                paths.append(_build_one(name, out, cdir, binary, version))
     return paths
 
 
 def ensure_built(out_dir: Path | str | None = None,
-                 models: Iterable[str] | None = None) -> list[Path]:
-    """Build only the missing or stale FMUs of ``models``; returns all their paths."""
+                 models: Iterable[str] | None = None, fmi: int = 2) -> list[Path]:
+    """Build only the missing or stale FMUs of ``models``; returns all their paths.
+
+    Their FMUs for FMI version ``fmi``.
+    """
     names = _check_models(models)
-    todo = stale_or_missing(out_dir, names)
-    if todo:
+    todo = stale_or_missing(out_dir, names, fmi)
+    if todo and fmi == 2:
         build_fmus(out_dir, todo)
-    return [fmu_path(n, out_dir) for n in names]
+    elif todo:
+        build_fmus(out_dir, todo, fmi=fmi)
+    return [fmu_path(n, out_dir, fmi) for n in names]
 
 
 def main_build(args: Any) -> int:
-    """``biplane-cosim build [--out DIR] [--models ...]``: build and list the FMUs."""
+    """``biplane-cosim build [--out DIR] [--models ...] [--fmi 2|3|2,3]``: build, list the FMUs."""
     out = getattr(args, "out", None)
     models = getattr(args, "models", None) or None
-    paths = build_fmus(out, models)
+    versions = getattr(args, "fmi", None) or [2]
+    if isinstance(versions, str):
+        versions = parse_fmi_versions(versions)
+    paths = build_fmus(out, models, fmi=versions)
     for p in paths:
         print(p)
     return 0

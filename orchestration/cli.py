@@ -2,7 +2,7 @@
 
 Each subcommand maps its arguments onto one library call:
 
-- ``build [--out DIR] [--models M ...]``: :func:`orchestration.build.build_fmus`;
+- ``build [--out DIR] [--models M ...] [--fmi 2|3|2,3]``: :func:`orchestration.build.build_fmus`;
 - ``run SCENARIO [--out DIR] [--stop S] [--step H] [--algorithm A] [--set inst.param=value ...]
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
   missing or stale FMUs), :class:`orchestration.cosim.master.Master`, then
@@ -80,6 +80,15 @@ def _warning_line(w: str) -> str:
 
 
 # -- subcommands ----------------------------------------------------------------------------------
+def _fmi_versions(text: str) -> list[int]:
+    """``--fmi 2|3|2,3``: the versions, or an argparse error (exit status 2)."""
+    from .build import BuildError, parse_fmi_versions
+    try:
+        return parse_fmi_versions(text)
+    except BuildError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from .build import main_build
     return main_build(args)
@@ -314,6 +323,8 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs")
     p.add_argument("--out", type=Path, default=None, help="output folder (default fmus/build)")
     p.add_argument("--models", nargs="*", help="model names (default: all)")
+    p.add_argument("--fmi", type=_fmi_versions, default=[2], metavar="2|3|2,3",
+                   help="FMI version(s) to build: 2 (default), 3 (<Model>_fmi3.fmu) or 2,3")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser(

@@ -4,6 +4,8 @@ The binary (``fmus/native/biplane_fmu.c``) is the FMU's only library. At ``fmi2I
 (and ``fmi2Reset``) it puts the FMU's ``resources`` folder first on ``sys.path``, imports this
 module and calls :func:`instantiate`; it then calls the returned callables directly, one per
 FMI function, in the order of :data:`CALLS`, and passes on the slave's log queue after each call.
+The FMI 3.0 front end (``fmus/native/biplane_fmu3.c``) does the same through
+:func:`instantiate_fmi3`: the same slave and callables, its messages naming FMI 3.0 functions.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from . import interrupts, status
+from . import fmi3, interrupts, status
 from .errors import InitializationError
 from .slave import BlockSlave
 from .stamp import StampMismatch
@@ -64,7 +66,7 @@ Made = tuple[BlockSlave, list[Any], tuple[Callable[..., Any], ...]]
 
 
 def instantiate(resources: str, model_identifier: str, instance_name: str, guid: str,
-                visible: bool, component: int = 0) -> Made | str:
+                visible: bool, component: int = 0, fmi_version: int = 2) -> Made | str:
     """A new slave for ``fmi2Instantiate``: ``(slave, log queue, calls)``, or the reason why not.
 
     The reason is text, when there is no slave (the binary reports it and returns NULL).
@@ -82,21 +84,37 @@ def instantiate(resources: str, model_identifier: str, instance_name: str, guid:
     component : int
         The address of the binary's instance (the host's ``fmi2Component``), the key in
         :data:`LIVE`.
+    fmi_version : int
+        2, or 3 for the FMI 3.0 front end (:func:`instantiate_fmi3`).
     """
+    call = "fmi2Instantiate" if fmi_version == 2 else fmi3.NAMES["fmi2Instantiate"]
     try:
         cls = slave_class(Path(resources), model_identifier)
         slave = cls(instance_name=instance_name, resources=resources, visible=bool(visible))
     except EXPECTED as e:
-        return f"{model_identifier} (instance '{instance_name}'): fmi2Instantiate failed: {e}"
+        return f"{model_identifier} (instance '{instance_name}'): {call} failed: {e}"
     except Exception:
-        return (f"{model_identifier} (instance '{instance_name}'): fmi2Instantiate failed:\n"
+        return (f"{model_identifier} (instance '{instance_name}'): {call} failed:\n"
                 f"{traceback.format_exc()}")
+    if fmi_version == 3:
+        slave._fmi3 = True
     status.announce(slave, guid)
     LIVE[component] = slave
     made = slave, slave.log_queue, calls(slave)
     if interrupts.PENDING:
         interrupts.pass_on(slave, "fmi2Instantiate")
     return made
+
+
+def instantiate_fmi3(resources: str, model_identifier: str, instance_name: str,
+                     token: str, visible: bool, component: int = 0) -> Made | str:
+    """A new slave for ``fmi3InstantiateCoSimulation``: :func:`instantiate` for FMI 3.0.
+
+    ``token`` is the host's ``instantiationToken`` (checked as the GUID is); the slave's messages
+    name the FMI 3.0 functions (:func:`.fmi3.rename`).
+    """
+    return instantiate(resources, model_identifier, instance_name, token, visible, component,
+                       fmi_version=3)
 
 
 interrupts.register_slave_file(__file__)

@@ -25,6 +25,7 @@ module                       holds
 :mod:`.errors`               refusals, the error state and the log line that reports them
 :mod:`.status`               the instance's status for the binary, and the GUID check
 :mod:`.binding`              what the FMU's native binary calls (instantiation, the calls)
+:mod:`.fmi3`                 the FMI 3.0 binding: its messages' names, its model description
 :mod:`.interrupts`           Ctrl-C inside a call
 :mod:`.fmu_state`            ``fmi2GetFMUstate`` / ``SetFMUstate`` / serialisation (the bytes:
                              :mod:`.state_format`)
@@ -136,6 +137,7 @@ from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 import components
 from components.stepping import BlockStepper
@@ -143,6 +145,7 @@ from components.stepping import BlockStepper
 from . import (
     access,
     build_mode,
+    fmi3,
     fmu_state,
     interrupts,
     lifecycle,
@@ -266,6 +269,7 @@ class BlockSlave(Fmi2Slave):
     _error = _OnHot[str | None]("error")    #: the block cannot be built (invalid parameters)
     _cause: str | None          #: why the instance is in the error state
     _mode = _OnHot[str]("mode")             #: the FMI state, one of :mod:`.states`
+    _fmi3: bool = False         #: made for FMI 3.0: messages name its functions (:mod:`.fmi3`)
     _terminated: bool
     _retrying: int              #: repetitions of an interrupted call (:func:`.interrupts.again`)
     _t0: float                  #: the start time
@@ -377,6 +381,11 @@ class BlockSlave(Fmi2Slave):
             raise StampMismatch(f"{self.modelName}: no resources folder given; cannot read "
                                 f"the build stamp")
         check_stamp(read_stamp_file(res / STAMP_NAME), self.modelName)
+
+    def log(self, msg: str, status: Any = Fmi2Status.ok, category: str | None = None,
+            debug: Any = None) -> None:
+        """Queue a log message for the host; an FMI 3.0 instance's names FMI 3.0 functions."""
+        super().log(fmi3.rename(msg) if self._fmi3 else msg, status, category, debug)
 
     def _get_log_queue(self) -> list[Any]:
         return self.log_queue
