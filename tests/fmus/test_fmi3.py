@@ -213,3 +213,28 @@ def test_fmi_versions_of_the_command_line():
         parse_fmi_versions("2,4")
     with pytest.raises(BuildError, match="'x' is not an FMI version"):
         parse_fmi_versions("x")
+
+
+def test_fmi3_fmu_runs_from_an_odd_path_and_again_after_re_extraction(ex23, tmp_path):
+    """The file copied under a folder named with space, ``+``, ``(``, ``#``, ``%`` and ``ü``,
+    extracted there, run, extracted again into the same folder and run again in this process:
+    both runs give the bits of the FMU run from its build folder."""
+    import shutil
+
+    from fmpy import extract
+
+    ex = ex23("BiplaneTrajectory", 3)
+    odd = tmp_path / "odd dir +(1)#2%3 ü"
+    odd.mkdir()
+    copy = odd / "BiplaneTrajectory(copy)+ü_fmi3.fmu"
+    shutil.copy2(ex.path, copy)
+    u = np.zeros((101, 0))
+    reference = run_fmu3(ex, Logger3(), u, H)
+    runs = []
+    for _ in range(2):
+        directory = extract(str(copy), unzipdir=str(odd / "x"))
+        moved = Extracted3(copy, directory, ex.md, ex.vr)
+        runs.append(run_fmu3(moved, Logger3(), u, H))
+    assert np.ptp(reference, axis=0).any()
+    for y in runs:
+        np.testing.assert_array_equal(bits(y), bits(reference))
