@@ -238,3 +238,18 @@ def test_fmi3_fmu_runs_from_an_odd_path_and_again_after_re_extraction(ex23, tmp_
     assert np.ptp(reference, axis=0).any()
     for y in runs:
         np.testing.assert_array_equal(bits(y), bits(reference))
+
+
+def test_fmi3_fmus_are_stale_or_fresh_by_their_own_stamp(both_dir, tmp_path):
+    """An FMI 3.0 FMU is up to date for FMI 3.0 only; the FMI 2.0 file beside it is another."""
+    import shutil
+
+    from orchestration import build
+
+    shutil.copy2(fmu_path("BiplaneHC", both_dir, fmi=3), tmp_path)
+    assert build.stale_or_missing(tmp_path, ["BiplaneHC"], fmi=3) == []
+    assert build.stale_or_missing(tmp_path, ["BiplaneHC"]) == ["BiplaneHC"]
+    assert build.ensure_built(tmp_path, ["BiplaneHC"], fmi=3) == [tmp_path / "BiplaneHC_fmi3.fmu"]
+    assert build.read_stamp(tmp_path / "BiplaneHC_fmi3.fmu") == build.read_stamp(
+        fmu_path("BiplaneHC", both_dir, fmi=3))         # not rebuilt
+    assert not (tmp_path / "BiplaneHC.fmu").exists()
