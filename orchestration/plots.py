@@ -28,6 +28,7 @@ import numpy as np
 from components.plant import CHANNELS, Plant
 
 from .cosim.results import Results, read_results
+from .cosim.safe_files import replacing
 from .metrics import definitions
 from .metrics.roles import instance_roles, is_adaptive
 from .metrics.run import command_limits
@@ -97,8 +98,11 @@ def _save(fig: Any, path: Path) -> Path:
         ax.grid(True, alpha=0.3)
     fig.axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:    # into a new file renamed into place: never through a link or into a pipe there
+        with replacing(path) as f:
+            fig.savefig(f, format="png", dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -123,6 +123,25 @@ class Results:
         return np.column_stack(cols)
 
 
+def csv_header(names: list[str]) -> bytes:
+    """The header line of ``results.csv``: the names separated by commas, a name holding a
+    comma, a quote or a line break quoted as RFC 4180 says (``"a,b"``, ``"a""b"``).
+
+    Parameters
+    ----------
+    names : list of str
+        The column names, ``time`` first.
+
+    Returns
+    -------
+    bytes
+        The line, UTF-8, ending in a newline.
+    """
+    quoted = ['"' + n.replace('"', '""') + '"' if any(c in n for c in ',"\r\n') else n
+              for n in names]
+    return (",".join(quoted) + "\n").encode("utf-8")
+
+
 def read_results(path: str | Path) -> Results:
     """Read a results folder (or its ``results.csv``).
 

@@ -14,8 +14,13 @@ import datetime
 import errno
 import json
 import os
+import stat
 from pathlib import Path
 from typing import Any
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_NONBLOCK = getattr(os, "O_NONBLOCK", 0)
+_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 try:
     import fcntl
@@ -109,15 +114,11 @@ class FolderLock:
         The lock file cannot be created (the folder is not writable, ...).
     """
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, reserve: int = RESERVE_BYTES):
         self.path = Path(folder) / LOCK_NAME
         self.taken_over: dict[str, Any] | None = None
         while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as e:
-                raise OutputError(e.errno, f"cannot create the lock file {self.path}: "
-                                           f"{describe_os_error(e)}") from None
+            fd = self._open()
             try:
                 _flock(fd, "exclusive")
             except OSError as e:
@@ -148,7 +149,7 @@ class FolderLock:
         os.ftruncate(fd, 0)
         head = (json.dumps(info) + "\n").encode("ascii")
         self._head = len(head)
-        data = head + b" " * RESERVE_BYTES
+        data = head + b" " * reserve
         try:
             written = os.pwrite(fd, data, 0)
         except OSError as e:
@@ -158,8 +159,31 @@ class FolderLock:
         if written < len(data):
             self.release()
             raise OutputError(errno.ENOSPC, f"not enough free space in {self.path.parent}: a "
-                                            f"run keeps {RESERVE_BYTES // 1024} KiB for its final "
+                                            f"run keeps {-(-reserve // 1024)} KiB for its final "
                                             f"metadata")
+
+    def _open(self) -> int:
+        """The lock file opened (created if missing) without following a link or blocking on
+        a pipe; refused unless it is a regular file with no other name (writing it would
+        change the file a link or a second hard link points to)."""
+        flags = os.O_RDWR | os.O_CREAT | _NOFOLLOW | _NONBLOCK | _CLOEXEC
+        try:
+            fd = os.open(self.path, flags, 0o644)
+        except OSError as e:
+            if e.errno == errno.ELOOP:
+                raise OutputError(e.errno, f"refusing to use the lock file {self.path}: it is "
+                                           f"a symbolic link (the tool never writes through "
+                                           f"links; remove it)") from None
+            raise OutputError(e.errno, f"cannot create the lock file {self.path}: "
+                                       f"{describe_os_error(e)}") from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_nlink > 1:
+            os.close(fd)
+            what = ("a regular file with another name (a hard link)" if stat.S_ISREG(st.st_mode)
+                    else "not a regular file")
+            raise OutputError(errno.EINVAL, f"refusing to use the lock file {self.path}: it is "
+                                            f"{what}; remove it")
+        return fd
 
     def free_reserve(self) -> None:
         """Give the reserved disk space back (to write the final metadata on a full disk)."""
@@ -194,10 +218,12 @@ def folder_holder(folder: Path) -> dict[str, Any] | None:
     """
     path = Path(folder) / LOCK_NAME
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _NONBLOCK | _CLOEXEC)
     except OSError:
         return None
     try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
         _flock(fd, "shared")
     except OSError:
         return FolderLock._read(fd)
@@ -217,9 +243,17 @@ def previous_results(folder: Path) -> dict[str, Any] | None:
     meta, csv = folder / METADATA_NAME, folder / CSV_NAME
     if not (meta.exists() or meta.is_symlink() or csv.exists() or csv.is_symlink()):
         return None
+    try:   # not read_text: a named pipe there would block
+        fd = os.open(meta, os.O_RDONLY | _NONBLOCK | _CLOEXEC)
+    except OSError:
+        return {}
     try:
-        data = json.loads(meta.read_text(encoding="utf-8"))
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return {}
+        data = json.loads(os.read(fd, 1 << 24).decode("utf-8"))
         return data if isinstance(data, dict) else {}
     except (OSError, ValueError):
         return {}
+    finally:
+        os.close(fd)
 

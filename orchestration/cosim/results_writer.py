@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -32,11 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from .results import dumps_strict
+from .results import csv_header, dumps_strict
 from .results_folder import (
     CSV_NAME,
     FIGURES,
     METADATA_NAME,
+    RESERVE_BYTES,
     FolderLock,
     OutputError,
     ResultsExist,
@@ -44,9 +46,16 @@ from .results_folder import (
     make_folder,
     previous_results,
 )
+from .safe_files import check_replaceable, open_replacing, replace_file
 
 #: Most bytes of one number in ``results.csv`` and its separator (``-2.2250738585072014e-308,``).
 NUMBER_BYTES = 25
+
+
+def _no_block(path: str, flags: int) -> int:
+    """``open``'s opener for reading back a file of the run: never waits on a named pipe put
+    in its place (nor follows a link)."""
+    return os.open(path, flags | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOFOLLOW", 0))
 
 
 class ResultsWriter:
@@ -100,8 +109,13 @@ class ResultsWriter:
         self._text = memoryview(self._buffer).cast("B")
         self._text_address = ctypes.addressof(self._buffer)
         make_folder(self.dir, "the results folder")
-        self.lock = FolderLock(self.dir)
+        # room for the final metadata on a full disk: the metadata as it starts (the scenario
+        # it embeds has no size limit) and as much again for the outcome
+        reserve = RESERVE_BYTES + len(dumps_strict(self.metadata).encode("utf-8"))
+        self.lock = FolderLock(self.dir, reserve)
         try:
+            for name in (CSV_NAME, METADATA_NAME, *FIGURES):
+                check_replaceable(self.dir / name)
             earlier = previous_results(self.dir)
             if earlier is not None and not overwrite:
                 what = (f" (status {earlier.get('status')}, started {earlier.get('started')})"
@@ -112,14 +126,13 @@ class ResultsWriter:
             if earlier is not None:     # the CSV is truncated and the metadata replaced below
                 for name in FIGURES:
                     p = self.dir / name
-                    if p.is_file() or p.is_symlink():
+                    if p.is_file():      # a regular file (checked above)
                         p.unlink()
             self.metadata["replaced_earlier_results"] = earlier is not None
             if self.lock.taken_over:
                 self.metadata["lock_taken_over"] = self.lock.taken_over
-            self._f = self._guard(lambda: open(self.csv_path, "wb"), self.csv_path)
-            self._guard(lambda: self._f.write((",".join(["time", *columns]) + "\n")
-                                              .encode("utf-8")), self.csv_path)
+            self._f = open_replacing(self.csv_path)
+            self._guard(lambda: self._f.write(csv_header(["time", *columns])), self.csv_path)
             self._guard(self._f.flush, self.csv_path)
             self._write_metadata()
         except BaseException:
@@ -227,6 +240,8 @@ class ResultsWriter:
                 pass   # the buffer that could not be flushed above
         rows = self.rows if self.write_error is None else self._rows_on_disk()
         self.metadata.update(extra, status=status, error=error, rows=rows)
+        if problems:
+            self.metadata["problems"] = list(problems)
         try:
             self._write_metadata()
         except OutputError:
@@ -235,30 +250,38 @@ class ResultsWriter:
                 self._write_metadata()
             except OutputError as e:
                 problems.append(str(e))
+                problems += self._write_short_metadata(str(e))
         self.lock.release()
         return problems
+
+    def _write_short_metadata(self, why: str) -> list[str]:
+        """The final metadata without the bulky parts (the scenario's text, the FMUs' logs),
+        when the whole does not fit on the disk: the status stays true; the problems met."""
+        short = dict(self.metadata, fmu_log={}, problems=[*self.metadata.get("problems", []),
+                                                         why])
+        short["scenario"] = {k: v for k, v in dict(self.metadata.get("scenario") or {}).items()
+                             if k != "content"}
+        if isinstance(short.get("failure"), dict):
+            short["failure"] = dict(short["failure"], log=short["failure"].get("log", [])[-20:])
+        short["shortened"] = "the scenario's content and the FMUs' logs left out: the disk is full"
+        try:
+            replace_file(self.metadata_path, dumps_strict(short))
+        except OutputError as e:
+            return [str(e)]
+        return [f"{self.metadata_path} was written without the scenario's content and the FMUs' "
+                f"logs"]
 
     def _rows_on_disk(self) -> int:
         """Complete rows in the CSV (after a failed write the buffer's rows are lost)."""
         try:
-            with open(self.csv_path, "rb") as f:
+            with open(self.csv_path, "rb", opener=_no_block) as f:
                 lines = sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
         except OSError:
             return 0
         return max(0, lines - 1)
 
     def _write_metadata(self) -> None:
-        tmp = self.metadata_path.with_suffix(".json.tmp")
-        try:
-            tmp.write_text(dumps_strict(self.metadata), encoding="utf-8")
-            tmp.replace(self.metadata_path)
-        except OSError as e:
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
-            raise OutputError(e.errno, f"cannot write {self.metadata_path}: "
-                                       f"{describe_os_error(e)}") from None
+        replace_file(self.metadata_path, dumps_strict(self.metadata))
 
 
 

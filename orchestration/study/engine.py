@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cosim.results import json_safe
+from ..cosim.safe_files import replace_file
 from .dask_backend import make_executor
 from .plan import Plan, Run, applicable, check, grid, make_plan, uses_of
 from .spec import StudyError, StudySpec
@@ -95,7 +96,7 @@ def _write_study_json(out: Path, plan: Plan, executor: str, backend: str) -> Non
             **({"steps": list(spec.steps)} if spec.steps else {}),
             "metrics": list(spec.metrics), "claims": spec.claims, "runs": len(plan.runs),
             "points": len(plan.points), "executor": executor}
-    (out / STUDY_NAME).write_text(json.dumps(json_safe(info), indent=1) + "\n")
+    replace_file(out / STUDY_NAME, json.dumps(json_safe(info), indent=1) + "\n")
 
 
 def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None,

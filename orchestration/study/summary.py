@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..cosim.results import json_safe
+from ..cosim.safe_files import replace_file, replacing
 from .plan import Plan
 from .table import RunTable
 
@@ -168,7 +169,7 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
     figs = draw_figures(out, plan, agg, metrics)
     if figs:
         lines += ["## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs] + [""]
-    (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    replace_file(out / "summary.md", "\n".join(lines) + "\n")
     summary = {"title": spec.title, "rows": agg,
                "claims": [{"point": c["point"],
                            "verdicts": {r["id"]: r["verdict"] for r in c["claims"]},
@@ -178,7 +179,7 @@ def write_summary(out: Path, plan: Plan, table: RunTable, wall_time: float = 0.0
                                                  "sides": ch.get("sides")}
                                                 for ch in r["checks"]] for r in c["claims"]}}
                           for c in claims]}
-    (out / "summary.json").write_text(json.dumps(json_safe(summary), indent=1) + "\n")
+    replace_file(out / "summary.json", json.dumps(json_safe(summary), indent=1) + "\n")
     files += [out / "summary.md", out / "summary.json", *figs]
     return files
 
@@ -296,7 +297,10 @@ def draw_figures(out: Path, plan: Plan, agg: list[dict[str, Any]], metrics: Sequ
         fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7)
         fig.tight_layout(rect=(0, 0.04 + 0.012 * math.ceil(len(labels) / 4), 1, 0.97))
         path = out / "figures" / f"metrics-vs-{p.replace('[', '_').replace(']', '')}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        try:
+            with replacing(path) as f:
+                fig.savefig(f, format="png", dpi=90)
+        finally:
+            plt.close(fig)
         files.append(path)
     return files

@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
+import io
 import json
 import math
 import os
@@ -31,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cosim.results import json_safe
+from ..cosim.safe_files import open_appending, read_regular, replace_file, replacing
 from .plan import Plan, Run
 from .spec import StudyError
 
@@ -59,7 +61,7 @@ class RunTable:
         p = self.record_path
         if not p.is_file():
             return
-        text = p.read_text(encoding="utf-8")
+        text = read_regular(p).decode("utf-8")
         good: list[str] = []
         for line in text.splitlines():
             if not line.strip():
@@ -72,9 +74,7 @@ class RunTable:
                 self.records[rec["key"]] = rec
                 good.append(line)
         if len(good) != len([s for s in text.splitlines() if s.strip()]):
-            tmp = p.with_name(p.name + ".tmp")
-            tmp.write_text("".join(g + "\n" for g in good), encoding="utf-8")
-            os.replace(tmp, p)
+            replace_file(p, "".join(g + "\n" for g in good))
 
     # -- resuming ---------------------------------------------------------------------------
     def check_scenarios(self, plan: Plan) -> None:
@@ -122,9 +122,8 @@ class RunTable:
                    timespec="seconds"),
                "metrics": outcome.get("metrics") or {}}
         line = json.dumps(json_safe(rec), allow_nan=False) + "\n"
-        with open(self.record_path, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
+        with open_appending(self.record_path) as f:
+            f.write(line.encode("utf-8"))
             os.fsync(f.fileno())
         self.records[run.key] = rec
         return rec
@@ -149,18 +148,17 @@ class RunTable:
         """``runs.csv`` from the record, written whole (temporary file, then renamed)."""
         params, mcols = self.columns(plan, metrics)
         path = self.out / CSV_NAME
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(["key", "scenario", *params, "seed", "status", "message", "wall_time_s",
-                        "worker", "scenario_hash", *mcols])
-            for rec in self.ordered(plan):
-                point, m = rec.get("point", {}), rec.get("metrics", {})
-                w.writerow([rec["key"], rec["scenario"], *(_cell(point.get(p)) for p in params),
-                            _cell(rec.get("seed")), rec["status"], rec.get("message", ""),
-                            _cell(rec.get("wall_time_s")), rec.get("worker", ""),
-                            rec.get("scenario_hash", ""), *(_cell(m.get(c)) for c in mcols)])
-        os.replace(tmp, path)
+        f = io.StringIO(newline="")
+        w = csv.writer(f)
+        w.writerow(["key", "scenario", *params, "seed", "status", "message", "wall_time_s",
+                    "worker", "scenario_hash", *mcols])
+        for rec in self.ordered(plan):
+            point, m = rec.get("point", {}), rec.get("metrics", {})
+            w.writerow([rec["key"], rec["scenario"], *(_cell(point.get(p)) for p in params),
+                        _cell(rec.get("seed")), rec["status"], rec.get("message", ""),
+                        _cell(rec.get("wall_time_s")), rec.get("worker", ""),
+                        rec.get("scenario_hash", ""), *(_cell(m.get(c)) for c in mcols)])
+        replace_file(path, f.getvalue())
         return path
 
     def write_parquet(self, plan: Plan | None) -> Path | None:
@@ -191,9 +189,8 @@ class RunTable:
                 cols[k].append(float(v) if v is not None else None)
         table = pa.table({k: pa.array(v) for k, v in cols.items()})
         path = self.out / PARQUET_NAME
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
+        with replacing(path) as f:
+            pq.write_table(table, f)
         return path
 
 

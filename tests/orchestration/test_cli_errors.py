@@ -206,15 +206,16 @@ def _cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
                           text=True, env=env, cwd=cwd, timeout=300)
 
 
-def test_a_results_file_on_dev_full_is_a_message(files):
-    """/dev/full: every write fails with ENOSPC."""
+def test_a_results_file_linked_to_dev_full_is_refused(files):
+    """A link to /dev/full (every write fails with ENOSPC) in the place of results.csv: not
+    written through (``test_results_files.py`` has the other links and pipes)."""
     out = files["tmp"] / "devfull"
     out.mkdir()
     (out / "results.csv").symlink_to("/dev/full")
     proc = _cli(["run", str(files["small"]), "--out", str(out), "--quiet", "--overwrite"],
                 files["tmp"])
     assert proc.returncode == 1, proc.stderr
-    assert "cannot write" in proc.stderr and "No space left on device" in proc.stderr
+    assert f"refusing to write {out / 'results.csv'}: it is a symbolic link" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (out / LOCK_NAME).exists()
 
