@@ -115,6 +115,18 @@ def test_a_named_pipe_in_the_results_folder_is_refused_not_waited_on(write_scena
     assert not (out / LOCK_NAME).exists()
 
 
+def test_a_named_pipe_as_metadata_does_not_block_reading_the_results(write_scenario, tmp_path):
+    """``read_results`` never opens a pipe for reading (it would wait for a writer)."""
+    out = tmp_path / "out"
+    assert _cli(["run", str(write_scenario(SMALL)), "--out", str(out), "--quiet"],
+                tmp_path).returncode == 0
+    (out / "metadata.json").unlink()
+    os.mkfifo(out / "metadata.json")
+    r = read_results(out)
+    assert len(r.time) == 4 and r.metadata == {}
+    assert "named pipe" in r.problems[0] and str(out / "metadata.json") in r.problems[0]
+
+
 def test_a_study_table_that_is_a_link_is_refused_and_its_target_kept(tmp_path, precious):
     """A study's ``runs.csv`` (and its other tables) are written like a run's files."""
     out = tmp_path / "study"
