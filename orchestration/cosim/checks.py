@@ -181,11 +181,17 @@ def typed_value(var: Variable, v: Any) -> Any:
     return None
 
 
+#: Doubles a base step must span at the run's largest time (so that every time
+#: ``start + n * base_step`` is within 0.1 % of a step of the exact one, and all are distinct).
+STEP_SPACINGS = 1024
+
+
 def step_count(start: float, stop: float, base: float, force: bool = False) -> tuple[int, str]:
     """The number of base steps from ``start`` to ``stop``, and the problem with it ("" if none).
 
     Times in s, ``stop > start``, ``base > 0``. The problem: not finite, not a whole number of
-    steps, or more than :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``.
+    steps, more than :data:`~orchestration.cosim.scenario.MAX_STEPS` without ``force``, or a
+    step too small for the times' doubles (:data:`STEP_SPACINGS`).
     """
     span = stop - start
     steps = span / base
@@ -200,4 +206,12 @@ def step_count(start: float, stop: float, base: float, force: bool = False) -> t
         return n_steps, (f"{n_steps:.4g} base steps ({span:.6g} s at {base:g} s); a run of more "
                          f"than {MAX_STEPS:.0e} base steps needs --force (at 5,000 steps/s it "
                          f"takes about {n_steps / 5000 / 3600:.3g} hours)")
+    spacing = math.ulp(max(abs(start), abs(stop)))
+    if base < STEP_SPACINGS * spacing:
+        return n_steps, (f"the base step {base} s is too small for times as large as "
+                         f"{max(abs(start), abs(stop)):.17g} s: doubles there are {spacing:g} s "
+                         f"apart, so the times start + n * base_step would not be distinct and "
+                         f"evenly spaced (a base step must span at least {STEP_SPACINGS} of "
+                         f"those spacings: {STEP_SPACINGS * spacing:g} s or more here; or "
+                         f"start nearer 0)")
     return n_steps, ""

@@ -1,7 +1,8 @@
 """Results read back exactly or refuse: a results folder written by the real writer, then
 damaged the ways files get damaged (a header one name short, a short row, a byte order mark, a
 name twice, a file cut short, rows that are not the metadata's, metadata of the wrong types or
-not JSON), and column names that need quoting."""
+not JSON), and column names that need quoting. Also the time column: a start time whose doubles
+are too far apart for the base step is refused at load."""
 from __future__ import annotations
 
 import json
@@ -160,3 +161,29 @@ def test_column_names_with_commas_quotes_and_line_breaks_read_back_exactly(tmp_p
     assert r.columns == names
     assert np.array_equal(np.column_stack([r[n] for n in names]), data)
     assert np.array_equal(r.time, np.arange(6) * 0.5)
+
+
+def _default_with(tmp_path: Path, start: str, stop: str) -> Path:
+    text = (ROOT / "orchestration" / "scenarios" / "default.toml").read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^start = .*$", f"start = {start}", text)
+    text = re.sub(r"(?m)^stop = .*$", f"stop = {stop}", text)
+    p = tmp_path / "late.toml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def test_a_start_time_too_large_for_the_base_step_is_refused_at_load(tmp_path):
+    """start = 1e16 s, 1 ms steps: doubles there are 2 s apart. Before: "OK", and a run gave
+    three distinct times in 401 rows, exit 0."""
+    proc = _cli(["validate", str(_default_with(tmp_path, "1e16", "10000000000000004.0"))],
+                tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert ("the base step 0.001 s is too small for times as large as 10000000000000004 s: "
+            "doubles there are 2 s apart") in proc.stderr
+    assert "2048 s or more here" in proc.stderr
+
+
+def test_a_start_time_like_a_unix_time_is_accepted(tmp_path):
+    """1.7e9 s (seconds since 1970) with 1 ms steps: doubles 2.4e-7 s apart, 4194 per step."""
+    proc = _cli(["validate", str(_default_with(tmp_path, "1.7e9", "1700000180.0"))], tmp_path)
+    assert proc.returncode == 0, proc.stderr
