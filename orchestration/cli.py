@@ -143,9 +143,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
             bar = None
+        whole = e.summary.steps == sc.simulation.n_steps      # in the clean-up after them
+        where = (f"the results in {out} (results.csv, metadata.json); no figures drawn" if whole
+                 else f"partial results in {out} (results.csv, metadata.json)")
         print(f"interrupted by {e.signal_name} at t = {e.time:.9g} s ({e.summary.steps} of "
-              f"{sc.simulation.n_steps} base steps): partial results in {out} (results.csv, "
-              f"metadata.json)", file=sys.stderr)
+              f"{sc.simulation.n_steps} base steps{', in the clean-up' if whole else ''}): "
+              f"{where}", file=sys.stderr)
         return e.exit_status
     except VersionMismatch as e:
         print(f"error: {e}", file=sys.stderr)
@@ -432,13 +435,18 @@ def parser() -> argparse.ArgumentParser:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM outside a run's stepping loop (which handles it itself): unwinds like Ctrl-C, so
-    that temporary folders are removed on the way out."""
+    """SIGTERM (or SIGHUP, SIGQUIT, SIGUSR1/2, SIGALRM) outside a run's stepping loop (which
+    handles them itself): unwinds like Ctrl-C, so that temporary folders are removed on the way
+    out; ``signum`` is the signal."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     interruption.note(signum)
-    raise Terminated()
+    raise Terminated(signum)
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
@@ -469,7 +477,7 @@ def _error_status(e: BaseException) -> tuple[int, str]:
         return 1, f"error: {where}{e.strerror or e}"
     if isinstance(e, KeyboardInterrupt):
         if isinstance(e, Terminated):
-            return 143, "interrupted by SIGTERM"
+            return 128 + e.signum, f"interrupted by {interruption.name(e.signum)}"
         return 130, "interrupted by SIGINT"
     return 1, (f"error: internal error: {type(e).__name__}: {e} (run with --debug for the "
                f"traceback)")
@@ -480,12 +488,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     debug = getattr(args, "debug", False)
     installed = threading.current_thread() is threading.main_thread()
-    previous = previous_int = None
+    previous: dict[int, Any] = {}
     if installed:
         interruption.clear()
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _on_sigterm)
         if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            previous_int = signal.signal(signal.SIGINT, _on_sigint)
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, _on_sigint)
+        for sig in interruption.STOP_SIGNALS:   # those left to the default (not nohup's)
+            if sig not in previous and signal.getsignal(sig) is signal.SIG_DFL:
+                previous[sig] = signal.signal(sig, _on_sigterm)
     try:
         status = args.func(args)
         lost = interruption.take()
@@ -507,7 +518,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(message, file=sys.stderr)
         return status
     finally:
-        if installed:
-            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
-            if previous_int is not None:
-                signal.signal(signal.SIGINT, previous_int)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)

@@ -22,6 +22,13 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
+#: The signals that stop a run cleanly (status "interrupted", exit status 128 + the number):
+#: Ctrl-C, ``kill``, the terminal closed, Ctrl-\\, the user's two and an alarm (those this
+#: platform has).
+STOP_SIGNALS: tuple[int, ...] = tuple(
+    getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2",
+                                 "SIGALRM") if hasattr(signal, n))
+
 #: Signals noted by the command line's handlers and not yet acted upon, in order.
 _NOTED: list[int] = []
 
@@ -53,7 +60,7 @@ def name(signum: int) -> str:
 
 @contextlib.contextmanager
 def signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM held (blocked in this thread) for the length of the block.
+    """The :data:`STOP_SIGNALS` held (blocked in this thread) for the length of the block.
 
     One that arrives meanwhile goes off when the block ends. For the statements that make something
     together with the means to remove it, which a signal must not split (only in the main thread,
@@ -63,7 +70,7 @@ def signals_held() -> Iterator[None]:
             threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, set(STOP_SIGNALS))
     try:
         yield
     finally:

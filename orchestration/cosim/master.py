@@ -33,13 +33,17 @@ every instance is terminated and freed (but an instance is never called again af
 results file that cannot be written (a full disk) stops the run the same way, blamed on the file,
 not an FMU.
 
-Interruptions: while :meth:`Master.run` goes it holds its own SIGINT and SIGTERM handlers (in
-the main thread; the previous ones are restored afterwards). They only set a flag, checked once
+Interruptions: while :meth:`Master.run` goes it holds its own handlers of SIGINT, SIGTERM and
+the other :data:`~orchestration.cosim.interruption.STOP_SIGNALS` (SIGHUP, SIGQUIT, SIGUSR1/2,
+SIGALRM; one the process ignores, as ``nohup`` makes SIGHUP, stays ignored), in the main
+thread; the previous ones are restored afterwards. They only set a flag, checked once
 per base step, so no KeyboardInterrupt is ever raised inside an FMU call (pythonfmu would turn it
 into fmi2Fatal); the run stops at the next step boundary, every instance is terminated and freed,
 the temporary folder is removed, the observers are told (status "interrupted", ``steps_done``
 exact: the rows so far and the metadata are written), and :class:`RunInterrupted` (a
-``KeyboardInterrupt``) is raised.
+``KeyboardInterrupt``) is raised. A signal during the clean-up after the last step is not
+lost: the status is "interrupted" (or, if it came after the observers were told, the metadata
+says "ok" and :class:`RunInterrupted` is raised all the same).
 """
 from __future__ import annotations
 
@@ -100,7 +104,7 @@ class Master:
     init_sweeps : int
         Most propagation sweeps during initialisation.
     handle_signals : bool
-        Stop at a step boundary on SIGINT / SIGTERM (see the module docstring).
+        Stop at a step boundary on SIGINT, SIGTERM, SIGHUP, ... (see the module docstring).
     time_calls : bool
         Time every instance's ``fmi2SetReal``, ``fmi2DoStep`` and ``fmi2GetReal`` in the
         stepping loop (the run statistics then give each instance's time and share of the loop
@@ -262,7 +266,7 @@ class Master:
         VersionMismatch
             The project's FMUs were built from different sources (nothing was run).
         RunInterrupted
-            SIGINT or SIGTERM stopped the run (results so far kept; ``summary`` attached).
+            A signal stopped the run (results so far kept; ``summary`` attached).
         OutputError
             An observer cannot claim or create its results folder, or no temporary folder can
             be made (nothing was run).
@@ -272,9 +276,12 @@ class Master:
         self._stop[0] = interruption.take() if self.handle_signals else 0
         previous = self._install_signal_handlers()
         try:
-            return self._run()
+            summary = self._run()
         finally:
             self._restore_signal_handlers(previous)
+        if self._stop[0]:    # a signal after the observers were told: said, not lost
+            raise RunInterrupted(self._stop[0], self.t0 + summary.steps * self.h, summary)
+        return summary
 
     def _install_signal_handlers(self) -> dict[int, Any]:
         if not self.handle_signals or threading.current_thread() is not threading.main_thread():
@@ -288,7 +295,9 @@ class Master:
         previous: dict[int, Any] = {}
         for sig in SIGNAL_EXIT_STATUS:
             try:
-                previous[sig] = signal.signal(sig, on_signal)
+                if sig in (signal.SIGINT, signal.SIGTERM) or \
+                        signal.getsignal(sig) is not signal.SIG_IGN:   # nohup's SIGHUP stays
+                    previous[sig] = signal.signal(sig, on_signal)
             except (ValueError, OSError):
                 pass
         return previous
@@ -378,6 +387,8 @@ class Master:
         A problem an observer met (a full disk) fails a run that was ok.
         """
         self.notes += self._cleanup(run.sims, tmp)
+        if run.status == "ok" and self._stop[0]:   # a signal during the clean-up
+            run.status = "interrupted"
         steps_done = run.steps_done if run.status == "ok" else run.n_done
         statistics = (dict(self.algorithm.statistics(steps_done, run.loop_time,
                                                      self.time_calls), loop_cpu_s=run.loop_cpu)
@@ -402,6 +413,9 @@ class Master:
             run.fail(SimulationError("; ".join(problems), function="writing the results",
                                      time=t_reached))
             summary.status, summary.error = run.status, str(run.error)
+        elif problems and error is not None:      # a second failure, told with the first
+            error.args = (f"{error}; then: {'; '.join(problems)}",)
+            summary.error = str(error)
         summary.notes += problems
         return summary
 

@@ -52,14 +52,17 @@ class SimulationError(RuntimeError):
         self.results: Any = None
 
 
-#: Exit status of a command stopped by a signal (128 + its number, as shells report it).
-SIGNAL_EXIT_STATUS: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}
+#: Exit status of a command stopped by each of the signals that stop a run cleanly (128 + its
+#: number, as shells report it: SIGINT 130, SIGTERM 143, SIGHUP 129, ...).
+SIGNAL_EXIT_STATUS: dict[int, int] = {int(s): 128 + int(s)
+                                      for s in interruption.STOP_SIGNALS}
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """A run stopped at a step boundary by SIGINT (Ctrl-C) or SIGTERM.
+    """A run stopped at a step boundary by a signal (SIGINT, SIGTERM, SIGHUP, ...).
 
-    The results so far are kept and the metadata says "interrupted".
+    One of the :data:`~orchestration.cosim.interruption.STOP_SIGNALS`; the results so far are
+    kept and the metadata says "interrupted".
 
     Attributes
     ----------

@@ -1,6 +1,8 @@
 """Test FMU: y = t, failing at a given time (mode 1: do_step returns False after logging an
-error, mode 2: raises, mode 3: the output becomes NaN)."""
+error, mode 2: raises, mode 3: the output becomes NaN); ``terminate_signal`` > 0: fmi2Terminate
+sends that signal to its own process (a signal during the master's clean-up, deterministic)."""
 import math
+import os
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -21,6 +23,13 @@ class CosimFaulty(Fmi2Slave):
                                        variability=Fmi2Variability.fixed))
         self.register_variable(Real("u", causality=Fmi2Causality.input))
         self.register_variable(Real("y", causality=Fmi2Causality.output))
+        self.terminate_signal = 0
+        self.register_variable(Integer("terminate_signal", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed))
+
+    def terminate(self):
+        if self.terminate_signal > 0:
+            os.kill(os.getpid(), self.terminate_signal)
 
     def do_step(self, current_time, step_size):
         t = current_time + step_size
