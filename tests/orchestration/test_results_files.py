@@ -172,3 +172,34 @@ def test_a_full_disk_leaves_a_true_status_whatever_the_size_of_the_scenario(smal
     r = read_results(out)
     assert meta["rows"] == len(r.time) > 10
     assert not (out / LOCK_NAME).exists()
+
+
+def test_metadata_too_large_for_the_full_disk_is_written_short_and_both_failures_kept(
+        small_disk):
+    """The outcome (here 1.2 MB of FMU log lines) does not fit even in the reserve: the
+    metadata is written without the scenario's text and the logs, with a true status and both
+    failures. Before: "status": "running" was left and the second failure only returned."""
+    import numpy as np
+
+    from orchestration.cosim.results_writer import ResultsWriter
+
+    out = small_disk / "res"
+    w = ResultsWriter(out, ["x"], {"scenario": {"file": "s.toml", "content": "y" * 1000}})
+    w.write(0.0, np.array([1.0]))
+    with open(small_disk / "filler", "wb") as f:        # the disk fills up
+        with pytest.raises(OSError, match="No space left"):
+            while True:
+                f.write(b"\0" * 65536)
+                f.flush()
+    problems = w.close("failed", "cannot write results.csv: No space left on device",
+                       fmu_log={"a": ["z" * 1000] * 1200})
+    meta = strict_json(out / "metadata.json")
+    assert meta["status"] == "failed" and meta["error"].startswith("cannot write results.csv")
+    assert meta["fmu_log"] == {} and "content" not in meta["scenario"]
+    assert meta["scenario"]["file"] == "s.toml" and "disk is full" in meta["shortened"]
+    assert any(f"cannot write {out / 'metadata.json'}: No space left" in p
+               for p in meta["problems"])
+    assert any("No space left" in p for p in problems)
+    assert any("written without the scenario's content" in p for p in problems)
+    assert not (out / LOCK_NAME).exists()
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
