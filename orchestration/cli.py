@@ -26,8 +26,9 @@ instance's model and communication step (``run``, ``validate``, ``export``, ``sw
 :mod:`orchestration.options`). Exit status: 0 on success, 1 when a run or build fails, a file
 cannot be written or a results file cannot be read, 2 for an invalid, missing or unreadable
 scenario, an invalid FMU or command line (a results folder holding an earlier run's results
-without ``--overwrite`` included), 130 after Ctrl-C (SIGINT) and 143 after SIGTERM,
-141 (quietly) when the reader of stdout went away.
+without ``--overwrite`` included), 128 + N after signal N (130 after Ctrl-C, 143 after SIGTERM,
+129 after SIGHUP; :data:`orchestration.cosim.interruption.STOP_SIGNALS`), 141 (quietly) when the
+reader of stdout went away.
 Every error is one message on stderr, never a traceback (``--debug`` adds it).
 """
 from __future__ import annotations
@@ -390,8 +391,9 @@ def parser() -> argparse.ArgumentParser:
         "run", help="run a scenario (building missing FMUs first)",
         description="Run a scenario. The results folder is claimed while the run goes (a second "
                     "run into it is refused); a folder that holds an earlier run's results is "
-                    "only replaced with --overwrite. Ctrl-C or SIGTERM stops the run at the next "
-                    "step, keeping the rows so far (exit status 130 or 143).")
+                    "only replaced with --overwrite. Ctrl-C, SIGTERM, SIGHUP, SIGQUIT, SIGUSR1/2 "
+                    "or SIGALRM stops the run at the next step, keeping the rows so far (exit "
+                    "status 128 + the signal's number: 130 for Ctrl-C, 143 for SIGTERM).")
     _scenario_options(p)
     p.add_argument("--out", type=Path, help="results folder (default results/<scenario name>)")
     p.add_argument("--overwrite", action="store_true",
