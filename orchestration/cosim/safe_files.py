@@ -28,7 +28,18 @@ _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 
 def kind_of(mode: int) -> str:
-    """What a file of ``st_mode`` ``mode`` is, in words ("a symbolic link", "a named pipe")."""
+    """What a file is, in words.
+
+    Parameters
+    ----------
+    mode : int
+        Its ``st_mode`` (from ``lstat`` or ``fstat``).
+
+    Returns
+    -------
+    str
+        "a symbolic link", "a named pipe", "a character device", ..., "not a regular file".
+    """
     kinds = ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISFIFO, "a named pipe"),
              (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
              (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
@@ -36,7 +47,20 @@ def kind_of(mode: int) -> str:
 
 
 def not_regular(path: Path, mode: int) -> OutputError:
-    """The error of a file in a results folder that is not a regular file."""
+    """The error of a file in a results folder that is not a regular file.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    mode : int
+        Its ``st_mode``.
+
+    Returns
+    -------
+    OutputError
+        Naming ``path`` and what it is.
+    """
     return OutputError(errno.ELOOP if stat.S_ISLNK(mode) else errno.EINVAL,
                        f"refusing to write {path}: it is {kind_of(mode)}, not a regular file "
                        f"(the tool never writes through links or into pipes and devices; "
