@@ -129,8 +129,10 @@ class Results:
 
 
 def csv_header(names: list[str]) -> bytes:
-    """The header line of ``results.csv``: the names separated by commas, a name holding a
-    comma, a quote or a line break quoted as RFC 4180 says (``"a,b"``, ``"a""b"``).
+    """The header line of ``results.csv``.
+
+    The names separated by commas, a name holding a comma, a quote or a line break quoted as
+    RFC 4180 says (``"a,b"``, ``"a""b"``).
 
     Parameters
     ----------
@@ -193,8 +195,11 @@ _JSON_NAMES = {str: "a string", int: "an integer", float: "a number", list: "a l
 
 
 def _read_metadata(meta_path: Path) -> tuple[dict[str, Any], list[str]]:
-    """The metadata of a results folder ({} without the file) and the problems that made it
-    unusable (it is then {}: the rows are read without it); a value of a wrong type raises."""
+    """The metadata of a results folder ({} without the file), and why it is unusable.
+
+    Metadata that cannot be read or is not a JSON object is {} (the rows are read without it)
+    with the problem said; a value of a wrong type raises.
+    """
     try:
         data = read_regular(meta_path)
     except FileNotFoundError:
@@ -238,8 +243,11 @@ def _check_header(header: list[str], metadata: dict[str, Any], csv_path: Path) -
 
 
 def _data_lines(text: str, metadata: dict[str, Any], csv_path: Path) -> list[str]:
-    """The complete lines of rows; a line cut short at the end only if the run was killed or
-    failed while writing (the metadata says "running" or "failed")."""
+    """The complete lines of rows.
+
+    A line cut short at the end is dropped only if the run was killed or failed while writing
+    (the metadata says "running" or "failed").
+    """
     lines = text.split("\n")
     last = lines.pop()                     # "" when the file ends with a line break
     if last and metadata.get("status") not in ("running", "failed"):

@@ -163,9 +163,11 @@ class FolderLock:
                                             f"metadata")
 
     def _open(self) -> int:
-        """The lock file opened (created if missing) without following a link or blocking on
-        a pipe; refused unless it is a regular file with no other name (writing it would
-        change the file a link or a second hard link points to)."""
+        """The lock file opened (created if missing), never through a link or waiting on a pipe.
+
+        Refused unless it is a regular file with no other name (writing it would change the
+        file a link or a second hard link points to).
+        """
         flags = os.O_RDWR | os.O_CREAT | _NOFOLLOW | _NONBLOCK | _CLOEXEC
         try:
             fd = os.open(self.path, flags, 0o644)

@@ -53,8 +53,10 @@ NUMBER_BYTES = 25
 
 
 def _no_block(path: str, flags: int) -> int:
-    """``open``'s opener for reading back a file of the run: never waits on a named pipe put
-    in its place (nor follows a link)."""
+    """``open``'s opener for reading back a file of the run.
+
+    It never waits on a named pipe put in its place, nor follows a link.
+    """
     return os.open(path, flags | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOFOLLOW", 0))
 
 
@@ -255,8 +257,11 @@ class ResultsWriter:
         return problems
 
     def _write_short_metadata(self, why: str) -> list[str]:
-        """The final metadata without the bulky parts (the scenario's text, the FMUs' logs),
-        when the whole does not fit on the disk: the status stays true; the problems met."""
+        """The final metadata without the bulky parts (the scenario's text, the FMUs' logs).
+
+        For when the whole does not fit on the disk: the status stays true. Returns the
+        problems met.
+        """
         short = dict(self.metadata, fmu_log={}, problems=[*self.metadata.get("problems", []),
                                                          why])
         short["scenario"] = {k: v for k, v in dict(self.metadata.get("scenario") or {}).items()

@@ -105,8 +105,9 @@ def _create_beside(path: Path) -> tuple[int, Path]:
 
 
 def open_replacing(path: str | Path) -> IO[bytes]:
-    """A new, empty file put in the place of ``path`` at once, open for writing (binary,
-    buffered): for a file written as it grows (``results.csv``).
+    """A new, empty file put in the place of ``path`` at once, open for writing.
+
+    Binary and buffered: for a file written as it grows (``results.csv``).
 
     Parameters
     ----------
@@ -138,8 +139,10 @@ def open_replacing(path: str | Path) -> IO[bytes]:
 
 @contextlib.contextmanager
 def replacing(path: str | Path) -> Iterator[IO[bytes]]:
-    """Write a file whole, then rename it into the place of ``path`` (only if the block ends
-    without an exception; else the temporary file is removed and ``path`` left as it was).
+    """Write a file whole, then rename it into the place of ``path``.
+
+    Only if the block ends without an exception; else the temporary file is removed and
+    ``path`` left as it was.
 
     Parameters
     ----------
@@ -191,8 +194,7 @@ def replace_file(path: str | Path, data: bytes | str) -> None:
 
 
 def read_regular(path: str | Path) -> bytes:
-    """The bytes of the regular file ``path``, read without ever blocking on a pipe or a
-    device.
+    """The bytes of the regular file ``path``, never blocking on a pipe or a device.
 
     Parameters
     ----------
@@ -226,8 +228,9 @@ def read_regular(path: str | Path) -> bytes:
 
 
 def open_appending(path: str | Path) -> IO[bytes]:
-    """``path`` opened for appending (created if missing), never through a link and never
-    waiting on a pipe: for a record that grows line by line.
+    """``path`` opened for appending (created if missing), never through a link or a pipe.
+
+    For a record that grows line by line.
 
     Parameters
     ----------
