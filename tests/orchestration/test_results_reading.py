@@ -175,8 +175,8 @@ def _default_with(tmp_path: Path, start: str, stop: str) -> Path:
 def test_a_start_time_too_large_for_the_base_step_is_refused_at_load(tmp_path):
     """start = 1e16 s, 1 ms steps: doubles there are 2 s apart. Before: "OK", and a run gave
     three distinct times in 401 rows, exit 0."""
-    proc = _cli(["validate", str(_default_with(tmp_path, "1e16", "10000000000000004.0"))],
-                tmp_path)
+    proc = _cli(["validate", str(_default_with(tmp_path, "1e16", "10000000000000004.0")),
+                 "--backend", "inprocess"], tmp_path)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert ("the base step 0.001 s is too small for times as large as 10000000000000004 s: "
             "doubles there are 2 s apart") in proc.stderr
@@ -185,5 +185,7 @@ def test_a_start_time_too_large_for_the_base_step_is_refused_at_load(tmp_path):
 
 def test_a_start_time_like_a_unix_time_is_accepted(tmp_path):
     """1.7e9 s (seconds since 1970) with 1 ms steps: doubles 2.4e-7 s apart, 4194 per step."""
-    proc = _cli(["validate", str(_default_with(tmp_path, "1.7e9", "1700000180.0"))], tmp_path)
+    # in-process: whether the FMUs are built yet in fmus/build is not what this test is about
+    proc = _cli(["validate", str(_default_with(tmp_path, "1.7e9", "1700000180.0")),
+                 "--backend", "inprocess"], tmp_path)
     assert proc.returncode == 0, proc.stderr

@@ -29,7 +29,8 @@ def test_a_misspelt_name_gets_did_you_mean_in_every_command(command, tmp_path, m
 
 
 def test_a_shipped_name_works_in_every_command(tmp_path, capsys):
-    assert main(["validate", "mass_change_ahc"]) == 0
+    # in-process: whether the FMUs are built yet in fmus/build is not what this test is about
+    assert main(["validate", "mass_change_ahc", "--backend", "inprocess"]) == 0
     assert main(["export", "paper/bsc_do", "--toml", str(tmp_path / "b.toml")]) == 0
     assert (tmp_path / "b.toml").is_file()
     assert main(["inspect", "paper/bsc_do"]) == 0
