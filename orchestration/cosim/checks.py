@@ -11,12 +11,18 @@ from typing import Any
 
 from .endpoints import WiringError
 from .interface import Interface, Variable
+from .interface_fmi3 import INT_RANGES
 from .messages import short
 from .names import suggest
 from .scenario import INTERPOLATIONS, MAX_STEPS
 
 #: Range of an FMI 2.0 Integer (fmi2Integer is a C int).
 INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+def int_range(var: Variable) -> tuple[int, int]:
+    """The values an Integer or Enumeration variable can take: its FMI 3.0 type's, or a C int."""
+    return INT_RANGES.get(var.fmi_type, (INT_MIN, INT_MAX))
 
 
 def is_number(v: Any) -> bool:
@@ -125,7 +131,11 @@ def type_problem(var: Variable, value: Any) -> str:
     if is_number(value) and var.type == "Real":
         kind = "a finite Real value"
     elif isinstance(value, int) and var.type in ("Integer", "Enumeration"):
-        kind = f"an Integer value in [{INT_MIN}, {INT_MAX}] (FMI 2.0's C int)"
+        lo, hi = int_range(var)
+        kind = (f"an {var.fmi_type} value in [{lo}, {hi}]" if var.fmi_type else
+                f"an Integer value in [{INT_MIN}, {INT_MAX}] (FMI 2.0's C int)")
+    elif is_number(value) and var.type == "Float32":
+        kind = "a finite Float32 value"
     return f"{var.causality} '{var.name}' is {var.type}; {short(value)} is not {kind}"
 
 
@@ -164,14 +174,15 @@ def endpoint_error(e: ValueError) -> str:
 def typed_value(var: Variable, v: Any) -> Any:
     """``v`` converted to the variable's type, or None if it is not a value of that type."""
     t = var.type
-    if t == "Real":
+    if t in ("Real", "Float32"):
         return float(v) if is_number(v) and math.isfinite(v) else None
     if t in ("Integer", "Enumeration"):
         if isinstance(v, bool):
             return None
         if isinstance(v, float) and v.is_integer():
             v = int(v)
-        if isinstance(v, int) and INT_MIN <= v <= INT_MAX:
+        lo, hi = int_range(var)
+        if isinstance(v, int) and lo <= v <= hi:
             return v
         return None
     if t == "Boolean":

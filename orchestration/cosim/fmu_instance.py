@@ -1,5 +1,8 @@
 """One FMI 2.0 co-simulation instance, driven through fmpy's low-level calls.
 
+FMI 3.0 is its adapter :class:`orchestration.cosim.fmu_instance3.Fmu3Instance`;
+:func:`open_instance` picks the one for an FMU's version.
+
 :class:`FmuInstance` is the master's view of an FMU instance (an
 :class:`orchestration.cosim.simulator.Simulator`). Per step it makes exactly three C calls,
 ``fmi2SetReal`` (the connected inputs), ``fmi2DoStep`` and ``fmi2GetReal`` (the outputs read by
@@ -87,6 +90,8 @@ class FmuInstance:
     """
 
     backend = "fmu"
+    #: The version's FMI functions that end an instance.
+    TERMINATE, FREE = "fmi2Terminate", "fmi2FreeInstance"
 
     def __init__(self, name: str, interface: Interface, unzip_dir: Any, log_size: int = 200,
                  gil_safe: bool = False):
@@ -102,8 +107,15 @@ class FmuInstance:
         self.errored = False     # only freeInstance is allowed
         self.instantiated = False
         self.terminated = False
-        self._fmu = FMU2Slave(guid=interface.guid, unzipDirectory=str(self.unzip_dir),
-                              modelIdentifier=interface.model_identifier, instanceName=name)
+        self._c: Any = None
+        self._n_in = self._n_out = 0
+        self._load()
+
+    def _load(self) -> None:
+        """Load the FMU's library (fmpy) and make the callbacks: the version's part of init."""
+        self._fmu = FMU2Slave(guid=self.interface.guid, unzipDirectory=str(self.unzip_dir),
+                              modelIdentifier=self.interface.model_identifier,
+                              instanceName=self.name)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -112,8 +124,6 @@ class FmuInstance:
         self._set_real = dll.fmi2SetReal
         self._get_real = dll.fmi2GetReal
         self._do_step = dll.fmi2DoStep
-        self._c: Any = None
-        self._n_in = self._n_out = 0
 
     # -- logging ---------------------------------------------------------------------------------
     def _on_log(self, env: Any, instance: bytes, status: int, category: bytes,
@@ -267,9 +277,9 @@ class FmuInstance:
         if self.terminated or self.fatal or self.errored or not self.instantiated:
             return
         self.terminated = True
-        s = self._fmu.dll.fmi2Terminate(self._c)
+        s = getattr(self._fmu.dll, self.TERMINATE)(self._c)
         if s > _OK_MAX:
-            self._fail("fmi2Terminate", s)
+            self._fail(self.TERMINATE, s)
 
     def free(self) -> None:
         """fmi2FreeInstance and unload the library (never after Fatal)."""
@@ -277,6 +287,33 @@ class FmuInstance:
             return
         if self.instantiated:
             self.instantiated = False
-            self._fmu.dll.fmi2FreeInstance(self._c)
+            getattr(self._fmu.dll, self.FREE)(self._c)
         self._fmu.freeLibrary()
         self.fatal = True   # nothing may be called any more
+
+
+def open_instance(name: str, interface: Interface, unzip_dir: Any,
+                  gil_safe: bool = False) -> FmuInstance:
+    """The instance of an extracted FMU for its FMI version (its library loaded, not instantiated).
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    interface : Interface
+        Its model description (FMI 2.0 or 3.0).
+    unzip_dir : path
+        Where the FMU was extracted.
+    gil_safe : bool
+        May the native loop call it with the GIL held (:attr:`FmuInstance.gil_safe`).
+
+    Returns
+    -------
+    FmuInstance
+        An :class:`FmuInstance` for FMI 2.0, a
+        :class:`~orchestration.cosim.fmu_instance3.Fmu3Instance` for FMI 3.0.
+    """
+    if interface.fmi_version.startswith("3."):
+        from .fmu_instance3 import Fmu3Instance
+        return Fmu3Instance(name, interface, unzip_dir, gil_safe=gil_safe)
+    return FmuInstance(name, interface, unzip_dir, gil_safe=gil_safe)

@@ -1,7 +1,8 @@
 """The interface of a model as the master sees it: its variables, grouped into vectors.
 
 An interface is read from an FMU's ``modelDescription.xml`` (:func:`fmu_interface`, any FMI 2.0
-co-simulation FMU) or given by a resolver for the in-process backend (this project's:
+or 3.0 co-simulation FMU; FMI 3.0's types and arrays: :mod:`orchestration.cosim.interface_fmi3`)
+or given by a resolver for the in-process backend (this project's:
 :func:`orchestration.project.block_interface`, with the same variable names the FMU wrappers
 register: ``name`` for a scalar signal, ``name[1]`` .. ``name[n]`` for a vector).
 
@@ -20,7 +21,7 @@ _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 
 
 class InterfaceError(ValueError):
-    """An FMU cannot be used by the master (unreadable, not FMI 2.0 co-simulation)."""
+    """An FMU cannot be used by the master (unreadable, not FMI 2.0 or 3.0 co-simulation)."""
 
 
 @dataclass(frozen=True)
@@ -28,11 +29,14 @@ class Variable:
     """One scalar FMI variable.
 
     ``start`` is converted to the variable's Python type (None when the FMU gives none).
+    ``fmi_type`` is the FMI 3.0 type (``Float64``, ``Int8``, ...; "" for FMI 2.0 and blocks),
+    ``type`` the master's kind of it (:mod:`orchestration.cosim.interface_fmi3`).
     """
 
     name: str
     vr: int
-    type: str            # "Real", "Integer", "Boolean", "String" or "Enumeration"
+    type: str            # "Real", "Integer", "Boolean", "String", "Enumeration" (FMI 3.0 also
+    #                      "Float32", "Binary")
     causality: str       # "input", "output", "parameter", "calculatedParameter", "local", ...
     variability: str = "continuous"
     start: Any = None
@@ -40,6 +44,7 @@ class Variable:
     description: str = ""
     min: float | None = None
     max: float | None = None
+    fmi_type: str = ""
 
 
 @dataclass
@@ -58,6 +63,10 @@ class Interface:
     depends : dict of str to frozenset of str or None
         For each output, the names of the inputs it depends on directly; None when unknown
         (the master then assumes every input).
+    elements : dict of int to (int, int, int)
+        FMI 3.0 arrays: for the key that is an array element's ``Variable.vr``, the array's value
+        reference, the element's position in its values (row-major, from 0) and their number.
+        Empty for FMI 2.0 (every ``vr`` is then the FMU's value reference).
     """
 
     model_name: str
@@ -69,6 +78,7 @@ class Interface:
     source: Path | None = None
     model_identifier: str = ""
     depends: dict[str, frozenset[str] | None] = field(default_factory=dict)
+    elements: dict[int, tuple[int, int, int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         groups: dict[str, dict[int, str]] = {}
@@ -168,12 +178,13 @@ def check_archive(path: Path) -> None:
 
 
 def fmu_interface(path: Path) -> Interface:
-    """Read the interface of an FMI 2.0 co-simulation FMU (without extracting it).
+    """Read the interface of an FMI 2.0 or 3.0 co-simulation FMU (without extracting it).
 
     Raises
     ------
     InterfaceError
-        If the file cannot be read, or is not an FMI 2.0 FMU with co-simulation.
+        If the file cannot be read, or is not an FMI 2.0 or 3.0 FMU with co-simulation, or uses
+        what the master does not support (:mod:`~orchestration.cosim.interface_fmi3`).
     """
     from fmpy import read_model_description
 
@@ -183,8 +194,12 @@ def fmu_interface(path: Path) -> Interface:
         md = read_model_description(str(path), validate=False)
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
         raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
+    if (md.fmiVersion or "").startswith("3."):
+        from .interface_fmi3 import fmi3_interface
+        return fmi3_interface(path, md)
     if not (md.fmiVersion or "").startswith("2."):
-        raise InterfaceError(f"{path}: FMI version {md.fmiVersion}; the master runs FMI 2.0 FMUs")
+        raise InterfaceError(f"{path}: FMI version {md.fmiVersion}; the master runs FMI 2.0 and "
+                             f"3.0 FMUs")
     if md.coSimulation is None:
         raise InterfaceError(f"{path}: model '{md.modelName}' has no co-simulation interface "
                              f"(model exchange only)")

@@ -227,7 +227,7 @@ class Master:
             return
         from fmpy import extract
 
-        from .fmu_instance import FmuInstance
+        from .fmu_instance import open_instance
         resolver = self.sc.resolver
         if resolver is not None:
             resolver.prepare_process()
@@ -245,8 +245,8 @@ class Master:
                     raise InstanceError(name, "extracting the FMU", None, [], str(e)) from None
             try:
                 folder = unzipped[inst.path]
-                sims[name] = FmuInstance(name, inst.interface, folder,
-                                         gil_safe=bool(resolver and resolver.gil_safe(folder)))
+                sims[name] = open_instance(name, inst.interface, folder,
+                                           gil_safe=bool(resolver and resolver.gil_safe(folder)))
             except Exception as e:  # fmpy raises plain Exceptions when a library does not load
                 raise InstanceError(name, "loading the FMU's shared library", None, [],
                                 str(e)) from None
