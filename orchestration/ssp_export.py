@@ -105,8 +105,8 @@ def _connectors(comp: Any, iname: str, inst: Instance, connected: set[tuple[str,
             c.set("description", v.description)
         if v.type == "Enumeration":
             continue        # ssc:Enumeration needs the type's name; the type is optional
-        t = etree.SubElement(c, E("ssc", v.type))
-        if v.type == "Real" and v.unit in defined:
+        t = etree.SubElement(c, E("ssc", ssp.ssp_type(v.type)))
+        if ssp.ssp_type(v.type) == "Real" and v.unit in defined:
             t.set("unit", v.unit)
             if v.unit not in used:
                 used.append(v.unit)
@@ -125,9 +125,13 @@ def _parameter_binding(comp: Any, inst: Instance) -> None:
     for pname, value in inst.parameters.items():
         var = inst.interface.variables[pname]
         p = etree.SubElement(params, E("ssv", "Parameter"), name=pname)
-        if var.type == "Real":
+        if ssp.ssp_type(var.type) == "Real":
             etree.SubElement(p, E("ssv", "Real"), value=_num(value))
         elif var.type in ("Integer", "Enumeration"):
+            if not -2 ** 31 <= int(value) < 2 ** 31:
+                raise ExportError(f"instance '{inst.name}': {var.fmi_type or var.type} "
+                                  f"parameter '{pname}' = {int(value)} does not fit SSP 1.0's "
+                                  f"ssv:Integer (a 32-bit int)")
             etree.SubElement(p, E("ssv", "Integer"), value=str(int(value)))
         elif var.type == "Boolean":
             etree.SubElement(p, E("ssv", "Boolean"), value="true" if value else "false")

@@ -63,8 +63,27 @@ PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 PARAMETER_SET = "scenario"
 #: ssc/ssv type elements by FMI type (an FMI Enumeration is written as ``ssv:Integer``).
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+#: The SSP 1.0 type of an FMI 3.0 kind that SSP 1.0 does not have (a Float32 is an ``ssc:Real``).
+SSP_TYPES = {"Float32": "Real"}
 #: Suffixes :func:`orchestration.cosim.files.load_scenario` reads as SSP.
 SUFFIXES = (".ssp", ".ssd")
+
+
+def ssp_type(kind: str) -> str:
+    """The SSP 1.0 connector and value type of a variable of the master's ``kind``.
+
+    Parameters
+    ----------
+    kind : str
+        ``Variable.type``: an FMI 2.0 type, or the master's kind of an FMI 3.0 type.
+
+    Returns
+    -------
+    str
+        One of :data:`TYPES` (an FMI 3.0 Float32 is ``Real``; an Int8 .. UInt64 is already
+        ``Integer``).
+    """
+    return SSP_TYPES.get(kind, kind)
 
 
 def is_ssp(path: str | Path) -> bool:

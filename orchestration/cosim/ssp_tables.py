@@ -16,6 +16,7 @@ from typing import Any
 
 from .interface import InterfaceError, fmu_interface
 from .scenario import Overrides
+from .ssp import ssp_type
 from .ssp_reader import SspReader, first_child, nearest, read_double
 
 DEFAULT_BASE_STEP = 0.001
@@ -49,7 +50,7 @@ def check_against_fmus(reader: SspReader) -> None:
             if c.kind != var.causality:
                 reader.problem(c.where, f"component '{comp.name}': connector '{c.name}' of "
                                       f"kind '{c.kind}' is an {var.causality} of the FMU")
-            if c.type is not None and c.type != var.type:
+            if c.type is not None and c.type != ssp_type(var.type):
                 reader.problem(c.where, f"component '{comp.name}': connector '{c.name}' is "
                                       f"{c.type}, the FMU's variable is {var.type}")
             if not same_unit(reader, c.unit, var.unit):
