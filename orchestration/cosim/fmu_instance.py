@@ -1,7 +1,7 @@
 """One FMI 2.0 co-simulation instance, driven through fmpy's low-level calls.
 
 FMI 3.0 is its adapter :class:`orchestration.cosim.fmu_instance3.Fmu3Instance`;
-:func:`open_instance` picks the one for an FMU's version.
+:func:`orchestration.cosim.fmu_open.open_instance` picks the one for an FMU's version.
 
 :class:`FmuInstance` is the master's view of an FMU instance (an
 :class:`orchestration.cosim.simulator.Simulator`). Per step it makes exactly three C calls,
@@ -291,29 +291,3 @@ class FmuInstance:
         self._fmu.freeLibrary()
         self.fatal = True   # nothing may be called any more
 
-
-def open_instance(name: str, interface: Interface, unzip_dir: Any,
-                  gil_safe: bool = False) -> FmuInstance:
-    """The instance of an extracted FMU for its FMI version (its library loaded, not instantiated).
-
-    Parameters
-    ----------
-    name : str
-        Instance name.
-    interface : Interface
-        Its model description (FMI 2.0 or 3.0).
-    unzip_dir : path
-        Where the FMU was extracted.
-    gil_safe : bool
-        May the native loop call it with the GIL held (:attr:`FmuInstance.gil_safe`).
-
-    Returns
-    -------
-    FmuInstance
-        An :class:`FmuInstance` for FMI 2.0, a
-        :class:`~orchestration.cosim.fmu_instance3.Fmu3Instance` for FMI 3.0.
-    """
-    if interface.fmi_version.startswith("3."):
-        from .fmu_instance3 import Fmu3Instance
-        return Fmu3Instance(name, interface, unzip_dir, gil_safe=gil_safe)
-    return FmuInstance(name, interface, unzip_dir, gil_safe=gil_safe)

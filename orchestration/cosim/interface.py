@@ -142,6 +142,21 @@ def _bound(type_: str, text: Any) -> float | None:
         return None
 
 
+def _fmi3_interface(path: Path, md: Any) -> Interface:
+    """The interface of an FMI 3.0 FMU (:mod:`orchestration.cosim.interface_fmi3`)."""
+    from .interface_fmi3 import Fmi3Unsupported, fmi3_variables
+
+    try:
+        fields, depends, elements = fmi3_variables(path, md)
+    except Fmi3Unsupported as e:
+        raise InterfaceError(str(e)) from None
+    return Interface(model_name=md.modelName, variables={f["name"]: Variable(**f) for f in fields},
+                     guid=md.guid or "", version=md.version or "",
+                     generation_tool=md.generationTool or "", fmi_version=md.fmiVersion,
+                     source=path, model_identifier=md.coSimulation.modelIdentifier,
+                     depends=depends, elements=elements)
+
+
 def check_archive(path: Path) -> None:
     """Refuse an FMU archive with an entry that would be extracted outside its folder ("zip slip").
 
@@ -195,8 +210,7 @@ def fmu_interface(path: Path) -> Interface:
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
         raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
     if (md.fmiVersion or "").startswith("3."):
-        from .interface_fmi3 import fmi3_interface
-        return fmi3_interface(path, md)
+        return _fmi3_interface(path, md)
     if not (md.fmiVersion or "").startswith("2."):
         raise InterfaceError(f"{path}: FMI version {md.fmiVersion}; the master runs FMI 2.0 and "
                              f"3.0 FMUs")

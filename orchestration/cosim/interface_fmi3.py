@@ -1,4 +1,4 @@
-"""An FMI 3.0 model description as the master's :class:`~orchestration.cosim.interface.Interface`.
+"""An FMI 3.0 model description in the master's terms, for :mod:`orchestration.cosim.interface`.
 
 The master's names, kinds and value references for FMI 3.0 (docs/architecture.md, "FMI 3.0 in
 the engine"):
@@ -26,7 +26,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .interface import Interface, InterfaceError, Variable
+
+class Fmi3Unsupported(ValueError):
+    """What the master cannot run in an FMI 3.0 FMU (the interface's InterfaceError says it)."""
 
 #: The master's kind of each FMI 3.0 type.
 KINDS = {"Float64": "Real", "Float32": "Float32", "Int8": "Integer", "UInt8": "Integer",
@@ -78,7 +80,7 @@ def _size(path: Path, v: Any, by_vr: dict[int, Any]) -> int:
         else:
             ref = by_vr.get(int(d.valueReference)) if d.valueReference is not None else None
             if ref is None or ref.start is None:
-                raise InterfaceError(f"{path}: array '{v.name}': a dimension has neither a start "
+                raise Fmi3Unsupported(f"{path}: array '{v.name}': a dimension has neither a start "
                                      f"nor a structural parameter with a start value")
             size = int(ref.start)
         n *= size
@@ -91,40 +93,46 @@ def _refuse_unsupported(path: Path, md: Any) -> None:
         other = ("Model Exchange" if md.modelExchange is not None else
                  "Scheduled Execution" if getattr(md, "scheduledExecution", None) is not None
                  else "no")
-        raise InterfaceError(f"{path}: model '{md.modelName}' (FMI {md.fmiVersion}) has no "
+        raise Fmi3Unsupported(f"{path}: model '{md.modelName}' (FMI {md.fmiVersion}) has no "
                              f"co-simulation interface ({other} only); the master runs "
                              f"co-simulation FMUs")
     clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
     if clocks:
-        raise InterfaceError(f"{path}: model '{md.modelName}' has clocks or clocked variables "
+        raise Fmi3Unsupported(f"{path}: model '{md.modelName}' has clocks or clocked variables "
                              f"({', '.join(clocks[:5])}); the master does not support FMI 3.0 "
                              f"clocks (it has no event mode)")
 
 
-def fmi3_interface(path: Path, md: Any) -> Interface:
-    """The interface of an FMI 3.0 co-simulation FMU from its model description.
+def fmi3_variables(path: Path, md: Any) -> tuple[
+        list[dict[str, Any]], dict[str, frozenset[str] | None], dict[int, tuple[int, int, int]]]:
+    """The variables of an FMI 3.0 co-simulation FMU in the master's terms.
 
     Parameters
     ----------
     path : Path
-        The FMU file.
+        The FMU file (for the messages).
     md : fmpy.model_description.ModelDescription
         Its model description, as fmpy reads it.
 
     Returns
     -------
-    Interface
-        Its variables with the names, kinds and keys of this module's docstring.
+    variables : list of dict
+        The fields of each :class:`~orchestration.cosim.interface.Variable`, in model order,
+        with the names, kinds and keys of this module's docstring.
+    depends : dict
+        For each output, the inputs it depends on (None: unknown).
+    elements : dict
+        ``Interface.elements``: each array element's key to (value reference, position, size).
 
     Raises
     ------
-    InterfaceError
+    Fmi3Unsupported
         For a model without co-simulation, with clocks, or with an array of unknown size.
     """
     _refuse_unsupported(path, md)
     by_vr = {int(v.valueReference): v for v in md.modelVariables}
     next_key = max(by_vr, default=-1) + 1
-    variables: dict[str, Variable] = {}
+    variables: list[dict[str, Any]] = []
     elements: dict[int, tuple[int, int, int]] = {}
     names_of: dict[str, list[str]] = {}
     for v in md.modelVariables:
@@ -141,14 +149,14 @@ def fmi3_interface(path: Path, md: Any) -> Interface:
                       fmi_type=v.type)
         vr = int(v.valueReference)
         if not v.dimensions:
-            variables[v.name] = Variable(name=v.name, vr=vr, start=starts[0], **common)
+            variables.append(dict(name=v.name, vr=vr, start=starts[0], **common))
             names_of[v.name] = [v.name]
             continue
         names_of[v.name] = []
         for i in range(n):
             name = f"{v.name}[{i + 1}]"
             elements[next_key] = (vr, i, n)
-            variables[name] = Variable(name=name, vr=next_key, start=starts[i], **common)
+            variables.append(dict(name=name, vr=next_key, start=starts[i], **common))
             names_of[v.name].append(name)
             next_key += 1
     depends: dict[str, frozenset[str] | None] = {}
@@ -157,8 +165,4 @@ def fmi3_interface(path: Path, md: Any) -> Interface:
             e for d in unknown.dependencies if d.causality == "input" for e in names_of[d.name])
         for name in names_of[unknown.variable.name]:
             depends[name] = deps
-    return Interface(model_name=md.modelName, variables=variables, guid=md.guid or "",
-                     version=md.version or "", generation_tool=md.generationTool or "",
-                     fmi_version=md.fmiVersion, source=path,
-                     model_identifier=md.coSimulation.modelIdentifier, depends=depends,
-                     elements=elements)
+    return variables, depends, elements

@@ -227,7 +227,7 @@ class Master:
             return
         from fmpy import extract
 
-        from .fmu_instance import open_instance
+        from .fmu_open import open_instance
         resolver = self.sc.resolver
         if resolver is not None:
             resolver.prepare_process()

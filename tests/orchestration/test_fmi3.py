@@ -289,8 +289,9 @@ def test_cli_runs_an_fmi3_scenario(tmp_path):
 def test_fmi3_instance_sets_every_type_and_reports_failures(tmp_path):
     from fmpy import extract
 
-    from orchestration.cosim.fmu_instance import InstanceError, open_instance
+    from orchestration.cosim.fmu_instance import InstanceError
     from orchestration.cosim.fmu_instance3 import Fmu3Instance
+    from orchestration.cosim.fmu_open import open_instance
 
     fmu = FMI3 / "Feedthrough.fmu"
     iface = fmu_interface(fmu)
