@@ -10,16 +10,14 @@ terminate and free once); this adapter gives the calls that differ, through fmpy
 - values set by ``fmi3Set<Type>`` for each FMI 3.0 type (``Variable.fmi_type``; an Enumeration
   as ``Int64``); an array's elements (:mod:`orchestration.cosim.interface_fmi3`) are set whole,
   the elements not given keeping their start values;
-- per step ``fmi3SetFloat64``, ``fmi3DoStep`` (``noSetFMUStatePriorToCurrentPoint`` true, its
-  four out-arguments bound once) and ``fmi3GetFloat64``, bound once on preallocated buffers as
-  for FMI 2.0. Where an instance's connected inputs or read outputs include array elements,
-  the calls go through a buffer of the arrays' whole values (one numpy gather or scatter per
-  call). An ``fmi3DoStep`` that sets ``terminateSimulation`` stops the run as Discard does, with
-  the reason.
-
-The hot calls are not the plain bound C functions of FMI 2.0's signatures, so the native
-stepping loop does not take them (:func:`orchestration.cosim.native_steps.bp_entry`): a plan
-with an FMI 3.0 instance steps in the Python loop (docs/performance.md, "FMI 3.0").
+- per step ``fmi3SetFloat64``, ``fmi3DoStep`` (``noSetFMUStatePriorToCurrentPoint`` true) and
+  ``fmi3GetFloat64``, bound once on preallocated buffers as for FMI 2.0. Where the native
+  library is there (:func:`orchestration.cosim.native_steps.fmi3_shims`) they are its three
+  FMI 3.0 shims (``steps.c``: FMI 2.0's arguments in, the FMI 3.0 call out), so that the native
+  stepping loop steps an FMI 3.0 instance as it steps an FMI 2.0 one; else (and where the bound
+  values include array elements: one numpy gather or scatter over the arrays' whole values per
+  call) ctypes calls bound in Python. An ``fmi3DoStep`` that sets ``terminateSimulation`` stops
+  the run as Discard does, with the reason (docs/performance.md, "FMI 3.0").
 """
 from __future__ import annotations
 
@@ -79,6 +77,9 @@ class Fmu3Instance(FmuInstance):
         self._set_call: Callable[[], int] | None = None
         self._get_call: Callable[[], int] | None = None
         self._binding: tuple[list[int], list[int]] = ([], [])
+        #: the native shims' instance and the shims (None: the calls are made from Python)
+        self._shim: Any = None
+        self._shims: Any = None
         self._bound_to: Any = None
 
     def _on_log3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
@@ -182,16 +183,44 @@ class Fmu3Instance(FmuInstance):
         """The bound set and get calls, made once the instance exists (and the binding)."""
         if self._bound_to != self._c:
             in_vrs, out_vrs = self._binding
+            self._shim = self._shim_instance(in_vrs + out_vrs)
             self._set_call = self._bound("fmi3SetFloat64", in_vrs, self._in_buf, True)
             self._get_call = self._bound("fmi3GetFloat64", out_vrs, self._out_buf, False)
             self._bound_to = self._c
         return self._set_call, self._get_call
+
+    def _shim_instance(self, keys: list[int]) -> Any:
+        """The ``bp3_instance`` of the native shims for this instance, or None.
+
+        None when the shims are unavailable (:func:`orchestration.cosim.native_steps.fmi3_shims`)
+        or a bound key is an array element (those go through the arrays' whole values).
+        """
+        from . import native_steps
+
+        shims = native_steps.fmi3_shims()
+        if shims is None or any(k in self.interface.elements for k in keys):
+            self._shims = None
+            return None
+        self._shims = shims
+        dll = self._fmu.dll
+
+        def address(name: str) -> int:
+            return int(ctypes.cast(dll[name], ctypes.c_void_p).value or 0)
+        return native_steps.Bp3Instance(self._c, address("fmi3SetFloat64"),
+                                        address("fmi3DoStep"), address("fmi3GetFloat64"), 0)
 
     def _bound(self, name: str, keys: list[int], buf: np.ndarray,
                setting: bool) -> Callable[[], int] | None:
         """The bound ``fmi3SetFloat64`` / ``fmi3GetFloat64`` of ``keys`` over ``buf``."""
         if not keys:
             return None
+        if self._shim is not None:       # the native shim, as the native loop can call it
+            vr_array = (ctypes.c_uint * len(keys))(*keys)
+            setattr(self, f"_keep_{name}", vr_array)
+            shim = self._shims[0 if setting else 2]
+            return functools.partial(shim, ctypes.c_void_p(ctypes.addressof(self._shim)),
+                                     ctypes.c_void_p(ctypes.addressof(vr_array)),
+                                     ctypes.c_size_t(len(keys)), ctypes.c_void_p(buf.ctypes.data))
         fn = self._fmu.dll[name]
         fn.restype = ctypes.c_int
         c = ctypes.c_void_p(self._c)
@@ -248,6 +277,15 @@ class Fmu3Instance(FmuInstance):
         ``step_over(h)()`` is ``fmi3DoStep`` from ``clock.value`` over ``h``; it returns Discard
         (2) when the FMU sets ``terminateSimulation`` with a lesser status.
         """
+        set_call, get_call = self._calls()
+        if self._shim is not None:
+            shim_do = self._shims[1]
+            component = ctypes.c_void_p(ctypes.addressof(self._shim))
+
+            def step_natively(h: float) -> Callable[[], int]:
+                return functools.partial(shim_do, component, clock, ctypes.c_double(h),
+                                         ctypes.c_int(1))
+            return set_call, step_natively, get_call
         do = self._fmu.dll["fmi3DoStep"]
         do.restype = ctypes.c_int
         c = ctypes.c_void_p(self._c)
@@ -266,7 +304,6 @@ class Fmu3Instance(FmuInstance):
                 return s
             return do_step
 
-        set_call, get_call = self._calls()
         return set_call, step_over, get_call
 
     def call_failed(self, function: str, status: int, t: float | None = None,
@@ -276,7 +313,7 @@ class Fmu3Instance(FmuInstance):
         For ``fmi3DoStep``: from ``t`` over ``h``, and whether the FMU asked to terminate.
         """
         detail = f"step from t = {t:.9g} s over h = {h:.9g} s" if t is not None else ""
-        if self._terminate_asked:
+        if self._terminate_asked or (self._shim is not None and self._shim.terminate):
             detail += (" (the FMU set terminateSimulation: it asks the simulation to end)"
                        if detail else "the FMU set terminateSimulation")
         self._fail(function, status, detail)

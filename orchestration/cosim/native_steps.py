@@ -96,6 +96,13 @@ class BpFailure(ctypes.Structure):
     _fields_ = [("kind", _I64), ("n", _I64), ("entry", _I64), ("call", _I64), ("status", _I64)]
 
 
+class Bp3Instance(ctypes.Structure):
+    """``bp3_instance``: an FMI 3.0 instance and its three calls, the component of the shims."""
+
+    _fields_ = [("instance", _PTR), ("set", _PTR), ("do_step", _PTR), ("get", _PTR),
+                ("terminate", _I64)]
+
+
 #: (bp_run called with the GIL held, bp_run releasing it, bp_format_row, bp_format_rows), or
 #: the reason it is unavailable; None until first asked (one compile per process)
 _native: tuple[Any, Any, Any, Any] | str | None = None
@@ -120,6 +127,43 @@ def library(warn: bool = True) -> tuple[Any, Any] | None:
         warnings.warn(f"the native stepping loop is not available ({loaded}); stepping in "
                       f"Python (slower, same results)", RuntimeWarning, stacklevel=3)
     return None
+
+
+#: ``(bp3_set, bp3_do, bp3_get)``, or False when unavailable; None until first asked
+_shims: tuple[Any, Any, Any] | bool | None = None
+
+
+def fmi3_shims() -> tuple[Any, Any, Any] | None:
+    """``(bp3_set, bp3_do, bp3_get)``: the FMI 3.0 shims of ``steps.c``, or None.
+
+    Each takes a :class:`Bp3Instance` as its component and FMI 2.0's arguments
+    (``bp3_set(c, vr, n, values)``, ``bp3_do(c, t, h, no_set_prior_state)``, ``bp3_get``) and
+    makes the FMI 3.0 call, so that an FMI 3.0 instance's hot calls are plain bound C functions
+    the native loop steps. Fresh ctypes function objects without ``argtypes`` (returning int),
+    from the library loaded releasing the GIL. None (silently) when the library cannot be built
+    or loaded here, or the native code is switched off (:data:`NO_NATIVE_ENV`).
+
+    Returns
+    -------
+    tuple of three ctypes functions, or None
+    """
+    global _shims
+    if os.environ.get(NO_NATIVE_ENV, "") not in ("", "0"):
+        return None
+    if _shims is None:
+        _shims = False
+        if isinstance(_load(), tuple):
+            lib = ctypes.CDLL(str(compiled_library()))
+            lib.bp_layout.restype = _I64
+            lib.bp_layout.argtypes = [_I64]
+            if lib.bp_layout(3) == ctypes.sizeof(Bp3Instance):
+                fns = []
+                for name in ("bp3_set", "bp3_do", "bp3_get"):
+                    fn = lib[name]
+                    fn.restype = ctypes.c_int
+                    fns.append(fn)
+                _shims = (fns[0], fns[1], fns[2])
+    return _shims if isinstance(_shims, tuple) else None
 
 
 def row_formatter() -> tuple[Any, Any] | None:

@@ -327,3 +327,35 @@ def test_fmi3_instance_sets_every_type_and_reports_failures(tmp_path):
     inst.terminate()                                 # after Error: only freed
     assert not inst.terminated
     inst.free()
+
+
+@pytest.mark.skipif(not (FMI2 / "Feedthrough.fmu").is_file(), reason="no FMI 2.0 Reference FMUs")
+def test_native_loop_steps_fmi3_as_the_python_loop_does(tmp_path, monkeypatch):
+    from orchestration.cosim import native_steps
+
+    if native_steps.library(warn=False) is None:
+        pytest.skip("the native stepping loop cannot be built here")
+    rows = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv(native_steps.NO_NATIVE_ENV, mode)
+        master = Master(load_scenario(mixed(tmp_path, "jacobi")), [MemoryRecorder()],
+                        handle_signals=False)
+        master.run()
+        rows[master.algorithm.stepping] = master.observers[0].results()
+    assert set(rows) == {"native, GIL released", "python"}
+    native, python = rows.values()
+    for column in native.columns:
+        assert np.array_equal(native[column], python[column]), column
+
+
+@pytest.mark.parametrize("native", ["0", "1"])
+def test_terminate_simulation_stops_the_run_with_the_reason(tmp_path, monkeypatch, native):
+    from orchestration.cosim.run_outcome import SimulationError
+
+    monkeypatch.setenv("BIPLANE_NO_NATIVE_STEPS", native)
+    path, _ = alone_toml(tmp_path, FMI3 / "Stair.fmu", 10.0, 0.2)
+    with pytest.raises(SimulationError) as e:
+        run_memory(path)
+    text = str(e.value)
+    assert "instance 'm' (model Stair): fmi3DoStep returned Discard at t = 8.8 s" in text
+    assert "the FMU set terminateSimulation" in text

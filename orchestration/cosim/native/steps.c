@@ -39,6 +39,7 @@
  *     cc -std=c99 -O2 -shared -fPIC -ffp-contract=off -o steps-<digest>.so steps.c
  */
 #include <math.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
@@ -430,12 +431,63 @@ EXPORT int64_t bp_format_row(double t, const double *row, int64_t n, char *out)
 }
 
 /* The layout the Python side built its ctypes structures for (checked once at load). */
+/* ---- FMI 3.0: the same entries, through three shims ----
+ *
+ * An FMI 3.0 instance's entry has a bp3_instance as its component and these shims as its calls
+ * (orchestration/cosim/fmu_instance3.py binds them, for the Python loop too): each makes the
+ * FMI 3.0 call of the FMI 2.0 one the loop makes (fmi3SetFloat64 / fmi3GetFloat64 with
+ * nValues = nValueReferences, fmi3DoStep with noSetFMUStatePriorToCurrentPoint and its four
+ * out-arguments), one more indirect call each; the loop itself is unchanged. An fmi3DoStep that
+ * sets terminateSimulation is reported as Discard (or its own worse status), and the flag kept. */
+typedef int (*bp3_set_float64)(void *i, const unsigned int *vr, size_t nvr, const double *v,
+                               size_t nv);
+typedef int (*bp3_get_float64)(void *i, const unsigned int *vr, size_t nvr, double *v,
+                               size_t nv);
+typedef int (*bp3_do_step)(void *i, double t, double h, bool no_set_prior_state,
+                           bool *event_handling_needed, bool *terminate, bool *early_return,
+                           double *last_successful_time);
+
+typedef struct {
+    void *instance;            /* the fmi3Instance */
+    bp3_set_float64 set;
+    bp3_do_step do_step;
+    bp3_get_float64 get;
+    int64_t terminate;         /* set once an fmi3DoStep set terminateSimulation */
+} bp3_instance;
+
+EXPORT int bp3_set(void *c, const unsigned int *vr, size_t n, const double *v)
+{
+    const bp3_instance *w = (const bp3_instance *)c;
+    return w->set(w->instance, vr, n, v, n);
+}
+
+EXPORT int bp3_get(void *c, const unsigned int *vr, size_t n, double *v)
+{
+    const bp3_instance *w = (const bp3_instance *)c;
+    return w->get(w->instance, vr, n, v, n);
+}
+
+EXPORT int bp3_do(void *c, double t, double h, int no_set_prior_state)
+{
+    bp3_instance *w = (bp3_instance *)c;
+    bool event = false, terminate = false, early = false;
+    double last = t;
+    int s = w->do_step(w->instance, t, h, no_set_prior_state != 0, &event, &terminate, &early,
+                       &last);
+    if (terminate) {
+        w->terminate = 1;
+        if (s < 2) s = 2;
+    }
+    return s;
+}
+
 EXPORT int64_t bp_layout(int64_t which)
 {
     switch (which) {
     case 0: return (int64_t)sizeof(bp_entry);
     case 1: return (int64_t)sizeof(bp_plan);
     case 2: return (int64_t)sizeof(bp_failure);
+    case 3: return (int64_t)sizeof(bp3_instance);
     default: return -1;
     }
 }
