@@ -83,7 +83,7 @@ def main() -> None:
     base = best["fmi2"]
     print(f"{args.steps} base steps, best of {args.repeat}")
     for case, seconds in best.items():
-        print(f"{case:12s} {1e6 * seconds / args.steps:7.2f} us/step  x{seconds / base:5.2f}  "
+        print(f"{case:12s} {1e6 * seconds / args.steps:8.3f} us/step  x{seconds / base:5.2f}  "
               f"{how[case]}")
 
 

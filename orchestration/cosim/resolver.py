@@ -3,7 +3,7 @@
 The generic core (:mod:`~orchestration.cosim.interface`, :mod:`~orchestration.cosim.ordering`,
 :mod:`~orchestration.cosim.fmu_instance`, :mod:`~orchestration.cosim.master`,
 :mod:`~orchestration.cosim.scenario`, :mod:`~orchestration.cosim.loader`,
-:mod:`~orchestration.cosim.results`) runs any FMI 2.0 co-simulation FMU given by its path, and
+:mod:`~orchestration.cosim.results`) runs any FMI 2.0 or 3.0 CS FMU given by its path, and
 knows nothing of this project's ``components``, ``fmus`` or build. A scenario may also name a
 *model* (``fmu = "BiplanePlant"``): a resolver turns model names into FMU files (building them on
 demand, or reporting them missing), gives the in-process backend its interfaces and instances,
