@@ -347,8 +347,10 @@ class ProjectResolver:
     def gil_safe(self, unzip_dir: Path) -> bool:
         """True for this project's FMUs, which call back only from the calling thread.
 
-        Their binary, ``fmus/native/biplane_fmu.c``, writes ``biplane_loader.cfg`` beside it: they
+        Their binary, ``fmus/native/biplane_fmu.c``, writes ``biplane_loader.cfg`` beside it (in
+        FMI 2.0's ``binaries/linux64`` or FMI 3.0's ``binaries/x86_64-linux``): they
         call the logger only from the calling thread and take the GIL with ``PyGILState_Ensure``, a
         cheap re-entry when it is held.
         """
-        return (Path(unzip_dir) / PLATFORM_DIR / CONFIG_NAME).is_file()
+        return any((Path(unzip_dir) / platform / CONFIG_NAME).is_file()
+                   for platform in (PLATFORM_DIR, "binaries/x86_64-linux"))   # FMI 2.0, 3.0
