@@ -92,6 +92,8 @@ class FmuInstance:
     backend = "fmu"
     #: The version's FMI functions that end an instance.
     TERMINATE, FREE = "fmi2Terminate", "fmi2FreeInstance"
+    #: The version's names of the per-step calls (set, step, get), for the messages.
+    FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 
     def __init__(self, name: str, interface: Interface, unzip_dir: Any, log_size: int = 200,
                  gil_safe: bool = False):

@@ -63,6 +63,7 @@ class Fmu3Instance(FmuInstance):
     """
 
     TERMINATE, FREE = "fmi3Terminate", "fmi3FreeInstance"
+    FUNCTIONS = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
 
     def _load(self) -> None:
         self._fmu = FMU3Slave(guid=self.interface.guid, unzipDirectory=str(self.unzip_dir),

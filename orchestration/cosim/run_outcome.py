@@ -158,18 +158,20 @@ def non_finite_error(e: NonFinite, phase: str, sc: Scenario) -> SimulationError:
     i = bad[0] if bad else 0
     value = entry.out[i]
     kind = "NaN" if math.isnan(value) else ("+inf" if value > 0 else "-inf")
+    # the FMU's version's names of the calls (FmuInstance.FUNCTIONS; FMI 2.0's for a block)
+    _, do, get = getattr(entry.sim, "FUNCTIONS", ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
     if phase == "stepping" and n is not None:
         t_out = t0 + (n + entry.ratio if n + entry.ratio <= n_total else n_total) * h
-        when = (f"at t = {t_out:.9g} s (read by fmi2GetReal after fmi2DoStep from "
+        when = (f"at t = {t_out:.9g} s (read by {get} after {do} from "
                 f"t = {t0 + n * h:.9g} s)")
     else:
         t_out = t0
-        when = f"at t = {t_out:.9g} s (read by fmi2GetReal during {phase})"
+        when = f"at t = {t_out:.9g} s (read by {get} during {phase})"
     others = f" ({len(bad)} non-finite outputs)" if len(bad) > 1 else ""
     log = list(entry.sim.log)
     msg = (f"{_describe(entry.name, sc)}: output '{entry.out_names[i]}' is {kind} "
            f"{when}{others}" + quote_log(entry.name, log))
-    return SimulationError(msg, entry.name, "fmi2GetReal", t_out, None, log)
+    return SimulationError(msg, entry.name, get, t_out, None, log)
 
 
 def signal_name(signum: int) -> str:

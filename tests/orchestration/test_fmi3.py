@@ -359,3 +359,14 @@ def test_terminate_simulation_stops_the_run_with_the_reason(tmp_path, monkeypatc
     text = str(e.value)
     assert "instance 'm' (model Stair): fmi3DoStep returned Discard at t = 8.8 s" in text
     assert "the FMU set terminateSimulation" in text
+
+
+def test_a_non_finite_fmi3_output_names_the_fmi3_calls(tmp_path):
+    from orchestration.cosim.run_outcome import SimulationError
+
+    path, _ = alone_toml(tmp_path, FMI3 / "VanDerPol.fmu", 20.0, 0.1)
+    path.write_text(path.read_text().replace('fmu = "', 'parameters = { mu = 1e300 }\nfmu = "'))
+    with pytest.raises(SimulationError) as e:
+        run_memory(path)
+    assert e.value.function == "fmi3GetFloat64"
+    assert "(read by fmi3GetFloat64 after fmi3DoStep from t = " in str(e.value)
