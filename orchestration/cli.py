@@ -2,12 +2,13 @@
 
 Each subcommand maps its arguments onto one library call:
 
-- ``build [--out DIR] [--models M ...]``: :func:`orchestration.build.build_fmus`;
+- ``build [--out DIR] [--models M ...] [--fmi 2|3|2,3]``: :func:`orchestration.build.build_fmus`;
 - ``run SCENARIO [--out DIR] [--stop S] [--step H] [--algorithm A] [--set inst.param=value ...]
   [--backend fmu|inprocess] [--fmu-dir DIR] [--quiet] [--no-plots] [--stats]``: load (building
   missing or stale FMUs), :class:`orchestration.cosim.master.Master`, then
   :func:`orchestration.plots.plot_results`; ``--stats`` times every call and prints the run
-  statistics (:func:`orchestration.cosim.run_statistics.format_statistics`);
+  statistics (:func:`orchestration.cosim.run_statistics.format_statistics`); it ends with how
+  well the run flew (:mod:`orchestration.metrics.flight`, also into ``metadata.json``);
 - ``plot RESULTS``: :func:`orchestration.plots.plot_results`;
 - ``validate SCENARIO [...]``: :func:`orchestration.cosim.files.load_scenario` (nothing is built or
   run: an FMU named by model that is not built is reported, with ``biplane-cosim build``);
@@ -15,7 +16,8 @@ Each subcommand maps its arguments onto one library call:
   ``inspect SCENARIO.toml``: the scenario as the loader reads it, an overlay with its bases
   merged (:func:`orchestration.cosim.overlay.read_tables`; nothing is checked: ``validate`` checks);
   ``inspect RESULTS_DIR``: a results folder's metadata (scenario, status, timing, instances)
-  and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`).
+  and run statistics (:func:`orchestration.cosim.run_statistics.describe_results`), and how well
+  it flew.
 
 ``SCENARIO`` is a path, or the name of a scenario shipped in ``orchestration/scenarios/``
 (``default``, ``paper/bsc_do``: :func:`orchestration.project.find_scenario`, with the nearest
@@ -80,6 +82,15 @@ def _warning_line(w: str) -> str:
 
 
 # -- subcommands ----------------------------------------------------------------------------------
+def _fmi_versions(text: str) -> list[int]:
+    """``--fmi 2|3|2,3``: the versions, or an argparse error (exit status 2)."""
+    from .build import BuildError, parse_fmi_versions
+    try:
+        return parse_fmi_versions(text)
+    except BuildError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from .build import main_build
     return main_build(args)
@@ -145,14 +156,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if failed is not None:
         print(f"error: the run stopped: {failed}", file=sys.stderr)
     csv = out / "results.csv"
+    results, flown = _flight_metrics(out)
     plots = []
-    if not args.no_plots:
+    if not args.no_plots and results is not None:
         try:
-            plots = plot_results(out)
+            plots = plot_results(results)
         except Exception as e:   # a failed figure must not hide the run's outcome
             print(f"warning: plotting failed: {type(e).__name__}: {e}", file=sys.stderr)
     if summary is not None:
         _report(args, sc, summary, csv, plots, failed is not None)
+        _print_flight_metrics(flown, failed is not None)
     if failed is not None and failed.status == "Fatal":
         # A pythonfmu instance that returned Fatal has released its Python objects while the
         # shared library still refers to them; tearing the interpreter down can then corrupt the
@@ -162,6 +175,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         sys.stderr.flush()
         os._exit(1)
     return 1 if failed is not None else 0
+
+
+def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
+    """The run's results read back and how well it flew (also into its ``metadata.json``).
+
+    A problem is a warning: it must not hide the run's outcome.
+    """
+    from .api import add_metrics
+    from .cosim.results import read_results
+
+    if not (out / "results.csv").is_file():     # the run stopped before its first row
+        return None, None
+    try:
+        results = read_results(out)
+    except Exception as e:      # noqa: BLE001 - the run's own message says what went wrong
+        print(f"warning: cannot read the results back: {e}", file=sys.stderr)
+        return None, None
+    try:
+        return results, add_metrics(results, out)
+    except Exception as e:      # noqa: BLE001
+        print(f"warning: the metrics were not computed: {type(e).__name__}: {e}",
+              file=sys.stderr)
+        return results, None
+
+
+def _print_flight_metrics(flown: dict[str, Any] | None, failed: bool) -> None:
+    from .metrics.flight import format_flight_metrics
+
+    for line in format_flight_metrics(flown, failed):
+        print(line)
 
 
 def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: list[Path],
@@ -235,6 +278,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if (path.is_dir() and (path / METADATA_NAME).is_file()) or \
             (path.is_file() and path.name == METADATA_NAME):
         print(describe_results(path))
+        _print_flight_metrics(_recorded_metrics(path), False)
         return 0
     if not path.is_file():
         from .project import ProjectResolver
@@ -282,6 +326,27 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recorded_metrics(path: Path) -> dict[str, Any] | None:
+    """How well the run in a results folder flew, None if that cannot be said.
+
+    As its ``metadata.json`` keeps it, else computed from its ``results.csv`` (a folder of an
+    earlier version).
+    """
+    import json
+
+    from .cosim.results import read_results
+    from .metrics.flight import flight_metrics
+
+    folder = path if path.is_dir() else path.parent
+    try:
+        meta = json.loads((folder / "metadata.json").read_text(encoding="utf-8"))
+        if isinstance(meta, dict) and isinstance(meta.get("metrics"), dict):
+            return meta["metrics"]
+        return flight_metrics(read_results(folder))
+    except Exception:           # noqa: BLE001 - inspect shows what there is
+        return None
+
+
 # -- parser ---------------------------------------------------------------------------------------
 def _debug_option(p: argparse.ArgumentParser) -> None:
     # on the main parser and on every subcommand (SUPPRESS: a subcommand's default does not
@@ -314,6 +379,8 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs")
     p.add_argument("--out", type=Path, default=None, help="output folder (default fmus/build)")
     p.add_argument("--models", nargs="*", help="model names (default: all)")
+    p.add_argument("--fmi", type=_fmi_versions, default=[2], metavar="2|3|2,3",
+                   help="FMI version(s) to build: 2 (default), 3 (<Model>_fmi3.fmu) or 2,3")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser(

@@ -19,7 +19,7 @@ from .cosim.interface import Interface, Variable
 from .cosim.messages import short
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, ScenarioError, TimeTable
-from .native_loader import CONFIG_NAME, PLATFORM_DIR
+from .native_loader import CONFIG_NAME, PLATFORM_DIRS
 
 #: FMI type of a parameter by the Python type of its default.
 _PARAM_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
@@ -353,4 +353,4 @@ class ProjectResolver:
         cheap re-entry when it is held.
         """
         return any((Path(unzip_dir) / platform / CONFIG_NAME).is_file()
-                   for platform in (PLATFORM_DIR, "binaries/x86_64-linux"))   # FMI 2.0, 3.0
+                   for platform in PLATFORM_DIRS.values())

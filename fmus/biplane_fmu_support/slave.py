@@ -25,6 +25,7 @@ module                       holds
 :mod:`.errors`               refusals, the error state and the log line that reports them
 :mod:`.status`               the instance's status for the binary, and the GUID check
 :mod:`.binding`              what the FMU's native binary calls (instantiation, the calls)
+:mod:`.fmi3`                 the FMI 3.0 binding: its messages' names, its model description
 :mod:`.interrupts`           Ctrl-C inside a call
 :mod:`.fmu_state`            ``fmi2GetFMUstate`` / ``SetFMUstate`` / serialisation (the bytes:
                              :mod:`.state_format`)
@@ -38,94 +39,8 @@ calls them directly; ``set_real``, ``get_real`` and ``do_step`` are those of the
 :class:`HotPath`, which holds the state they use (one class for every FMU: monomorphic
 attribute loads).
 
-Life cycle: the Block is built from the parameter values when entering and (if a parameter was
-set since) when exiting initialisation mode. Outputs are computed lazily and always reflect the
-current inputs (direct feedthrough); in initialisation mode they are the outputs the block will
-have once initialised with the inputs set so far.
-
-Model description (written at build time, :meth:`BlockSlave.to_xml`): inputs and parameters
-carry ``min``/``max`` from the ranges declared in ``components`` (:mod:`.variables`); outputs whose
-initial value depends on parameters, inputs or the start time are ``initial="calculated"`` and
-listed in ``ModelStructure/InitialUnknowns`` with their dependencies, the others ``exact`` with
-their start value (:mod:`.initial`); a ``DefaultExperiment`` gives the default scenario's
-0..180 s at 1 ms.
-
-The FMI 2.0 state machine
--------------------------
-
-The instance is in one of the co-simulation states of FMI 2.0 (section 4.2.4): *instantiated*,
-*initializationMode*, *stepComplete*, *stepFailed*, *terminated* or *error*. A call the state
-machine does not allow, or with a bad argument, is refused: it has no effect, returns
-``fmi2Error`` with one log line (status Error) ``"<Model> (instance '<name>'): <function>
-refused: <why>"``, and the instance enters the *error* state (FMI 2.0, section 2.1.3: after
-fmi2Error the simulation cannot go on). The first cause is kept and named by every later refusal.
-
-====================================  =========================================================
-call or fault                         what the FMU does
-====================================  =========================================================
-fmi2Instantiate, GUID not this FMU's  NULL; log and stderr: the GUID given and the FMU's own
-                                      (``resources/fmu_guid.txt``, written by the build, else
-                                      ``modelDescription.xml``; neither: a warning, unchecked)
-fmi2Instantiate, other build loaded   NULL; log and stderr: both versions (:mod:`.stamp`)
-fmi2SetupExperiment                   only when *instantiated*; a start time that is not finite,
-                                      a stop time before it or not finite, a tolerance that is
-                                      negative or not finite: Error
-fmi2EnterInitializationMode           only when *instantiated*; an invalid parameter: Error,
-                                      naming the variable, its value and its range
-fmi2ExitInitializationMode            only in *initializationMode*; an invalid parameter, an
-                                      input outside its range or a failing initialisation: Error
-fmi2DoStep                            only in *stepComplete*. Error: a step size that is not
-                                      positive and finite; a currentCommunicationPoint that is
-                                      not where the last step ended (the start time first, or
-                                      the time of a restored state; tolerance 1e-9 relative to
-                                      the time or the step), an input outside its declared
-                                      range, an exception in the component (with the traceback)
-fmi2SetReal                           when *instantiated* or in *initializationMode*: inputs and
-                                      parameters; in *stepComplete*: inputs. Error: another state,
-                                      an unknown value reference, a variable of another type, an
-                                      output, a parameter after initialisation, NaN or infinity
-fmi2SetInteger/Boolean/String         parameters, when *instantiated* or in
-                                      *initializationMode*; the same refusals
-fmi2GetReal/Integer/Boolean/String    from *initializationMode* on, also in *error* (values for
-                                      diagnosis). Error: when *instantiated*, an unknown value
-                                      reference, a variable of another type (the values are NaN,
-                                      0, false, "")
-fmi2Terminate                         after initialisation, also in *stepFailed* and *error*
-                                      (the error stays), and before it (teardown after a failed
-                                      set-up). Error: a second fmi2Terminate
-fmi2Reset                             in every state: a new Python instance, *instantiated*
-fmi2GetFMUstate, fmi2FreeFMUstate     in every state
-fmi2SetFMUstate                       in every state; it restores the state's life-cycle state
-                                      too (a state saved before an error leaves the error).
-                                      Error: not a state of this FMU and build
-fmi2SerializeFMUstate                 JSON, data only (:mod:`.state_format`); Error: a state
-                                      holding data that is not plain
-fmi2DeSerializeFMUstate               Error and no state: bytes that are not a state of this
-                                      model and build (not JSON, e.g. a pickle: never executed;
-                                      other format, version, model or build; malformed)
-any call in *error*                   Error: "the instance is in error since: <first cause>",
-                                      except the getters, the FMU state functions, fmi2Reset,
-                                      fmi2Terminate and fmi2FreeInstance
-KeyboardInterrupt inside a call       never fmi2Fatal; the call completes, and the host's Python
-                                      gets the KeyboardInterrupt right after it (below)
-====================================  =========================================================
-
-A parameter value outside its range is accepted by the setter and refused when the block is
-built (entering or exiting initialisation), with the variable, its value and its range; until
-then the instance's status (:func:`.status.answer`) is 3 (Error).
-
-How fmi2Error reaches the host. The FMU's binary (``fmus/native/biplane_fmu.c``) returns
-``fmi2Error`` for every call during which the slave logged a message with status Error, and asks
-the slave's status (:func:`.status.answer`) after ``fmi2EnterInitializationMode``,
-``fmi2ExitInitializationMode``, ``fmi2DeSerializeFMUstate`` (the class method that reads the
-bytes has no instance to report through: the instance reports the rejection when asked) and a
-``fmi2DoStep`` that did not return OK. So a refused call costs nothing on the path that
-succeeds. No exception escapes a call: one that did would be ``fmi2Fatal``.
-
-Instantiation. The binary makes the slave through :func:`.binding.instantiate`, which checks the
-host's GUID against the FMU's own; a mismatch is logged and ``fmi2Instantiate`` returns NULL. An
-exception at instantiation is safe (a version-stamp mismatch raises): the binary reports its
-message with status ``fmi2Fatal`` to the host's logger and on stderr, and returns NULL.
+What the FMU does with each FMI call (life cycle, the state machine and its refusals, how an
+error reaches the host) is described in ``docs/fmu-calls.md``.
 """
 from __future__ import annotations
 
@@ -136,6 +51,7 @@ from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 import components
 from components.stepping import BlockStepper
@@ -143,6 +59,7 @@ from components.stepping import BlockStepper
 from . import (
     access,
     build_mode,
+    fmi3,
     fmu_state,
     interrupts,
     lifecycle,
@@ -266,6 +183,7 @@ class BlockSlave(Fmi2Slave):
     _error = _OnHot[str | None]("error")    #: the block cannot be built (invalid parameters)
     _cause: str | None          #: why the instance is in the error state
     _mode = _OnHot[str]("mode")             #: the FMI state, one of :mod:`.states`
+    _fmi3: bool = False         #: made for FMI 3.0: messages name its functions (:mod:`.fmi3`)
     _terminated: bool
     _retrying: int              #: repetitions of an interrupted call (:func:`.interrupts.again`)
     _t0: float                  #: the start time
@@ -377,6 +295,11 @@ class BlockSlave(Fmi2Slave):
             raise StampMismatch(f"{self.modelName}: no resources folder given; cannot read "
                                 f"the build stamp")
         check_stamp(read_stamp_file(res / STAMP_NAME), self.modelName)
+
+    def log(self, msg: str, status: Any = Fmi2Status.ok, category: str | None = None,
+            debug: Any = None) -> None:
+        """Queue a log message for the host; an FMI 3.0 instance's names FMI 3.0 functions."""
+        super().log(fmi3.rename(msg) if self._fmi3 else msg, status, category, debug)
 
     def _get_log_queue(self) -> list[Any]:
         return self.log_queue
