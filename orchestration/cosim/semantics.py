@@ -81,6 +81,8 @@ class Semantics:
         self.refused: set[tuple[str, str]] = set()
         #: instance names used but not defined -> the cause the problems naming them follow from
         self.unknown: dict[str, str] = {}
+        #: unknown instance name -> the hint naming the nearest instances
+        self.hints: dict[str, str] = {}
 
     def check_keys(self, table: Any, allowed: Sequence[str], where: str, at: KeyPath) -> bool:
         """:func:`orchestration.cosim.structure.check_keys` into this pass's report."""
@@ -242,9 +244,11 @@ class Semantics:
 
         Every such problem follows from one cause, the unknown instance.
         """
-        cause = self.unknown.setdefault(name, f"the unknown instance '{name}'")
-        self.problem(f"{where}: unknown instance '{name}'{suggest(name, instances)}", at,
-                     cause=cause)
+        if name not in self.unknown:
+            self.unknown[name] = f"the unknown instance '{name}'"
+            self.hints[name] = suggest(name, instances)
+        self.problem(f"{where}: unknown instance '{name}'{self.hints[name]}", at,
+                     cause=self.unknown[name])
 
     def connections(self, raw: Any, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> list[Connection]:
@@ -256,6 +260,8 @@ class Semantics:
                          ("connections",))
             return []
         out = []
+        # a connection written again (the same endpoints): one problem with the count
+        repeats: dict[str, list[int]] = {}
         for i, text in enumerate(raw):
             where, at = f"connection '{text}'", ("connections", i)
             try:
@@ -263,6 +269,11 @@ class Semantics:
             except ValueError as e:    # WiringError, or int() of an index of > 4300 digits
                 self.problem(f"{where}: {endpoint_error(e)}", at)
                 continue
+            key = f"{src_ep} -> {dst_ep}"
+            if key in repeats:
+                repeats[key].append(i)
+                continue
+            repeats[key] = []
             src = self.endpoint(src_ep, instances, where, at)
             dst = self.endpoint(dst_ep, instances, where, at)
             if src is None or dst is None:
@@ -286,7 +297,22 @@ class Semantics:
             if ok:
                 out.append(Connection(s_inst, tuple(v.name for v in s_vars), d_inst,
                                       tuple(v.name for v in d_vars), text))
+        self.repeated_connections(repeats)
         return out
+
+    def repeated_connections(self, repeats: dict[str, list[int]]) -> None:
+        """One problem per connection written more than once, with the count of the repeats.
+
+        Parameters
+        ----------
+        repeats : dict
+            ``"a.y -> b.u"`` -> the indices in ``connections`` of its repeats (after the first).
+        """
+        for key, again in repeats.items():
+            if again:
+                self.problem(f"connection '{key}' is written {len(again) + 1} times (the "
+                             f"first repeat here); an input has one source: write it once",
+                             ("connections", again[0]))
 
     def drive(self, driven: dict[tuple[str, str], str], inst: str, var: str, by: str,
               at: KeyPath, cause: str | None = None) -> bool:
@@ -469,12 +495,18 @@ class Semantics:
     def unconnected(self, instances: dict[str, Instance],
                     driven: dict[tuple[str, str], str]) -> None:
         """Warn about the inputs of each instance that nothing drives."""
+        skips: dict[str, set[str]] = {}
+        for n, v in set(driven) | self.refused:
+            skips.setdefault(n, set()).add(v)
+        # an instance whose name is near one used but not defined is unconnected because of
+        # that name: its warnings follow from the (first such) unknown instance
+        meant: dict[str, str] = {}
+        for unknown, because in self.unknown.items():
+            for n in near(unknown, instances):
+                meant.setdefault(n, because)
         for inst in instances.values():
-            skip = {v for (n, v) in set(driven) | self.refused if n == inst.name}
-            # an instance whose name is near one used but not defined is unconnected because of
-            # that name: its warnings follow from the unknown instance
-            meant = [n for n in self.unknown if inst.name in near(n, instances)]
-            cause = self.unknown[meant[0]] if meant else None
+            skip = skips.get(inst.name, set())
+            cause = meant.get(inst.name)
             for w in unconnected_warnings(inst.name, inst.interface, skip):
                 self.warn(w, ("instances", inst.name), cause=cause)
 
