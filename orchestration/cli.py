@@ -359,6 +359,28 @@ def _debug_option(p: argparse.ArgumentParser) -> None:
                    help="show the traceback of an error")
 
 
+def _archive_options(p: argparse.ArgumentParser) -> None:
+    # on the main parser and on every subcommand, as --debug
+    from .cosim.archives import DEFAULT_MAX_BYTES, DEFAULT_MAX_ENTRIES, parse_size, size_text
+    p.add_argument("--max-extract", type=parse_size, metavar="SIZE", default=argparse.SUPPRESS,
+                   help=f"most bytes extracted from one archive, SSP or FMU (default "
+                        f"{size_text(DEFAULT_MAX_BYTES).replace(' ', '')}; K, M, G suffixes)")
+    p.add_argument("--max-entries", type=int, metavar="N", default=argparse.SUPPRESS,
+                   help=f"most entries an archive may have (default {DEFAULT_MAX_ENTRIES})")
+    p.add_argument("--allow-outside-sources", action="store_true", default=argparse.SUPPRESS,
+                   help="let an SSP archive name FMUs and files outside itself (file: URIs)")
+
+
+def _set_archive_policy(args: argparse.Namespace) -> Any:
+    """The process's archive policy from the options; returns the one before."""
+    from .cosim import archives
+    default = archives.ArchivePolicy()
+    return archives.set_policy(archives.ArchivePolicy(
+        max_bytes=getattr(args, "max_extract", default.max_bytes),
+        max_entries=getattr(args, "max_entries", default.max_entries),
+        allow_outside=getattr(args, "allow_outside_sources", False)))
+
+
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or the name of a shipped one (default)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
@@ -431,8 +453,10 @@ def parser() -> argparse.ArgumentParser:
     from .export import add_parser as add_export_parser
     add_export_parser(sub)
     _debug_option(ap)
+    _archive_options(ap)
     for p in sub.choices.values():
         _debug_option(p)
+        _archive_options(p)
     return ap
 
 
@@ -499,6 +523,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sig in interruption.STOP_SIGNALS:   # those left to the default (not nohup's)
             if sig not in previous and signal.getsignal(sig) is signal.SIG_DFL:
                 previous[sig] = signal.signal(sig, _on_sigterm)
+    policy_before = _set_archive_policy(args)
     try:
         status = args.func(args)
         lost = interruption.take()
@@ -520,5 +545,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(message, file=sys.stderr)
         return status
     finally:
+        from .cosim.archives import set_policy
+        set_policy(policy_before)
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)

@@ -149,9 +149,11 @@ def check_archive(path: Path) -> None:
         raise InterfaceError(f"{path}: not an FMU (not a regular file)")
     try:
         with zipfile.ZipFile(path) as zf:
-            names = zf.namelist()
+            infos = zf.infolist()
     except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
         raise InterfaceError(f"{path}: not an FMU (cannot read it as a ZIP archive: {e})") from None
+    names = [i.filename for i in infos]
+    _check_size(path, infos)
     for name in names:
         why = None
         if "\\" in name:
@@ -165,6 +167,24 @@ def check_archive(path: Path) -> None:
         if why:
             raise InterfaceError(f"{path}: unsafe archive entry {name!r}: it {why}; it would be "
                                  f"extracted outside the FMU's folder, so the FMU is refused")
+
+
+def _check_size(path: Path, infos: list) -> None:
+    """Refuse an FMU whose extraction would go over the process's archive limits."""
+    from .archives import policy, size_text
+
+    limits = policy()
+    if len(infos) > limits.max_entries:
+        raise InterfaceError(f"{path}: {len(infos)} entries, more than the limit of "
+                             f"{limits.max_entries} entries an archive may have (--max-entries "
+                             f"N raises it)")
+    total = sum(i.file_size for i in infos)
+    if total > limits.max_bytes:
+        big = max(infos, key=lambda i: i.file_size)
+        raise InterfaceError(f"{path}: {size_text(total)} uncompressed in all (the largest "
+                             f"member: '{big.filename}', {size_text(big.file_size)}), over the "
+                             f"limit of {size_text(limits.max_bytes)} extracted from one archive "
+                             f"(--max-extract SIZE raises it)")
 
 
 def fmu_interface(path: Path) -> Interface:

@@ -229,23 +229,22 @@ class Master:
             for name, inst in self.sc.instances.items():
                 sims[name] = self.sc.resolver.block_instance(name, inst.interface)
             return
-        from fmpy import extract
-
+        from .archives import extract_fmu
         from .fmu_instance import FmuInstance
+        from .interface import check_archive
         resolver = self.sc.resolver
         if resolver is not None:
             resolver.prepare_process()
         unzipped: dict[Path, Path] = {}
-        from .interface import check_archive
         for name, inst in self.sc.instances.items():
             assert inst.path is not None     # the fmu backend: the loader resolved every FMU
             if inst.path not in unzipped:
                 safe = re.sub(r"[^A-Za-z0-9_.-]", "_", inst.path.stem)   # any FMU file name
                 try:
-                    check_archive(inst.path)     # no entry may land outside its folder
-                    unzipped[inst.path] = Path(extract(str(inst.path),
-                                                       unzipdir=tmp / f"{len(unzipped)}_{safe}"))
-                except Exception as e:   # fmpy raises plain Exceptions, zipfile its own
+                    # no entry may land outside its folder; within the extraction limits
+                    check_archive(inst.path)
+                    unzipped[inst.path] = extract_fmu(inst.path, tmp / f"{len(unzipped)}_{safe}")
+                except Exception as e:   # zipfile raises its own
                     raise InstanceError(name, "extracting the FMU", None, [], str(e)) from None
             try:
                 folder = unzipped[inst.path]

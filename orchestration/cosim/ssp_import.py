@@ -37,32 +37,42 @@ from pathlib import Path
 from typing import Any
 
 from . import ssp
+from .archives import ArchiveLimitError, ExtractionError, Extractor
 from .scenario import ScenarioError, UnreadableScenario
 from .ssp_places import messages
 from .ssp_reader import SspReader, _parser
 from .ssp_tables import DEFAULT_ALGORITHM, check_against_fmus, default_base_step
 
 
-def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path]:
-    """Extract the archive ``path`` into a new temporary folder; its SSD's path."""
+def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path, Extractor]:
+    """A new temporary folder with the archive's SSD extracted into it.
+
+    Also the SSD's path, and the extractor of the members its sources name
+    (:meth:`SspReader.resolve`): nothing else of the archive is written.
+    """
     tmp = tempfile.TemporaryDirectory(prefix="biplane-cosim-ssp-")
     try:
-        with zipfile.ZipFile(path) as zf:
-            names = zf.namelist()
-            if ssp.SSD_FILE not in names:
-                others = [n for n in names if n.lower().endswith(".ssd")]
-                raise ScenarioError([f"{path}: no {ssp.SSD_FILE} in the archive"
-                                     + (f" (it holds {', '.join(others)}; only the default SSD "
-                                        f"is read)" if others else "")])
-            zf.extractall(tmp.name)     # zipfile keeps every member inside the folder
+        extractor = Extractor(path, Path(tmp.name))
+        if ssp.SSD_FILE not in extractor:
+            others = [n for n in extractor.members if n.lower().endswith(".ssd")]
+            raise ScenarioError([f"{path}: no {ssp.SSD_FILE} in the archive"
+                                 + (f" (it holds {', '.join(others)}; only the default SSD "
+                                    f"is read)" if others else "")])
+        ssd = extractor.extract(ssp.SSD_FILE)
+    except ArchiveLimitError as e:
+        tmp.cleanup()
+        raise ScenarioError([str(e)]) from None
+    except ExtractionError:
+        tmp.cleanup()
+        raise                   # an I/O failure (a full TMPDIR): exit status 1
     except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
         tmp.cleanup()
         raise UnreadableScenario(path, str(getattr(e, 'strerror', None) or e),
                                  "the SSP archive") from None
-    except ScenarioError:
+    except BaseException:
         tmp.cleanup()
         raise
-    return tmp, Path(tmp.name) / ssp.SSD_FILE
+    return tmp, ssd, extractor
 
 
 def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory | None, Any]:
@@ -79,10 +89,10 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
     if archive:
         if not path.is_file():
             raise UnreadableScenario(path, "No such file or directory")
-        tmp, ssd = _extract(path)
+        tmp, ssd, extractor = _extract(path)
         label, root_dir = f"{path}/{ssp.SSD_FILE}", Path(tmp.name)
     else:
-        ssd, label, root_dir = path, str(path), path.parent
+        ssd, label, root_dir, extractor = path, str(path), path.parent, None
     try:
         try:
             data = ssd.read_bytes()
@@ -104,7 +114,7 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
         if bad:
             raise ScenarioError([f"{label}:{line}: not valid against the SSP 1.0 schema: {msg}"
                                  for line, msg in bad])
-        reader = SspReader(path, ssd, label, root_dir, archive)
+        reader = SspReader(path, ssd, label, root_dir, archive, extractor)
         try:
             text = data.decode("utf-8")
         except UnicodeDecodeError:

@@ -11,6 +11,7 @@ declared. The FMUs are read in the next stage (:mod:`orchestration.cosim.ssp_tab
 """
 from __future__ import annotations
 
+import posixpath
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from typing import Any
 from urllib.parse import unquote, urlsplit
 
 from . import ssp
+from .archives import ArchiveLimitError, Extractor, policy
 from .interface import Interface
 from .names import suggest
 from .scenario import Origin as Where  # a place in the SSP: the file as the user knows it, a line
@@ -110,13 +112,15 @@ def _standalone(el: Any) -> Any:
 class SspReader:
     """One pass over an SSD: what it holds, our own problems, where everything came from."""
 
-    def __init__(self, path: Path, ssd: Path, label: str, root_dir: Path, archive: bool):
+    def __init__(self, path: Path, ssd: Path, label: str, root_dir: Path, archive: bool,
+                 extractor: Extractor | None = None):
         self.path = path            # what the user named: the .ssp or the .ssd
         self.ssd = ssd              # the SSD file read
         self.label = label          # how the SSD is named in messages
         self.dir = ssd.parent       # the base of relative URIs
         self.root_dir = root_dir    # an archive's extraction folder (sources must stay inside)
         self.archive = archive
+        self.extractor = extractor  # an archive's members, extracted when a source names them
         self.problems: list[tuple[Where, str]] = []
         self.warnings: list[tuple[Where, str]] = []
         #: where each subject of a loader problem comes from (see :meth:`locate`)
@@ -171,22 +175,38 @@ class SspReader:
             self.unsupported(el, f"{what} source '{uri}'", " (a fragment: a variant SSD or an "
                                                            "embedded system)")
             return None
-        if parts.scheme == "file" and parts.netloc in ("", "localhost"):
-            p = Path(unquote(parts.path))
-        elif parts.scheme == "" and not parts.netloc:
-            # absolute: the loader would read a relative path against the SSD's folder again
-            p = (self.dir / unquote(parts.path)).resolve()
-        else:
+        if parts.scheme not in ("", "file") or parts.netloc not in ("", "localhost") or \
+                (parts.scheme == "" and parts.netloc):
             self.unsupported(el, f"{what} source '{uri}'", f" (URI scheme '{parts.scheme}': "
                                                            f"only files are read)")
             return None
-        if self.archive and parts.scheme == "":
-            try:
-                p.resolve().relative_to(self.root_dir.resolve())
-            except ValueError:
-                self.problem(self.at(el), f"{what} source '{uri}' points outside the archive")
-                return None
-        return p
+        name = unquote(parts.path)
+        if self.archive and self.extractor is not None:
+            return self._member(el, uri, name, what)
+        if parts.scheme == "file":
+            return Path(name) if name.startswith("/") else (self.dir / name).resolve()
+        # absolute: the loader would read a relative path against the SSD's folder again
+        return (self.dir / name).resolve()
+
+    def _member(self, el: Any, uri: str, name: str, what: str) -> Path | None:
+        """The archive member a source names, extracted; a file outside only if allowed."""
+        assert self.extractor is not None
+        rel = self.ssd.parent.relative_to(self.root_dir).as_posix()
+        member = posixpath.normpath(posixpath.join(rel, name))
+        if name.startswith("/") or member == ".." or member.startswith("../"):
+            if policy().allow_outside and name.startswith("/"):
+                return Path(name)
+            self.problem(self.at(el), f"{what} source '{uri}' points outside the archive (a "
+                                      f"source must be a member of {self.path}; "
+                                      f"--allow-outside-sources reads files outside it)")
+            return None
+        if member not in self.extractor:
+            return self.root_dir / member         # reported as not found by its reader
+        try:
+            return self.extractor.extract(member)
+        except ArchiveLimitError as e:
+            self.problem(self.at(el), f"{what} source '{uri}': {e}")
+            return None
 
     # -- the SSD ---------------------------------------------------------------------------------
     def read(self, root: Any) -> None:
