@@ -43,6 +43,8 @@ SUPPORT_DIR = FMUS_DIR / "biplane_fmu_support"
 #: Default output folder (ignored by git).
 DEFAULT_OUT = FMUS_DIR / "build"
 STAMP_ARCNAME = "resources/build_stamp.json"
+#: The digest of every member of a built FMU, written last by the build.
+CONTENTS_ARCNAME = "resources/build_contents.json"
 #: Stamp keys that decide whether an FMU is up to date.
 _IDENTITY_KEYS = ("components_version", "components_digest", "support_digest", "script_digest",
                   "pythonfmu_version", "loader_digest", "fmi_version")
@@ -171,6 +173,78 @@ def read_stamp(path: Path | str) -> dict[str, Any]:
                          f"'biplane-cosim build'") from None
 
 
+def _member_digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def _zip_tree_digest(zf: zipfile.ZipFile, prefix: str) -> str:
+    """``components.tree_digest`` of the ``*.py`` members under ``prefix`` of an archive."""
+    rel = [n[len(prefix):] for n in zf.namelist() if n.startswith(prefix) and n.endswith(".py")
+           and "__pycache__" not in n.split("/")]
+    h = hashlib.sha256()
+    for name in sorted(rel, key=lambda n: tuple(n.split("/"))):     # as Path objects sort
+        h.update(name.encode())
+        h.update(b"\0")
+        h.update(zf.read(prefix + name).replace(b"\r\n", b"\n"))
+        h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+def write_contents(fmu: Path | str) -> None:
+    """Add :data:`CONTENTS_ARCNAME` to the built FMU ``fmu``: the digest of every other member."""
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as zf:
+        contents = {i.filename: _member_digest(zf.read(i)) for i in zf.infolist()
+                    if not i.is_dir()}
+        zf.writestr(CONTENTS_ARCNAME, json.dumps(contents, indent=1, sort_keys=True))
+
+
+def modified_members(path: Path | str) -> list[str]:
+    """What in the FMU file ``path`` is not as its build left it, checked against its stamp.
+
+    The ``components`` and support packages against the stamp's ``components_digest`` and
+    ``support_digest``, the FMU's script against ``script_digest``, and every member against
+    :data:`CONTENTS_ARCNAME` (an FMU built before it was written has none: the three digests
+    only). Nothing of the FMU is executed.
+
+    Parameters
+    ----------
+    path : path
+        A built FMU (with a build stamp).
+
+    Returns
+    -------
+    list of str
+        One line per difference (``"resources/biplane_plant.py: changed"``); empty if none.
+    """
+    stamp = read_stamp(path)
+    out = []
+    with zipfile.ZipFile(path) as zf:
+        names = {i.filename for i in zf.infolist() if not i.is_dir()}
+        for prefix, key in (("resources/components/", "components_digest"),
+                            ("resources/biplane_fmu_support/", "support_digest")):
+            digest = _zip_tree_digest(zf, prefix)
+            if digest != stamp.get(key):
+                out.append(f"{prefix}: digest {digest}, the stamp's {key} {stamp.get(key)}")
+        script_member = f"resources/{stamp.get('script')}"
+        if script_member not in names:
+            out.append(f"{script_member}: missing")
+        elif _member_digest(zf.read(script_member)) != stamp.get("script_digest"):
+            out.append(f"{script_member}: digest {_member_digest(zf.read(script_member))}, "
+                       f"the stamp's script_digest {stamp.get('script_digest')}")
+        if CONTENTS_ARCNAME in names:
+            try:
+                contents = json.loads(zf.read(CONTENTS_ARCNAME))
+            except ValueError:
+                return out + [f"{CONTENTS_ARCNAME}: not readable"]
+            for name in sorted(names - {CONTENTS_ARCNAME}):
+                if name not in contents:
+                    out.append(f"{name}: added")
+                elif _member_digest(zf.read(name)) != contents[name]:
+                    out.append(f"{name}: changed")
+            out += [f"{name}: removed" for name in sorted(set(contents) - names)]
+    return list(dict.fromkeys(out))
+
+
 def check_same_build(paths: Sequence[Path | str]) -> dict[str, Any]:
     """Check that the FMUs ``paths`` come from one ``components`` and support code.
 
@@ -285,6 +359,7 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
             raise BuildError(f"{script_name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
         native_loader.install(built, binary, fmi, _to_fmi3(built) if fmi == 3 else None)
+        write_contents(built)
         target = fmu_path(name, out_dir, fmi)
         # one temporary name per process: two builds of the same folder at once (two test
         # workers, two shells) must not write into each other's file

@@ -65,7 +65,8 @@ def _load(args: argparse.Namespace, build: bool = True) -> Any:
     from .api import load_scenario
     from .project import ProjectResolver
     return load_scenario(find_scenario(args.scenario), _overrides(args),
-                         resolver=ProjectResolver(args.fmu_dir), build=build,
+                         resolver=ProjectResolver(args.fmu_dir, getattr(args, "trust_modified",
+                                                                        False)), build=build,
                          backend=args.backend)
 
 
@@ -423,6 +424,9 @@ def parser() -> argparse.ArgumentParser:
                         "metadata and figures); without it such a folder is refused")
     p.add_argument("--quiet", action="store_true", help="no progress bar, warnings or timing")
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    p.add_argument("--trust-modified", action="store_true",
+                   help="run an FMU of this project whose contents differ from its build stamp "
+                        "(refused otherwise); recorded in metadata.json")
     p.add_argument("--stats", action="store_true",
                    help="time every instance's set, doStep and get calls and print the run "
                         "statistics (per instance: steps, time per call, share of the stepping "

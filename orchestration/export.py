@@ -46,7 +46,7 @@ def main(args: argparse.Namespace) -> int:
     from .options import split_steps
     from .project import find_scenario
     from .ssp_export import write_ssp
-    from .toml_export import ExportError, write_toml
+    from .toml_export import ExportError, modified_fmus, write_toml
 
     if args.ssp is None and args.toml is None:
         print("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
@@ -61,6 +61,8 @@ def main(args: argparse.Namespace) -> int:
         if args.ssp is not None:
             print(f"SSP: {write_ssp(sc, args.ssp)}")
         if args.toml is not None:
+            for note in modified_fmus(sc):
+                print(f"note: {note}", file=sys.stderr)
             print(f"TOML: {write_toml(sc, args.toml)}")
     except ExportError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .cosim.interface import Interface, Variable
+from .cosim.interface import Interface, InterfaceError, Variable
 from .cosim.messages import short
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, ScenarioError, TimeTable
@@ -165,10 +165,15 @@ class ProjectResolver:
     ----------
     fmu_dir : path, optional
         Where the FMUs named by model are built (default ``fmus/build/``).
+    trust_modified : bool, optional
+        Run an FMU of this project whose contents are not as its build left it (its members
+        against its build stamp's digests); recorded in its stamp in the metadata. Default
+        False: such an FMU is refused before any of its code runs.
     """
 
-    def __init__(self, fmu_dir: str | Path | None = None):
+    def __init__(self, fmu_dir: str | Path | None = None, trust_modified: bool = False):
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
+        self.trust_modified = trust_modified
 
     def models(self) -> Sequence[str]:
         """The model names of the registry (:data:`components.catalog.MODELS`)."""
@@ -296,7 +301,9 @@ class ProjectResolver:
         """Build stamps of the project's FMUs (those with one), checked to come from one build.
 
         All must come from one build of ``components``, and from the ``components`` this process
-        runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first).
+        runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first);
+        and each must hold what its build put in it (:func:`orchestration.build.modified_members`),
+        unless :attr:`trust_modified`.
         """
         import components
 
@@ -311,6 +318,8 @@ class ProjectResolver:
             except BuildError:
                 stamps[str(path)] = None          # not one of this project's FMUs
         ours = [p for p, s in stamps.items() if s]
+        for p in ours:
+            self._check_contents(p, stamps)
         try:
             check_same_build(ours)
         except BuildError as e:
@@ -326,6 +335,21 @@ class ProjectResolver:
                     f"{Path(components.__file__).resolve().parent}; pythonfmu FMUs use the "
                     f"components already imported. Rebuild the FMUs: biplane-cosim build")
         return stamps
+
+    def _check_contents(self, path: str, stamps: dict[str, Any]) -> None:
+        from .build import modified_members
+
+        changed = modified_members(path)
+        if not changed:
+            return
+        if self.trust_modified:
+            stamps[path] = {**stamps[path], "modified": changed, "trusted_modified": True}
+            return
+        shown = "; ".join(changed[:4]) + (f"; and {len(changed) - 4} more" if len(changed) > 4
+                                          else "")
+        raise InterfaceError(f"{path} is not as its build left it ({shown}): refused before any "
+                             f"of its code runs. Rebuild it ('biplane-cosim build'), or pass "
+                             f"--trust-modified to run it anyway (recorded in metadata.json)")
 
     def versions(self) -> dict[str, str]:
         """The version of ``components``, for the metadata."""

@@ -193,16 +193,52 @@ def _inside(path: Path, folder: Path) -> bool:
 
 
 def _project_model(sc: Scenario, inst: Any) -> bool:
-    """Whether the instance's FMU is one of the resolver's models (by name, with a build stamp)."""
-    from .build import BuildError, read_stamp
+    """Whether the instance's FMU is one of the resolver's models (by name, with a build stamp).
+
+    An FMU whose contents differ from its stamp's digests is not: it is kept as a file, never
+    swapped for the model's own FMU (:func:`modified_fmus` says so).
+    """
+    from .build import BuildError, modified_members, read_stamp
 
     if inst.model_name not in sc.resolver.models():
         return False
     try:
         read_stamp(inst.path)
+        return not modified_members(inst.path)
     except BuildError:
         return False
-    return True
+
+
+def modified_fmus(sc: Scenario) -> list[str]:
+    """One note per instance whose FMU carries this project's stamp but differs from it.
+
+    Parameters
+    ----------
+    sc : Scenario
+
+    Returns
+    -------
+    list of str
+        Notes naming the instance, the FMU and what differs: the export keeps such an FMU as a
+        file instead of naming its model.
+    """
+    from .build import BuildError, modified_members
+
+    out = []
+    for name, inst in sc.instances.items():
+        if inst.path is None or inst.model_name not in sc.resolver.models():
+            continue
+        try:
+            changed = modified_members(inst.path)
+        except BuildError:
+            continue
+        if changed:
+            out.append(f"instance '{name}': {inst.path.name} carries the build stamp of model "
+                       f"'{inst.model_name}' but is not as its build left it ({changed[0]}"
+                       f"{f'; and {len(changed) - 1} more' if len(changed) > 1 else ''}): kept "
+                       f"as the FMU file, not named by its model ('run' refuses it without "
+                       f"--trust-modified)")
+    return out
 
 
 def fmu_references(sc: Scenario, dest_dir: Path) -> tuple[dict[str, str], dict[Path, Path]]:

@@ -169,6 +169,46 @@ def check_archive(path: Path) -> None:
                                  f"extracted outside the FMU's folder, so the FMU is refused")
 
 
+#: FMI 2.0's fmi2ValueReference is an unsigned int (32 bits).
+VR_MAX = 2 ** 32 - 1
+
+
+def _fmi_version(path: Path) -> str:
+    """The ``fmiVersion`` attribute of the FMU's ``modelDescription.xml`` (read alone)."""
+    import zipfile
+
+    from lxml import etree
+
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
+            for _, el in etree.iterparse(f, events=("start",), resolve_entities=False,
+                                         no_network=True):
+                return str(el.get("fmiVersion", ""))
+    except (KeyError, OSError, zipfile.BadZipFile, etree.XMLSyntaxError) as e:
+        raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
+    return ""
+
+
+def _check_identifier(path: Path, identifier: str) -> None:
+    """Refuse a ``modelIdentifier`` that is not a plain file name (it names the library)."""
+    if not identifier or identifier in (".", "..") or any(c in identifier for c in "/\\\0:"):
+        raise InterfaceError(f"{path}: modelIdentifier {identifier!r} is not a plain file name; "
+                             f"it names the FMU's library (binaries/<platform>/<modelIdentifier>"
+                             f".so), which must be inside the FMU")
+
+
+def _check_variable(path: Path, v: Any, seen: dict[str, Variable]) -> None:
+    """Refuse a variable whose name is declared twice or whose value reference does not fit."""
+    vr = int(v.valueReference)
+    if not 0 <= vr <= VR_MAX:
+        raise InterfaceError(f"{path}: variable '{v.name}': valueReference {vr} is outside 0 .. "
+                             f"{VR_MAX} (FMI 2.0's fmi2ValueReference, an unsigned 32-bit int)")
+    if v.name in seen:
+        raise InterfaceError(f"{path}: variable name '{v.name}' is declared twice "
+                             f"(valueReferences {seen[v.name].vr} and {vr}); names must be "
+                             f"unique")
+
+
 def _check_size(path: Path, infos: list) -> None:
     """Refuse an FMU whose extraction would go over the process's archive limits."""
     from .archives import policy, size_text
@@ -199,17 +239,21 @@ def fmu_interface(path: Path) -> Interface:
 
     path = Path(path)
     check_archive(path)
+    version = _fmi_version(path)
+    if version != "2.0":
+        raise InterfaceError(f"{path}: FMI version {version!r} (modelDescription.xml, "
+                             f"fmiVersion); the master runs FMI 2.0 FMUs")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
         raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
-    if not (md.fmiVersion or "").startswith("2."):
-        raise InterfaceError(f"{path}: FMI version {md.fmiVersion}; the master runs FMI 2.0 FMUs")
     if md.coSimulation is None:
         raise InterfaceError(f"{path}: model '{md.modelName}' has no co-simulation interface "
                              f"(model exchange only)")
-    variables = {}
+    _check_identifier(path, md.coSimulation.modelIdentifier)
+    variables: dict[str, Variable] = {}
     for v in md.modelVariables:
+        _check_variable(path, v, variables)
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
             variability=v.variability or "continuous", start=_convert_start(v.type, v.start),

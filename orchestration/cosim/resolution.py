@@ -76,7 +76,10 @@ class Resolution:
         if p in self._read:
             return self._read[p]
         if not p.is_file():
-            self.problem(f"instance '{name}': FMU file {p} not found", fmu_key(name))
+            what = _not_a_file(p)
+            self.problem(f"instance '{name}': FMU file {p} " + (f"is {what}, not an FMU file"
+                                                                 if what else "not found"),
+                         fmu_key(name))
             return None
         try:
             self._read[p] = fmu_interface(p)
@@ -119,3 +122,17 @@ class Resolution:
         self.problem(f"instance '{name}': fmu = '{fmu}' is neither a path to a .fmu file nor a "
                      f"model of this project{suggest(fmu, self.models)}", fmu_key(name))
         return None
+
+
+def _not_a_file(p: Path) -> str:
+    """What ``p`` is when it exists but is not a regular file ("a folder", ...); "" if missing."""
+    import stat
+
+    try:
+        mode = p.stat().st_mode
+    except OSError:
+        return ""
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a named pipe"),
+             (stat.S_ISSOCK, "a socket"))
+    return next((text for test, text in kinds if test(mode)), "not a regular file")
