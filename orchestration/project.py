@@ -318,8 +318,6 @@ class ProjectResolver:
             except BuildError:
                 stamps[str(path)] = None          # not one of this project's FMUs
         ours = [p for p, s in stamps.items() if s]
-        for p in ours:
-            self._check_contents(p, stamps)
         try:
             check_same_build(ours)
         except BuildError as e:
@@ -334,6 +332,8 @@ class ProjectResolver:
                     f"{components.__version__} (digest {loaded}) from "
                     f"{Path(components.__file__).resolve().parent}; pythonfmu FMUs use the "
                     f"components already imported. Rebuild the FMUs: biplane-cosim build")
+        for p in ours:
+            self._check_contents(p, stamps)
         return stamps
 
     def _check_contents(self, path: str, stamps: dict[str, Any]) -> None:

@@ -7,6 +7,7 @@ valid (an empty list or "" when it is), and knows nothing of files, lines or the
 from __future__ import annotations
 
 import math
+from collections import Counter
 from typing import Any
 
 from .endpoints import WiringError
@@ -98,12 +99,14 @@ def order_problems(order: list[str], instances: list[str], unresolved: set[str])
 
     ``unresolved`` instances are already reported and neither required nor refused.
     """
+    known, listed = set(instances), set(order)
     out = [f"order names unknown instance '{n}'{suggest(n, instances)}"
-           for n in order if n not in unresolved and n not in instances]
-    dup = sorted({n for n in order if order.count(n) > 1})
+           for n in order if n not in unresolved and n not in known]
+    counts = Counter(order)
+    dup = sorted(n for n, k in counts.items() if k > 1)
     if dup:
         out.append(f"order lists {', '.join(dup)} more than once")
-    missing = [n for n in instances if n not in order and n not in unresolved]
+    missing = [n for n in instances if n not in listed and n not in unresolved]
     if missing:
         out.append(f"order must list every instance; missing {', '.join(missing)}")
     return out
