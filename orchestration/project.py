@@ -260,8 +260,33 @@ class ProjectResolver:
 
         A mass is bound, given by a time table, or its start value; the warning is for a weight m g
         that exceeds the plant's thrust limit ``thrust_max``: the vehicle cannot hold its altitude.
-        (Masses from a connection are not known here.)
+        (Masses from a connection are not known here.) And one for every FMU of this project that
+        is not as its build left it (``run`` refuses it without ``--trust-modified``).
         """
+        return self._weight_warnings(instances, timetables, driven) + \
+            self._modified_warnings(instances)
+
+    def _modified_warnings(self, instances: Mapping[str, Instance]) -> list[str]:
+        from .build import BuildError, modified_members
+
+        out, seen = [], set()
+        for inst in instances.values():
+            if inst.path is None or inst.path in seen or self.trust_modified:
+                continue
+            seen.add(inst.path)
+            try:
+                changed = modified_members(inst.path)
+            except BuildError:          # not one of this project's FMUs
+                continue
+            if changed:
+                more = f"; and {len(changed) - 1} more" if len(changed) > 1 else ""
+                out.append(f"instance '{inst.name}': {inst.path} is not as its build left it "
+                           f"({changed[0]}{more}): 'run' refuses it without --trust-modified")
+        return out
+
+    def _weight_warnings(self, instances: Mapping[str, Instance],
+                         timetables: Sequence[TimeTable],
+                         driven: Mapping[tuple[str, str], str]) -> list[str]:
         from components.catalog import block_class
         from components.parameters import with_overrides
 

@@ -61,6 +61,11 @@ def test_an_edited_fmu_is_refused_before_its_code_runs_or_run_with_trust_modifie
     code = f"\nimport pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n".encode()
     rewrite(built / "BiplanePlant.fmu", plant,
             lambda n, d: d + code if n == "resources/biplane_plant.py" else d)
+    r = cli("validate", "default", "--fmu-dir", str(fmus))
+    assert r.returncode == 0, r.stderr
+    assert (f"instance 'plant': {plant} is not as its build left it (resources/biplane_plant.py: "
+            f"digest ") in r.stdout
+    assert "'run' refuses it without --trust-modified" in r.stdout and not marker.exists()
     out = tmp_path / "res"
     args = ("run", "default", "--fmu-dir", str(fmus), "--stop", "0.01", "--out", str(out),
             "--no-plots", "--quiet")
