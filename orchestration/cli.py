@@ -65,7 +65,8 @@ def _load(args: argparse.Namespace, build: bool = True) -> Any:
     from .api import load_scenario
     from .project import ProjectResolver
     return load_scenario(find_scenario(args.scenario), _overrides(args),
-                         resolver=ProjectResolver(args.fmu_dir), build=build,
+                         resolver=ProjectResolver(args.fmu_dir, getattr(args, "trust_modified",
+                                                                        False)), build=build,
                          backend=args.backend)
 
 
@@ -359,6 +360,28 @@ def _debug_option(p: argparse.ArgumentParser) -> None:
                    help="show the traceback of an error")
 
 
+def _archive_options(p: argparse.ArgumentParser) -> None:
+    # on the main parser and on every subcommand, as --debug
+    from .cosim.archives import DEFAULT_MAX_BYTES, DEFAULT_MAX_ENTRIES, parse_size, size_text
+    p.add_argument("--max-extract", type=parse_size, metavar="SIZE", default=argparse.SUPPRESS,
+                   help=f"most bytes extracted from one archive, SSP or FMU (default "
+                        f"{size_text(DEFAULT_MAX_BYTES).replace(' ', '')}; K, M, G suffixes)")
+    p.add_argument("--max-entries", type=int, metavar="N", default=argparse.SUPPRESS,
+                   help=f"most entries an archive may have (default {DEFAULT_MAX_ENTRIES})")
+    p.add_argument("--allow-outside-sources", action="store_true", default=argparse.SUPPRESS,
+                   help="let an SSP archive name FMUs and files outside itself (file: URIs)")
+
+
+def _set_archive_policy(args: argparse.Namespace) -> Any:
+    """The process's archive policy from the options; returns the one before."""
+    from .cosim import archives
+    default = archives.ArchivePolicy()
+    return archives.set_policy(archives.ArchivePolicy(
+        max_bytes=getattr(args, "max_extract", default.max_bytes),
+        max_entries=getattr(args, "max_entries", default.max_entries),
+        allow_outside=getattr(args, "allow_outside_sources", False)))
+
+
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or the name of a shipped one (default)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
@@ -401,6 +424,9 @@ def parser() -> argparse.ArgumentParser:
                         "metadata and figures); without it such a folder is refused")
     p.add_argument("--quiet", action="store_true", help="no progress bar, warnings or timing")
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    p.add_argument("--trust-modified", action="store_true",
+                   help="run an FMU of this project whose contents differ from its build stamp "
+                        "(refused otherwise); recorded in metadata.json")
     p.add_argument("--stats", action="store_true",
                    help="time every instance's set, doStep and get calls and print the run "
                         "statistics (per instance: steps, time per call, share of the stepping "
@@ -431,8 +457,10 @@ def parser() -> argparse.ArgumentParser:
     from .export import add_parser as add_export_parser
     add_export_parser(sub)
     _debug_option(ap)
+    _archive_options(ap)
     for p in sub.choices.values():
         _debug_option(p)
+        _archive_options(p)
     return ap
 
 
@@ -499,6 +527,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sig in interruption.STOP_SIGNALS:   # those left to the default (not nohup's)
             if sig not in previous and signal.getsignal(sig) is signal.SIG_DFL:
                 previous[sig] = signal.signal(sig, _on_sigterm)
+    policy_before = _set_archive_policy(args)
     try:
         status = args.func(args)
         lost = interruption.take()
@@ -520,5 +549,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(message, file=sys.stderr)
         return status
     finally:
+        from .cosim.archives import set_policy
+        set_policy(policy_before)
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)

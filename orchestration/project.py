@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .cosim.interface import Interface, Variable
+from .cosim.interface import Interface, InterfaceError, Variable
 from .cosim.messages import short
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, ScenarioError, TimeTable
@@ -165,10 +165,15 @@ class ProjectResolver:
     ----------
     fmu_dir : path, optional
         Where the FMUs named by model are built (default ``fmus/build/``).
+    trust_modified : bool, optional
+        Run an FMU of this project whose contents are not as its build left it (its members
+        against its build stamp's digests); recorded in its stamp in the metadata. Default
+        False: such an FMU is refused before any of its code runs.
     """
 
-    def __init__(self, fmu_dir: str | Path | None = None):
+    def __init__(self, fmu_dir: str | Path | None = None, trust_modified: bool = False):
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
+        self.trust_modified = trust_modified
 
     def models(self) -> Sequence[str]:
         """The model names of the registry (:data:`components.catalog.MODELS`)."""
@@ -255,8 +260,33 @@ class ProjectResolver:
 
         A mass is bound, given by a time table, or its start value; the warning is for a weight m g
         that exceeds the plant's thrust limit ``thrust_max``: the vehicle cannot hold its altitude.
-        (Masses from a connection are not known here.)
+        (Masses from a connection are not known here.) And one for every FMU of this project that
+        is not as its build left it (``run`` refuses it without ``--trust-modified``).
         """
+        return self._weight_warnings(instances, timetables, driven) + \
+            self._modified_warnings(instances)
+
+    def _modified_warnings(self, instances: Mapping[str, Instance]) -> list[str]:
+        from .build import BuildError, modified_members
+
+        out, seen = [], set()
+        for inst in instances.values():
+            if inst.path is None or inst.path in seen or self.trust_modified:
+                continue
+            seen.add(inst.path)
+            try:
+                changed = modified_members(inst.path)
+            except BuildError:          # not one of this project's FMUs
+                continue
+            if changed:
+                more = f"; and {len(changed) - 1} more" if len(changed) > 1 else ""
+                out.append(f"instance '{inst.name}': {inst.path} is not as its build left it "
+                           f"({changed[0]}{more}): 'run' refuses it without --trust-modified")
+        return out
+
+    def _weight_warnings(self, instances: Mapping[str, Instance],
+                         timetables: Sequence[TimeTable],
+                         driven: Mapping[tuple[str, str], str]) -> list[str]:
         from components.catalog import block_class
         from components.parameters import with_overrides
 
@@ -296,7 +326,9 @@ class ProjectResolver:
         """Build stamps of the project's FMUs (those with one), checked to come from one build.
 
         All must come from one build of ``components``, and from the ``components`` this process
-        runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first).
+        runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first);
+        and each must hold what its build put in it (:func:`orchestration.build.modified_members`),
+        unless :attr:`trust_modified`.
         """
         import components
 
@@ -325,7 +357,24 @@ class ProjectResolver:
                     f"{components.__version__} (digest {loaded}) from "
                     f"{Path(components.__file__).resolve().parent}; pythonfmu FMUs use the "
                     f"components already imported. Rebuild the FMUs: biplane-cosim build")
+        for p in ours:
+            self._check_contents(p, stamps)
         return stamps
+
+    def _check_contents(self, path: str, stamps: dict[str, Any]) -> None:
+        from .build import modified_members
+
+        changed = modified_members(path)
+        if not changed:
+            return
+        if self.trust_modified:
+            stamps[path] = {**stamps[path], "modified": changed, "trusted_modified": True}
+            return
+        shown = "; ".join(changed[:4]) + (f"; and {len(changed) - 4} more" if len(changed) > 4
+                                          else "")
+        raise InterfaceError(f"{path} is not as its build left it ({shown}): refused before any "
+                             f"of its code runs. Rebuild it ('biplane-cosim build'), or pass "
+                             f"--trust-modified to run it anyway (recorded in metadata.json)")
 
     def versions(self) -> dict[str, str]:
         """The version of ``components``, for the metadata."""

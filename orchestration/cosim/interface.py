@@ -150,6 +150,13 @@ def _fmi3_interface(path: Path, md: Any) -> Interface:
         fields, depends, elements = fmi3_variables(path, md)
     except Fmi3Unsupported as e:
         raise InterfaceError(str(e)) from None
+    _check_identifier(path, md.coSimulation.modelIdentifier)
+    seen: dict[str, Variable] = {}
+    for v in md.modelVariables:
+        _check_variable(path, v, seen)
+        seen[v.name] = Variable(name=v.name, vr=int(v.valueReference), type=v.type,
+                                causality=v.causality, variability=v.variability or "",
+                                start=None)
     return Interface(model_name=md.modelName, variables={f["name"]: Variable(**f) for f in fields},
                      guid=md.guid or "", version=md.version or "",
                      generation_tool=md.generationTool or "", fmi_version=md.fmiVersion,
@@ -174,9 +181,11 @@ def check_archive(path: Path) -> None:
         raise InterfaceError(f"{path}: not an FMU (not a regular file)")
     try:
         with zipfile.ZipFile(path) as zf:
-            names = zf.namelist()
+            infos = zf.infolist()
     except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
         raise InterfaceError(f"{path}: not an FMU (cannot read it as a ZIP archive: {e})") from None
+    names = [i.filename for i in infos]
+    _check_size(path, infos)
     for name in names:
         why = None
         if "\\" in name:
@@ -192,6 +201,64 @@ def check_archive(path: Path) -> None:
                                  f"extracted outside the FMU's folder, so the FMU is refused")
 
 
+#: A value reference is an unsigned 32-bit int (fmi2ValueReference, fmi3ValueReference).
+VR_MAX = 2 ** 32 - 1
+
+
+def _fmi_version(path: Path) -> str:
+    """The ``fmiVersion`` attribute of the FMU's ``modelDescription.xml`` (read alone)."""
+    import zipfile
+
+    from lxml import etree
+
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
+            for _, el in etree.iterparse(f, events=("start",), resolve_entities=False,
+                                         no_network=True):
+                return str(el.get("fmiVersion", ""))
+    except (KeyError, OSError, zipfile.BadZipFile, etree.XMLSyntaxError) as e:
+        raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
+    return ""
+
+
+def _check_identifier(path: Path, identifier: str) -> None:
+    """Refuse a ``modelIdentifier`` that is not a plain file name (it names the library)."""
+    if not identifier or identifier in (".", "..") or any(c in identifier for c in "/\\\0:"):
+        raise InterfaceError(f"{path}: modelIdentifier {identifier!r} is not a plain file name; "
+                             f"it names the FMU's library (binaries/<platform>/<modelIdentifier>"
+                             f".so), which must be inside the FMU")
+
+
+def _check_variable(path: Path, v: Any, seen: dict[str, Variable]) -> None:
+    """Refuse a variable whose name is declared twice or whose value reference does not fit."""
+    vr = int(v.valueReference)
+    if not 0 <= vr <= VR_MAX:
+        raise InterfaceError(f"{path}: variable '{v.name}': valueReference {vr} is outside 0 .. "
+                             f"{VR_MAX} (an FMI value reference is an unsigned 32-bit int)")
+    if v.name in seen:
+        raise InterfaceError(f"{path}: variable name '{v.name}' is declared twice "
+                             f"(valueReferences {seen[v.name].vr} and {vr}); names must be "
+                             f"unique")
+
+
+def _check_size(path: Path, infos: list) -> None:
+    """Refuse an FMU whose extraction would go over the process's archive limits."""
+    from .archives import policy, size_text
+
+    limits = policy()
+    if len(infos) > limits.max_entries:
+        raise InterfaceError(f"{path}: {len(infos)} entries, more than the limit of "
+                             f"{limits.max_entries} entries an archive may have (--max-entries "
+                             f"N raises it)")
+    total = sum(i.file_size for i in infos)
+    if total > limits.max_bytes:
+        big = max(infos, key=lambda i: i.file_size)
+        raise InterfaceError(f"{path}: {size_text(total)} uncompressed in all (the largest "
+                             f"member: '{big.filename}', {size_text(big.file_size)}), over the "
+                             f"limit of {size_text(limits.max_bytes)} extracted from one archive "
+                             f"(--max-extract SIZE raises it)")
+
+
 def fmu_interface(path: Path) -> Interface:
     """Read the interface of an FMI 2.0 or 3.0 co-simulation FMU (without extracting it).
 
@@ -205,10 +272,15 @@ def fmu_interface(path: Path) -> Interface:
 
     path = Path(path)
     check_archive(path)
+    version = _fmi_version(path)
+    if version not in ("2.0", "3.0"):
+        raise InterfaceError(f"{path}: FMI version {version!r} (modelDescription.xml, "
+                             f"fmiVersion); the master runs FMI 2.0 and 3.0 FMUs")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
-        raise InterfaceError(f"{path}: cannot read the model description: {e}") from None
+        raise InterfaceError(f"{path}: cannot read the model description (FMI {version}): "
+                             f"{e}") from None
     if (md.fmiVersion or "").startswith("3."):
         return _fmi3_interface(path, md)
     if not (md.fmiVersion or "").startswith("2."):
@@ -217,8 +289,10 @@ def fmu_interface(path: Path) -> Interface:
     if md.coSimulation is None:
         raise InterfaceError(f"{path}: model '{md.modelName}' has no co-simulation interface "
                              f"(model exchange only)")
-    variables = {}
+    _check_identifier(path, md.coSimulation.modelIdentifier)
+    variables: dict[str, Variable] = {}
     for v in md.modelVariables:
+        _check_variable(path, v, variables)
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
             variability=v.variability or "continuous", start=_convert_start(v.type, v.start),
