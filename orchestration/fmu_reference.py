@@ -21,10 +21,11 @@ Generated from the components (`python -m orchestration.fmu_reference > docs/fmu
 checks it is current). Every FMU is built as FMI 2.0 co-simulation (`<Model>.fmu`) and, with
 `biplane-cosim build --fmi 3`, as FMI 3.0 co-simulation (`<Model>_fmi3.fmu`) with the same
 variables (Float64 for Real; FMI 3.0 adds the independent variable `time`); which to pick in
-which tool: `docs/interop.md`. Names are structured and 1-based (`meas[1]`); "default" is the start value (for an output: its value at the defaults,
-"calculated" when it depends on parameters, inputs or the start time); ranges are those the
-FMU checks (FMI `min`/`max` are written for strict bounds). `biplane-cosim inspect MODEL` shows
-the same for one model, each FMU's `documentation/index.html` too, with the equations.
+which tool: `docs/interop.md`. Names are structured and 1-based (`meas[1]`); "default" is the
+start value (for an output: its value at the defaults, "calculated" when it depends on
+parameters, inputs or the start time); ranges are those the FMU checks (FMI `min`/`max` are
+written for strict bounds). `biplane-cosim inspect MODEL` shows the same for one model, each
+FMU's `documentation/index.html` too, with the equations.
 """
 
 
