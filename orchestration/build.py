@@ -12,6 +12,13 @@ the binary's FMI 3.0 front end in ``binaries/x86_64-linux/``, the documentation 
 functions; the stamp says ``"fmi_version": "3.0"``. The file is ``<Model>_fmi3.fmu``
 (:func:`fmu_path`), so both versions can share one folder.
 
+Model Exchange (``model_exchange=True``; the command ``build --fmi 3`` asks for it): the models
+of :data:`MODEL_EXCHANGE` (the plant) also as an FMI 3.0 Model Exchange FMU,
+``<Model>_me.fmu``: the FMI 3.0 FMU with the model description of
+:func:`biplane_fmu_support.model_exchange.model_description` and a stamp that says
+``"interface": "ModelExchange"`` (so its ``instantiationToken`` is its own). The co-simulation
+FMUs are not touched by it.
+
 Public API: :func:`build_fmus`, :func:`ensure_built`, :func:`stale_or_missing`, :func:`fmu_path`,
 :func:`read_stamp`, :func:`current_stamp`, :func:`check_same_build`, :func:`parse_fmi_versions`;
 ``main_build(args)`` for the ``biplane-cosim build [--out DIR] [--fmi 2|3|2,3]`` command.
@@ -50,6 +57,11 @@ _IDENTITY_KEYS = ("components_version", "components_digest", "support_digest", "
 FMI_VERSIONS = (2, 3)
 #: What an FMI 3.0 FMU's file name adds to the model name.
 FMI3_SUFFIX = "_fmi3"
+#: ... and an FMI 3.0 Model Exchange FMU's.
+ME_SUFFIX = "_me"
+#: The models built as Model Exchange FMUs too (``model_exchange=True``), with the output
+#: signal holding their continuous states (``biplane_fmu_support.model_exchange.STATE_SIGNAL``).
+MODEL_EXCHANGE = {"BiplanePlant": "state"}
 
 
 class BuildError(RuntimeError):
@@ -76,12 +88,18 @@ def script(model_name: str) -> tuple[str, str]:
     return f"{entry.script_name}.py", entry.script_source()
 
 
-def fmu_path(model_name: str, out_dir: Path | str | None = None, fmi: int = 2) -> Path:
+def fmu_path(model_name: str, out_dir: Path | str | None = None, fmi: int = 2,
+             model_exchange: bool = False) -> Path:
     """Where the FMU of ``model_name`` for FMI version ``fmi`` is (or will be) built.
 
-    ``<Model>.fmu`` for FMI 2.0, ``<Model>_fmi3.fmu`` for FMI 3.0.
+    ``<Model>.fmu`` for FMI 2.0, ``<Model>_fmi3.fmu`` for FMI 3.0, ``<Model>_me.fmu`` for FMI 3.0
+    Model Exchange (``model_exchange``).
     """
     suffix = FMI3_SUFFIX if _check_fmi(fmi) == 3 else ""
+    if model_exchange:
+        if fmi != 3:
+            raise BuildError("Model Exchange FMUs are built for FMI 3.0 only")
+        suffix = ME_SUFFIX
     return Path(out_dir if out_dir is not None else DEFAULT_OUT) / f"{model_name}{suffix}.fmu"
 
 
@@ -252,7 +270,7 @@ def _copy_package(src: Path, dest: Path) -> Path:
 
 
 def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
-               fmi: int = 2) -> Path:
+               fmi: int = 2, model_exchange: bool = False) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     from biplane_fmu_support.documentation import write_documentation
@@ -264,6 +282,8 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
     except (ImportError, AttributeError) as e:
         raise BuildError(f"{name}: cannot import its component ({e})") from e
     stamp = current_stamp(name, components_dir, fmi)
+    if model_exchange:
+        stamp["interface"] = "ModelExchange"
     stamp["build_time"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
     with interruption.temporary_directory(prefix=f"biplane_build_{name}_") as tmp:
@@ -284,8 +304,13 @@ def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
         if built.name != f"{name}.fmu":
             raise BuildError(f"{script_name}: the builder named the FMU {built.name}; the slave "
                              f"class must be named {name}")
-        native_loader.install(built, binary, fmi, _to_fmi3(built) if fmi == 3 else None)
-        target = fmu_path(name, out_dir, fmi)
+        replace = _to_fmi3(built) if fmi == 3 else None
+        if replace is not None and model_exchange:
+            from biplane_fmu_support import model_exchange as me
+            replace["modelDescription.xml"] = me.model_description(
+                replace["modelDescription.xml"], MODEL_EXCHANGE[name])
+        native_loader.install(built, binary, fmi, replace)
+        target = fmu_path(name, out_dir, fmi, model_exchange)
         # one temporary name per process: two builds of the same folder at once (two test
         # workers, two shells) must not write into each other's file
         tmp_target = target.with_name(f"{target.name}.{os.getpid()}.tmp")
@@ -311,7 +336,7 @@ def _to_fmi3(fmu: Path) -> dict[str, bytes]:
 
 def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None = None,
                components_dir: Path | str | None = None,
-               fmi: int | Iterable[int] = 2) -> list[Path]:
+               fmi: int | Iterable[int] = 2, model_exchange: bool = False) -> list[Path]:
     """Build the FMUs of ``models`` (default: all of the catalog) into ``out_dir``.
 
     Parameters
@@ -326,11 +351,15 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
         folder is only meant for a copy with the same interface (e.g. to test the version check).
     fmi : int or iterable of int
         The FMI version (2 or 3), or several (``(2, 3)``): each model is built for each.
+    model_exchange : bool
+        With FMI 3.0 among the versions: the models of ``models`` that are in
+        :data:`MODEL_EXCHANGE` also as FMI 3.0 Model Exchange FMUs (``<Model>_me.fmu``).
 
     Returns
     -------
     list of Path
-        The FMU files, in the order of ``models``, for each version in the order given.
+        The FMU files, in the order of ``models``, for each version in the order given; the
+        Model Exchange FMUs after the FMI 3.0 ones.
     """
     versions = [_check_fmi(v) for v in ([fmi] if isinstance(fmi, int) else fmi)]
     names = _check_models(models)
@@ -353,6 +382,9 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
                                  f"), the one library of every FMU: {e}") from e
             for name in names:
                 paths.append(_build_one(name, out, cdir, binary, version))
+            if version == 3 and model_exchange:
+                for name in (n for n in names if n in MODEL_EXCHANGE):
+                    paths.append(_build_one(name, out, cdir, binary, version, True))
     return paths
 
 
@@ -372,13 +404,16 @@ def ensure_built(out_dir: Path | str | None = None,
 
 
 def main_build(args: Any) -> int:
-    """``biplane-cosim build [--out DIR] [--models ...] [--fmi 2|3|2,3]``: build, list the FMUs."""
+    """``biplane-cosim build [--out DIR] [--models ...] [--fmi 2|3|2,3]``: build, list the FMUs.
+
+    With FMI 3.0, the Model Exchange FMUs too (``model_exchange``).
+    """
     out = getattr(args, "out", None)
     models = getattr(args, "models", None) or None
     versions = getattr(args, "fmi", None) or [2]
     if isinstance(versions, str):
         versions = parse_fmi_versions(versions)
-    paths = build_fmus(out, models, fmi=versions)
+    paths = build_fmus(out, models, fmi=versions, model_exchange=3 in versions)
     for p in paths:
         print(p)
     return 0

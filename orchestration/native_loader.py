@@ -33,6 +33,8 @@ SOURCES = {2: NATIVE_DIR / "biplane_fmu.c", 3: NATIVE_DIR / "biplane_fmu3.c"}
 SOURCE = SOURCES[2]
 #: What every front end includes.
 COMMON_SOURCE = NATIVE_DIR / "python_slave.c"
+#: Sources a front end ``#include`` s besides the shared part (FMI 3.0: its Model Exchange).
+INCLUDED = {2: (), 3: (NATIVE_DIR / "model_exchange3.c",)}
 CONFIG_NAME = "biplane_loader.cfg"
 PLATFORM_DIR = "binaries/linux64"
 #: The binary's folder in an FMU of each FMI version (FMI 3.0 names platforms by tuple).
@@ -48,10 +50,10 @@ class LoaderUnavailable(RuntimeError):
 def source_digest(fmi: int = 2) -> str:
     """Digest of the binary's sources for FMI version ``fmi`` (part of the FMU's build stamp).
 
-    Its front end and the shared ``python_slave.c``.
+    Its front end, the shared ``python_slave.c`` and what the front end includes besides.
     """
     h = hashlib.sha256()
-    for path in (SOURCES[fmi], COMMON_SOURCE):
+    for path in (SOURCES[fmi], COMMON_SOURCE, *INCLUDED[fmi]):
         h.update(path.read_bytes().replace(b"\r\n", b"\n"))
     return h.hexdigest()[:16]
 

@@ -7,8 +7,11 @@
  * teardown are written once. This file maps the FMI 3.0 functions onto it:
  *
  *  - fmi3InstantiateCoSimulation: the slave made by biplane_fmu_support.binding.instantiate_fmi3
- *    (the same slave; its messages name the FMI 3.0 functions). Model Exchange and Scheduled
- *    Execution are not offered (NULL, with the reason).
+ *    (the same slave; its messages name the FMI 3.0 functions).
+ *  - fmi3InstantiateModelExchange: the same slave, plus the Model Exchange callables of
+ *    biplane_fmu_support.model_exchange (an FMU built for it only: BiplanePlant_me.fmu); the
+ *    Model Exchange functions are in model_exchange3.c, included below. Scheduled Execution is
+ *    not offered (NULL, with the reason).
  *  - fmi3EnterInitializationMode(tolerance, start, stop) is the slave's setup, then its
  *    initialisation; fmi3DoStep reports Discard as terminateSimulation and the time reached.
  *  - Float64 is the slave's Real, Int32 its Integer, Boolean and String as they are; the other
@@ -17,7 +20,7 @@
  *    (the model description says so); the getter answers it from the slave's stepper.
  *  - Log messages go to logMessage as they are (FMI 3.0's message is not a format string).
  *
- * Built by orchestration/native_loader.py:
+ * Built by orchestration/native_loader.py (model_exchange3.c is #included, not compiled apart):
  *     cc -std=c11 -O2 -fPIC -shared -fvisibility=hidden -o <id>.so biplane_fmu3.c -ldl -lpthread
  */
 #define _GNU_SOURCE
@@ -70,7 +73,13 @@ typedef fmi3Status Status;
 typedef fmi3ValueReference ValueRef;
 typedef fmi3Boolean BoolValue;
 struct Host { fmi3InstanceEnvironment env; fmi3LogMessageCallback log; };
-#define INSTANCE_EXTRA ValueRef time_vr;   /* the independent variable's value reference */
+/* The Model Exchange callables (biplane_fmu_support.model_exchange.CALLS, in this order). */
+enum { ME_SET_TIME, ME_SET_STATES, ME_GET_STATES, ME_DERIVATIVES, ME_NOMINALS, ME_N_STATES,
+       ME_ENTER_EVENT_MODE, ME_ENTER_CONTINUOUS, ME_UPDATE, ME_GET_REAL, N_ME };
+#define INSTANCE_EXTRA \
+    ValueRef time_vr;       /* the independent variable's value reference */ \
+    int me;                 /* made by fmi3InstantiateModelExchange */ \
+    PyObj *me_calls[N_ME];  /* its callables (strong references), model_exchange3.c */
 #define FATAL_NAME "fmi3Fatal"
 #define BINDING_FUNCTION "instantiate_fmi3"
 
@@ -82,6 +91,8 @@ static void host_log(const struct Host *host, const char *name, Status status,
     (void)name;                 /* FMI 3.0's callback has no instance name: the host knows it */
     if (host->log) host->log(host->env, status, category, message);
 }
+
+#include "model_exchange3.c"
 
 /* ---- instances ---- */
 
@@ -123,10 +134,19 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(
     fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
     fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage)
 {
-    (void)token; (void)resources; (void)visible; (void)loggingOn;
     struct Host host = {env, logMessage};
-    report(&host, name, fmi3Error, "this FMU supports co-simulation only");
-    return NULL;
+    Instance *i = new_instance(&host, name, token, resources, visible, loggingOn);
+    if (!i) return NULL;
+    int g = py.PyGILState_Ensure();
+    i->time_vr = time_reference(i);
+    i->me = 1;
+    int attached = me_attach(i) == 0;
+    py.PyGILState_Release(g);
+    if (!attached) {
+        release_instance(i);
+        return NULL;
+    }
+    return i;
 }
 
 EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
@@ -144,7 +164,17 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 
 EXPORT void fmi3FreeInstance(fmi3Instance c)
 {
-    release_instance(c);
+    Instance *i = c;
+    if (i && i->me) {
+        if (python_alive()) {
+            int g = py.PyGILState_Ensure();
+            me_release(i, 1);
+            py.PyGILState_Release(g);
+        } else {
+            me_release(i, 0);   /* the interpreter is gone: its objects with it */
+        }
+    }
+    release_instance(i);
 }
 
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n,
@@ -179,7 +209,14 @@ EXPORT fmi3Status fmi3Terminate(fmi3Instance c)
 
 EXPORT fmi3Status fmi3Reset(fmi3Instance c)
 {
-    return reset(c, __func__);
+    Instance *i = c;
+    fmi3Status s = reset(i, __func__);
+    if (s != fmi3OK || !i->me) return s;
+    int g = py.PyGILState_Ensure();      /* the new slave's Model Exchange callables */
+    me_release(i, 1);
+    if (me_attach(i) != 0) i->dead = 1;
+    py.PyGILState_Release(g);
+    return i->dead ? fmi3Error : fmi3OK;
 }
 
 EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noPrior,
@@ -188,6 +225,8 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3B
 {
     (void)noPrior;
     Instance *i = c;
+    if (i && i->me) return refused(i, __func__, "the instance was made by "
+                                   "fmi3InstantiateModelExchange");
     fmi3Status s = do_step(i, __func__, t, h);
     if (eventHandlingNeeded) *eventHandlingNeeded = false;
     if (earlyReturn) *earlyReturn = false;
@@ -242,10 +281,14 @@ EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, VR, fmi3Float64 values[], size_
     ENTER(i);
     if (!scalars(i, __func__, nvr, nValues)) return fmi3Error;
     size_t k = 0;
-    while (k < nvr && vr[k] != i->time_vr) k++;
+    if (i->me)          /* time or a derivative: the Model Exchange getter */
+        while (k < nvr && vr[k] < i->time_vr) k++;
+    else
+        while (k < nvr && vr[k] != i->time_vr) k++;
     GIL_TAKE();
     fmi3Status s = k == nvr ? get_values(i, C_GET_REAL, REAL, vr, nvr, values)
-                            : get_with_time(i, vr, nvr, values);
+                 : i->me ? me_get_real(i, vr, nvr, values)
+                         : get_with_time(i, vr, nvr, values);
     GIL_GIVE();
     return finish(i, s);
 }
@@ -392,12 +435,10 @@ static fmi3Status unsupported(fmi3Instance c, const char *function)
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
-UNSUPPORTED0(fmi3EnterEventMode)
 UNSUPPORTED0(fmi3EnterConfigurationMode)
 UNSUPPORTED0(fmi3ExitConfigurationMode)
 UNSUPPORTED0(fmi3EvaluateDiscreteStates)
 UNSUPPORTED0(fmi3EnterStepMode)
-UNSUPPORTED0(fmi3EnterContinuousTimeMode)
 UNSUPPORTED(fmi3GetNumberOfVariableDependencies, fmi3ValueReference vr, size_t *n)
 UNSUPPORTED(fmi3GetVariableDependencies, fmi3ValueReference dependent,
             size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
@@ -422,20 +463,6 @@ UNSUPPORTED(fmi3SetIntervalFraction, VR, const fmi3UInt64 counters[],
 UNSUPPORTED(fmi3SetShiftDecimal, VR, const fmi3Float64 shifts[])
 UNSUPPORTED(fmi3SetShiftFraction, VR, const fmi3UInt64 counters[],
             const fmi3UInt64 resolutions[])
-UNSUPPORTED(fmi3UpdateDiscreteStates, fmi3Boolean *discreteStatesNeedUpdate,
-            fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsChanged,
-            fmi3Boolean *valuesChanged, fmi3Boolean *nextEventTimeDefined,
-            fmi3Float64 *nextEventTime)
-UNSUPPORTED(fmi3CompletedIntegratorStep, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-            fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
-UNSUPPORTED(fmi3SetTime, fmi3Float64 time)
-UNSUPPORTED(fmi3SetContinuousStates, const fmi3Float64 x[], size_t n)
-UNSUPPORTED(fmi3GetContinuousStateDerivatives, fmi3Float64 derivatives[], size_t n)
-UNSUPPORTED(fmi3GetEventIndicators, fmi3Float64 indicators[], size_t n)
-UNSUPPORTED(fmi3GetContinuousStates, fmi3Float64 x[], size_t n)
-UNSUPPORTED(fmi3GetNominalsOfContinuousStates, fmi3Float64 nominals[], size_t n)
-UNSUPPORTED(fmi3GetNumberOfEventIndicators, size_t *n)
-UNSUPPORTED(fmi3GetNumberOfContinuousStates, size_t *n)
 UNSUPPORTED(fmi3ActivateModelPartition, fmi3ValueReference clockReference,
             fmi3Float64 activationTime)
 #pragma GCC diagnostic pop
