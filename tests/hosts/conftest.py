@@ -44,6 +44,15 @@ def host_fmu_dir(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def host_fmu3_dir(tmp_path_factory) -> Path:
+    """Every FMU of the catalog as an FMI 3.0 FMU (``<Model>_fmi3.fmu``), built once from this
+    tree (the same source digest as :func:`host_fmu_dir`'s, so both load in one process)."""
+    out = tmp_path_factory.mktemp("host_fmus3")
+    build_fmus(out, list(MODELS), fmi=3)
+    return out
+
+
+@pytest.fixture(scope="session")
 def variant_scenario(tmp_path_factory) -> Path:
     """default.toml with non-default plant and wind parameters and a mass time table."""
     text = hc.DEFAULT_SCENARIO.read_text(encoding="utf-8")

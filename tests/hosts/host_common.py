@@ -24,7 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from orchestration.api import load_scenario
-from orchestration.build import FMUS_DIR
+from orchestration.build import FMUS_DIR, fmu_path
 from orchestration.cosim.master import Master
 from orchestration.cosim.observers import CsvRecorder
 from orchestration.cosim.results import read_results
@@ -38,6 +38,16 @@ DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
 LOOP_STOP = 20.0
 #: Elements of ``plant.state`` that are the position x, y, z (NED): components/plant.py.
 POSITION = ("state[9]", "state[11]", "state[7]")
+
+#: The instances of ``default.toml`` and their models (``use`` swaps in the FMI 3.0 FMUs).
+DEFAULT_MODELS = {"trajectory": "BiplaneTrajectory", "plant": "BiplanePlant",
+                  "wind": "BiplaneWind", "estimator": "BiplaneEstimator",
+                  "controller": "BiplaneHC"}
+
+
+def fmi3_use(fmu3_dir: Path) -> dict[str, str]:
+    """``use`` for the default loop with every instance's FMI 3.0 FMU from ``fmu3_dir``."""
+    return {inst: str(fmu_path(model, fmu3_dir, fmi=3)) for inst, model in DEFAULT_MODELS.items()}
 
 
 def libpython() -> str:

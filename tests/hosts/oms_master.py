@@ -22,6 +22,17 @@ FMUs compute such outputs again when asked). The dependencies are the model desc
 initialisation graph (a missing ``dependencies`` attribute: every input; an output that is no
 initial unknown: none). OMSimulator solves algebraic loops with its loop solver; the default
 loop has none, and :func:`transfer_order` refuses one.
+
+FMI 3.0 FMUs (``ComponentFMU3CS.cpp``) go through the same master with ``fmi3`` calls:
+``fmi3EnterInitializationMode`` with the tolerance *not* defined, ``fmi3DoStep`` from ``t``
+to ``t_next``, ``fmi3Get/SetFloat64``. One difference is not reproduced here: its FMI 3.0
+model-description reader (``Values::parseModelDescriptionFmi3``) looks for ``InitialUnknowns``
+elements, the FMI 2.0 name, where FMI 3.0 has ``<InitialUnknown>``; it reads none, so every
+initial unknown depends on every input, the initialisation graph has an algebraic loop ("Alg.
+loop (size 33/325)" for the default loop) and its KINSOL solver iterates it. This reproduction
+passes the initialisation values on in the order of the declared ``InitialUnknown``
+dependencies instead (the order it uses for FMI 2.0); ``test_omsimulator3.py`` measures that
+both give the same trajectory.
 """
 from __future__ import annotations
 
@@ -32,12 +43,15 @@ from typing import Any
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 #: ``(source instance, output, destination instance, input)``
 Link = tuple[str, str, str, str]
 
 #: The relative tolerance OMSimulator's command line gives the system (``--tolerance``).
 TOLERANCE = 1e-4
+#: The variable types a connection passes as a double: FMI 2.0 ``Real``, FMI 3.0 ``Float64``.
+REALS = ("Real", "Float64")
 
 
 @dataclass
@@ -46,7 +60,7 @@ class Component:
 
     name: str
     md: Any
-    fmu: FMU2Slave
+    fmu: Any
     vr: dict[str, int] = field(default_factory=dict)
     types: dict[str, str] = field(default_factory=dict)
 
@@ -54,10 +68,26 @@ class Component:
     def load(cls, name: str, path: Path, workdir: Path) -> Component:
         md = read_model_description(str(path))
         unzipped = extract(str(path), str(workdir / name))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        slave = FMU3Slave if md.fmiVersion.startswith("3.") else FMU2Slave
+        fmu = slave(guid=md.guid, unzipDirectory=unzipped,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         return cls(name, md, fmu, {v.name: v.valueReference for v in md.modelVariables},
                    {v.name: v.type for v in md.modelVariables})
+
+    @property
+    def fmi3(self) -> bool:
+        """Whether this is an FMI 3.0 FMU (``fmi3`` calls, FMI 3.0 type names)."""
+        return isinstance(self.fmu, FMU3Slave)
+
+    def get_real(self, name: str) -> float:
+        """The value of the Real (FMI 2.0) or Float64 (FMI 3.0) variable ``name``."""
+        get = self.fmu.getFloat64 if self.fmi3 else self.fmu.getReal
+        return get([self.vr[name]])[0]
+
+    def set_real(self, name: str, value: float) -> None:
+        """Set the Real (FMI 2.0) or Float64 (FMI 3.0) variable ``name``."""
+        put = self.fmu.setFloat64 if self.fmi3 else self.fmu.setReal
+        put([self.vr[name]], [value])
 
     def depends_on(self, output: str, graph: str) -> set[str] | None:
         """The inputs ``output`` depends on in ``graph`` ("event" or "initialization"); None:
@@ -72,7 +102,18 @@ class Component:
 
     def set(self, name: str, value: Any) -> None:
         vr, kind = [self.vr[name]], self.types[name]
-        if kind == "Real":
+        if self.fmi3:
+            if kind.startswith("Float"):
+                getattr(self.fmu, f"set{kind}")(vr, [float(value)])
+            elif kind == "Enumeration":
+                self.fmu.setInt64(vr, [int(value)])
+            elif "Int" in kind:
+                getattr(self.fmu, f"set{kind}")(vr, [int(value)])
+            elif kind == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+        elif kind == "Real":
             self.fmu.setReal(vr, [float(value)])
         elif kind in ("Integer", "Enumeration"):
             self.fmu.setInteger(vr, [int(value)])
@@ -110,8 +151,8 @@ def transfer(components: dict[str, Component], order: list[Link]) -> None:
     """``input := output`` for every link, in ``order`` (one getReal, one setReal each)."""
     for src, out, dst, inp in order:
         a, b = components[src], components[dst]
-        assert a.types[out] == b.types[inp] == "Real", (src, out, dst, inp)
-        b.fmu.setReal([b.vr[inp]], a.fmu.getReal([a.vr[out]]))
+        assert a.types[out] in REALS and b.types[inp] in REALS, (src, out, dst, inp)
+        b.set_real(inp, a.get_real(out))
 
 
 def run(fmus: dict[str, Path], parameters: dict[str, dict[str, Any]], links: list[Link],
@@ -127,14 +168,17 @@ def run(fmus: dict[str, Path], parameters: dict[str, dict[str, Any]], links: lis
         c.fmu.instantiate(loggingOn=False)
         for var, value in parameters.get(name, {}).items():
             c.set(var, value)
-        c.fmu.setupExperiment(tolerance=TOLERANCE, startTime=start)
-        c.fmu.enterInitializationMode()
+        if c.fmi3:      # toleranceDefined = fmi3False, stopTimeDefined = fmi3False
+            c.fmu.enterInitializationMode(tolerance=None, startTime=start)
+        else:
+            c.fmu.setupExperiment(tolerance=TOLERANCE, startTime=start)
+            c.fmu.enterInitializationMode()
     transfer(components, init_order)
     for c in components.values():
         c.fmu.exitInitializationMode()
 
     def sample() -> list[float]:
-        return [components[i].fmu.getReal([components[i].vr[v]])[0] for i, v in record]
+        return [components[i].get_real(v) for i, v in record]
 
     transfer(components, event_order)     # stepUntil: "set input derivatives"
     t, times, rows = start, [start], [sample()]
