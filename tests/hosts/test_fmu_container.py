@@ -40,8 +40,10 @@ def _port(instance: str, variable: str) -> str:
     return f"{instance}_{variable.replace('[', '_').replace(']', '')}"
 
 
-def build_container(sc, order: list[str], out_dir: Path, sequential: bool, name: str) -> Path:
-    """A container FMU of ``sc``'s instances, wired from its connection list."""
+def build_container(sc, order: list[str], out_dir: Path, sequential: bool, name: str,
+                    fmi_version: int = 2) -> Path:
+    """A container FMU of ``sc``'s instances, wired from its connection list; its own interface
+    FMI ``fmi_version`` (2 or 3), whatever the embedded FMUs' versions."""
     assert sorted(order) == sorted(sc.instances)
     fmu = {inst: f"{inst}.fmu" for inst in order}      # embedded under the instance's name
     node = AssemblyNode(f"{name}.fmu", step_size=sc.simulation.base_step, sequential=sequential,
@@ -61,7 +63,7 @@ def build_container(sc, order: list[str], out_dir: Path, sequential: bool, name:
         if inst == "plant" and var in hc.POSITION:
             node.add_output(fmu[inst], var, _port(inst, var))
     out_dir.mkdir(parents=True, exist_ok=True)
-    node.make_fmu(out_dir)
+    node.make_fmu(out_dir, fmi_version=fmi_version)
     return out_dir / f"{name}.fmu"
 
 
