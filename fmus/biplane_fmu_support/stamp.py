@@ -14,6 +14,7 @@ import pkgutil
 from pathlib import Path
 from typing import Any
 
+import components
 from components import tree_digest
 
 #: File name of the stamp inside the FMU's ``resources/`` folder.
@@ -46,7 +47,6 @@ def loaded_versions() -> dict[str, str]:
     """
     global _LOADED
     if _LOADED is None:
-        import components
         _import_whole_package(components)
         _LOADED = {"components_version": components.__version__,
                    "components_digest": components.source_digest(),

@@ -12,6 +12,7 @@ FMI's structured naming gives vectors as scalar variables ``v[1]`` .. ``v[n]``;
 from __future__ import annotations
 
 import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -143,8 +144,6 @@ def check_archive(path: Path) -> None:
     InterfaceError
         Naming the file and the first such entry; also when the file is not a ZIP archive.
     """
-    import zipfile
-
     if not Path(path).is_file():        # a folder, a named pipe (would block), a device
         raise InterfaceError(f"{path}: not an FMU (not a regular file)")
     try:
@@ -175,7 +174,7 @@ def fmu_interface(path: Path) -> Interface:
     InterfaceError
         If the file cannot be read, or is not an FMI 2.0 FMU with co-simulation.
     """
-    from fmpy import read_model_description
+    from fmpy import read_model_description  # deferred: fmpy (0.1 s); --help never reads an FMU
 
     path = Path(path)
     check_archive(path)

@@ -60,10 +60,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy import extract
 
 from . import interruption
 from .algorithm import Algorithm
-from .fmu_instance import InstanceError
+from .fmu_instance import FmuInstance, InstanceError
+from .interface import check_archive
 from .layout import NonFinite
 from .observers import Observer, RunEnd, RunStart
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
@@ -225,14 +227,10 @@ class Master:
             for name, inst in self.sc.instances.items():
                 sims[name] = self.sc.resolver.block_instance(name, inst.interface)
             return
-        from fmpy import extract
-
-        from .fmu_instance import FmuInstance
         resolver = self.sc.resolver
         if resolver is not None:
             resolver.prepare_process()
         unzipped: dict[Path, Path] = {}
-        from .interface import check_archive
         for name, inst in self.sc.instances.items():
             assert inst.path is not None     # the fmu backend: the loader resolved every FMU
             if inst.path not in unzipped:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Protocol
 
+import fmpy
 import numpy as np
 
 from .results import Results
@@ -84,8 +85,6 @@ def describe_run(run: RunStart) -> dict[str, Any]:
     version, tool, stamp), the connections, time tables, warnings and notes, the start time and the
     versions.
     """
-    import fmpy
-
     sc, sim = run.scenario, run.scenario.simulation
     instances = {}
     for name, inst in sc.instances.items():

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -279,8 +280,6 @@ def add_to_metadata(out_dir: str | Path, entries: dict[str, Any]) -> None:
     OutputError
         ``metadata.json`` cannot be read or written.
     """
-    import json
-
     folder = Path(out_dir)
     path = folder / METADATA_NAME
     lock = FolderLock(folder)

@@ -31,6 +31,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import fmpy
+
 #: SSP 1.0 namespaces by their conventional prefix (readers such as libcosim and ecos match the
 #: prefixes literally: a file must use exactly these).
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -89,14 +91,12 @@ def q(prefix: str, name: str) -> str:
 
 def schema_dir() -> Path:
     """The copy of the official SSP 1.0 XML schemas that fmpy ships."""
-    import fmpy
-
     return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 
 
 @cache
 def _schema(name: str) -> Any:
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
     return etree.XMLSchema(etree.parse(str(schema_dir() / name)))
 

@@ -71,7 +71,7 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
     Returns ``(reader, ssd path, SSD text, temporary folder, lxml tree)``; raises a
     :class:`ScenarioError` otherwise.
     """
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
     path = Path(path)
     archive = path.suffix.lower() == ".ssp"

@@ -11,6 +11,7 @@ declared. The FMUs are read in the next stage (:mod:`orchestration.cosim.ssp_tab
 """
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -57,7 +58,7 @@ def _local(el: Any) -> str:
 
 def _children(el: Any, prefix: str | None = None, name: str | None = None) -> list[Any]:
     """Element children of ``el`` (comments left out), optionally only ``prefix:name``."""
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
     kids = list(el.iterchildren(etree.Element))
     if prefix is not None and name is not None:
@@ -95,15 +96,13 @@ def read_double(text: str | None) -> float | None:
 
 
 def _parser() -> Any:
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
     return etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
 
 
 def _standalone(el: Any) -> Any:
     """A copy of ``el`` as the root of its own document (line numbers kept)."""
-    import copy
-
     return copy.deepcopy(el)
 
 
@@ -347,7 +346,7 @@ class SspReader:
 
     def ssv_file(self, b: Any, owner: str) -> list[tuple[Any, str]]:
         """The parameter set of the SSV file that binding ``b`` of ``owner`` names, and its name."""
-        from lxml import etree
+        from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
         p = self.resolve(b, b.get("source"), f"the parameter binding of {owner}")
         if p is None:

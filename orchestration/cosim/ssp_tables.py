@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from fmpy import read_model_description
+
 from .interface import InterfaceError, fmu_interface
 from .scenario import Overrides
 from .ssp_reader import SspReader, first_child, nearest, read_double
@@ -74,8 +76,6 @@ def check_against_fmus(reader: SspReader) -> None:
 
 def default_base_step(reader: SspReader) -> tuple[float, str]:
     """The smallest DefaultExperiment stepSize of the FMUs, else :data:`DEFAULT_BASE_STEP`."""
-    from fmpy import read_model_description
-
     steps = []
     for comp in reader.components.values():
         if comp.iface is None:
