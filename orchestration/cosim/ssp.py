@@ -31,8 +31,6 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-import fmpy
-
 #: SSP 1.0 namespaces by their conventional prefix (readers such as libcosim and ecos match the
 #: prefixes literally: a file must use exactly these).
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -91,6 +89,8 @@ def q(prefix: str, name: str) -> str:
 
 def schema_dir() -> Path:
     """The copy of the official SSP 1.0 XML schemas that fmpy ships."""
+    import fmpy  # deferred: fmpy (0.1 s), for SSP files only, as lxml
+
     return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 
 

@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from fmpy import read_model_description
-
 from .interface import InterfaceError, fmu_interface
 from .scenario import Overrides
 from .ssp_reader import SspReader, first_child, nearest, read_double
@@ -76,6 +74,8 @@ def check_against_fmus(reader: SspReader) -> None:
 
 def default_base_step(reader: SspReader) -> tuple[float, str]:
     """The smallest DefaultExperiment stepSize of the FMUs, else :data:`DEFAULT_BASE_STEP`."""
+    from fmpy import read_model_description  # deferred: fmpy (0.1 s), for SSP files only
+
     steps = []
     for comp in reader.components.values():
         if comp.iface is None:
