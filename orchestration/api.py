@@ -38,6 +38,7 @@ from .cosim.names import suggest
 from .cosim.observers import CsvRecorder, MemoryRecorder, Observer, RunMetadata
 from .cosim.resolver import Resolver
 from .cosim.results import Results, read_results
+from .cosim.results_writer import add_to_metadata
 from .cosim.scenario import Overrides, Scenario, ScenarioError
 from .cosim.swaps import swap_line, titled
 from .project import ProjectResolver, find_scenario
@@ -226,10 +227,10 @@ class System:
                                 e.warnings) from None
         if self._problems:
             raise ScenarioError([f"{where}: {p}" for p in self._problems], sc.warnings)
-        from .toml_export import scenario_toml
         sc.path = None
         sc.changes = list(self._changes)
         sc.title = titled(sc.title, sc.changes)
+        from .toml_export import scenario_toml  # deferred: 4 ms; only a System needs it
         sc.text = scenario_toml(sc, {n: i.fmu for n, i in sc.instances.items()})
         return sc
 
@@ -399,8 +400,7 @@ def add_metrics(results: Results, out_dir: str | Path | None = None) -> dict[str
         :func:`orchestration.metrics.flight.flight_metrics`; None (and nothing stored) when
         the run recorded no plant state and reference.
     """
-    from .cosim.results_writer import add_to_metadata
-    from .metrics.flight import flight_metrics
+    from .metrics.flight import flight_metrics  # deferred: 37 ms, which validate skips
 
     m = flight_metrics(results)
     if m is None:

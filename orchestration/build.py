@@ -32,6 +32,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from components.catalog import MODELS, block_class, check, model
+
 from . import native_loader
 from .cosim import interruption
 
@@ -58,7 +60,6 @@ class BuildError(RuntimeError):
 
 def model_names() -> list[str]:
     """All model names of the catalog, in catalog order."""
-    from components.catalog import MODELS
     return list(MODELS)
 
 
@@ -68,7 +69,6 @@ def script(model_name: str) -> tuple[str, str]:
     Generated from the model registry (``BiplanePlant`` -> ``biplane_plant.py``;
     :meth:`components.catalog.Model.script_source`).
     """
-    from components.catalog import model
     try:
         entry = model(model_name)
     except KeyError as e:
@@ -149,7 +149,7 @@ def current_stamp(model_name: str, components_dir: Path | str | None = None,
 
     An FMI 3.0 FMU's also says ``"fmi_version": "3.0"`` (an FMI 2.0 one has no such key).
     """
-    import pythonfmu
+    import pythonfmu  # deferred: pythonfmu (11 ms); only a build needs it, --help loads this module
     tree_digest = _support_module().tree_digest
     version, digest = components_identity(components_dir)
     return {"model_name": model_name, "components_version": version,
@@ -233,6 +233,7 @@ def _project_on_path() -> Iterator[None]:
 def _support_module() -> Any:
     """The support package under the top-level name the FMU scripts import it by."""
     with _project_on_path():
+        # importable only once _project_on_path() has put fmus/ on sys.path
         import biplane_fmu_support
     return biplane_fmu_support
 
@@ -253,10 +254,11 @@ def _copy_package(src: Path, dest: Path) -> Path:
 
 def _build_one(name: str, out_dir: Path, components_dir: Path, binary: Path,
                fmi: int = 2) -> Path:
+    # deferred: pythonfmu (11 ms); only a build needs it, --help loads this module
     from pythonfmu.builder import FmuBuilder
 
+    # importable only once _project_on_path() has put fmus/ on sys.path
     from biplane_fmu_support.documentation import write_documentation
-    from components.catalog import block_class
 
     script_name, source = script(name)
     try:
@@ -299,6 +301,7 @@ def _to_fmi3(fmu: Path) -> dict[str, bytes]:
 
     Its model description, and the documentation naming FMI 3.0 functions.
     """
+    # importable only once _project_on_path() has put fmus/ on sys.path
     from biplane_fmu_support import fmi3
     with zipfile.ZipFile(fmu) as zf:
         replace = {"modelDescription.xml": fmi3.model_description(zf.read("modelDescription.xml"))}
@@ -334,7 +337,6 @@ def build_fmus(out_dir: Path | str | None = None, models: Iterable[str] | None =
     """
     versions = [_check_fmi(v) for v in ([fmi] if isinstance(fmi, int) else fmi)]
     names = _check_models(models)
-    from components.catalog import check
     problems = check()
     if problems:
         raise BuildError("the model registry (components/catalog.py) is inconsistent: "

@@ -34,24 +34,42 @@ from __future__ import annotations
 
 import argparse
 import errno
+import json
 import os
 import signal
 import sys
 import threading
+import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .build import BuildError, main_build, parse_fmi_versions, read_stamp
 from .cosim import interruption
-from .options import add_instance_options
-from .project import find_scenario, scenario_file
+from .cosim.interface import InterfaceError, fmu_interface
+from .cosim.messages import short
+from .cosim.results import read_results
+from .cosim.results_folder import (
+    METADATA_NAME,
+    FolderInUse,
+    OutputError,
+    ResultsExist,
+    ResultsMissing,
+    folder_holder,
+    previous_results,
+)
+from .cosim.run_statistics import describe_results, format_statistics
+from .cosim.scenario import Overrides, ScenarioError
+from .export import add_parser as add_export_parser
+from .options import add_instance_options, split_steps
+from .paper.runner import add_parser as add_paper_parser
+from .project import ProjectResolver, find_scenario, scenario_file
+from .study.cli import add_parser as add_sweep_parser
 
 DEFAULT_RESULTS = Path("results")
 
 
 def _overrides(args: argparse.Namespace) -> Any:
-    from .cosim.scenario import Overrides
-    from .options import split_steps
     base_step, steps = split_steps(args.step)
     return Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
                      set=list(args.set or []), force=args.force, use=list(args.use),
@@ -61,8 +79,7 @@ def _overrides(args: argparse.Namespace) -> Any:
 def _load(args: argparse.Namespace, build: bool = True) -> Any:
     """Load the scenario with this project's resolver (``--fmu-dir``); ``build``: build the
     missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
-    from .api import load_scenario
-    from .project import ProjectResolver
+    from .api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
     return load_scenario(find_scenario(args.scenario), _overrides(args),
                          resolver=ProjectResolver(args.fmu_dir), build=build,
                          backend=args.backend)
@@ -84,7 +101,6 @@ def _warning_line(w: str) -> str:
 # -- subcommands ----------------------------------------------------------------------------------
 def _fmi_versions(text: str) -> list[int]:
     """``--fmi 2|3|2,3``: the versions, or an argparse error (exit status 2)."""
-    from .build import BuildError, parse_fmi_versions
     try:
         return parse_fmi_versions(text)
     except BuildError as e:
@@ -92,15 +108,12 @@ def _fmi_versions(text: str) -> list[int]:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .build import main_build
     return main_build(args)
 
 
 def _check_out_folder(out: Path, overwrite: bool) -> None:
     """Refuse a results folder in use, or holding earlier results without ``--overwrite``: said
     before loading (which may build FMUs); the writer checks again under its lock."""
-    from .cosim.results_folder import FolderInUse, ResultsExist, folder_holder, previous_results
-
     holder = folder_holder(out) if out.is_dir() else None
     if holder is not None:
         raise FolderInUse(errno.EBUSY, f"{out} is in use by another run (pid {holder.get('pid')}, "
@@ -112,9 +125,10 @@ def _check_out_folder(out: Path, overwrite: bool) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    # deferred: loads fmpy (64 ms), which --help skips
     from .cosim.master import Master, RunInterrupted, RunSummary, SimulationError, VersionMismatch
-    from .cosim.observers import CsvRecorder
-    from .plots import plot_results
+    from .cosim.observers import CsvRecorder  # deferred: loads fmpy (40 ms), which --help skips
+    from .plots import plot_results  # deferred: plots, metrics (35 ms): --help skips them
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / find_scenario(args.scenario).stem
     _check_out_folder(out, args.overwrite)
@@ -123,7 +137,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     bar = None
     progress: Callable[[int, int], None] | None = None
     if not args.quiet:
-        from tqdm import tqdm
+        from tqdm import tqdm  # deferred: tqdm (20 ms); only a run shows progress
         bar = shown = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True,
                            mininterval=0.5, desc=find_scenario(args.scenario).stem,
                            file=sys.stderr)
@@ -182,8 +196,7 @@ def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
 
     A problem is a warning: it must not hide the run's outcome.
     """
-    from .api import add_metrics
-    from .cosim.results import read_results
+    from .api import add_metrics  # deferred: loads fmpy (0.1 s), which --help skips
 
     if not (out / "results.csv").is_file():     # the run stopped before its first row
         return None, None
@@ -201,6 +214,7 @@ def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
 
 
 def _print_flight_metrics(flown: dict[str, Any] | None, failed: bool) -> None:
+    # deferred: the metrics (37 ms), which --help skips
     from .metrics.flight import format_flight_metrics
 
     for line in format_flight_metrics(flown, failed):
@@ -219,14 +233,12 @@ def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: l
               f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
               file=sys.stderr)
     if args.stats and summary.statistics is not None:
-        from .cosim.run_statistics import format_statistics
         print(format_statistics(summary.statistics,
                                 {n: i.model_name for n, i in sc.instances.items()}))
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .cosim.master import Master
-    from .cosim.messages import short
+    from .cosim.master import Master  # deferred: loads fmpy (64 ms), which --help skips
 
     sc = _load(args, build=False)      # validate never builds: a missing FMU is a problem
     for w in sc.warnings:
@@ -246,7 +258,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_results
+    from .plots import plot_results  # deferred: plots, metrics (35 ms): --help skips them
 
     files = plot_results(args.results)
     if not files:
@@ -259,16 +271,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from .cosim.interface import fmu_interface
-    from .cosim.results_folder import METADATA_NAME
-    from .cosim.run_statistics import describe_results
-
     path = Path(args.fmu)
     if path.is_file() and path.suffix.lower() in (".ssp", ".ssd"):
+        # deferred: the SSP reader (11 ms); only for an SSP file
         from .cosim.ssp_import import inspect_ssp
         return inspect_ssp(path)
     toml = scenario_file(args.fmu)
     if toml.is_file() and toml.suffix.lower() == ".toml":
+        # deferred: the TOML overlay reader (2 ms); only inspect of a TOML file
         from .cosim.overlay import read_tables
         tables = read_tables(toml)
         print(tables.merged_text, end="")
@@ -281,8 +291,6 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         _print_flight_metrics(_recorded_metrics(path), False)
         return 0
     if not path.is_file():
-        from .project import ProjectResolver
-
         resolver = ProjectResolver(args.fmu_dir)
         models = resolver.models()
         if args.fmu in models:
@@ -301,7 +309,6 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print(f"  FMI {iface.fmi_version} co-simulation, GUID {iface.guid}, version "
           f"{iface.version or '-'}, generated by {iface.generation_tool or '-'}")
     try:
-        from .build import BuildError, read_stamp
         stamp = read_stamp(path)
         print(f"  built from components {stamp.get('components_version')} (digest "
               f"{stamp.get('components_digest')}) at {stamp.get('build_time')}")
@@ -332,10 +339,7 @@ def _recorded_metrics(path: Path) -> dict[str, Any] | None:
     As its ``metadata.json`` keeps it, else computed from its ``results.csv`` (a folder of an
     earlier version).
     """
-    import json
-
-    from .cosim.results import read_results
-    from .metrics.flight import flight_metrics
+    from .metrics.flight import flight_metrics  # deferred: the metrics (37 ms), which --help skips
 
     folder = path if path.is_dir() else path.parent
     try:
@@ -419,11 +423,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", type=Path, default=None)
     p.set_defaults(func=cmd_inspect)
 
-    from .paper.runner import add_parser as add_paper_parser
     add_paper_parser(sub)
-    from .study.cli import add_parser as add_sweep_parser
     add_sweep_parser(sub)
-    from .export import add_parser as add_export_parser
     add_export_parser(sub)
     _debug_option(ap)
     for p in sub.choices.values():
@@ -448,11 +449,6 @@ def _on_sigint(signum: int, frame: Any) -> None:
 
 def _error_status(e: BaseException) -> tuple[int, str]:
     """Exit status and message of an error that ended a subcommand."""
-    from .build import BuildError
-    from .cosim.interface import InterfaceError
-    from .cosim.results_folder import OutputError, ResultsExist, ResultsMissing
-    from .cosim.scenario import ScenarioError
-
     if isinstance(e, ScenarioError):
         # the problems first (those that follow from one cause folded), then the warnings
         return 2, f"error: {e}" + "".join(f"\n{_warning_line(w)}" for w in e.shown_warnings())
@@ -502,7 +498,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         interruption.clear()
         status, message = _error_status(e)
         if debug:
-            import traceback
             traceback.print_exc()
         print(message, file=sys.stderr)
         return status

@@ -14,7 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .options import add_instance_options
+from .cosim.scenario import Overrides
+from .options import add_instance_options, split_steps
+from .project import find_scenario
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -41,12 +43,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """The ``export`` subcommand."""
-    from .api import load_scenario
-    from .cosim.scenario import Overrides
-    from .options import split_steps
-    from .project import find_scenario
+    from .api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
+
+    # deferred: the writers load lxml and fmpy (39 ms); --help writes nothing
     from .ssp_export import write_ssp
-    from .toml_export import ExportError, write_toml
+    from .toml_export import ExportError, write_toml  # deferred: as above
 
     if args.ssp is None and args.toml is None:
         print("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)

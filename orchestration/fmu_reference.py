@@ -29,6 +29,7 @@ the same for one model, each FMU's `documentation/index.html` too, with the equa
 def markdown() -> str:
     """The page, one section per model of the registry."""
     with _project_on_path():
+        # importable only once _project_on_path() has put fmus/ on sys.path
         from biplane_fmu_support.documentation import variables_table
     parts = [HEADER]
     for entry in MODELS.values():

@@ -79,8 +79,9 @@ def _get(r: Results, name: str) -> np.ndarray | None:
 
 
 def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Any, np.ndarray]:
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     matplotlib.use("Agg")
+    # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(rows, cols, sharex=True, squeeze=False,
@@ -91,6 +92,7 @@ def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Any, np.ndarray]
 
 
 def _save(fig: Any, path: Path) -> Path:
+    # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     import matplotlib.pyplot as plt
 
     for ax in fig.axes:

@@ -15,8 +15,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import components
+from components.catalog import MODELS, block_class
+from components.parameters import ParameterError, describe, with_overrides
+
+from . import build as builder
+from .build import BuildError, check_same_build, read_stamp
 from .cosim.interface import Interface, Variable
 from .cosim.messages import short
+from .cosim.names import suggest
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, ScenarioError, TimeTable
 from .native_loader import CONFIG_NAME, PLATFORM_DIR
@@ -30,10 +37,6 @@ def block_interface(model_name: str) -> Interface:
 
     Inputs, outputs, then parameters; value references are positions in that order.
     """
-    import components
-    from components.catalog import block_class
-    from components.parameters import describe
-
     cls: Any = block_class(model_name)
     variables: dict[str, Variable] = {}
 
@@ -104,8 +107,6 @@ class ScenarioNotFound(ScenarioError):
     """A scenario argument that is neither a file nor the name of a shipped scenario."""
 
     def __init__(self, arg: str):
-        from .cosim.names import suggest
-
         name = str(arg)[:-5] if str(arg).endswith(".toml") else str(arg)
         near = suggest(name, shipped_scenarios(), list_known=False)
         top = ", ".join(n for n in shipped_scenarios() if "/" not in n)
@@ -172,13 +173,10 @@ class ProjectResolver:
 
     def models(self) -> Sequence[str]:
         """The model names of the registry (:data:`components.catalog.MODELS`)."""
-        from components.catalog import MODELS
         return tuple(MODELS)
 
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
         """The FMU file of each model (built first when ``build``), and the problems."""
-        from . import build as builder
-
         if build:
             paths = builder.ensure_built(self.fmu_dir, models)
             return dict(zip(models, (Path(p) for p in paths), strict=False)), []
@@ -196,8 +194,6 @@ class ProjectResolver:
 
     def find_fmu(self, name: str) -> Path | None:
         """The built FMU of model ``name`` in ``fmu_dir``, if there is one."""
-        from . import build as builder
-
         p = Path(builder.fmu_path(name, self.fmu_dir))
         return p if p.is_file() else None
 
@@ -207,14 +203,13 @@ class ProjectResolver:
 
     def block_instance(self, name: str, interface: Interface) -> Any:
         """The block of ``model`` run in-process as instance ``name``."""
+        # deferred: block_instance loads fmpy (76 ms); --help needs no block
         from .block_instance import BlockInstance
         return BlockInstance(name, interface)
 
     def input_range_problem(self, owner: str, model: str, variable: str,
                             value: float) -> str | None:
         """The block's declared range of the input (the same rule and wording as the FMU's)."""
-        from components.catalog import block_class
-
         cls: Any = block_class(model)
         for sig in cls.inputs:
             names = sig.element_names()
@@ -228,9 +223,6 @@ class ProjectResolver:
         The rules are ranges and choices, the set-up checks the ESO and RK4 stability of the
         estimator and the inertia, as the FMU checks them at initialisation.
         """
-        from components.catalog import block_class
-        from components.parameters import ParameterError, with_overrides
-
         who = f"{owner} ({model})"
         cls: Any = block_class(model)
         try:
@@ -257,9 +249,6 @@ class ProjectResolver:
         that exceeds the plant's thrust limit ``thrust_max``: the vehicle cannot hold its altitude.
         (Masses from a connection are not known here.)
         """
-        from components.catalog import block_class
-        from components.parameters import with_overrides
-
         out = []
         for inst in instances.values():
             if inst.model_name != "BiplanePlant":
@@ -298,10 +287,6 @@ class ProjectResolver:
         All must come from one build of ``components``, and from the ``components`` this process
         runs (pythonfmu FMUs share one interpreter, so they all use the copy imported first).
         """
-        import components
-
-        from .build import BuildError, check_same_build, read_stamp
-
         stamps: dict[str, Any] = {}
         for path in paths:
             if str(path) in stamps:
@@ -329,7 +314,6 @@ class ProjectResolver:
 
     def versions(self) -> dict[str, str]:
         """The version of ``components``, for the metadata."""
-        import components
         return {"components": components.__version__}
 
     def prepare_process(self) -> None:
@@ -340,6 +324,7 @@ class ProjectResolver:
         the run (seen: a later in-process build then made FMUs without a binary).
         """
         try:
+            # deferred on purpose: this import is the method's job (the docstring says why)
             import pythonfmu  # noqa: F401
         except ImportError:
             pass

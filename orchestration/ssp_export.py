@@ -34,6 +34,9 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from fmpy import read_model_description
+from lxml import etree
+
 from .cosim import ssp
 from .cosim.scenario import Instance, Scenario
 from .toml_export import ExportError, signal_texts
@@ -72,8 +75,6 @@ def resources(sc: Scenario) -> dict[str, str]:
 
 def _unit_definitions(sc: Scenario) -> dict[str, Any]:
     """Unit name -> its fmpy BaseUnit, from the FMUs' UnitDefinitions (the first FMU wins)."""
-    from fmpy import read_model_description
-
     units: dict[str, Any] = {}
     seen: set[Path] = set()
     for inst in sc.instances.values():
@@ -93,8 +94,6 @@ def _connectors(comp: Any, iname: str, inst: Instance, connected: set[tuple[str,
 
     The units they use are appended to ``used`` (first use first).
     """
-    from lxml import etree
-
     E = ssp.q
     connectors = etree.SubElement(comp, E("ssd", "Connectors"))
     for v in inst.interface.of_causality("input", "output"):
@@ -114,8 +113,6 @@ def _connectors(comp: Any, iname: str, inst: Instance, connected: set[tuple[str,
 
 def _parameter_binding(comp: Any, inst: Instance) -> None:
     """One inline ``ssv:ParameterSet`` with the parameter values of a component."""
-    from lxml import etree
-
     E = ssp.q
     binding = etree.SubElement(etree.SubElement(comp, E("ssd", "ParameterBindings")),
                                E("ssd", "ParameterBinding"))
@@ -137,8 +134,6 @@ def _parameter_binding(comp: Any, inst: Instance) -> None:
 
 def _units(root: Any, used: list[str], defined: dict[str, Any]) -> None:
     """``ssd:Units``: the definition of every unit in ``used``."""
-    from lxml import etree
-
     E = ssp.q
     units = etree.SubElement(root, E("ssd", "Units"))
     for uname in used:
@@ -159,8 +154,6 @@ def ssd_tree(sc: Scenario, sources: dict[str, str]) -> Any:
 
     ``sources[instance]`` is the URI of its FMU relative to the SSD.
     """
-    from lxml import etree
-
     E = ssp.q
     sim = sc.simulation
     name = ssp.identifier(Path(sc.path).stem if sc.path is not None else "scenario")
@@ -209,8 +202,6 @@ def _oms_annotation(annotations: Any, base_step: float) -> None:
 
     As OMSimulator writes it itself (``oms_export``), the relative tolerance its default.
     """
-    from lxml import etree
-
     E = ssp.q
     ann = etree.SubElement(annotations, E("ssc", "Annotation"), type=ssp.OMS_ANNOTATION)
     info = etree.SubElement(etree.SubElement(ann, E("oms", "Annotations")),
@@ -221,8 +212,6 @@ def _oms_annotation(annotations: Any, base_step: float) -> None:
 
 def _our_annotation(annotations: Any, sc: Scenario) -> None:
     """Our annotation: title, algorithm, order, time tables and recording."""
-    from lxml import etree
-
     E = ssp.q
     sim = sc.simulation
     ann = etree.SubElement(annotations, E("ssc", "Annotation"), type=ssp.ANNOTATION)
@@ -241,8 +230,6 @@ def _our_annotation(annotations: Any, sc: Scenario) -> None:
 
 def ssd_bytes(sc: Scenario, sources: dict[str, str]) -> bytes:
     """The ``SystemStructure.ssd`` of ``sc`` as UTF-8 XML."""
-    from lxml import etree
-
     return etree.tostring(ssd_tree(sc, sources), xml_declaration=True, encoding="UTF-8",
                           pretty_print=True)
 

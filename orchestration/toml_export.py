@@ -21,6 +21,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from .build import BuildError, read_stamp
 from .cosim.interface import Interface
 from .cosim.scenario import Scenario, is_fmu_path
 from .cosim.toml_text import key_text as _key
@@ -194,8 +195,6 @@ def _inside(path: Path, folder: Path) -> bool:
 
 def _project_model(sc: Scenario, inst: Any) -> bool:
     """Whether the instance's FMU is one of the resolver's models (by name, with a build stamp)."""
-    from .build import BuildError, read_stamp
-
     if inst.model_name not in sc.resolver.models():
         return False
     try:

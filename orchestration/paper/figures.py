@@ -77,8 +77,9 @@ def draw_figure(title: str, panels: Sequence[str], runs: Sequence[str],
     marks : sequence of float
         Times (s) of vertical marks (the mass changes).
     """
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     matplotlib.use("Agg")
+    # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     import matplotlib.pyplot as plt
 
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]

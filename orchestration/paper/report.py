@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cosim.results import json_safe
+from ..cosim.results import json_safe, read_results
 from ..metrics import claims as claims_mod
 from ..metrics.aggregate import add_derived, aggregate, metrics_markdown
 from ..metrics.run import HEADING_BAND, PEAK_WINDOW, POSITION_BAND, STEADY_SKIP, flatten
@@ -50,8 +50,6 @@ def write_all(man: Manifest, names: Sequence[str], outcomes: Sequence[Any], out:
               wall0: float, say: Callable[[str], None],
               verification: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
     """Metrics, claims, figures and the report (wall time filled in by :func:`finish_report`)."""
-    from orchestration.cosim.results import read_results
-
     labels = {r: man.runs[r].label for r in names}
     flat = seed_table(names, outcomes, seeds)
     agg = aggregate(flat)

@@ -36,11 +36,13 @@ from typing import Any
 
 import numpy as np
 
-from ..cosim.results import json_safe
+from ..cosim.results import json_safe, read_results
+from ..cosim.scenario import Overrides
 from ..study.dask_backend import make_executor
 from ..study.local import LocalExecutor, default_workers
 from ..study.plan import Plan, check, make_plan
 from ..study.spec import StudyError, StudySpec
+from .figures import panel_signals
 from .manifest import Manifest, ManifestError, load_manifest
 
 DEFAULT_SEEDS = 10
@@ -101,8 +103,6 @@ class PaperResult:
 # -- the worker -----------------------------------------------------------------------------------
 def traces(res: Any) -> dict[str, np.ndarray]:
     """The figure signals of one run: value, reference and error per panel (float32)."""
-    from .figures import panel_signals
-
     out = {"time": res.time.astype(np.float32)}
     for key in TRACE_KEYS:
         sig = panel_signals(res, key)
@@ -119,13 +119,11 @@ def run_task(task: Task) -> Outcome:
 
     Never raises: a failure is an :class:`Outcome` with status "failed" and the error text.
     """
-    from orchestration.api import load_scenario
-    from orchestration.cosim.master import Master, SimulationError
-    from orchestration.cosim.observers import CsvRecorder
-    from orchestration.cosim.results import read_results
-    from orchestration.cosim.scenario import Overrides
+    from orchestration.api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
+    from orchestration.cosim.master import Master, SimulationError  # deferred: fmpy (64 ms)
+    from orchestration.cosim.observers import CsvRecorder  # deferred: fmpy (40 ms), as above
 
-    from ..metrics.run import run_metrics
+    from ..metrics.run import run_metrics  # deferred: the metrics (17 ms), which --help skips
 
     t0 = time.perf_counter()
     out = Path(task.out_dir)
@@ -161,13 +159,11 @@ def verify_task(item: tuple[str, str, str, float | None]) -> dict[str, Any]:
     difference (m), the bound h v_peak (m) of ``tests/paper/test_reference.py`` and the timing.
     Never raises (an error is returned in ``error``).
     """
-    from components.trajectory import minimum_jerk_peaks
-    from orchestration.api import load_scenario
-    from orchestration.cosim.results import read_results
-    from orchestration.cosim.scenario import Overrides
+    from components.trajectory import minimum_jerk_peaks  # deferred: 6 ms, which --help skips
+    from orchestration.api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
 
-    from ..metrics.run import segments_of
-    from .reference import run_reference
+    from ..metrics.run import segments_of  # deferred: the metrics (17 ms), which --help skips
+    from .reference import run_reference  # deferred: 14 ms, which --help skips
 
     run, scenario, folder, stop = item
     t0 = time.perf_counter()
@@ -211,8 +207,7 @@ def _verify_items(man: Manifest, names: Sequence[str], outcomes: Sequence[Outcom
 def prepare(manifest: Manifest, runs: Sequence[str], backend: str, fmu_dir: Any,
             stop: float | None) -> None:
     """Validate every scenario once and build missing or stale FMUs (before the pool starts)."""
-    from orchestration.api import load_scenario
-    from orchestration.cosim.scenario import Overrides
+    from orchestration.api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
 
     for name in runs:
         load_scenario(manifest.runs[name].scenario, Overrides(stop=stop), backend=backend,
@@ -280,7 +275,7 @@ def run_paper(out: str | Path, seeds: int = DEFAULT_SEEDS, workers: int | None =
         workers (one thread each; ``allow_threads`` only warns about more). The workers need the
         project installed and ``out`` on a file system they share.
     """
-    from . import report
+    from . import report  # deferred: report, metrics (42 ms): --help skips them
 
     wall0 = time.perf_counter()
     say = log or (lambda s: None)
@@ -369,10 +364,8 @@ def rebuild(out: str | Path, manifest: str | Path | None = None,
     No simulation; the report keeps the recorded run times and adds this pass's time. The reference
     check is recomputed only if the recorded runs have none.
     """
-    from orchestration.cosim.results import read_results
-
-    from ..metrics.run import run_metrics
-    from . import report
+    from ..metrics.run import run_metrics  # deferred: the metrics (17 ms), which --help skips
+    from . import report  # deferred: report, metrics (42 ms): --help skips them
 
     wall0 = time.perf_counter()
     say = log or (lambda s: None)

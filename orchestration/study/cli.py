@@ -26,7 +26,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..cosim.scenario import ScenarioError
 from ..options import add_instance_options, split_steps
+from ..project import find_scenario
 from .spec import StudyError, from_args, is_study_file, load_study, parse_seeds
 
 
@@ -80,8 +82,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _study_path(args: argparse.Namespace) -> Path:
     """The study or scenario file of the command line: a path or a shipped one's name."""
-    from ..cosim.scenario import ScenarioError
-    from ..project import find_scenario
     try:
         return find_scenario(args.study)
     except ScenarioError as e:
@@ -135,6 +135,7 @@ def spec_from_args(args: argparse.Namespace) -> Any:
 
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     """The ``sweep`` subcommand."""
+    # deferred: the engine loads the API and fmpy (0.1 s); --help runs no study
     from .engine import StudyInterrupted, run_study
 
     if args is None or not isinstance(args, argparse.Namespace):

@@ -18,6 +18,7 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
+from .local import LocalExecutor
 from .spec import StudyError
 
 
@@ -27,6 +28,7 @@ class DaskExecutor:
     def __init__(self, address: str, allow_threads: bool = False, timeout: float = 30.0,
                  warn: Callable[[str], None] | None = None):
         try:
+            # deferred: dask.distributed (0.7 s) is optional: only for --scheduler
             from distributed import Client
         except ImportError:
             raise StudyError("--scheduler needs dask.distributed: pip install "
@@ -72,6 +74,7 @@ class DaskExecutor:
         A task Dask gives up on (its workers kept dying) yields ``on_error(item, exception)`` (or
         raises without it).
         """
+        # deferred: dask.distributed (0.7 s) is optional: only for --scheduler
         from distributed import as_completed
 
         items = list(items)
@@ -120,5 +123,4 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
             raise StudyError("give --workers or --scheduler, not both (the Dask cluster's "
                              "workers run the tasks)")
         return DaskExecutor(scheduler, allow_threads=allow_threads, warn=warn)
-    from .local import LocalExecutor
     return LocalExecutor(workers)

@@ -17,10 +17,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
+from ..api import load_scenario
+from ..cosim.overlay import merged_text
 from ..cosim.results import json_safe
+from ..cosim.scenario import Overrides
 from .dask_backend import make_executor
 from .plan import Plan, Run, applicable, check, grid, make_plan, uses_of
 from .spec import StudyError, StudySpec
+from .summary import write_summary
 from .table import RunTable, signals_deferred
 from .worker import Task, run_task
 
@@ -55,8 +61,6 @@ class StudyResult:
 
 def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | None,
            build: bool, keep_traces: bool, log_start: bool) -> list[Task]:
-    from orchestration.cosim.overlay import merged_text
-
     # what a worker without the files loads: an overlay with its bases merged, in full
     texts = {n: merged_text(p) or Path(p).read_text(encoding="utf-8")
              for n, p in plan.spec.scenarios.items()}
@@ -69,9 +73,6 @@ def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | 
 
 def prepare_fmus(spec: StudySpec, fmu_dir: str | Path | None) -> None:
     """Build missing or stale FMUs of the study's scenarios here, once, before a local pool."""
-    from orchestration.api import load_scenario
-    from orchestration.cosim.scenario import Overrides
-
     choices = dict.fromkeys(uses_of(spec, point) for point in grid(spec))
     for path in spec.scenarios.values():
         for uses in choices:
@@ -176,7 +177,6 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None,
         result.files.append(pq)
     result.wall_time = time.perf_counter() - t0
     if summary:
-        from .summary import write_summary
         result.files += write_summary(out, plan, table, wall_time=result.wall_time,
                                       executor=result.executor)
     return result
@@ -233,6 +233,5 @@ def _point_text(run: Run) -> str:
 def _bar(total: int, show: bool) -> Any:
     if not show:
         return None
-    from tqdm import tqdm
     return tqdm(total=total, unit="run", desc="study", file=sys.stderr, dynamic_ncols=True,
                 smoothing=0.1)

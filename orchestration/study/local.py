@@ -7,7 +7,6 @@ One worker runs the tasks in this process (no pool).
 """
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -44,6 +43,8 @@ class LocalExecutor:
 
     def _get_pool(self, n: int) -> Any:
         if self._pool is None:
+            import multiprocessing  # deferred: 6 ms of --help's start-up; only a pool needs it
+
             ctx = multiprocessing.get_context("spawn")
             self._pool = ctx.Pool(n, initializer=_ignore_sigint,
                                   maxtasksperchild=self.MAX_TASKS_PER_CHILD)

@@ -9,6 +9,7 @@ grid extended by a value only adds runs, and two points that set the same parame
 """
 from __future__ import annotations
 
+import difflib
 import hashlib
 import itertools
 import json
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..cosim.scenario import Overrides, ScenarioError
 from .spec import StudyError, StudySpec, is_model_axis
 
 
@@ -27,6 +29,7 @@ def scenario_hash(path: str | Path) -> str:
     Of an overlay (``extends``), of the merged scenario written out, so that a change to a base
     changes the hash of every scenario over it.
     """
+    # deferred: the TOML overlay reader (2 ms); --help reads none
     from orchestration.cosim.overlay import merged_text
 
     merged = merged_text(path)
@@ -144,10 +147,7 @@ def applicable(spec: StudySpec) -> Applicability:
     Each is loaded once, in-process, nothing built. Problems: scenarios that do not load,
     parameters no scenario has (with the nearest names), a seed parameter missing.
     """
-    import difflib
-
-    from orchestration.api import load_scenario
-    from orchestration.cosim.scenario import Overrides, ScenarioError
+    from orchestration.api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
 
     names = [p for p in spec.parameters if not is_model_axis(p)]
     has: dict[tuple[str, Uses], set[str]] = {}
@@ -259,8 +259,7 @@ def check(plan: Plan) -> None:
 
     Runs differing only by seed are checked once, with the smallest and the largest seed.
     """
-    from orchestration.api import load_scenario
-    from orchestration.cosim.scenario import Overrides, ScenarioError
+    from orchestration.api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
 
     spec = plan.spec
     seed_prefix = f"{spec.seed_parameter}="

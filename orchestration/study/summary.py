@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..cosim.results import json_safe
+from ..metrics import claims as claims_mod
 from .plan import Plan
 from .table import RunTable
 
@@ -78,8 +79,6 @@ def _point_cell(point: dict[str, Any], params: Sequence[str]) -> list[str]:
 
 def claims_by_point(plan: Plan, table: RunTable) -> list[dict[str, Any]]:
     """The paper's claims evaluated at every grid point (runs paired by seed)."""
-    from orchestration.metrics import claims as claims_mod
-
     seeds = plan.spec.seeds or (None,)
     out = []
     for i, point in enumerate(plan.points):
@@ -246,8 +245,9 @@ def draw_figures(out: Path, plan: Plan, agg: list[dict[str, Any]], metrics: Sequ
     """One figure per varied group: every metric against its first parameter."""
     if not plan.spec.groups:
         return []
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     matplotlib.use("Agg")
+    # deferred: matplotlib (0.4 s, pyplot 0.9 s with numpy); only figures need it
     import matplotlib.pyplot as plt
 
     shown = [m for m in metrics if any(row["metrics"][m]["n"] for row in agg)]

@@ -166,9 +166,9 @@ class RunTable:
     def write_parquet(self, plan: Plan | None) -> Path | None:
         """``runs.parquet`` with every metric (None without pyarrow)."""
         try:
-            # pyarrow ships no type stubs
+            # deferred: pyarrow (0.24 s) is optional; it ships no type stubs
             import pyarrow as pa  # type: ignore[import-untyped]
-            import pyarrow.parquet as pq  # type: ignore[import-untyped]
+            import pyarrow.parquet as pq  # type: ignore[import-untyped]  # deferred: as above
         except ImportError:
             return None
         records = self.ordered(plan)

@@ -23,7 +23,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import components
+
+from ..api import load_scenario, simulate
 from ..cosim import interruption
+from ..cosim.master import SimulationError
+from ..cosim.scenario import Overrides, ScenarioError
+from ..metrics.aggregate import add_derived
+from ..metrics.run import flatten, run_metrics
+from .plan import scenario_hash
 
 
 @dataclass
@@ -57,13 +65,10 @@ def worker_name() -> str:
 @functools.lru_cache(maxsize=1)
 def components_identity() -> str:
     """``VERSION DIGEST`` of the ``components`` this worker runs (recorded with every run)."""
-    import components
     return f"{components.__version__} {components.source_digest()}"
 
 
 def _scenario_file(task: Task, tmp: str) -> str:
-    from .plan import scenario_hash
-
     p = Path(task.scenario_path)
     try:
         if p.is_file() and scenario_hash(p) == task.scenario_hash:
@@ -77,9 +82,6 @@ def _scenario_file(task: Task, tmp: str) -> str:
 
 def metrics_of(res: Any) -> dict[str, float]:
     """The flattened metrics of a run (the paper study's, plus ``unsettled``)."""
-    from orchestration.metrics.aggregate import add_derived
-    from orchestration.metrics.run import flatten, run_metrics
-
     return add_derived(flatten(run_metrics(res)))
 
 
@@ -92,10 +94,6 @@ def run_task(task: Task) -> dict[str, Any]:
     the traceback of anything else). A ``KeyboardInterrupt`` (Ctrl-C, the CLI's SIGTERM: only
     where the run is in the study's own process; pool workers ignore SIGINT) is raised.
     """
-    from orchestration.api import load_scenario, simulate
-    from orchestration.cosim.master import SimulationError
-    from orchestration.cosim.scenario import Overrides, ScenarioError
-
     t0 = time.perf_counter()
     if task.log_start:
         print(f"study: run {task.key} started on {worker_name()}", file=sys.stderr, flush=True)
