@@ -32,6 +32,7 @@ FMU's `documentation/index.html` too, with the equations.
 def markdown() -> str:
     """The page, one section per model of the registry."""
     with _project_on_path():
+        # importable only once _project_on_path() has put fmus/ on sys.path
         from biplane_fmu_support.documentation import variables_table
     parts = [HEADER]
     for entry in MODELS.values():

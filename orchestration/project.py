@@ -15,8 +15,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import components
+from components.catalog import MODELS, block_class
+from components.parameters import ParameterError, describe, with_overrides
+
+from . import build as builder
+from .build import BuildError, check_same_build, modified_members, read_stamp
 from .cosim.interface import Interface, InterfaceError, Variable
 from .cosim.messages import short
+from .cosim.names import suggest
 from .cosim.resolver import VersionMismatch
 from .cosim.scenario import Instance, ScenarioError, TimeTable
 from .native_loader import CONFIG_NAME, PLATFORM_DIRS
@@ -30,10 +37,6 @@ def block_interface(model_name: str) -> Interface:
 
     Inputs, outputs, then parameters; value references are positions in that order.
     """
-    import components
-    from components.catalog import block_class
-    from components.parameters import describe
-
     cls: Any = block_class(model_name)
     variables: dict[str, Variable] = {}
 
@@ -104,8 +107,6 @@ class ScenarioNotFound(ScenarioError):
     """A scenario argument that is neither a file nor the name of a shipped scenario."""
 
     def __init__(self, arg: str):
-        from .cosim.names import suggest
-
         name = str(arg)[:-5] if str(arg).endswith(".toml") else str(arg)
         near = suggest(name, shipped_scenarios(), list_known=False)
         top = ", ".join(n for n in shipped_scenarios() if "/" not in n)
@@ -177,13 +178,10 @@ class ProjectResolver:
 
     def models(self) -> Sequence[str]:
         """The model names of the registry (:data:`components.catalog.MODELS`)."""
-        from components.catalog import MODELS
         return tuple(MODELS)
 
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
         """The FMU file of each model (built first when ``build``), and the problems."""
-        from . import build as builder
-
         if build:
             paths = builder.ensure_built(self.fmu_dir, models)
             return dict(zip(models, (Path(p) for p in paths), strict=False)), []
@@ -201,8 +199,6 @@ class ProjectResolver:
 
     def find_fmu(self, name: str) -> Path | None:
         """The built FMU of model ``name`` in ``fmu_dir``, if there is one."""
-        from . import build as builder
-
         p = Path(builder.fmu_path(name, self.fmu_dir))
         return p if p.is_file() else None
 
@@ -212,14 +208,13 @@ class ProjectResolver:
 
     def block_instance(self, name: str, interface: Interface) -> Any:
         """The block of ``model`` run in-process as instance ``name``."""
+        # deferred: block_instance loads fmpy (76 ms); --help needs no block
         from .block_instance import BlockInstance
         return BlockInstance(name, interface)
 
     def input_range_problem(self, owner: str, model: str, variable: str,
                             value: float) -> str | None:
         """The block's declared range of the input (the same rule and wording as the FMU's)."""
-        from components.catalog import block_class
-
         cls: Any = block_class(model)
         for sig in cls.inputs:
             names = sig.element_names()
@@ -233,9 +228,6 @@ class ProjectResolver:
         The rules are ranges and choices, the set-up checks the ESO and RK4 stability of the
         estimator and the inertia, as the FMU checks them at initialisation.
         """
-        from components.catalog import block_class
-        from components.parameters import ParameterError, with_overrides
-
         who = f"{owner} ({model})"
         cls: Any = block_class(model)
         try:
@@ -267,8 +259,6 @@ class ProjectResolver:
             self._modified_warnings(instances)
 
     def _modified_warnings(self, instances: Mapping[str, Instance]) -> list[str]:
-        from .build import BuildError, modified_members
-
         out, seen = [], set()
         for inst in instances.values():
             if inst.path is None or inst.path in seen or self.trust_modified:
@@ -287,9 +277,6 @@ class ProjectResolver:
     def _weight_warnings(self, instances: Mapping[str, Instance],
                          timetables: Sequence[TimeTable],
                          driven: Mapping[tuple[str, str], str]) -> list[str]:
-        from components.catalog import block_class
-        from components.parameters import with_overrides
-
         out = []
         for inst in instances.values():
             if inst.model_name != "BiplanePlant":
@@ -330,10 +317,6 @@ class ProjectResolver:
         and each must hold what its build put in it (:func:`orchestration.build.modified_members`),
         unless :attr:`trust_modified`.
         """
-        import components
-
-        from .build import BuildError, check_same_build, read_stamp
-
         stamps: dict[str, Any] = {}
         for path in paths:
             if str(path) in stamps:
@@ -362,8 +345,6 @@ class ProjectResolver:
         return stamps
 
     def _check_contents(self, path: str, stamps: dict[str, Any]) -> None:
-        from .build import modified_members
-
         changed = modified_members(path)
         if not changed:
             return
@@ -378,7 +359,6 @@ class ProjectResolver:
 
     def versions(self) -> dict[str, str]:
         """The version of ``components``, for the metadata."""
-        import components
         return {"components": components.__version__}
 
     def prepare_process(self) -> None:
@@ -389,6 +369,7 @@ class ProjectResolver:
         the run (seen: a later in-process build then made FMUs without a binary).
         """
         try:
+            # deferred on purpose: this import is the method's job (the docstring says why)
             import pythonfmu  # noqa: F401
         except ImportError:
             pass

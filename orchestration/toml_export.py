@@ -21,6 +21,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from .build import BuildError, modified_members, read_stamp
 from .cosim.interface import Interface
 from .cosim.scenario import Scenario, is_fmu_path
 from .cosim.toml_text import key_text as _key
@@ -198,8 +199,6 @@ def _project_model(sc: Scenario, inst: Any) -> bool:
     An FMU whose contents differ from its stamp's digests is not: it is kept as a file, never
     swapped for the model's own FMU (:func:`modified_fmus` says so).
     """
-    from .build import BuildError, modified_members, read_stamp
-
     if inst.model_name not in sc.resolver.models():
         return False
     try:
@@ -222,8 +221,6 @@ def modified_fmus(sc: Scenario) -> list[str]:
         Notes naming the instance, the FMU and what differs: the export keeps such an FMU as a
         file instead of naming its model.
     """
-    from .build import BuildError, modified_members
-
     out = []
     for name, inst in sc.instances.items():
         if inst.path is None or inst.model_name not in sc.resolver.models():

@@ -196,7 +196,7 @@ class Fmu3Instance(FmuInstance):
         None when the shims are unavailable (:func:`orchestration.cosim.native_steps.fmi3_shims`)
         or a bound key is an array element (those go through the arrays' whole values).
         """
-        from . import native_steps
+        from . import native_steps  # deferred: numpy and the C loop, for a native plan only
 
         shims = native_steps.fmi3_shims()
         if shims is None or any(k in self.interface.elements for k in keys):

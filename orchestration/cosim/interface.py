@@ -13,9 +13,12 @@ FMI's structured naming gives vectors as scalar variables ``v[1]`` .. ``v[n]``;
 from __future__ import annotations
 
 import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .archives import policy, size_text
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -144,6 +147,7 @@ def _bound(type_: str, text: Any) -> float | None:
 
 def _fmi3_interface(path: Path, md: Any) -> Interface:
     """The interface of an FMI 3.0 FMU (:mod:`orchestration.cosim.interface_fmi3`)."""
+    # deferred: an FMI 2.0 description needs none of it; at the top it would be read first
     from .interface_fmi3 import Fmi3Unsupported, fmi3_variables
 
     try:
@@ -175,8 +179,6 @@ def check_archive(path: Path) -> None:
     InterfaceError
         Naming the file and the first such entry; also when the file is not a ZIP archive.
     """
-    import zipfile
-
     if not Path(path).is_file():        # a folder, a named pipe (would block), a device
         raise InterfaceError(f"{path}: not an FMU (not a regular file)")
     try:
@@ -207,9 +209,7 @@ VR_MAX = 2 ** 32 - 1
 
 def _fmi_version(path: Path) -> str:
     """The ``fmiVersion`` attribute of the FMU's ``modelDescription.xml`` (read alone)."""
-    import zipfile
-
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), only where an FMU is read
 
     try:
         with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
@@ -243,8 +243,6 @@ def _check_variable(path: Path, v: Any, seen: dict[str, Variable]) -> None:
 
 def _check_size(path: Path, infos: list) -> None:
     """Refuse an FMU whose extraction would go over the process's archive limits."""
-    from .archives import policy, size_text
-
     limits = policy()
     if len(infos) > limits.max_entries:
         raise InterfaceError(f"{path}: {len(infos)} entries, more than the limit of "
@@ -268,7 +266,7 @@ def fmu_interface(path: Path) -> Interface:
         If the file cannot be read, or is not an FMI 2.0 or 3.0 FMU with co-simulation, or uses
         what the master does not support (:mod:`~orchestration.cosim.interface_fmi3`).
     """
-    from fmpy import read_model_description
+    from fmpy import read_model_description  # deferred: fmpy (0.1 s); --help never reads an FMU
 
     path = Path(path)
     check_archive(path)

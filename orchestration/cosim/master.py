@@ -67,7 +67,10 @@ import numpy as np
 
 from . import interruption
 from .algorithm import Algorithm
+from .archives import extract_fmu
 from .fmu_instance import InstanceError
+from .fmu_open import open_instance
+from .interface import check_archive
 from .layout import NonFinite
 from .observers import Observer, RunEnd, RunStart
 from .resolver import VersionMismatch  # noqa: F401 - raised by the resolver's check; cli, tests
@@ -229,9 +232,6 @@ class Master:
             for name, inst in self.sc.instances.items():
                 sims[name] = self.sc.resolver.block_instance(name, inst.interface)
             return
-        from .archives import extract_fmu
-        from .fmu_open import open_instance
-        from .interface import check_archive
         resolver = self.sc.resolver
         if resolver is not None:
             resolver.prepare_process()

@@ -6,6 +6,7 @@ block's interface); each FMU file is read once.
 """
 from __future__ import annotations
 
+import stat
 from pathlib import Path
 
 from .interface import Interface, InterfaceError, fmu_interface
@@ -126,8 +127,6 @@ class Resolution:
 
 def _not_a_file(p: Path) -> str:
     """What ``p`` is when it exists but is not a regular file ("a folder", ...); "" if missing."""
-    import stat
-
     try:
         mode = p.stat().st_mode
     except OSError:

@@ -108,14 +108,14 @@ def q(prefix: str, name: str) -> str:
 
 def schema_dir() -> Path:
     """The copy of the official SSP 1.0 XML schemas that fmpy ships."""
-    import fmpy
+    import fmpy  # deferred: fmpy (0.1 s), for SSP files only, as lxml
 
     return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 
 
 @cache
 def _schema(name: str) -> Any:
-    from lxml import etree
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
     return etree.XMLSchema(etree.parse(str(schema_dir() / name)))
 

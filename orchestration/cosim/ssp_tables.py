@@ -75,7 +75,7 @@ def check_against_fmus(reader: SspReader) -> None:
 
 def default_base_step(reader: SspReader) -> tuple[float, str]:
     """The smallest DefaultExperiment stepSize of the FMUs, else :data:`DEFAULT_BASE_STEP`."""
-    from fmpy import read_model_description
+    from fmpy import read_model_description  # deferred: fmpy (0.1 s), for SSP files only
 
     steps = []
     for comp in reader.components.values():
