@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import functools
 import hashlib
 import importlib.util
 import itertools
@@ -219,6 +220,9 @@ def write_contents(fmu: Path | str) -> None:
 def modified_members(path: Path | str) -> list[str]:
     """What in the FMU file ``path`` is not as its build left it, checked against its stamp.
 
+    Read once per file and version of it (path, size, modification time): ``validate``'s
+    warning and the master's refusal ask for the same FMUs.
+
     The ``components`` and support packages against the stamp's ``components_digest`` and
     ``support_digest``, the FMU's script against ``script_digest``, and every member against
     :data:`CONTENTS_ARCNAME` (an FMU built before it was written has none: the three digests
@@ -234,6 +238,13 @@ def modified_members(path: Path | str) -> list[str]:
     list of str
         One line per difference (``"resources/biplane_plant.py: changed"``); empty if none.
     """
+    st = os.stat(path)
+    return list(_modified_members(str(path), st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=64)
+def _modified_members(path: str, size: int, mtime_ns: int) -> tuple[str, ...]:
+    """:func:`modified_members` of one version of the file (``size`` and ``mtime_ns`` key it)."""
     stamp = read_stamp(path)
     out = []
     with zipfile.ZipFile(path) as zf:
@@ -253,14 +264,14 @@ def modified_members(path: Path | str) -> list[str]:
             try:
                 contents = json.loads(zf.read(CONTENTS_ARCNAME))
             except ValueError:
-                return out + [f"{CONTENTS_ARCNAME}: not readable"]
+                return (*out, f"{CONTENTS_ARCNAME}: not readable")
             for name in sorted(names - {CONTENTS_ARCNAME}):
                 if name not in contents:
                     out.append(f"{name}: added")
                 elif _member_digest(zf.read(name)) != contents[name]:
                     out.append(f"{name}: changed")
             out += [f"{name}: removed" for name in sorted(set(contents) - names)]
-    return list(dict.fromkeys(out))
+    return tuple(dict.fromkeys(out))
 
 
 def check_same_build(paths: Sequence[Path | str]) -> dict[str, Any]:

@@ -154,13 +154,15 @@ class Extractor:
     def __contains__(self, member: str) -> bool:
         return member in self.members
 
-    def extract(self, member: str) -> Path:
+    def extract(self, member: str, zf: zipfile.ZipFile | None = None) -> Path:
         """Extract ``member`` (once) and return its path.
 
         Parameters
         ----------
         member : str
             Its name in the archive.
+        zf : zipfile.ZipFile, optional
+            The archive, open (:meth:`extract_all` opens it once for all members).
 
         Returns
         -------
@@ -175,6 +177,9 @@ class Extractor:
         """
         if member in self.extracted:
             return self.extracted[member]
+        if zf is None:
+            with zipfile.ZipFile(self.archive) as own:
+                return self.extract(member, own)
         info = self.members[member]
         if self.written + info.file_size > self.limits.max_bytes:
             raise ArchiveLimitError(
@@ -187,8 +192,7 @@ class Extractor:
                                     f"outside its folder")
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
-            with zipfile.ZipFile(self.archive) as zf, zf.open(info) as src, \
-                    open(target, "wb") as out:
+            with zf.open(info) as src, open(target, "wb") as out:
                 shutil.copyfileobj(src, out, 1024 * 1024)
         except (zipfile.BadZipFile, EOFError) as e:
             target.unlink(missing_ok=True)
@@ -220,12 +224,13 @@ class Extractor:
                 f"'{big.filename}', {size_text(big.file_size)}), over the limit of "
                 f"{size_text(self.limits.max_bytes)} extracted from one archive (--max-extract "
                 f"SIZE raises it)")
-        for name, info in self.members.items():
-            if info.is_dir():
-                self.dest.joinpath(*[p for p in name.split("/") if p]).mkdir(
-                    parents=True, exist_ok=True)
-            else:
-                self.extract(name)
+        with zipfile.ZipFile(self.archive) as zf:
+            for name, info in self.members.items():
+                if info.is_dir():
+                    self.dest.joinpath(*[p for p in name.split("/") if p]).mkdir(
+                        parents=True, exist_ok=True)
+                else:
+                    self.extract(name, zf)
 
 
 def extract_fmu(path: Path, dest: Path) -> Path:
