@@ -1,10 +1,16 @@
 """The serialised FMU state: versioned JSON holding plain data only.
 
-``fmi2SerializeFMUstate`` writes one UTF-8 JSON object::
+``fmi2SerializeFMUstate`` writes one UTF-8 JSON object, without spaces, its header first::
 
-    {"format": "biplane-cosim FMU state", "version": 1, "model": "BiplanePlant",
-     "components_version": "1.0.0", "components_digest": "...", "support_digest": "...",
-     "state": {...}}
+    {"format":"biplane-cosim FMU state","version":2,"sha256":"<64 hex digits>",
+     "model":"BiplanePlant","components_version":"1.0.0","components_digest":"...",
+     "support_digest":"...","state":{...}}
+
+``sha256`` is the SHA-256 (lower-case hex) of every byte after its 64 digits: the closing
+quote, the build's identity and the state. :func:`loads` reads a state only if it starts with
+exactly the header :data:`HEADER` and the checksum matches, so any change to the bytes (a
+flipped bit, a cut, an edit) is refused before anything in them is used; a document of another
+layout is refused too, with what it is (another version, another format) when that can be said.
 
 ``state`` is the slave's state (variable values, start time, life-cycle state, the stepper's
 state with the blocks' discrete states and random generators) encoded by :func:`encode`:
@@ -19,12 +25,13 @@ included); everything JSON cannot say is a one-key object::
 Anything else (an object, bytes, a numpy array) is not plain data: :func:`encode` refuses it,
 naming where in the state it is. :func:`loads` reads only this format: it never imports or calls
 anything named by the bytes (no ``pickle``), and it rejects with :class:`StateFormatError` (a
-message saying what the bytes are and what was expected) bytes that are not JSON, not this
-format, another format version, or a state of another model or another build
-(components version and digest, support package digest).
+message saying what the bytes are and what was expected) bytes whose checksum does not
+match, that are not JSON, not this format, another format version, or a state of another
+model or another build (components version and digest, support package digest).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import struct
@@ -33,8 +40,12 @@ from typing import Any
 
 #: The ``format`` field of every serialised state.
 FORMAT = "biplane-cosim FMU state"
-#: The version of the format this code writes and reads.
-VERSION = 1
+#: The version of the format this code writes and reads (1 had no checksum).
+VERSION = 2
+#: The bytes every serialised state starts with; the 64 hex digits of its checksum follow.
+HEADER = f'{{"format":"{FORMAT}","version":{VERSION},"sha256":"'.encode("ascii")
+_DIGITS = 64
+_HEX = frozenset(b"0123456789abcdef")
 #: Fields naming the build that wrote a state; a state is read only by the same build.
 IDENTITY_KEYS = ("model", "components_version", "components_digest", "support_digest")
 
@@ -116,10 +127,33 @@ def decode(value: Any, where: str = "state") -> Any:
 
 def dumps(identity: Mapping[str, str], state: Any) -> bytes:
     """The serialised state: ``identity`` (the :data:`IDENTITY_KEYS`) and the encoded state."""
-    doc = {"format": FORMAT, "version": VERSION, **{k: identity[k] for k in IDENTITY_KEYS},
-           "state": encode(state)}
-    return json.dumps(doc, separators=(",", ":"), allow_nan=False,
+    doc = {**{k: identity[k] for k in IDENTITY_KEYS}, "state": encode(state)}
+    body = json.dumps(doc, separators=(",", ":"), allow_nan=False,
                       ensure_ascii=False).encode("utf-8")
+    return seal(b'",' + body[1:])
+
+
+def seal(rest: bytes) -> bytes:
+    """:data:`HEADER`, the SHA-256 of ``rest`` and ``rest``: the bytes of a state.
+
+    ``rest`` is what follows the checksum's digits (``b'","model":...}'``).
+    """
+    return HEADER + hashlib.sha256(rest).hexdigest().encode("ascii") + rest
+
+
+def _check_sum(blob: bytes) -> None:
+    """Raise StateFormatError unless ``blob`` (starting with HEADER) carries its own checksum."""
+    start = len(HEADER)
+    digits, rest = blob[start:start + _DIGITS], blob[start + _DIGITS:]
+    if len(digits) < _DIGITS or not set(digits) <= _HEX:
+        raise StateFormatError(f"a damaged {FORMAT} ({len(blob)} bytes): its checksum field "
+                               f"{digits[:_DIGITS]!r} is not 64 lower-case hex digits")
+    actual = hashlib.sha256(rest).hexdigest()
+    if actual != digits.decode("ascii"):
+        raise StateFormatError(f"a damaged {FORMAT} ({len(blob)} bytes): its SHA-256 checksum "
+                               f"does not match (the header says {digits[:16].decode()}..., "
+                               f"the {len(rest)} bytes after it hash to {actual[:16]}...); the "
+                               f"state is not used")
 
 
 def _no_constants(name: str) -> Any:
@@ -141,6 +175,8 @@ def loads(blob: bytes, identity: Mapping[str, str]) -> Any:
     blob = bytes(blob)
     if not blob:
         raise StateFormatError("the serialised state is empty (0 bytes)")
+    if blob.startswith(HEADER):
+        _check_sum(blob)
     what = f"not a {FORMAT} ({_describe(blob)})"
     try:
         text = blob.decode("utf-8")
@@ -158,6 +194,10 @@ def loads(blob: bytes, identity: Mapping[str, str]) -> Any:
     if doc.get("version") != VERSION:
         raise StateFormatError(f"a {FORMAT} of format version {doc.get('version')!r}; this FMU "
                                f"reads version {VERSION} only")
+    if not blob.startswith(HEADER):
+        raise StateFormatError(f"{what}: a {FORMAT} of version {VERSION} that does not start "
+                               f"with its header {HEADER.decode()!r}, so its checksum cannot "
+                               f"be checked")
     if doc.get("model") != identity["model"]:
         raise StateFormatError(f"a state of the model {doc.get('model')!r}, not of "
                                f"{identity['model']!r}")

@@ -3,6 +3,7 @@ generators included, and bytes that are not a state of this FMU and build are re
 fmi2Error and a log line; a pickle is never executed. The format: ``state_format.py``."""
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -70,7 +71,7 @@ def test_non_finite_floats_are_explicit_and_the_bytes_are_strict_json():
     assert doc["state"] == [{"$float": "7ff8000000000000"}, {"$float": "7ff0000000000000"},
                             -0.0, 1e300]
     assert {k: doc[k] for k in ("format", "version")} == {"format": "biplane-cosim FMU state",
-                                                          "version": 1}
+                                                          "version": 2}
     assert {k: doc[k] for k in state_format.IDENTITY_KEYS} == IDENTITY
 
 
@@ -86,10 +87,19 @@ def test_data_that_is_not_plain_is_refused_naming_where(value, where):
     assert where in str(info.value)
 
 
+def resealed(doc: dict) -> bytes:
+    """``doc`` (a parsed state, edited) as a state's bytes again, with a matching checksum."""
+    body = {k: v for k, v in doc.items() if k not in ("format", "version", "sha256")}
+    text = json.dumps(body, separators=(",", ":"), ensure_ascii=False).encode()
+    return state_format.seal(b'",' + text[1:])
+
+
 def _doc(**changes) -> bytes:
     doc = json.loads(state_format.dumps(IDENTITY, {"x": 1.0}))
     doc.update(changes)
-    return json.dumps(doc).encode()
+    if "version" in changes:
+        return json.dumps(doc).encode()
+    return resealed(doc)
 
 
 @pytest.mark.parametrize("blob,text", [
@@ -99,8 +109,8 @@ def _doc(**changes) -> bytes:
     (b"{not json", "not JSON"),
     (b"[1, 2]", "its 'format' is 'list'"),
     (b'{"format": "something else"}', "its 'format' is 'something else'"),
-    (b'{"format": "biplane-cosim FMU state", "version": 1, "x": NaN}', "the literal NaN"),
-    (_doc(version=2), "of format version 2; this FMU reads version 1 only"),
+    (b'{"format": "biplane-cosim FMU state", "version": 2, "x": NaN}', "the literal NaN"),
+    (_doc(version=1), "of format version 1; this FMU reads version 2 only"),
     (_doc(model="BiplaneWind"), "a state of the model 'BiplaneWind', not of 'M'"),
     (_doc(components_digest="000"), "a state saved by another build of M (components_version "
      "'1.0', components_digest '000', support_digest 'def'); this FMU runs components_version "
@@ -115,6 +125,52 @@ def _doc(**changes) -> bytes:
 def test_bytes_that_are_not_a_state_of_this_build_are_rejected(blob, text):
     with pytest.raises(StateFormatError) as info:
         state_format.loads(blob, IDENTITY)
+    assert text in str(info.value), str(info.value)
+
+
+def flipped(blob: bytes, bit: int) -> bytes:
+    damaged = bytearray(blob)
+    damaged[bit // 8] ^= 1 << (bit % 8)
+    return bytes(damaged)
+
+
+def test_the_checksum_covers_every_byte_after_the_header():
+    """The documented layout: the header, the SHA-256 of the rest, the rest."""
+    blob = state_format.dumps(IDENTITY, {"x": 1.0, "t": (1, "ü")})
+    head = b'{"format":"biplane-cosim FMU state","version":2,"sha256":"'
+    assert blob.startswith(head)
+    digits, rest = blob[len(head):len(head) + 64], blob[len(head) + 64:]
+    assert digits.decode() == hashlib.sha256(rest).hexdigest() and rest.startswith(b'","model"')
+
+
+def test_every_single_bit_flip_of_a_small_state_is_refused():
+    blob = state_format.dumps(IDENTITY, {"x": 1.0, "n": [2, None, True], "f": math.nan})
+    accepted = []
+    for bit in range(len(blob) * 8):
+        try:
+            state_format.loads(flipped(blob, bit), IDENTITY)
+        except StateFormatError:
+            continue
+        accepted.append(bit)
+    assert accepted == [], f"{len(accepted)} of {len(blob) * 8} flips accepted"
+    assert same(state_format.loads(blob, IDENTITY), {"x": 1.0, "n": [2, None, True],
+                                                     "f": math.nan})
+
+
+@pytest.mark.parametrize("change,text", [
+    (lambda b: b[:-2] + b"2}", "its SHA-256 checksum does not match"),
+    (lambda b: b[:-1], "its SHA-256 checksum does not match"),
+    (lambda b: b.replace(b'"sha256":"', b'"sha256":"' + b"0" * 64)[:len(b)], "checksum does "
+     "not match"),
+    (lambda b: b[:60] + b[60:124].upper() + b[124:], "is not 64 lower-case hex digits"),
+    (lambda b: b[:59], "is not 64 lower-case hex digits"),
+    (lambda b: json.dumps(json.loads(b)).encode(), "does not start with its header"),
+], ids=["payload-edited", "cut", "checksum-zero", "checksum-upper-case", "checksum-cut",
+        "re-spaced"])
+def test_a_state_changed_after_it_was_written_is_refused(change, text):
+    blob = state_format.dumps(IDENTITY, {"x": 1.0})
+    with pytest.raises(StateFormatError) as info:
+        state_format.loads(change(blob), IDENTITY)
     assert text in str(info.value), str(info.value)
 
 
@@ -144,7 +200,7 @@ def test_the_serialised_state_is_json_with_the_build_and_the_generator(wind, log
         fmu.freeInstance()
     from orchestration.build import read_stamp
     stamp = read_stamp(wind.path)
-    assert doc["format"] == "biplane-cosim FMU state" and doc["version"] == 1
+    assert doc["format"] == "biplane-cosim FMU state" and doc["version"] == 2
     assert doc["model"] == "BiplaneWind"
     assert {k: doc[k] for k in ("components_version", "components_digest", "support_digest")} \
         == {k: stamp[k] for k in ("components_version", "components_digest", "support_digest")}
@@ -201,7 +257,7 @@ def test_a_state_of_another_model_build_or_shape_is_rejected(wind, logger, mutat
         doc = json.loads(bytes(fmu.serializeFMUstate(state)))
         fmu.freeFMUstate(state)
         mutate(doc)
-        blob = json.dumps(doc).encode()
+        blob = json.dumps(doc).encode() if doc["version"] != 2 else resealed(doc)
         status = status_of(fmu.deSerializeFMUstate, blob)
         if "does not fit" in text:            # readable, but it does not fit: SetFMUstate says
             assert status == OK
@@ -285,3 +341,35 @@ def test_a_state_that_cannot_be_serialised_is_an_error_of_serialize(tmp_path):
     assert message.startswith("BiplanePlant (instance 'odd'): fmi2SerializeFMUstate refused: the "
                               "state cannot be serialised: state['stepper']['discrete']['rng'] "
                               "is a builtins.object, which is not plain data")
+
+
+def test_every_bit_flip_of_a_serialised_state_is_refused_and_the_intact_one_restores(wind,
+                                                                                      logger):
+    """200 single-bit flips of a real FMU's state through fmpy: each refused with fmi2Error and
+    a log line; the intact bytes restore a state that serialises to the same bytes."""
+    fmu = running(wind, logger, "flips", 30)
+    try:
+        saved = fmu.getFMUstate()
+        blob = bytes(fmu.serializeFMUstate(saved))
+        bits = sorted(random.Random(2026).sample(range(len(blob) * 8), 200))
+        accepted = []
+        for bit in bits:
+            if status_of(fmu.deSerializeFMUstate, flipped(blob, bit)) != ERROR:
+                accepted.append(bit)
+                continue
+            line = logger.errors("flips")[-1]
+            assert line.startswith("BiplaneWind (instance 'flips'): fmi2DeSerializeFMUstate "
+                                   "refused: "), line
+        assert accepted == [], f"{len(accepted)} of 200 flips accepted"
+        damaged = logger.errors("flips")
+        assert sum("its SHA-256 checksum does not match" in m for m in damaged) > 150
+        restored = fmu.deSerializeFMUstate(blob)
+        fmu.setFMUstate(restored)
+        assert slave_status(fmu) == OK                  # the state was saved before the errors
+        again = fmu.getFMUstate()
+        assert bytes(fmu.serializeFMUstate(again)) == blob
+        fmu.doStep(30 * H, H)
+        for st in (saved, restored, again):
+            fmu.freeFMUstate(st)
+    finally:
+        fmu.freeInstance()
