@@ -58,6 +58,8 @@ class StudyResult:
     files: list[Path] = field(default_factory=list)
     #: Runs of the plan whose latest record is not ok (this pass or before).
     n_failed: int = 0
+    #: Damaged lines of ``runs.jsonl`` moved aside (:attr:`RunTable.problems`).
+    problems: list[str] = field(default_factory=list)
 
 
 def _tasks(plan: Plan, runs: list[Run], out: Path, backend: str, fmu_dir: str | None,
@@ -146,6 +148,9 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None,
             say(f"study: scenario '{name}' has no {', '.join(params)}: not varied there")
     check(plan)
     table = RunTable(out)
+    warn = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    for problem in table.problems:          # even with --quiet: a damaged record is news
+        warn(f"warning: {problem}")
     table.check_scenarios(plan)
     todo, done_before, skipped_failed = table.todo(plan, retry_failed)
     say(f"study: {len(plan.runs)} run(s) ({len(plan.points)} point(s) x "
@@ -154,6 +159,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None,
         + (" (skipped; --retry-failed reruns them)" if skipped_failed else "")
         + f", {len(todo)} to run")
     result = StudyResult(out, plan, done_before, skipped_failed, 0)
+    result.problems = list(table.problems)
     fdir = str(fmu_dir) if fmu_dir is not None else None
     executor: Any = None
     if todo:

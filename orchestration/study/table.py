@@ -5,8 +5,10 @@ Files in the study folder ``DIR``:
 - ``runs.jsonl``: the record, one JSON line per finished run (its key, scenario and content
   hash, varied values, seed, ``set`` strings, status, message, wall time, worker, the
   ``components`` version and source digest the worker ran, and every flattened metric),
-  appended and flushed to disk as each run finishes; the latest line of a key counts. A line
-  cut short by a kill is dropped on the next start.
+  appended and flushed to disk as each run finishes; the latest intact line of a key counts.
+  A damaged line (cut short by a kill, not UTF-8, not JSON, a field of the wrong type:
+  :mod:`.records`) is moved byte for byte to ``runs.rejected.jsonl`` on the next start, with a
+  warning naming the file, the line and what is wrong; the run it recorded is done again.
 - ``runs.csv``: one row per run (parameters, seed, status, message, wall time, the study's
   metrics), rewritten from the record after every run into a temporary file and renamed over
   the old one, so it is always whole (Ctrl-C, a kill, a full disk leave the previous version).
@@ -34,6 +36,7 @@ from typing import Any
 from ..cosim.results import json_safe
 from ..cosim.safe_files import open_appending, read_regular, replace_file, replacing
 from .plan import Plan, Run
+from .records import REJECTED_NAME, read_lines
 from .spec import StudyError
 
 RECORD_NAME = "runs.jsonl"
@@ -50,6 +53,8 @@ class RunTable:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.records: dict[str, dict[str, Any]] = {}
+        #: The damaged lines found in ``runs.jsonl`` and moved aside, one message each.
+        self.problems: list[str] = []
         self._load()
 
     @property
@@ -61,20 +66,20 @@ class RunTable:
         p = self.record_path
         if not p.is_file():
             return
-        text = read_regular(p).decode("utf-8")
-        good: list[str] = []
-        for line in text.splitlines():
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:      # the last line of a killed study
-                continue
-            if isinstance(rec, dict) and "key" in rec:
-                self.records[rec["key"]] = rec
-                good.append(line)
-        if len(good) != len([s for s in text.splitlines() if s.strip()]):
-            replace_file(p, "".join(g + "\n" for g in good))
+        data = read_regular(p)
+        intact, damaged = read_lines(data)
+        for _, rec in intact:
+            self.records[rec["key"]] = rec
+        if not damaged:
+            return
+        aside = self.out / REJECTED_NAME
+        with open_appending(aside) as f:
+            f.write(b"".join(d.raw + b"\n" for d in damaged))
+            os.fsync(f.fileno())
+        replace_file(p, b"".join(raw + b"\n" for raw, _ in intact))
+        for d in damaged:
+            self.problems.append(f"{p}: line {d.line} is not the record of a run: {d.why}; "
+                                 f"moved to {aside}, and its run will be done again")
 
     # -- resuming ---------------------------------------------------------------------------
     def check_scenarios(self, plan: Plan) -> None:
