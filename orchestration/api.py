@@ -30,6 +30,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from . import api_args as args
 from .cosim import files
 from .cosim.checks import step_count
 from .cosim.loader import from_tables
@@ -83,18 +84,32 @@ class System:
     def __init__(self, start: float = 0.0, stop: float = 1.0, base_step: float = 0.001,
                  algorithm: str = "gauss-seidel", title: str = "", description: str = "",
                  order: Sequence[str] | None = None):
+        self._problems: list[str] = []
+        self._changes: list[str] = []
         self._simulation: dict[str, Any] = {"start": start, "stop": stop,
                                             "base_step": base_step, "algorithm": algorithm}
-        if order is not None:
+        if order is not None and self._fine(args.names_problem("System", "order", order,
+                                                                "instance names")):
             self._simulation["order"] = list(order)
-        self.title = title
-        self.description = description
+        for key, text in (("title", title), ("description", description)):
+            self._fine(args.text_problem("System", key, text))
+        self.title = title if isinstance(title, str) else ""
+        self.description = description if isinstance(description, str) else ""
         self._instances: dict[str, dict[str, Any]] = {}
         self._connections: list[str] = []
         self._timetables: list[dict[str, Any]] = []
         self._recording: dict[str, Any] | None = None
-        self._problems: list[str] = []
-        self._changes: list[str] = []
+
+    def _fine(self, *problems: str | None) -> bool:
+        """Keep ``problems`` (for :meth:`build`); True when there are none."""
+        found = [p for p in problems if p]
+        self._problems += found
+        return not found
+
+    def _instance_args(self, call: str, name: Any, fmu: Any, parameters: Any) -> bool:
+        return self._fine(args.text_problem(call, "name", name),
+                          args.path_problem(call, "fmu", fmu),
+                          args.mapping_problem(call, "parameters", parameters))
 
     def add(self, name: str, fmu: str | Path, parameters: dict[str, Any] | None = None,
             step: float | None = None) -> None:
@@ -104,6 +119,8 @@ class System:
         vector with a list) to its value; ``step`` is its communication step, s (default: the
         base step).
         """
+        if not self._instance_args("System.add", name, fmu, parameters):
+            return
         if name in self._instances:
             self._problems.append(f"instance '{name}' is added twice (System.replace(name, "
                                   f"model) gives an instance another model)")
@@ -134,6 +151,8 @@ class System:
         step : float, optional
             Its communication step, s (default: the one it had).
         """
+        if not self._instance_args("System.replace", name, fmu, parameters):
+            return
         if name not in self._instances:
             self._problems.append(f"replace('{name}', ...): unknown instance '{name}'"
                                   f"{suggest(name, self._instances)}")
@@ -154,7 +173,9 @@ class System:
 
         ``"plant.meas"``, ``"plant.state[9]"``, ``"plant.meas[1:6]"`` (1-based, inclusive).
         """
-        self._connections.append(f"{src} -> {dst}")
+        if self._fine(args.text_problem("System.connect", "src", src),
+                      args.text_problem("System.connect", "dst", dst)):
+            self._connections.append(f"{src} -> {dst}")
 
     def timetable(self, target: str, times: Iterable[float], values: Iterable[float],
                   interpolation: str = "hold") -> None:
@@ -162,6 +183,12 @@ class System:
 
         ``times`` in s; held (``"hold"``) or interpolated (``"linear"``).
         """
+        call = "System.timetable"
+        if not self._fine(args.text_problem(call, "target", target),
+                          args.numbers_problem(call, "times", times),
+                          args.numbers_problem(call, "values", values),
+                          args.text_problem(call, "interpolation", interpolation)):
+            return
         self._timetables.append({"target": target, "times": list(times),
                                  "values": list(values), "interpolation": interpolation})
 
@@ -171,6 +198,9 @@ class System:
         The interval defaults to the base step. Without a call every instance's outputs are
         recorded.
         """
+        if not self._fine(args.names_problem("System.record", "signals", signals,
+                                             "signal names")):
+            return
         self._recording = {"signals": list(signals)}
         if interval is not None:
             self._recording["interval"] = interval
@@ -215,6 +245,10 @@ class System:
         ScenarioError
             Listing every problem (relative FMU paths are relative to the current folder).
         """
+        args.check_backend("System.build", backend)
+        args.check_path("System.build", "fmu_dir", fmu_dir)
+        for flag, value in (("build", build), ("force", force)):
+            args.check_flag("System.build", flag, value)
         where = Path("<System>")
         try:
             sc = from_tables(self.tables(), where, "", Overrides(force=force),
@@ -237,6 +271,9 @@ class System:
 
 def with_stop(scenario: Scenario, stop: float, force: bool = False) -> Scenario:
     """``scenario`` with another stop time, s (checked as the loader checks it)."""
+    problem = args.number_problem("with_stop", "stop", stop)
+    if problem:
+        raise ScenarioError([problem])
     sim = scenario.simulation
     if not stop > sim.start:
         raise ScenarioError([f"stop time {stop} s is not after the start time {sim.start} s"])
@@ -283,6 +320,7 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
     ScenarioError
         Listing every problem found.
     """
+    _check_load_args(path, overrides, fmu_dir, backend, build, use, steps)
     if resolver is not None and fmu_dir is not None:
         raise ValueError("fmu_dir is for the default resolver; give it to your resolver instead")
     if use or steps:
@@ -292,6 +330,25 @@ def load_scenario(path: str | Path, overrides: Overrides | None = None, *,
     path = find_scenario(path)
     return files.load_scenario(path, overrides, resolver=resolver or ProjectResolver(fmu_dir),
                                 backend=backend, build=build)
+
+
+def _check_load_args(path: Any, overrides: Any, fmu_dir: Any, backend: Any, build: Any,
+                     use: Any, steps: Any) -> None:
+    call = "load_scenario"
+    args.check_path(call, "path", path, optional=False)
+    if overrides is not None and not isinstance(overrides, Overrides):
+        raise TypeError(f"{call}(overrides=...): overrides must be an Overrides or None; got "
+                        f"{type(overrides).__name__}")
+    args.check_path(call, "fmu_dir", fmu_dir)
+    args.check_backend(call, backend)
+    args.check_flag(call, "build", build)
+    problems = [args.mapping_problem(call, "use", use), args.mapping_problem(call, "steps", steps)]
+    if use and not problems[0]:
+        problems += [args.path_problem(call, f"use[{k!r}]", v) for k, v in use.items()]
+    if steps and not problems[1]:
+        problems += [args.number_problem(call, f"steps[{k!r}]", v) for k, v in steps.items()]
+    if any(problems):
+        raise ScenarioError([p for p in problems if p])
 
 
 def _as_dict(overrides: Overrides | None, field: str) -> dict[str, Any]:
@@ -356,6 +413,8 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     >>> r.time.tolist(), r.columns
     ([0.0, 0.5], ['trajectory.pos[3]'])
     """
+    _check_simulate_args(scenario, stop, out_dir, progress, overwrite, handle_signals,
+                         time_calls)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if stop is not None and stop != scenario.simulation.stop:
@@ -384,6 +443,23 @@ def simulate(scenario: Scenario | str | Path, stop: float | None = None,
     return results
 
 
+def _check_simulate_args(scenario: Any, stop: Any, out_dir: Any, progress: Any, overwrite: Any,
+                         handle_signals: Any, time_calls: Any) -> None:
+    call = "simulate"
+    if not isinstance(scenario, Scenario):
+        problem = args.path_problem(call, "scenario", scenario)
+        if problem:
+            raise TypeError(problem.replace("a path or a name", "a Scenario, a path or a name"))
+    args.check_path(call, "out_dir", out_dir)
+    args.check_callable(call, "progress", progress)
+    for flag, value in (("overwrite", overwrite), ("handle_signals", handle_signals),
+                        ("time_calls", time_calls)):
+        args.check_flag(call, flag, value)
+    problem = args.number_problem(call, "stop", stop) if stop is not None else None
+    if problem:
+        raise ScenarioError([problem])
+
+
 def add_metrics(results: Results, out_dir: str | Path | None = None) -> dict[str, Any] | None:
     """Compute how well a run flew and keep it in its metadata (and ``metadata.json``).
 
@@ -401,6 +477,11 @@ def add_metrics(results: Results, out_dir: str | Path | None = None) -> dict[str
         the run recorded no plant state and reference.
     """
     from .metrics.flight import flight_metrics  # deferred: 37 ms, which validate skips
+
+    if not isinstance(results, Results):
+        raise TypeError(f"add_metrics(results=...): results must be a Results; got "
+                        f"{type(results).__name__}")
+    args.check_path("add_metrics", "out_dir", out_dir)
 
     m = flight_metrics(results)
     if m is None:

@@ -31,6 +31,16 @@ def is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def is_finite_number(v: Any) -> bool:
+    """:func:`is_number` and finite as a float (an int beyond the largest float is not)."""
+    if not is_number(v):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def whole_ratio(step: float, base: float) -> int | None:
     """``step / base`` if it is a whole number >= 1 (to 1e-9 relative), else None."""
     ratio = step / base
@@ -87,9 +97,9 @@ def table_problems(times: Any, values: Any, interpolation: Any) -> list[str]:
     if (not isinstance(times, list) or not isinstance(values, list) or not times
             or not all(is_number(v) for v in times + values)):
         out.append("'times' and 'values' must be non-empty lists of numbers")
-    elif not all(math.isfinite(v) for v in times + values):
-        bad = next(v for v in times + values if not math.isfinite(v))
-        which = "times" if any(not math.isfinite(v) for v in times) else "values"
+    elif not all(is_finite_number(v) for v in times + values):
+        bad = next(v for v in times + values if not is_finite_number(v))
+        which = "times" if any(not is_finite_number(v) for v in times) else "values"
         out.append(f"{which} must be finite numbers; got {short(bad)}")
     elif len(times) != len(values):
         out.append(f"{len(times)} times for {len(values)} values")
@@ -178,7 +188,7 @@ def typed_value(var: Variable, v: Any) -> Any:
     """``v`` converted to the variable's type, or None if it is not a value of that type."""
     t = var.type
     if t in ("Real", "Float32"):
-        return float(v) if is_number(v) and math.isfinite(v) else None
+        return float(v) if is_finite_number(v) else None
     if t in ("Integer", "Enumeration"):
         if isinstance(v, bool):
             return None

@@ -43,6 +43,9 @@ def short(value: Any) -> str:
         return f"({inner},)" if len(value) == 1 else f"({inner})"
     if isinstance(value, list):
         return "[" + ", ".join(short(v) for v in value) + "]"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        text = str(abs(value))
+        return f"{'-' if value < 0 else ''}{text[:6]}...({len(text)} digits)"
     if not isinstance(value, float) or not math.isfinite(value) or value == 0.0:
         return repr(value)
     for digits in range(1, _EXACT_DIGITS + 1):

@@ -10,7 +10,6 @@ input whose bound value was refused is not also called unconnected.
 """
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Sequence
 from typing import Any
@@ -18,7 +17,7 @@ from typing import Any
 from .checks import (
     connection_problems,
     endpoint_error,
-    is_number,
+    is_finite_number,
     order_problems,
     range_problem,
     table_problems,
@@ -93,7 +92,7 @@ class Semantics:
         if "step" not in entry or base is None:
             return (base or 0.0), 1
         step = entry["step"]
-        if not is_number(step) or not math.isfinite(step) or not step > 0.0:
+        if not is_finite_number(step) or not step > 0.0:
             self.problem(f"instance '{name}': step = {short(step)} s must be a finite number > 0",
                          ("instances", name, "step"))
             return base, 1
@@ -409,7 +408,7 @@ class Semantics:
             raw = {}
         interval = raw.get("interval", base)
         ratio = 1
-        if not is_number(interval) or not math.isfinite(interval) or not interval > 0.0:
+        if not is_finite_number(interval) or not interval > 0.0:
             self.problem(f"[recording]: interval = {short(interval)} s must be a finite number > 0",
                          at + ("interval",))
             interval = base

@@ -7,7 +7,6 @@ well-formed ``[instances]`` (:func:`instance_entries`); every problem into one
 """
 from __future__ import annotations
 
-import math
 import re
 import sys
 
@@ -18,7 +17,7 @@ else:                        # Python 3.10 (pyproject installs tomli there)
 from collections.abc import Iterable
 from typing import Any
 
-from .checks import is_number, step_count
+from .checks import is_finite_number, step_count
 from .messages import short
 from .names import suggest
 from .overlay import OVERLAY_KEYS
@@ -121,7 +120,7 @@ def number(report: Problems, table: dict, key: str, where: str, at: KeyPath,
             report.problem(f"{where}: '{key}' is missing", at)
         return default
     v = table[key]
-    if not is_number(v) or not math.isfinite(v):
+    if not is_finite_number(v):
         report.problem(f"{where}: '{key}' = {short(v)} must be a finite number", at + (key,))
         return default
     return float(v)
