@@ -88,6 +88,7 @@ class System:
         self._changes: list[str] = []
         self._simulation: dict[str, Any] = {"start": start, "stop": stop,
                                             "base_step": base_step, "algorithm": algorithm}
+        order = args.as_list(order)
         if order is not None and self._fine(args.names_problem("System", "order", order,
                                                                 "instance names")):
             self._simulation["order"] = list(order)
@@ -184,6 +185,7 @@ class System:
         ``times`` in s; held (``"hold"``) or interpolated (``"linear"``).
         """
         call = "System.timetable"
+        times, values = args.as_list(times), args.as_list(values)
         if not self._fine(args.text_problem(call, "target", target),
                           args.numbers_problem(call, "times", times),
                           args.numbers_problem(call, "values", values),
@@ -198,6 +200,7 @@ class System:
         The interval defaults to the base step. Without a call every instance's outputs are
         recorded.
         """
+        signals = args.as_list(signals)
         if not self._fine(args.names_problem("System.record", "signals", signals,
                                              "signal names")):
             return

@@ -38,6 +38,24 @@ def _got(value: Any) -> str:
     return f"{type(value).__name__} {_shown(value)}"
 
 
+def as_list(value: Any) -> Any:
+    """``value`` as a list if it is an iterable other than a string or a mapping, else itself.
+
+    So that a generator is read once, before it is checked.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    list or object
+    """
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+        return value
+    return list(value)
+
+
 def number_problem(call: str, name: str, value: Any, unit: str = "s") -> str | None:
     """The problem with ``value`` as the number argument ``name`` of ``call``, or None.
 

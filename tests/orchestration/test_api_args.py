@@ -67,6 +67,14 @@ def test_a_string_where_a_list_is_expected_is_one_problem_not_its_characters():
                            "instance names, not a single str (write ['trajectory'])"]
 
 
+def test_iterables_other_than_lists_are_still_taken_whole():
+    s = System(stop=0.1, base_step=0.01, order=(n for n in ["trajectory"]))
+    s.add("trajectory", "BiplaneTrajectory")
+    s.record(n for n in ["trajectory.pos[3]"])
+    r = simulate(s.build(backend="inprocess"))
+    assert r.columns == ["trajectory.pos[3]"] and len(r.time) == 11
+
+
 @pytest.mark.parametrize("change,text", [
     (lambda s: s.add(3, "BiplanePlant"), "System.add(name=...): name must be a string; got int 3"),
     (lambda s: s.add("plant", 7), "System.add(fmu=...): fmu must be a path or a name"),
