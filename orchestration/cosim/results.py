@@ -328,13 +328,13 @@ def read_results(path: str | Path) -> Results:
     _check_header(header, metadata, csv_path)
     lines = _data_lines(text[start:], metadata, csv_path)
     n_cols = len(header)
-    rows = [ln.split(",") for ln in lines]
-    for i, r in enumerate(rows):
-        if len(r) != n_cols:
-            raise _malformed(csv_path, f"line {i + 2} has {len(r)} fields, the header "
-                                       f"{n_cols}")
-    try:
-        data = np.array(rows, dtype=float).reshape(len(rows), n_cols)
+    for i, ln in enumerate(lines):
+        if ln.count(",") != n_cols - 1:
+            raise _malformed(csv_path, f"line {i + 2} has {len(ln.split(','))} fields, the "
+                                       f"header {n_cols}")
+    try:      # numpy's C parser: the doubles float() gives, in half the time of float() per field
+        data = (np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2, comments=None)
+                if lines else np.empty((0, n_cols)))
     except ValueError as e:
         raise OutputError(errno.EINVAL, f"{csv_path}: a row is not numbers: {e}") from None
     signals = {name: data[:, j].copy() for j, name in enumerate(header) if j > 0}
