@@ -147,9 +147,36 @@ class Extractor:
                 f"{self.limits.max_entries} entries an archive may have (--max-entries N "
                 f"raises it)")
         self.members = {i.filename: i for i in infos}
+        #: names given to more than one entry -> their entries' positions (1-based) and sizes
+        self.duplicates: dict[str, list[tuple[int, int]]] = {}
+        if len(self.members) < len(infos):
+            for n, i in enumerate(infos, start=1):
+                self.duplicates.setdefault(i.filename, []).append((n, i.file_size))
+            self.duplicates = {k: v for k, v in self.duplicates.items() if len(v) > 1}
         #: bytes extracted so far
         self.written = 0
         self.extracted: dict[str, Path] = {}
+
+    def twice(self, member: str) -> str | None:
+        """Why ``member`` cannot be read (more than one entry has its name), or None.
+
+        Parameters
+        ----------
+        member : str
+            A name in the archive.
+
+        Returns
+        -------
+        str or None
+            ``"2 entries are named M (entry 1, 210 bytes; entry 7, 96 bytes): which one is
+            meant is ambiguous; remove all but one"``, or None if one entry has the name.
+        """
+        entries = self.duplicates.get(member)
+        if not entries:
+            return None
+        listed = "; ".join(f"entry {n}, {size} bytes" for n, size in entries)
+        return (f"{len(entries)} entries are named {member} ({listed}): which one is meant is "
+                f"ambiguous; remove all but one")
 
     def __contains__(self, member: str) -> bool:
         return member in self.members

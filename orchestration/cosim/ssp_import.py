@@ -40,7 +40,7 @@ from . import ssp
 from .archives import ArchiveLimitError, ExtractionError, Extractor
 from .scenario import ScenarioError, UnreadableScenario
 from .ssp_places import messages
-from .ssp_reader import SspReader, _parser
+from .ssp_reader import SspReader, parse_xml, xml_error
 from .ssp_tables import DEFAULT_ALGORITHM, check_against_fmus, default_base_step
 
 
@@ -58,13 +58,16 @@ def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path, Extractor]:
             raise ScenarioError([f"{path}: no {ssp.SSD_FILE} in the archive"
                                  + (f" (it holds {', '.join(others)}; only the default SSD "
                                     f"is read)" if others else "")])
+        twice = extractor.twice(ssp.SSD_FILE)
+        if twice:
+            raise ScenarioError([f"{path}: {twice}"])
         ssd = extractor.extract(ssp.SSD_FILE)
     except ArchiveLimitError as e:
         tmp.cleanup()
         raise ScenarioError([str(e)]) from None
-    except ExtractionError:
+    except (ExtractionError, ScenarioError):
         tmp.cleanup()
-        raise                   # an I/O failure (a full TMPDIR): exit status 1
+        raise                   # ExtractionError: an I/O failure (a full TMPDIR), exit status 1
     except (OSError, zipfile.BadZipFile, ValueError, EOFError) as e:
         tmp.cleanup()
         raise UnreadableScenario(path, str(getattr(e, 'strerror', None) or e),
@@ -73,6 +76,22 @@ def _extract(path: Path) -> tuple[tempfile.TemporaryDirectory, Path, Extractor]:
         tmp.cleanup()
         raise
     return tmp, ssd, extractor
+
+
+def _text(data: bytes, tree: Any) -> str:
+    """The SSD's text, without a byte order mark.
+
+    Its bytes decoded in the encoding the parser found (a BOM, the XML declaration).
+    """
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
+
+    encoding = (tree.docinfo.encoding or "utf-8").lower().replace("_", "-")
+    if encoding in ("utf-8", "utf8"):
+        encoding = "utf-8-sig"
+    try:
+        return data.decode(encoding).lstrip("\ufeff")
+    except (LookupError, UnicodeDecodeError):     # an encoding only libxml2 knows
+        return str(etree.tostring(tree, encoding="unicode"))
 
 
 def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory | None, Any]:
@@ -96,11 +115,12 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
     try:
         try:
             data = ssd.read_bytes()
-            tree = etree.parse(str(ssd), _parser())
+            tree = parse_xml(data)
         except OSError as e:
             raise UnreadableScenario(label, str(e.strerror or e)) from None
         except etree.XMLSyntaxError as e:
-            raise ScenarioError([f"{label}:{e.lineno}: not well-formed XML: {e.msg}"]) from None
+            raise ScenarioError([f"{label}:{e.lineno}: not well-formed XML: {xml_error(e)}"]) \
+                from None
         root = tree.getroot()
         if root.tag != ssp.q("ssd", "SystemStructureDescription"):
             raise ScenarioError([f"{label}:{root.sourceline}: the root element <{root.tag}> is "
@@ -115,11 +135,7 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
             raise ScenarioError([f"{label}:{line}: not valid against the SSP 1.0 schema: {msg}"
                                  for line, msg in bad])
         reader = SspReader(path, ssd, label, root_dir, archive, extractor)
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError:
-            text = data.decode("latin-1")
-        return reader, ssd, text, tmp, tree
+        return reader, ssd, _text(data, tree), tmp, tree
     except BaseException:
         if tmp is not None:
             tmp.cleanup()

@@ -12,6 +12,7 @@ declared. The FMUs are read in the next stage (:mod:`orchestration.cosim.ssp_tab
 from __future__ import annotations
 
 import copy
+import io
 import posixpath
 import re
 from collections.abc import Iterable
@@ -98,9 +99,41 @@ def read_double(text: str | None) -> float | None:
 
 
 def _parser() -> Any:
+    """The XML parser of SSD and SSV files.
+
+    Entities declared in the document's internal DTD subset are replaced by their text (in
+    element text and in attributes alike); an entity declared nowhere, or only outside the
+    document (an external DTD, a ``SYSTEM`` entity), is a well-formedness error, never read.
+    """
     from lxml import etree  # deferred: lxml (35 ms), for SSP files only
 
-    return etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
+    return etree.XMLParser(resolve_entities="internal", no_network=True, huge_tree=False,
+                           load_dtd=False)
+
+
+def parse_xml(data: bytes) -> Any:
+    """The lxml tree of the XML document ``data`` (read with :func:`_parser`).
+
+    Parsed from the bytes, so that an error names the file as the caller knows it (not a
+    temporary path) and has its line.
+
+    Raises
+    ------
+    lxml.etree.XMLSyntaxError
+        If ``data`` is not well-formed XML, its encoding included.
+    """
+    from lxml import etree  # deferred: lxml (35 ms), for SSP files only
+
+    return etree.parse(io.BytesIO(data), _parser())
+
+
+def xml_error(e: Any) -> str:
+    """The message of an lxml ``XMLSyntaxError``, with what an undefined entity means here."""
+    msg = str(e.msg)
+    if re.match(r"Entity '.*' not defined", msg):
+        msg += (" (only entities declared in the document's internal DTD subset are read; "
+                "an external DTD or entity is not)")
+    return msg
 
 
 def _standalone(el: Any) -> Any:
@@ -201,6 +234,10 @@ class SspReader:
             return None
         if member not in self.extractor:
             return self.root_dir / member         # reported as not found by its reader
+        twice = self.extractor.twice(member)
+        if twice:
+            self.problem(self.at(el), f"{what} source '{uri}': {self.path}: {twice}")
+            return None
         try:
             return self.extractor.extract(member)
         except ArchiveLimitError as e:
@@ -376,9 +413,13 @@ class SspReader:
             self.problem(self.at(b), f"parameter binding of {owner}: source {shown} not found")
             return []
         try:
-            tree = etree.parse(str(p), _parser())
+            tree = parse_xml(p.read_bytes())
+        except OSError as e:
+            self.problem(self.at(b), f"parameter binding of {owner}: cannot read {shown}: "
+                                     f"{e.strerror or e}")
+            return []
         except etree.XMLSyntaxError as e:
-            self.problem(Where(shown, e.lineno), f"not well-formed XML: {e.msg}")
+            self.problem(Where(shown, e.lineno), f"not well-formed XML: {xml_error(e)}")
             return []
         bad = ssp.schema_problems(tree, "ssv")
         for line, msg in bad:
