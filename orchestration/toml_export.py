@@ -28,7 +28,7 @@ from .cosim.toml_text import key_text as _key
 from .cosim.toml_text import string_text as _str
 from .cosim.toml_text import value_text
 
-_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
+_ELEMENT = re.compile(r"^(.*)\[(\d+)\]\Z")
 #: Folder beside an exported TOML file that receives the FMUs copied out of an SSP archive.
 RESOURCES = "resources"
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_ENDPOINT = re.compile(r"^\s*([A-Za-z_]\w*)\.([A-Za-z_][\w.]*?)(?:\[(\d+)(?::(\d+))?\])?\s*$")
+_ENDPOINT = re.compile(r"^\s*([A-Za-z_]\w*)\.([A-Za-z_][\w.]*?)(?:\[(\d+)(?::(\d+))?\])?\s*\Z")
 
 
 class WiringError(ValueError):

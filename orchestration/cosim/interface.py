@@ -20,7 +20,7 @@ from typing import Any
 
 from .archives import policy, size_text
 
-_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
+_ELEMENT = re.compile(r"^(.*)\[(\d+)\]\Z")
 
 
 class InterfaceError(ValueError):

@@ -7,6 +7,7 @@ instance named by twelve connections) folded into one line after the first, the 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -125,3 +126,39 @@ def fold(problems: Sequence[str], warnings: Sequence[str],
             shown_warnings.append(f"and {_counted(more, 'more warning')} that {_follow(more)} "
                                   f"from {cause}")
     return shown_problems, shown_warnings
+
+
+#: Control characters (C0 but tab and newline, DEL, C1) and the Unicode marks that reorder or hide
+#: text on a terminal: escaped by :func:`printable`.
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200b-\u200f\u2028-\u202e\u2066-\u2069\ufeff]")
+_CONTROL_ALL = re.compile("[\x00-\x1f\x7f-\x9f\u200b-\u200f\u2028-\u202e\u2066-\u2069\ufeff]")
+
+
+def printable(text: str, *, lines: bool = True) -> str:
+    r"""``text`` with its control characters escaped, so that printing it moves no cursor.
+
+    A terminal obeys an escape sequence in a title, a name or a path (``\x1b[2J`` clears the
+    screen, ``\r`` overwrites the line); each such character becomes its Python escape
+    (``\x1b``, ``\r``, ``\u202e``).
+
+    Parameters
+    ----------
+    text : str
+        Text to print (a message, a title, a path).
+    lines : bool
+        Keep newlines and tabs (a message of several lines); False escapes them too (a title or
+        a name, which is one line).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> printable("\x1b[31mred\x07 title\nsecond line")
+    '\\x1b[31mred\\x07 title\nsecond line'
+    >>> printable("plant\n", lines=False)
+    'plant\\n'
+    """
+    pattern = _CONTROL if lines else _CONTROL_ALL
+    return pattern.sub(lambda m: repr(m.group())[1:-1], text)

@@ -2,7 +2,26 @@
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable
+
+#: An instance name: letters, digits and _, not starting with a digit; the whole string (``\Z``:
+#: ``$`` would also match before a trailing newline).
+_IDENTIFIER = re.compile(r"[A-Za-z_]\w*\Z")
+
+
+def is_identifier(name: object) -> bool:
+    r"""Whether ``name`` is an identifier as instance names must be, the whole of it.
+
+    Letters, digits and ``_``, starting with an ASCII letter or ``_``; nothing before or after
+    (no trailing newline).
+
+    Examples
+    --------
+    >>> is_identifier("plant"), is_identifier("plant\n"), is_identifier("2nd"), is_identifier(3)
+    (True, False, False, False)
+    """
+    return isinstance(name, str) and _IDENTIFIER.match(name) is not None
 
 
 def suggest(name: str, known: Iterable[str], *, list_known: bool = True) -> str:

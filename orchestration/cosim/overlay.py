@@ -163,6 +163,28 @@ def read_tables(path: str | Path) -> Tables:
     return _read(path, text, [])
 
 
+#: The deepest nesting of tables and arrays a scenario file may have (deeper ones are refused
+#: before anything walks them recursively).
+MAX_DEPTH = 64
+#: The deepest a scenario needs: instances.NAME.parameters.KEY = [values].
+_NEEDED_DEPTH = 5
+
+
+def _too_deep(raw: dict) -> str | None:
+    """The first keys (dotted) under which ``raw`` nests deeper than :data:`MAX_DEPTH`, or None."""
+    stack: list[tuple[Any, int, tuple[str, ...]]] = [(raw, 0, ())]
+    while stack:
+        value, depth, keys = stack.pop()
+        if depth > MAX_DEPTH:
+            shown = ".".join(keys[:3]) + (" ..." if len(keys) > 3 else "")
+            return shown or "the top level"
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1, keys + (str(k),)) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1, keys) for v in value)
+    return None
+
+
 def _read(path: Path, text: str, chain: list[Path]) -> Tables:
     """The tables of ``path`` (its ``text``) merged over its bases.
 
@@ -172,6 +194,15 @@ def _read(path: Path, text: str, chain: list[Path]) -> Tables:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([f"{path}: not valid TOML: {e}"]) from None
+    except RecursionError:      # tomllib recurses once per level of arrays and inline tables
+        raise ScenarioError([f"{path}: cannot be read: its arrays or inline tables are nested "
+                             f"too deeply (hundreds of levels; a scenario needs at most "
+                             f"{_NEEDED_DEPTH})"]) from None
+    deep = _too_deep(raw)
+    if deep is not None:
+        raise ScenarioError([f"{path}: cannot be read: its tables and arrays are nested more "
+                             f"than {MAX_DEPTH} levels deep (under '{deep}'; a scenario needs at "
+                             f"most {_NEEDED_DEPTH})"])
     file = str(path)
     origins = Origins(file, {p: Origin(file, n) for p, n in key_lines(text).items()})
     extends, remove = raw.pop("extends", None), raw.pop("remove", None)

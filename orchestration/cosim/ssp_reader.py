@@ -24,10 +24,10 @@ from urllib.parse import unquote, urlsplit
 from . import ssp
 from .archives import ArchiveLimitError, Extractor, policy
 from .interface import Interface
-from .names import suggest
+from .messages import printable
+from .names import is_identifier, suggest
 from .scenario import Origin as Where  # a place in the SSP: the file as the user knows it, a line
 
-_NAME = re.compile(r"^[A-Za-z_]\w*$")
 _TRANSFORMATIONS = ("LinearTransformation", "BooleanMappingTransformation",
                     "IntegerMappingTransformation", "EnumerationMappingTransformation")
 _SCENARIO_ATTRS = ("version", "title", "algorithm", "order")
@@ -301,7 +301,7 @@ class SspReader:
         where = self.at(el)
         ctype = el.get("type", ssp.FMU_TYPE)
         if ctype != ssp.FMU_TYPE or el.get("implementation", "any") == "ModelExchange" or \
-                not _NAME.match(name) or name in self.components:
+                not is_identifier(name) or name in self.components:
             self.skipped.add(name)
         if ctype != ssp.FMU_TYPE:
             self.unsupported(el, f"component '{name}' of type '{ctype}'",
@@ -311,9 +311,10 @@ class SspReader:
             self.unsupported(el, f"component '{name}' with implementation 'ModelExchange'",
                              " (the master runs FMUs as co-simulation)")
             return
-        if not _NAME.match(name):
-            self.problem(where, f"component name '{name}' must be an identifier (letters, digits, "
-                                f"_; not starting with a digit): instance names are")
+        if not is_identifier(name):
+            self.problem(where, f"component name '{printable(name, lines=False)}' must be an "
+                                f"identifier (letters, digits, _; not starting with a digit): "
+                                f"instance names are")
             return
         if name in self.components:
             self.problem(where, f"a second component named '{name}' (first at line "
@@ -448,7 +449,7 @@ class SspReader:
         if kind == "Real":
             value = read_double(text)
         elif kind == "Integer":
-            value = int(text) if text is not None and re.match(r"^\s*[+-]?\d+\s*$", text) else None
+            value = int(text) if text is not None and re.match(r"^\s*[+-]?\d+\s*\Z", text) else None
         elif kind == "Boolean":
             value = {"true": True, "1": True, "false": False, "0": False}.get((text or "").strip())
         else:

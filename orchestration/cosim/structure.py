@@ -7,7 +7,6 @@ well-formed ``[instances]`` (:func:`instance_entries`); every problem into one
 """
 from __future__ import annotations
 
-import re
 import sys
 
 if sys.version_info >= (3, 11):
@@ -18,8 +17,8 @@ from collections.abc import Iterable
 from typing import Any
 
 from .checks import is_finite_number, step_count
-from .messages import short
-from .names import suggest
+from .messages import printable, short
+from .names import is_identifier, suggest
 from .overlay import OVERLAY_KEYS
 from .problems import Problems
 from .scenario import ALGORITHMS, Overrides
@@ -41,7 +40,6 @@ SIM_KEYS = TABLES["[simulation]"]
 INSTANCE_KEYS = TABLES["[instances.NAME]"]
 TABLE_KEYS = TABLES["[[timetable]]"]
 RECORDING_KEYS = TABLES["[recording]"]
-_NAME = re.compile(r"^[A-Za-z_]\w*$")
 #: The option that gives each override of [simulation], named in a problem with its value.
 _OPTIONS = {"start": "the start override", "stop": "--stop", "base_step": "--step",
             "algorithm": "--algorithm", "order": "the order override"}
@@ -51,7 +49,7 @@ def parse_value(text: str) -> Any:
     """A ``--set`` value: TOML syntax (``1.5``, ``true``, ``[1, 2]``, ``"s"``) or a bare string."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         return text.strip()
 
 
@@ -166,9 +164,9 @@ def instance_entries(report: Problems, raw: dict) -> tuple[dict[str, Any], dict[
         raw_instances = {}
     entries: dict[str, str] = {}
     for name, entry in raw_instances.items():
-        if not _NAME.match(name):
-            report.problem(f"instance name '{name}' must be an identifier (letters, digits, _)",
-                         ("instances", name))
+        if not is_identifier(name):
+            report.problem(f"instance name '{printable(name, lines=False)}' must be an "
+                           f"identifier (letters, digits, _)", ("instances", name))
             continue
         if not check_keys(report, entry, INSTANCE_KEYS, f"[instances.{name}]",
                                ("instances", name)):

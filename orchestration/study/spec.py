@@ -70,7 +70,7 @@ DEFAULT_METRICS = (
 )
 _TOP_KEYS = {"title", "description", "scenario", "scenarios", "seeds", "seed_parameter", "stop",
              "backend", "set", "metrics", "vary", "override", "claims", "use", "steps"}
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)?$")
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)?\Z")
 
 
 def is_model_axis(name: str) -> bool:
