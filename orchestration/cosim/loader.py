@@ -83,6 +83,7 @@ def from_tables(raw: dict, path: Path, text: str, overrides: Overrides, *,
         step, ratio = checks.step(name, entry, base)
         params = checks.parameters(name, iface, entry.get("parameters", {}))
         instances[name] = Instance(name, entries[name], step, ratio, params, iface, fmu_file)
+    checks.long_steps(instances, start, stop, n_steps)
     driven = bound_inputs(instances)
     connections = checks.connections(raw.get("connections"), instances, driven)
     timetables = checks.timetables(raw.get("timetable"), instances, driven)

@@ -103,6 +103,16 @@ class Semantics:
             return base, 1
         return float(step), k
 
+    def long_steps(self, instances: dict[str, Instance], start: float, stop: float,
+                   n_steps: int) -> None:
+        """Warn of every instance whose step is longer than the run (it steps once, shortened)."""
+        for name, inst in instances.items():
+            if n_steps > 0 and inst.ratio > n_steps:
+                self.warn(f"instance '{name}': step {short(inst.step)} s is longer than the run "
+                          f"({short(stop - start)} s, from {short(start)} s to {short(stop)} s): "
+                          f"it steps once, by {short(stop - start)} s; expected a step of at "
+                          f"most the run's length", ("instances", name, "step"))
+
     def parameters(self, name: str, iface: Interface, raw: Any) -> dict[str, Any]:
         """The instance's parameters and start values, typed; those refused are reported."""
         at = ("instances", name, "parameters")
