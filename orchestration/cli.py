@@ -48,7 +48,7 @@ from typing import Any
 from .build import BuildError, main_build, parse_fmi_versions, read_stamp
 from .cosim import archives, interruption
 from .cosim.interface import InterfaceError, fmu_interface
-from .cosim.messages import short
+from .cosim.messages import printable, short
 from .cosim.results import read_results
 from .cosim.results_folder import (
     METADATA_NAME,
@@ -77,21 +77,43 @@ def _overrides(args: argparse.Namespace) -> Any:
                      steps=steps)
 
 
+
+def _say(*parts: Any, file: Any = None, end: str = "\n", flush: bool = False) -> None:
+    """``print``, with the control characters of the text escaped (a title, a name or a path from
+    a file must not move the terminal's cursor: :func:`orchestration.cosim.messages.printable`)."""
+    print(printable(" ".join(str(p) for p in parts)), file=file, end=end, flush=flush)
+
+
+#: The scenarios a command loaded: their temporary folders (an SSP's) removed when it ends.
+_loaded: list[Any] = []
+
+
 def _load(args: argparse.Namespace, build: bool = True) -> Any:
     """Load the scenario with this project's resolver (``--fmu-dir``); ``build``: build the
     missing or stale FMUs it names by model (``run``), or report a missing one (``validate``)."""
     from .api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
-    return load_scenario(find_scenario(args.scenario), _overrides(args),
-                         resolver=ProjectResolver(args.fmu_dir, getattr(args, "trust_modified",
-                                                                        False)), build=build,
-                         backend=args.backend)
+    sc = load_scenario(find_scenario(args.scenario), _overrides(args),
+                       resolver=ProjectResolver(args.fmu_dir, getattr(args, "trust_modified",
+                                                                      False)), build=build,
+                       backend=args.backend)
+    _loaded.append(sc)
+    return sc
+
+
+def _release() -> None:
+    """Remove the temporary folders of the scenarios loaded (not left to the garbage collector,
+    which warns: ``ResourceWarning: Implicitly cleaning up``)."""
+    while _loaded:
+        workdir = _loaded.pop().workdir
+        if workdir is not None:
+            workdir.cleanup()
 
 
 def _print_warnings(sc_or_err: Any, quiet: bool) -> None:
     if quiet:
         return
     for w in getattr(sc_or_err, "warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
+        _say(f"warning: {w}", file=sys.stderr)
 
 
 def _warning_line(w: str) -> str:
@@ -140,9 +162,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress: Callable[[int, int], None] | None = None
     if not args.quiet:
         from tqdm import tqdm  # deferred: tqdm (20 ms); only a run shows progress
+        name = printable(find_scenario(args.scenario).stem, lines=False)
         bar = shown = tqdm(total=sc.simulation.n_steps, unit="step", unit_scale=True,
-                           mininterval=0.5, desc=find_scenario(args.scenario).stem,
-                           file=sys.stderr)
+                           mininterval=0.5, desc=name, file=sys.stderr)
 
         def progress(done: int, total: int) -> None:
             shown.update(done - shown.n)
@@ -162,18 +184,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         whole = e.summary.steps == sc.simulation.n_steps      # in the clean-up after them
         where = (f"the results in {out} (results.csv, metadata.json); no figures drawn" if whole
                  else f"partial results in {out} (results.csv, metadata.json)")
-        print(f"interrupted by {e.signal_name} at t = {e.time:.9g} s ({e.summary.steps} of "
+        _say(f"interrupted by {e.signal_name} at t = {e.time:.9g} s ({e.summary.steps} of "
               f"{sc.simulation.n_steps} base steps{', in the clean-up' if whole else ''}): "
               f"{where}", file=sys.stderr)
         return e.exit_status
     except VersionMismatch as e:
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 1
     finally:
         if bar is not None:
             bar.close()
     if failed is not None:
-        print(f"error: the run stopped: {failed}", file=sys.stderr)
+        _say(f"error: the run stopped: {failed}", file=sys.stderr)
     csv = out / "results.csv"
     results, flown = _flight_metrics(out)
     plots = []
@@ -181,7 +203,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         try:
             plots = plot_results(results)
         except Exception as e:   # a failed figure must not hide the run's outcome
-            print(f"warning: plotting failed: {type(e).__name__}: {e}", file=sys.stderr)
+            _say(f"warning: plotting failed: {type(e).__name__}: {e}", file=sys.stderr)
     if summary is not None:
         _report(args, sc, summary, csv, plots, failed is not None)
         _print_flight_metrics(flown, failed is not None)
@@ -208,12 +230,12 @@ def _flight_metrics(out: Path) -> tuple[Any, dict[str, Any] | None]:
     try:
         results = read_results(out)
     except Exception as e:      # noqa: BLE001 - the run's own message says what went wrong
-        print(f"warning: cannot read the results back: {e}", file=sys.stderr)
+        _say(f"warning: cannot read the results back: {e}", file=sys.stderr)
         return None, None
     try:
         return results, add_metrics(results, out)
     except Exception as e:      # noqa: BLE001
-        print(f"warning: the metrics were not computed: {type(e).__name__}: {e}",
+        _say(f"warning: the metrics were not computed: {type(e).__name__}: {e}",
               file=sys.stderr)
         return results, None
 
@@ -223,22 +245,22 @@ def _print_flight_metrics(flown: dict[str, Any] | None, failed: bool) -> None:
     from .metrics.flight import format_flight_metrics
 
     for line in format_flight_metrics(flown, failed):
-        print(line)
+        _say(line)
 
 
 def _report(args: argparse.Namespace, sc: Any, summary: Any, csv: Path, plots: list[Path],
             failed: bool) -> None:
     """Where a run's results are, its timing and (``--stats``) its run statistics."""
-    print(f"Results: {csv}{' (rows up to the failure)' if failed else ''}")
-    print(f"Metadata: {csv.parent / 'metadata.json'}")
+    _say(f"Results: {csv}{' (rows up to the failure)' if failed else ''}")
+    _say(f"Metadata: {csv.parent / 'metadata.json'}")
     if plots:
-        print("Plots: " + ", ".join(str(p) for p in plots))
+        _say("Plots: " + ", ".join(str(p) for p in plots))
     if not args.quiet:
-        print(f"{summary.steps} base steps in {summary.loop_time:.2f} s "
+        _say(f"{summary.steps} base steps in {summary.loop_time:.2f} s "
               f"({summary.steps_per_second:.0f} steps/s), wall time {summary.wall_time:.2f} s",
               file=sys.stderr)
     if args.stats and summary.statistics is not None:
-        print(format_statistics(summary.statistics,
+        _say(format_statistics(summary.statistics,
                                 {n: i.model_name for n, i in sc.instances.items()}))
 
 
@@ -247,18 +269,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     sc = _load(args, build=False)      # validate never builds: a missing FMU is a problem
     for w in sc.warnings:
-        print(f"warning: {w}")
+        _say(f"warning: {w}")
     sim = sc.simulation
     master = Master(sc)   # lays out the run (nothing is instantiated)
-    print(f"{sc.path}: OK: {len(sc.instances)} instances, {len(sc.connections)} connections, "
+    _say(f"{sc.path}: OK: {len(sc.instances)} instances, {len(sc.connections)} connections, "
           f"{len(sc.timetables)} time tables, {len(sc.recording.signals)} recorded signals")
-    print(f"  {short(sim.start)} s to {short(sim.stop)} s, base step {short(sim.base_step)} s "
+    _say(f"  {short(sim.start)} s to {short(sim.stop)} s, base step {short(sim.base_step)} s "
           f"({sim.n_steps} steps), {sim.algorithm}, order: {' -> '.join(master.order)}")
     for inst in sc.instances.values():
         where = inst.path if inst.path is not None else "(in-process)"
-        print(f"  {inst.name}: {inst.model_name}, step {short(inst.step)} s, {where}")
+        _say(f"  {inst.name}: {inst.model_name}, step {short(inst.step)} s, {where}")
     for note in master.notes:
-        print(f"  note: {note}")
+        _say(f"  note: {note}")
     return 0
 
 
@@ -267,11 +289,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     files = plot_results(args.results)
     if not files:
-        print(f"{args.results}: no figure: none of the signals the plots need was recorded",
+        _say(f"{args.results}: no figure: none of the signals the plots need was recorded",
               file=sys.stderr)
         return 1
     for f in files:
-        print(f)
+        _say(f)
     return 0
 
 
@@ -286,13 +308,13 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         # deferred: the TOML overlay reader (2 ms); only inspect of a TOML file
         from .cosim.overlay import read_tables
         tables = read_tables(toml)
-        print(tables.merged_text, end="")
+        _say(tables.merged_text, end="")
         for p in tables.problems:
-            print(f"problem: {p}", file=sys.stderr)
+            _say(f"problem: {p}", file=sys.stderr)
         return 2 if tables.problems else 0
     if (path.is_dir() and (path / METADATA_NAME).is_file()) or \
             (path.is_file() and path.name == METADATA_NAME):
-        print(describe_results(path))
+        _say(describe_results(path))
         _print_flight_metrics(_recorded_metrics(path), False)
         return 0
     if not path.is_file():
@@ -305,17 +327,17 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             if candidate is None:
                 folder = (f"; a folder without {METADATA_NAME}, so not a results folder "
                           f"either" if path.is_dir() else "")
-                print(f"error: {args.fmu} is neither an FMU file nor a model name "
+                _say(f"error: {args.fmu} is neither an FMU file nor a model name "
                       f"({', '.join(models)}){folder}", file=sys.stderr)
                 return 2
             path = candidate
     iface = fmu_interface(path)
-    print(f"{iface.model_name}  ({path})")
-    print(f"  FMI {iface.fmi_version} co-simulation, GUID {iface.guid}, version "
+    _say(f"{iface.model_name}  ({path})")
+    _say(f"  FMI {iface.fmi_version} co-simulation, GUID {iface.guid}, version "
           f"{iface.version or '-'}, generated by {iface.generation_tool or '-'}")
     try:
         stamp = read_stamp(path)
-        print(f"  built from components {stamp.get('components_version')} (digest "
+        _say(f"  built from components {stamp.get('components_version')} (digest "
               f"{stamp.get('components_digest')}) at {stamp.get('build_time')}")
     except BuildError:
         pass
@@ -326,14 +348,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         vs = iface.of_causality(*causalities)
         if not vs:
             continue
-        print(f"\n{title}:")
+        _say(f"\n{title}:")
         width = max(len(v.name) for v in vs)
         for v in vs:
             start = "" if v.start is None else repr(v.start)
             dep = ""
             if v.causality == "output" and iface.depends.get(v.name) == frozenset():
                 dep = "  (no direct feedthrough)"
-            print(f"  {v.name:<{width}}  {v.type:<8} {v.unit or '-':<8} start {start or '-':<10} "
+            _say(f"  {v.name:<{width}}  {v.type:<8} {v.unit or '-':<8} start {start or '-':<10} "
                   f"{v.description}{dep}")
     return 0
 
@@ -527,7 +549,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         status = args.func(args)
         lost = interruption.take()
         if lost:        # a library swallowed the KeyboardInterrupt, and no run stopped for it
-            print(f"interrupted by {interruption.name(lost)}", file=sys.stderr)
+            _say(f"interrupted by {interruption.name(lost)}", file=sys.stderr)
             return 128 + lost          # as shells report it: 130, 143
         return status
     except BrokenPipeError:
@@ -540,9 +562,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         status, message = _error_status(e)
         if debug:
             traceback.print_exc()
-        print(message, file=sys.stderr)
+        _say(message, file=sys.stderr)
         return status
     finally:
+        _release()
         archives.set_policy(policy_before)
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)

@@ -320,7 +320,7 @@ class Master:
             self._start_observers(RunStart(self.sc, self.order, self.notes, stamps,
                                            self.algorithm.row_formatter()))
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            scratch.cleanup()
             raise
         run = _Run()
         try:
@@ -334,7 +334,10 @@ class Master:
             run.fail(SimulationError(f"{type(e).__name__}: {e}"))
             raise
         finally:
-            summary = self._finish(run, tmp, wall0)
+            try:
+                summary = self._finish(run, tmp, wall0)
+            finally:
+                scratch.cleanup()   # _finish removed the folder; this ends the object's finalizer
         if run.error is not None:
             run.error.summary = summary
             raise run.error

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .messages import printable
 from .results_folder import CSV_NAME, METADATA_NAME, OutputError, ResultsMissing
 
 if TYPE_CHECKING:
@@ -149,7 +150,8 @@ def describe_results(path: str | Path) -> str:
     scenario = part("scenario", dict)
     lines = [f"{folder}  (results of a run: {METADATA_NAME})"]
     if scenario.get("title") or scenario.get("file"):
-        lines.append(f"  {scenario.get('title') or '-'}  (scenario {scenario.get('file') or '-'})")
+        title = printable(str(scenario.get("title") or "-"), lines=False)
+        lines.append(f"  {title}  (scenario {scenario.get('file') or '-'})")
     lines.append(f"  status {meta.get('status')}; backend {meta.get('backend')}, "
                  f"{meta.get('algorithm')}; {meta.get('start')} s to {meta.get('stop')} s, base "
                  f"step {meta.get('base_step')} s ({meta.get('n_steps')} steps)")

@@ -38,6 +38,7 @@ from typing import Any
 
 from . import ssp
 from .archives import ArchiveLimitError, ExtractionError, Extractor
+from .messages import printable
 from .scenario import ScenarioError, UnreadableScenario
 from .ssp_places import messages
 from .ssp_reader import SspReader, parse_xml, xml_error
@@ -142,6 +143,10 @@ def parse(path: Path) -> tuple[SspReader, Path, str, tempfile.TemporaryDirectory
         raise
 
 
+def _say(text: str) -> None:
+    print(printable(text))
+
+
 def inspect_ssp(path: Path) -> int:
     """``biplane-cosim inspect FILE.ssp``: what the SSP holds and what the importer makes of it.
 
@@ -154,21 +159,21 @@ def inspect_ssp(path: Path) -> int:
         reader.read(root)
         check_against_fmus(reader)
         tool = root.get("generationTool")
-        print(f"{path}: SSP {root.get('version')} system '{root.get('name')}'"
+        _say(f"{path}: SSP {root.get('version')} system '{root.get('name')}'"
               + (f", written by {tool}" if tool else ""))
         sim = reader.simulation
         base = sim.get("base_step")
-        print(f"  {len(reader.components)} components, {len(reader.connections)} connections; "
+        _say(f"  {len(reader.components)} components, {len(reader.connections)} connections; "
               f"start {sim.get('start', 0.0)} s, stop {sim.get('stop', '-')} s, base step "
               + (f"{base} s (osp:FixedStepAlgorithm)" if base is not None
                  else "{} s ({})".format(*default_base_step(reader))))
         if reader.ours is not None:
-            print(f"  {ssp.ANNOTATION}: algorithm {sim.get('algorithm', '-')}, "
+            _say(f"  {ssp.ANNOTATION}: algorithm {sim.get('algorithm', '-')}, "
                   f"order {' -> '.join(sim['order']) if 'order' in sim else '(from the graph)'}, "
                   f"{len(reader.timetables)} time tables, recording "
                   f"{(reader.recording_table or {}).get('interval', '(base step)')} s")
         else:
-            print(f"  no {ssp.ANNOTATION} annotation: {DEFAULT_ALGORITHM}, every output recorded")
+            _say(f"  no {ssp.ANNOTATION} annotation: {DEFAULT_ALGORITHM}, every output recorded")
         for name, comp in reader.components.items():
             iface = comp.iface
             model = (f"{iface.model_name}, FMI {iface.fmi_version}, GUID {iface.guid}"
@@ -176,13 +181,13 @@ def inspect_ssp(path: Path) -> int:
             kinds = [c.kind for c in comp.connectors.values()]
             step = f", step {comp.step} s" if comp.step is not None else ""
             shown = reader.display(comp.path)
-            print(f"  {name}: {shown} ({model}); {kinds.count('input')} input and "
+            _say(f"  {name}: {shown} ({model}); {kinds.count('input')} input and "
                   f"{kinds.count('output')} output connectors, "
                   f"{len(reader.parameters.get(name, {}))} parameter values{step}")
         if reader.problems:
-            print(f"\n{len(reader.problems)} problems (biplane-cosim validate lists every one):")
+            _say(f"\n{len(reader.problems)} problems (biplane-cosim validate lists every one):")
             for m in messages(reader.problems):
-                print(f"  - {m}")
+                _say(f"  - {m}")
         return 0
     finally:
         if tmp is not None:

@@ -26,6 +26,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..cosim.messages import printable
 from ..cosim.scenario import ScenarioError
 from ..options import add_instance_options, split_steps
 from ..project import find_scenario
@@ -142,7 +143,7 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         ap = argparse.ArgumentParser(prog="biplane-cosim sweep")
         add_arguments(ap)
         args = ap.parse_args(args)
-    log = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    log = None if args.quiet else (lambda s: print(printable(s), file=sys.stderr, flush=True))
     try:
         spec = spec_from_args(args)
         out = args.out or Path("results") / "studies" / Path(args.study).stem
@@ -151,11 +152,11 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
                         retry_failed=args.retry_failed, keep_traces=args.keep_traces,
                         allow_threads=args.allow_threads, progress=not args.quiet, log=log)
     except StudyError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(printable(f"error: {e}"), file=sys.stderr)
         return 2
     except StudyInterrupted as e:
-        print(str(e), file=sys.stderr)
+        print(printable(str(e)), file=sys.stderr)
         return 143 if e.sigterm else 130
-    print(f"Study: {res.out / 'runs.csv'}, {res.out / 'summary.md'} ({len(res.plan.runs)} runs, "
-          f"{res.ran} run now, {res.n_failed} failed)")
+    print(printable(f"Study: {res.out / 'runs.csv'}, {res.out / 'summary.md'} "
+                    f"({len(res.plan.runs)} runs, {res.ran} run now, {res.n_failed} failed)"))
     return 1 if res.n_failed else 0
