@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .cosim.messages import printable
 from .cosim.scenario import Overrides
 from .options import add_instance_options, split_steps
 from .project import find_scenario
@@ -30,6 +31,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd), or a shipped one's name")
     p.add_argument("--ssp", type=Path, metavar="FILE.ssp", help="write an SSP archive")
     p.add_argument("--toml", type=Path, metavar="FILE.toml", help="write a TOML scenario file")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace FILE.ssp / FILE.toml if they exist (never the scenario read)")
     p.add_argument("--stop", type=float, help="stop time, s (overrides the file)")
     p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
     p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
@@ -45,27 +48,72 @@ def main(args: argparse.Namespace) -> int:
     """The ``export`` subcommand."""
     from .api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
 
-    # deferred: the writers load lxml and fmpy (39 ms); --help writes nothing
-    from .ssp_export import write_ssp
-    from .toml_export import ExportError, modified_fmus, write_toml  # deferred: as above
-
     if args.ssp is None and args.toml is None:
-        print("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
+        _say("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
+        return 2
+    source = find_scenario(args.scenario)
+    refused = _refused_outputs(source, [t for t in (args.ssp, args.toml) if t is not None],
+                               args.overwrite)
+    if refused:
+        _say(f"error: export: {refused}", file=sys.stderr)
         return 2
     base_step, steps = split_steps(args.step)
     overrides = Overrides(stop=args.stop, base_step=base_step, algorithm=args.algorithm,
                           set=list(args.set or []), use=list(args.use), steps=steps)
-    sc = load_scenario(find_scenario(args.scenario), overrides, fmu_dir=args.fmu_dir)
+    sc = load_scenario(source, overrides, fmu_dir=args.fmu_dir)
+    try:
+        return _write(args, sc)
+    finally:
+        if sc.workdir is not None:      # an SSP's members: removed now, not by the collector
+            sc.workdir.cleanup()
+
+
+def _say(text: str, file: Any = None) -> None:
+    print(printable(text), file=file)
+
+
+def _same(a: Path, b: Path) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (through links, or as hard links)."""
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def _refused_outputs(source: Path, targets: list[Path], overwrite: bool) -> str | None:
+    """Why ``export`` must not write ``targets``, or None.
+
+    Never the scenario file read, nor one file twice; an existing file only with ``--overwrite``.
+    """
+    for t in targets:
+        if _same(t, source):
+            return (f"{t} is the scenario being exported ({source});"
+                    f" writing it would replace the source: choose another file")
+    if len(targets) == 2 and _same(*targets):
+        return f"--ssp and --toml name the same file {targets[0]}"
+    for t in targets:
+        if (t.exists() or t.is_symlink()) and not overwrite:
+            return (f"{t} exists; pass --overwrite to replace it, or choose "
+                    f"another file")
+    return None
+
+
+def _write(args: argparse.Namespace, sc: Any) -> int:
+    """Write the loaded scenario ``sc`` as ``args`` say; the exit status."""
+    # deferred: the writers load lxml and fmpy (39 ms); --help writes nothing
+    from .ssp_export import write_ssp
+    from .toml_export import ExportError, modified_fmus, write_toml  # deferred: as above
+
     for w in sc.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        _say(f"warning: {w}", file=sys.stderr)
     try:
         if args.ssp is not None:
-            print(f"SSP: {write_ssp(sc, args.ssp)}")
+            _say(f"SSP: {write_ssp(sc, args.ssp)}")
         if args.toml is not None:
             for note in modified_fmus(sc):
-                print(f"note: {note}", file=sys.stderr)
-            print(f"TOML: {write_toml(sc, args.toml)}")
+                _say(f"note: {note}", file=sys.stderr)
+            _say(f"TOML: {write_toml(sc, args.toml)}")
     except ExportError as e:
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 2
     return 0
