@@ -8,6 +8,10 @@ case with its test.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+import textwrap
 import zipfile
 from pathlib import Path
 
@@ -176,3 +180,160 @@ def test_a_mislabelled_encoding_is_named_with_the_archive_member_and_its_line(ss
     assert (f"{archive}/{ssp.SSD_FILE}:{line}: not well-formed XML: Invalid bytes in character "
             f"encoding") in err
     assert "biplane-cosim-ssp-" not in err and "/tmp" not in err.replace(str(tmp_path), "")
+
+
+def test_a_mislabelled_ssv_file_is_named_with_its_line(ssd_dir, capsys):
+    ssv = ssd_dir / "resources" / "a.ssv"
+    ssv.write_bytes(textwrap.dedent(f"""\
+        <?xml version="1.0" encoding="UTF-8"?>
+        <ssv:ParameterSet xmlns:ssv="{ssp.SSV}" version="1.0" name="p">
+          <ssv:Parameters><ssv:Parameter name="k\u00e9"><ssv:Real value="0.5"/></ssv:Parameter>
+          </ssv:Parameters>
+        </ssv:ParameterSet>
+        """).encode("latin-1"))
+    path = _edit_ssd(ssd_dir, "<ssd:ParameterBinding>",
+                     '<ssd:ParameterBinding source="resources/a.ssv">')
+    text = path.read_text(encoding="utf-8")
+    start = text.index("<ssd:ParameterValues>", text.index('source="resources/a.ssv"'))
+    end = text.index("</ssd:ParameterValues>", start) + len("</ssd:ParameterValues>")
+    path.write_text(text[:start] + text[end:], encoding="utf-8")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{ssv}:3: not well-formed XML: Invalid bytes in character encoding" in err
+
+
+# -- TOML ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("body, says", [
+    ("x = " + "[" * 5000 + "]" * 5000 + "\n", "its arrays or inline tables are nested too deeply"),
+    ("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n",
+     "its arrays or inline tables are nested too deeply"),
+    ("[" + ".".join(["a"] * 5000) + "]\nb = 1\n",
+     "its tables and arrays are nested more than 64 levels deep (under 'a.a.a ...'"),
+    ("x = " + "[" * 100 + "]" * 100 + "\n",
+     "its tables and arrays are nested more than 64 levels deep (under 'x'"),
+], ids=["arrays-5000", "inline-tables-5000", "tables-5000", "arrays-100"])
+@pytest.mark.parametrize("command", ["validate", "inspect", "run"])
+def test_deeply_nested_toml_is_a_clear_error_naming_the_file(tmp_path, capsys, body, says,
+                                                             command):
+    # before: "internal error: RecursionError: maximum recursion depth exceeded"
+    path = tmp_path / "deep.toml"
+    path.write_text(body, encoding="utf-8")
+    assert main([command, str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: cannot be read: {says}" in err and "a scenario needs at most 5" in err
+    assert "internal error" not in err
+    assert list(tmp_path.iterdir()) == [path]           # nothing written, nothing built
+
+
+# -- names ---------------------------------------------------------------------------------------
+def test_an_instance_name_with_a_trailing_newline_is_refused(write_scenario, capsys):
+    # before: accepted ('$' matches before a trailing newline), then no connection found it
+    path = write_scenario(SMALL.replace("[instances.g]", '[instances."g\\n"]'), "nl.toml")
+    line = next(i for i, t in enumerate(path.read_text().splitlines(), 1) if "instances." in t
+                and "g" in t and "\\n" in t)
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert (f"{path}:{line}: instance name 'g\\n' must be an identifier (letters, digits, _)"
+            in err)
+
+
+def test_a_component_name_with_a_newline_is_refused_in_an_ssd(ssd_dir, capsys):
+    path = _edit_ssd(ssd_dir, '<ssd:Component name="g"', '<ssd:Component name="g&#10;"')
+    assert main(["validate", str(path)]) == 2
+    assert "component name 'g\\n' must be an identifier" in capsys.readouterr().err
+
+
+# -- steps ---------------------------------------------------------------------------------------
+def test_an_instance_step_longer_than_the_run_is_warned_about(write_scenario, capsys, tmp_path):
+    # before: accepted silently (the instance stepped once, by the run's length)
+    path = write_scenario(SMALL.replace("parameters = { k = 0.5 }",
+                                        "step = 1000.0\nparameters = { k = 0.5 }"), "long.toml")
+    line = next(i for i, t in enumerate(path.read_text().splitlines(), 1) if "1000.0" in t)
+    assert main(["validate", str(path)]) == 0
+    err = capsys.readouterr().out           # validate lists its warnings with the scenario
+    assert (f"warning: {path}:{line}: instance 'a': step 1000.0 s is longer than the run (1.0 s, "
+            f"from 0.0 s to 1.0 s): it steps once, by 1.0 s; expected a step of at most the run's "
+            f"length") in err
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out), "--no-plots"]) == 0
+    meta = json.loads((out / "metadata.json").read_text(encoding="utf-8"))
+    assert any("step 1000.0 s is longer than the run" in w for w in meta["warnings"])
+    capsys.readouterr()
+    # a step of the run's length is not warned about
+    assert main(["validate", str(path), "--step", "a=1.0"]) == 0
+    assert "longer than the run" not in "".join(capsys.readouterr())
+
+
+# -- printing ------------------------------------------------------------------------------------
+def test_control_characters_in_a_title_and_a_path_are_printed_escaped(write_scenario, tmp_path,
+                                                                      capsys):
+    # before: printed raw (the terminal cleared, the bell rung, the line overwritten)
+    path = write_scenario(SMALL.replace('title = "small"',
+                                        'title = "\\u001b[2J\\u0007T\\rx\\u202e"'), "ctl.toml")
+    out = tmp_path / "res\x1b[1m"
+    assert main(["run", str(path), "--out", str(out), "--no-plots", "--quiet"]) == 0
+    printed = capsys.readouterr()
+    assert "res\\x1b[1m" in printed.out
+    assert main(["inspect", str(out)]) == 0
+    printed2 = capsys.readouterr()
+    assert "  \\x1b[2J\\x07T\\rx\\u202e  (scenario " in printed2.out
+    missing = tmp_path / "no\x1b[2J.toml"
+    assert main(["validate", str(missing)]) == 2
+    printed3 = capsys.readouterr()
+    assert "no\\x1b[2J.toml" in printed3.err
+    for p in (printed, printed2, printed3):
+        for c in "\x1b\x07\r\u202e":
+            assert c not in p.out + p.err
+
+
+# -- export --------------------------------------------------------------------------------------
+def test_export_never_replaces_its_source_and_replaces_a_file_only_with_overwrite(small, tmp_path,
+                                                                                  capsys):
+    # before: `export S.toml --toml S.toml` overwrote the source; any file was replaced
+    source = small.read_bytes()
+    assert main(["export", str(small), "--toml", str(small)]) == 2
+    assert (f"error: export: {small} is the scenario being exported ({small}); writing it would "
+            f"replace the source: choose another file") in capsys.readouterr().err
+    assert main(["export", str(small), "--toml", str(small), "--overwrite"]) == 2
+    capsys.readouterr()
+    assert small.read_bytes() == source
+    target = tmp_path / "other.toml"
+    target.write_text("# mine\n", encoding="utf-8")
+    assert main(["export", str(small), "--toml", str(target)]) == 2
+    assert (f"error: export: {target} exists; pass --overwrite to replace it, or choose another "
+            f"file") in capsys.readouterr().err
+    assert target.read_text(encoding="utf-8") == "# mine\n"
+    assert main(["export", str(small), "--toml", str(target), "--overwrite"]) == 0
+    assert 'title = "small"' in target.read_text(encoding="utf-8")
+    archive = tmp_path / "s.ssp"
+    assert main(["export", str(small), "--ssp", str(archive)]) == 0
+    before = archive.read_bytes()
+    assert main(["export", str(archive), "--ssp", str(archive), "--overwrite"]) == 2
+    assert "is the scenario being exported" in capsys.readouterr().err
+    assert archive.read_bytes() == before
+
+
+# -- temporary folders ---------------------------------------------------------------------------
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("command", [["run", "--no-plots"], ["validate"],
+                                     ["export", "--toml", "x.toml"]])
+@pytest.mark.parametrize("kind", ["toml", "ssp"])
+def test_no_temporary_folder_is_left_to_the_garbage_collector(small, ssd_dir, tmp_path, command,
+                                                              kind):
+    # before: "ResourceWarning: Implicitly cleaning up <TemporaryDirectory '/tmp/biplane-cosim-
+    # ...'>" (the run's folder for the FMUs, an SSP's extraction folder) under -W error, -X dev
+    scenario = small if kind == "toml" else _zip(ssd_dir, tmp_path / "s.ssp")
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    args = [command[0], str(scenario), *command[1:]]
+    if command[0] == "run":
+        args += ["--out", str(tmp_path / "res")]
+    env = dict(os.environ, PYTHONPATH=str(ROOT), TMPDIR=str(tmpdir))
+    done = subprocess.run([sys.executable, "-X", "dev", "-W", "error", "-m", "orchestration",
+                           *args], capture_output=True, text=True, env=env, cwd=tmp_path,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "ResourceWarning" not in done.stderr and "Implicitly" not in done.stderr, done.stderr
+    assert list(tmpdir.iterdir()) == []
