@@ -52,7 +52,8 @@ def main(args: argparse.Namespace) -> int:
         _say("error: export: give --ssp FILE.ssp and/or --toml FILE.toml", file=sys.stderr)
         return 2
     source = find_scenario(args.scenario)
-    refused = _refused_outputs(source, [t for t in (args.ssp, args.toml) if t is not None],
+    refused = _refused_outputs(_read_files(source),
+                               [t for t in (args.ssp, args.toml) if t is not None],
                                args.overwrite)
     if refused:
         _say(f"error: export: {refused}", file=sys.stderr)
@@ -80,15 +81,33 @@ def _same(a: Path, b: Path) -> bool:
         return False
 
 
-def _refused_outputs(source: Path, targets: list[Path], overwrite: bool) -> str | None:
+def _read_files(source: Path) -> list[Path]:
+    """The files exporting ``source`` reads: the file, and a TOML overlay's bases."""
+    from .cosim.overlay import read_tables
+    from .cosim.scenario import ScenarioError
+    from .cosim.ssp import is_ssp
+
+    if is_ssp(source):
+        return [source]
+    try:
+        return list(read_tables(source).files)
+    except ScenarioError:           # reported by the loader, with the rest
+        return [source]
+
+
+def _refused_outputs(sources: list[Path], targets: list[Path], overwrite: bool) -> str | None:
     """Why ``export`` must not write ``targets``, or None.
 
-    Never the scenario file read, nor one file twice; an existing file only with ``--overwrite``.
+    Never a file the scenario is read from (``sources``: the file first, then its bases), nor
+    one file twice; an existing file only with ``--overwrite``.
     """
     for t in targets:
-        if _same(t, source):
-            return (f"{t} is the scenario being exported ({source});"
-                    f" writing it would replace the source: choose another file")
+        for n, source in enumerate(sources):
+            if _same(t, source):
+                what = f"the scenario being exported ({source})" if n == 0 else \
+                    f"{source}, a base of the scenario being exported ({sources[0]})"
+                return (f"{t} is {what}; writing it would replace the source: choose another "
+                        f"file")
     if len(targets) == 2 and _same(*targets):
         return f"--ssp and --toml name the same file {targets[0]}"
     for t in targets:

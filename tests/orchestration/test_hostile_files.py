@@ -305,6 +305,12 @@ def test_export_never_replaces_its_source_and_replaces_a_file_only_with_overwrit
     assert target.read_text(encoding="utf-8") == "# mine\n"
     assert main(["export", str(small), "--toml", str(target), "--overwrite"]) == 0
     assert 'title = "small"' in target.read_text(encoding="utf-8")
+    overlay = small.parent / "overlay.toml"
+    overlay.write_text('extends = "small.toml"\n[simulation]\nstop = 0.5\n', encoding="utf-8")
+    assert main(["export", str(overlay), "--toml", str(small), "--overwrite"]) == 2
+    assert (f"error: export: {small} is {small}, a base of the scenario being exported "
+            f"({overlay}); writing it would replace the source") in capsys.readouterr().err
+    assert small.read_bytes() == source
     archive = tmp_path / "s.ssp"
     assert main(["export", str(small), "--ssp", str(archive)]) == 0
     before = archive.read_bytes()
