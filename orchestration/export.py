@@ -15,7 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from .cosim.messages import printable
-from .cosim.scenario import Overrides
+from .cosim.overlay import read_tables
+from .cosim.scenario import Overrides, ScenarioError
+from .cosim.ssp import is_ssp
 from .options import add_instance_options, split_steps
 from .project import find_scenario
 
@@ -83,10 +85,6 @@ def _same(a: Path, b: Path) -> bool:
 
 def _read_files(source: Path) -> list[Path]:
     """The files exporting ``source`` reads: the file, and a TOML overlay's bases."""
-    from .cosim.overlay import read_tables
-    from .cosim.scenario import ScenarioError
-    from .cosim.ssp import is_ssp
-
     if is_ssp(source):
         return [source]
     try:
