@@ -294,9 +294,13 @@ def test_initial_unknowns_list_every_known_that_moves_an_output(extracted, logge
 
 def test_exact_outputs_hold_whatever_the_start_time(extracted, logger, model):
     ex = extracted(model)
-    exact = [v for v in ex.md.modelVariables if v.causality == "output" and v.initial == "exact"]
+    outputs = [v for v in ex.md.modelVariables if v.causality == "output"]
+    exact = [v for v in outputs if v.initial == "exact"]
     if not exact:
-        pytest.skip(f"{model}: every output is calculated")
+        # every output depends on something: each is calculated and an initial unknown
+        listed = {u.variable.name for u in ex.md.initialUnknowns}
+        assert outputs and all(v.initial == "calculated" and v.name in listed for v in outputs)
+        return
     for t0 in (0.0, 2.5, 33.3, 150.0):
         fmu = ex.instantiate(f"t{t0}", logger)
         try:
