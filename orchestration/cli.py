@@ -94,7 +94,8 @@ def _load(args: argparse.Namespace, build: bool = True) -> Any:
     from .api import load_scenario  # deferred: loads fmpy (0.1 s), which --help skips
     sc = load_scenario(find_scenario(args.scenario), _overrides(args),
                        resolver=ProjectResolver(args.fmu_dir, getattr(args, "trust_modified",
-                                                                      False)), build=build,
+                                                                      False),
+                                                fmi=getattr(args, "fmi", 2)), build=build,
                        backend=args.backend)
     _loaded.append(sc)
     return sc
@@ -418,6 +419,9 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
                    help="FMUs through FMI (default) or the components in-process, without FMI")
     p.add_argument("--fmu-dir", type=Path, default=None,
                    help="folder of the FMUs named by model (default fmus/build)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the FMUs named by model: 2 (<Model>.fmu, default) or "
+                        "3 (<Model>_fmi3.fmu); built on the way when missing")
     p.add_argument("--force", action="store_true",
                    help="allow a run of more than 1e9 base steps")
 

@@ -170,11 +170,18 @@ class ProjectResolver:
         Run an FMU of this project whose contents are not as its build left it (its members
         against its build stamp's digests); recorded in its stamp in the metadata. Default
         False: such an FMU is refused before any of its code runs.
+    fmi : int, optional
+        The FMI version of the FMUs named by model: 2 (``<Model>.fmu``, the default) or 3
+        (``<Model>_fmi3.fmu``).
     """
 
-    def __init__(self, fmu_dir: str | Path | None = None, trust_modified: bool = False):
+    def __init__(self, fmu_dir: str | Path | None = None, trust_modified: bool = False,
+                 fmi: int = 2):
+        if fmi not in (2, 3):
+            raise ValueError(f"ProjectResolver(fmi=...): FMI version {fmi!r}; expected 2 or 3")
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
         self.trust_modified = trust_modified
+        self.fmi = fmi
 
     def models(self) -> Sequence[str]:
         """The model names of the registry (:data:`components.catalog.MODELS`)."""
@@ -183,15 +190,16 @@ class ProjectResolver:
     def fmus(self, models: Sequence[str], build: bool) -> tuple[dict[str, Path], list[str]]:
         """The FMU file of each model (built first when ``build``), and the problems."""
         if build:
-            paths = builder.ensure_built(self.fmu_dir, models)
+            paths = builder.ensure_built(self.fmu_dir, models, fmi=self.fmi)
             return dict(zip(models, (Path(p) for p in paths), strict=False)), []
         out, problems = {}, []
         for m in models:
-            p = Path(builder.fmu_path(m, self.fmu_dir))
+            p = Path(builder.fmu_path(m, self.fmu_dir, self.fmi))
             if p.is_file():
                 out[m] = p
             else:
                 out_dir = f" --out {self.fmu_dir}" if self.fmu_dir is not None else ""
+                out_dir += " --fmi 3" if self.fmi == 3 else ""
                 problems.append(f"FMU of model '{m}' not found at {p} (not built yet): "
                                 f"'biplane-cosim run' builds it on the way, or "
                                 f"'biplane-cosim build{out_dir}' builds them all now")
@@ -199,7 +207,7 @@ class ProjectResolver:
 
     def find_fmu(self, name: str) -> Path | None:
         """The built FMU of model ``name`` in ``fmu_dir``, if there is one."""
-        p = Path(builder.fmu_path(name, self.fmu_dir))
+        p = Path(builder.fmu_path(name, self.fmu_dir, self.fmi))
         return p if p.is_file() else None
 
     def block_interface(self, model: str) -> Interface:
