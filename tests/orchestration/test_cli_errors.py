@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import mounted_tmpfs
 from orchestration import load_scenario
 from orchestration.cli import main
 from orchestration.cosim.master import Master, SimulationError
@@ -223,16 +224,7 @@ def test_a_results_file_linked_to_dev_full_is_refused(files):
 @pytest.fixture
 def tiny_disk(tmp_path):
     """A 400 KiB tmpfs (root only; skipped where it cannot be mounted)."""
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(mnt)],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+    yield from mounted_tmpfs(tmp_path / "tiny", "400k")
 
 
 def test_a_disk_that_fills_up_during_the_run_stops_it_with_the_metadata_complete(tiny_disk,

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from conftest import mounted_tmpfs
 from orchestration.cosim.results import read_results
 from orchestration.cosim.results_folder import LOCK_NAME, OutputError
 from orchestration.study.table import RunTable
@@ -142,16 +142,7 @@ def test_a_study_table_that_is_a_link_is_refused_and_its_target_kept(tmp_path, p
 @pytest.fixture
 def small_disk(tmp_path):
     """A 1 MiB tmpfs (root only; skipped where it cannot be mounted)."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+    yield from mounted_tmpfs(tmp_path / "disk", "1m")
 
 
 def test_a_full_disk_leaves_a_true_status_whatever_the_size_of_the_scenario(small_disk,
