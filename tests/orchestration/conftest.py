@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -67,3 +68,16 @@ def mounted_tmpfs(mnt: Path, size: str) -> Iterator[Path]:
         pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
     yield mnt
     subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def wait_stepping(proc: subprocess.Popen, out: Path, rows: int = 200, timeout: float = 120.0):
+    """Wait until the run has flushed ``rows`` rows (it is in its stepping loop)."""
+    csv = out / "results.csv"
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        assert proc.poll() is None, proc.communicate()
+        if csv.is_file() and csv.read_bytes().count(b"\n") > rows:
+            return
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("the run did not start stepping")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import wait_stepping
 from orchestration import load_scenario
 from orchestration.cosim.master import Master, RunInterrupted
 from orchestration.cosim.observers import CsvRecorder
@@ -42,19 +43,6 @@ def start_run(tmp_path: Path, out: Path, *extra: str, stop: float = 120.0) -> su
         [sys.executable, "-m", "orchestration", "run", "default", "--out", str(out), "--stop",
          str(stop), "--no-plots", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
-
-
-def wait_stepping(proc: subprocess.Popen, out: Path, rows: int = 200, timeout: float = 120.0):
-    """Wait until the run has flushed ``rows`` rows (it is in its stepping loop)."""
-    csv = out / "results.csv"
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        assert proc.poll() is None, proc.communicate()
-        if csv.is_file() and csv.read_bytes().count(b"\n") > rows:
-            return
-        time.sleep(0.1)
-    proc.kill()
-    raise AssertionError("the run did not start stepping")
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import wait_stepping
 from orchestration.cosim.results import read_results
 from orchestration.cosim.results_folder import LOCK_NAME
 
@@ -45,19 +46,6 @@ def start_run(tmp_path: Path, out: Path, *extra: str, ignore: int = 0) -> subpro
          "120", "--no-plots", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
         preexec_fn=ignoring)
-
-
-def wait_stepping(proc: subprocess.Popen, out: Path, rows: int = 200, timeout: float = 120.0):
-    """Wait until the run has flushed ``rows`` rows (it is in its stepping loop)."""
-    csv = out / "results.csv"
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        assert proc.poll() is None, proc.communicate()
-        if csv.is_file() and csv.read_bytes().count(b"\n") > rows:
-            return
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("the run did not start stepping")
 
 
 def assert_stopped_cleanly(proc: subprocess.Popen, out: Path, tmp_path: Path, sig: int) -> None:
