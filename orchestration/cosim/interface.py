@@ -279,11 +279,8 @@ def fmu_interface(path: Path) -> Interface:
     except Exception as e:  # fmpy raises plain Exceptions, zipfile and lxml errors
         raise InterfaceError(f"{path}: cannot read the model description (FMI {version}): "
                              f"{e}") from None
-    if (md.fmiVersion or "").startswith("3."):
+    if version == "3.0":       # else 2.0: _fmi_version let no other through
         return _fmi3_interface(path, md)
-    if not (md.fmiVersion or "").startswith("2."):
-        raise InterfaceError(f"{path}: FMI version {md.fmiVersion}; the master runs FMI 2.0 and "
-                             f"3.0 FMUs")
     if md.coSimulation is None:
         raise InterfaceError(f"{path}: model '{md.modelName}' has no co-simulation interface "
                              f"(model exchange only)")
